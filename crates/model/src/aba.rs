@@ -1,0 +1,62 @@
+//! Articulated-body algorithm: forward dynamics in O(n), in the base frame.
+
+use crate::crba::update_motion_axes;
+use crate::kinematics::forward_kinematics;
+use crate::spatial::{cross_force, cross_motion, join, OriginInertia};
+use crate::{Data, JointVector, Model, NJ};
+use nalgebra::{Vector3, Vector6};
+
+/// Forward dynamics `q̈ = D⁻¹(τ − c − p)` by Featherstone's ABA (armature `Jm·G²` added to each
+/// joint's `dᵢ = Sᵢᵀ Iᴬᵢ Sᵢ`). Result in `data.ddq`.
+pub fn aba<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &JointVector,
+    qd: &JointVector,
+    tau: &JointVector,
+) -> &'a JointVector {
+    forward_kinematics(model, data, q);
+    update_motion_axes(data);
+    // Outward: velocities vᵢ = vᵢ₋₁ + Sᵢq̇ᵢ, bias cᵢ = vᵢ ×ₘ Sᵢq̇ᵢ, bias force vᵢ ×* Iᵢvᵢ.
+    let mut v = Vector6::zeros();
+    for i in 0..NJ {
+        let frame = &data.base_from_frame[i + 1];
+        let inertia = OriginInertia::from_body(
+            &model.bodies[i],
+            frame.rotation.matrix(),
+            &frame.translation.vector,
+        );
+        let joint_velocity = data.motion_axis[i] * qd[i];
+        v += joint_velocity;
+        data.spatial_velocity[i] = v;
+        data.velocity_bias[i] = cross_motion(&v, &joint_velocity);
+        data.articulated_inertia[i] = inertia.matrix();
+        data.articulated_bias[i] = cross_force(&v, &inertia.momentum(&v));
+    }
+    // Inward: Uᵢ = Iᴬᵢ Sᵢ, dᵢ = Sᵢᵀ Uᵢ + armature, uᵢ = τᵢ − Sᵢᵀ pᴬᵢ; project onto the parent.
+    for i in (0..NJ).rev() {
+        let s = data.motion_axis[i];
+        let u_vec = data.articulated_inertia[i] * s;
+        let d = s.dot(&u_vec) + model.armature[i];
+        let u = tau[i] - s.dot(&data.articulated_bias[i]);
+        data.aba_u[i] = u_vec;
+        data.aba_d[i] = d;
+        data.aba_torque[i] = u;
+        if i > 0 {
+            let projected = data.articulated_inertia[i] - u_vec * (u_vec.transpose() / d);
+            let bias =
+                data.articulated_bias[i] + projected * data.velocity_bias[i] + u_vec * (u / d);
+            data.articulated_inertia[i - 1] += projected;
+            data.articulated_bias[i - 1] += bias;
+        }
+    }
+    // Outward: aᵢ = aᵢ₋₁ + cᵢ, q̈ᵢ = (uᵢ − Uᵢᵀaᵢ)/dᵢ, aᵢ += Sᵢq̈ᵢ; a₀ = −g (spatial).
+    let mut a = join(&Vector3::zeros(), &(-model.gravity()));
+    for i in 0..NJ {
+        a += data.velocity_bias[i];
+        let qdd = (data.aba_torque[i] - data.aba_u[i].dot(&a)) / data.aba_d[i];
+        data.ddq[i] = qdd;
+        a += data.motion_axis[i] * qdd;
+    }
+    &data.ddq
+}

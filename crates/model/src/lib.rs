@@ -1,0 +1,50 @@
+//! The robot model of visforce: an immutable [`Model`] of a 6-DOF serial arm in standard DH form
+//! (the PUMA 560 of SPEC §8 built in), a preallocated [`Data`] workspace, and allocation-free
+//! rigid-body algorithms on fixed-size `nalgebra` types:
+//!
+//! | algorithm | function |
+//! |---|---|
+//! | forward kinematics (all frames, flange, tip) | [`forward_kinematics`] |
+//! | geometric Jacobian of an attached point | [`point_jacobian`], [`tip_jacobian`] |
+//! | acceleration bias `J̇q̇` | [`point_bias_acceleration`] |
+//! | inverse dynamics (RNEA) | [`rnea`], [`gravity_torque`], [`coriolis_torque`], [`nonlinear_effects`] |
+//! | joint-space inertia (CRBA) | [`crba`] |
+//! | forward dynamics | [`aba`], [`forward_dynamics_cholesky`] |
+//! | task space `Λ⁻¹ = J D⁻¹ Jᵀ` | [`inverse_task_inertia`] |
+//! | energy (for checks) | [`kinetic_energy`], [`potential_energy`] |
+//!
+//! ```
+//! use visforce_model::{puma560, rnea, Data, JointVector};
+//! let model = puma560().with_armature(false);
+//! let mut data = Data::new(&model);
+//! let zero = JointVector::zeros();
+//! let tau = rnea(&model, &mut data, &zero, &zero, &zero);
+//! assert!((tau[1] - 37.4837).abs() < 1e-4); // SPEC §8 check value
+//! ```
+
+mod aba;
+mod body;
+mod crba;
+mod data;
+mod energy;
+mod error;
+mod forward_dynamics;
+mod jacobian;
+mod kinematics;
+mod model;
+mod puma560;
+mod rnea;
+mod spatial;
+
+pub use aba::aba;
+pub use body::RigidBody;
+pub use crba::crba;
+pub use data::Data;
+pub use energy::{kinetic_energy, potential_energy};
+pub use error::ModelError;
+pub use forward_dynamics::{forward_dynamics_cholesky, inverse_task_inertia, mass_matrix_cholesky};
+pub use jacobian::{point_bias_acceleration, point_jacobian, tip_jacobian, AttachedPoint};
+pub use kinematics::forward_kinematics;
+pub use model::{Dh, JointVector, Link, Model, Tool, NJ};
+pub use puma560::{puma560, puma560_links, GRAVITY};
+pub use rnea::{coriolis_torque, gravity_torque, nonlinear_effects, rnea};

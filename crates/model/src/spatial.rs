@@ -1,0 +1,102 @@
+//! Minimal spatial (Plücker) algebra in the base frame: vectors are `(angular; linear)` with
+//! moments and linear velocities taken about the base origin (Featherstone's notation).
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+use crate::RigidBody;
+
+/// `[v]×`, the cross-product matrix.
+pub(crate) fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+pub(crate) fn angular(v: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+pub(crate) fn linear(v: &Vector6<f64>) -> Vector3<f64> {
+    Vector3::new(v[3], v[4], v[5])
+}
+
+pub(crate) fn join(angular: &Vector3<f64>, linear: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        angular.x, angular.y, angular.z, linear.x, linear.y, linear.z,
+    )
+}
+
+/// Motion cross product `v ×ₘ m = (ω × ω'; ω × v' + v₀ × ω')`.
+pub(crate) fn cross_motion(v: &Vector6<f64>, m: &Vector6<f64>) -> Vector6<f64> {
+    let (w, v0) = (angular(v), linear(v));
+    let (w2, v2) = (angular(m), linear(m));
+    join(&w.cross(&w2), &(w.cross(&v2) + v0.cross(&w2)))
+}
+
+/// Force cross product `v ×* f = (ω × n + v₀ × f; ω × f)`.
+pub(crate) fn cross_force(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
+    let (w, v0) = (angular(v), linear(v));
+    let (n, f_lin) = (angular(f), linear(f));
+    join(&(w.cross(&n) + v0.cross(&f_lin)), &w.cross(&f_lin))
+}
+
+/// Inertial parameters about the base origin: mass `m`, first moment `h = m c` and rotational
+/// inertia `I_O` (all base-frame). Combining bodies is plain addition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct OriginInertia {
+    pub mass: f64,
+    pub first_moment: Vector3<f64>,
+    pub rotational: Matrix3<f64>,
+}
+
+impl OriginInertia {
+    pub const ZERO: OriginInertia = OriginInertia {
+        mass: 0.0,
+        first_moment: Vector3::new(0.0, 0.0, 0.0),
+        rotational: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
+    /// `body` (given in a frame with rotation `rot` and origin `pos` in the base) about the base
+    /// origin: `c = pos + R r`, `I_O = R I_c Rᵀ + m(|c|² 1 − c cᵀ)`.
+    pub fn from_body(body: &RigidBody, rot: &Matrix3<f64>, pos: &Vector3<f64>) -> Self {
+        let c = pos + rot * body.com;
+        let rotated = rot * body.inertia_com * rot.transpose();
+        Self {
+            mass: body.mass,
+            first_moment: c * body.mass,
+            rotational: rotated
+                + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass,
+        }
+    }
+
+    pub fn add(&mut self, other: &OriginInertia) {
+        self.mass += other.mass;
+        self.first_moment += other.first_moment;
+        self.rotational += other.rotational;
+    }
+
+    /// Spatial momentum `(H_O; l) = (I_O ω + h × v₀; m v₀ + ω × h)` of velocity `v = (ω; v₀)`.
+    pub fn momentum(&self, v: &Vector6<f64>) -> Vector6<f64> {
+        let (w, v0) = (angular(v), linear(v));
+        let h = self.first_moment;
+        join(
+            &(self.rotational * w + h.cross(&v0)),
+            &(v0 * self.mass + w.cross(&h)),
+        )
+    }
+
+    /// The 6×6 spatial inertia `[[I_O, [h]×], [[h]×ᵀ, m 1]]`.
+    pub fn matrix(&self) -> Matrix6<f64> {
+        let hx = skew(&self.first_moment);
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rotational);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&hx);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx.transpose());
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(Matrix3::identity() * self.mass));
+        m
+    }
+}
+
+/// Unit twist of revolute joint `i` about the axis `z` through `o`: `(z; o × z)`.
+pub(crate) fn joint_motion_axis(z: &Vector3<f64>, o: &Vector3<f64>) -> Vector6<f64> {
+    join(z, &o.cross(z))
+}
