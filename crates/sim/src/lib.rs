@@ -1,1 +1,2 @@
-//! placeholder
+//! The workcell simulator: plant, contact, sensors, camera renderer, scenarios, runner.
+//! Built in the simulator/controller issue.

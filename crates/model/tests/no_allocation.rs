@@ -1,0 +1,62 @@
+//! Every algorithm runs without touching the heap (a counting global allocator proves it).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use visforce_model::{
+    aba, coriolis_torque, crba, forward_dynamics_cholesky, forward_kinematics, gravity_torque,
+    inverse_task_inertia, nonlinear_effects, point_bias_acceleration, puma560, rnea, tip_jacobian,
+    AttachedPoint, Data, JointVector, RigidBody, Tool,
+};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call unchanged to the system allocator, which upholds the
+// `GlobalAlloc` contract; the counter is a relaxed atomic and has no effect on the memory.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same layout, caller's obligations passed through.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn algorithms_do_not_allocate() {
+    let tool = Tool::new(
+        RigidBody::point_mass(0.2, nalgebra::Vector3::new(0.0, 0.0, 0.07)),
+        nalgebra::Vector3::new(0.0, 0.0, 0.15),
+    );
+    let model = puma560().with_tool(tool).unwrap();
+    let mut data = Data::new(&model);
+    let q = JointVector::new(0.1, 0.7, -2.4, 0.2, 0.5, -0.3);
+    let qd = JointVector::new(0.3, -0.2, 0.5, 0.4, -0.6, 0.7);
+    let tip = AttachedPoint::tip(&model);
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let mut checksum = 0.0;
+    for _ in 0..10 {
+        checksum += forward_kinematics(&model, &mut data, &q).translation.x;
+        checksum += tip_jacobian(&model, &mut data, &q)[(0, 0)];
+        checksum += point_bias_acceleration(&model, &mut data, &q, &qd, &tip)[0];
+        checksum += rnea(&model, &mut data, &q, &qd, &qd)[0];
+        checksum += gravity_torque(&model, &mut data, &q)[1];
+        checksum += coriolis_torque(&model, &mut data, &q, &qd)[1];
+        checksum += nonlinear_effects(&model, &mut data, &q, &qd)[2];
+        checksum += crba(&model, &mut data, &q)[(1, 1)];
+        checksum += aba(&model, &mut data, &q, &qd, &qd)[0];
+        checksum += forward_dynamics_cholesky(&model, &mut data, &q, &qd, &qd).unwrap()[0];
+        checksum += inverse_task_inertia(&model, &mut data, &q).unwrap()[(2, 2)];
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert!(checksum.is_finite());
+    assert_eq!(after - before, 0, "heap allocations in the algorithms");
+}
