@@ -1,2 +1,24 @@
-//! What runs on the robot: force sensing, the hybrid force/position law (SPEC §3), and later
-//! the uncalibrated-camera planner (SPEC §4). Built in the simulator/controller issue.
+//! What runs on the robot: force sensing, the hybrid force/position law of SPEC §3 (the paper's
+//! §III, corrected), known-path guidance, joint-velocity estimation and the task state machine.
+//!
+//! The crate takes sensor readings (joint angles, a wrench, a time stamp) and returns torques; it
+//! owns no clock, no I/O and no threads, and [`Controller::step`] does not allocate.
+
+mod controller;
+mod error;
+pub mod filter;
+pub mod force;
+pub mod law;
+pub mod path;
+mod stiffness;
+pub mod velocity;
+
+pub use controller::{
+    Controller, ControllerParams, FailureReason, Guidance, Measurement, OrientationMode, Output,
+    SafetyLimits, TaskState, Telemetry,
+};
+pub use error::ControlError;
+pub use law::{Gains, NormalLaw};
+pub use path::KnownPath;
+pub use stiffness::StiffnessEstimator;
+pub use velocity::VelocityMethod;

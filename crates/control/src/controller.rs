@@ -1,0 +1,903 @@
+//! The task controller that would run on the PUMA: one [`Controller::step`] per 1 ms tick,
+//! encoder angles and the raw F/T wrench in, joint torques and telemetry out. It sees no
+//! simulator truth.
+
+use nalgebra::{Cholesky, Matrix3, Vector3, Vector6, U6};
+use visforce_model::{
+    crba, nonlinear_effects, point_bias_acceleration, tip_jacobian, AttachedPoint, Data,
+    JointVector, Model,
+};
+
+use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
+use crate::law::{
+    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
+    sigma_min_estimate, Gains, MotionReference, NormalLaw, TipState,
+};
+use crate::path::KnownPath;
+use crate::stiffness::StiffnessEstimator;
+use crate::velocity::{VelocityEstimator, VelocityMethod};
+use crate::ControlError;
+
+/// The task states of SPEC §3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskState {
+    /// Holding still in free space while the F/T bias is measured.
+    Tare,
+    /// Guarded move along the approach direction until `λ > 0.3 λ_d`.
+    Approach,
+    /// Force reference from the measured λ to λ_d along a smoothstep.
+    Ramp,
+    /// Sliding along the path under force control.
+    Track,
+    /// Last marker reached; holding position and force.
+    Done,
+    /// Contact lost: tangential motion frozen, pushing along the last normal.
+    Lost,
+    /// Motion paused (vision lost, camera moved — with the vision issue).
+    Hold,
+    /// A safety limit or a fault stopped the task: force ramped down, position held.
+    Failed,
+}
+
+impl TaskState {
+    /// A short lower-case name (logs, CSV).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TaskState::Tare => "tare",
+            TaskState::Approach => "approach",
+            TaskState::Ramp => "ramp",
+            TaskState::Track => "track",
+            TaskState::Done => "done",
+            TaskState::Lost => "lost",
+            TaskState::Hold => "hold",
+            TaskState::Failed => "failed",
+        }
+    }
+}
+
+/// Why the task stopped in [`TaskState::Failed`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum FailureReason {
+    /// `|τᵢ|` exceeded its limit (joint numbered from 1).
+    TorqueLimit {
+        joint: usize,
+        value: f64,
+        limit: f64,
+    },
+    /// `|q̇ᵢ|` exceeded its limit.
+    JointSpeedLimit {
+        joint: usize,
+        value: f64,
+        limit: f64,
+    },
+    /// The tip moved faster than allowed.
+    TipSpeedLimit { value: f64, limit: f64 },
+    /// The contact force exceeded its limit.
+    ForceLimit { value: f64, limit: f64 },
+    /// Contact was not regained within the timeout.
+    ContactNotRegained { after_s: f64 },
+    /// An input was rejected.
+    Input(ControlError),
+}
+
+impl std::fmt::Display for FailureReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FailureReason::TorqueLimit {
+                joint,
+                value,
+                limit,
+            } => {
+                write!(
+                    f,
+                    "joint {joint} torque {value:.2} N·m exceeds the limit {limit:.2} N·m"
+                )
+            }
+            FailureReason::JointSpeedLimit {
+                joint,
+                value,
+                limit,
+            } => {
+                write!(
+                    f,
+                    "joint {joint} speed {value:.3} rad/s exceeds the limit {limit:.3} rad/s"
+                )
+            }
+            FailureReason::TipSpeedLimit { value, limit } => {
+                write!(
+                    f,
+                    "tip speed {value:.3} m/s exceeds the limit {limit:.3} m/s"
+                )
+            }
+            FailureReason::ForceLimit { value, limit } => {
+                write!(
+                    f,
+                    "contact force {value:.2} N exceeds the limit {limit:.2} N"
+                )
+            }
+            FailureReason::ContactNotRegained { after_s } => {
+                write!(f, "contact not regained after {after_s:.1} s")
+            }
+            FailureReason::Input(err) => write!(f, "input rejected: {err}"),
+        }
+    }
+}
+
+/// How the tip is guided along the surface.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Guidance {
+    /// No path: after the ramp, hold the contact point (force control only).
+    HoldContact,
+    /// The markers' (x, y) are known (SPEC §4, `known_path`).
+    KnownPath(KnownPath),
+}
+
+/// Desired tool orientation while on the surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OrientationMode {
+    /// The orientation at the start (SPEC §3 default).
+    Constant,
+    /// Keep the tool axis along `−n̂`.
+    AlignNormal,
+}
+
+/// Safety limits (SPEC §3): exceeding any stops the task.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyLimits {
+    pub torque: JointVector,
+    pub joint_speed: f64,
+    pub tip_speed: f64,
+    /// Force limit as a multiple of λ_d.
+    pub force_factor: f64,
+}
+
+impl Default for SafetyLimits {
+    fn default() -> Self {
+        Self {
+            torque: JointVector::new(150.0, 250.0, 120.0, 30.0, 30.0, 30.0),
+            joint_speed: 2.0,
+            tip_speed: 0.25,
+            force_factor: 5.0,
+        }
+    }
+}
+
+/// Everything the controller is configured with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerParams {
+    pub gains: Gains,
+    /// Schedule `K_f`, `K_dn` by pole placement from Φ and the stiffness estimated during the
+    /// approach (falls back to `gains` until a stiffness is known).
+    pub gain_schedule: bool,
+    /// Desired contact force λ_d, N.
+    pub force: f64,
+    /// Approach direction (base frame, normalised internally) and speed, m/s.
+    pub approach_dir: Vector3<f64>,
+    pub approach_speed: f64,
+    /// Duration of the smoothstep force ramp, s.
+    pub ramp_s: f64,
+    /// Contact detection and loss thresholds as fractions of λ_d, and the loss delay, s.
+    pub contact_fraction: f64,
+    pub lost_fraction: f64,
+    pub lost_delay_s: f64,
+    /// Give up re-approaching after this long, s.
+    pub lost_timeout_s: f64,
+    /// Free-space hold before the approach; the tare averages its second half, s.
+    pub tare_s: f64,
+    pub normal_law: NormalLaw,
+    pub orientation: OrientationMode,
+    pub velocity_method: VelocityMethod,
+    pub velocity_bandwidth: f64,
+    /// Below this `σ_min(J)` the inner loop uses damped least squares.
+    pub sigma_threshold: f64,
+    /// Anti-windup: `|K_f ∫(λ_d − λ)| ≤ integral_limit·λ_d`.
+    pub integral_limit: f64,
+    /// `|p_d − p|` is clamped to this, m.
+    pub max_position_error: f64,
+    /// F/T sensor range: readings at or beyond it are rejected as saturated.
+    pub ft_range_force: f64,
+    pub ft_range_torque: f64,
+    /// Largest accepted control period, s.
+    pub max_dt: f64,
+    /// Done when the path is finished and the tip is within this of the last marker (x, y), m,
+    /// or `done_settle_s` after the end of the path.
+    pub done_tolerance: f64,
+    pub done_settle_s: f64,
+    pub safety: SafetyLimits,
+    pub sensing: ForceSensingParams,
+}
+
+impl ControllerParams {
+    /// SPEC §3 defaults for a tool of `tool_mass` kg at `tool_com`, tip at `tip` (flange
+    /// frame), pressing with `force` N.
+    pub fn new(force: f64, tool_mass: f64, tool_com: Vector3<f64>, tip: Vector3<f64>) -> Self {
+        Self {
+            gains: Gains::default(),
+            gain_schedule: false,
+            force,
+            approach_dir: -Vector3::z(),
+            approach_speed: 0.002,
+            ramp_s: 1.0,
+            contact_fraction: 0.3,
+            lost_fraction: 0.1,
+            lost_delay_s: 0.02,
+            lost_timeout_s: 5.0,
+            tare_s: 0.3,
+            normal_law: NormalLaw::Projected,
+            orientation: OrientationMode::Constant,
+            velocity_method: VelocityMethod::Observer,
+            velocity_bandwidth: 100.0,
+            sigma_threshold: 0.03,
+            integral_limit: 1.0,
+            max_position_error: 0.005,
+            ft_range_force: 100.0,
+            ft_range_torque: 10.0,
+            max_dt: 0.01,
+            done_tolerance: 3e-4,
+            done_settle_s: 1.0,
+            safety: SafetyLimits::default(),
+            sensing: ForceSensingParams {
+                tool_mass,
+                tool_com,
+                tip,
+                gravity: Vector3::new(0.0, 0.0, -9.81),
+                force_time_constant: 0.005,
+                normal_bandwidth: 20.0,
+                normal_lead: 0.0,
+                normal_min_force: 0.5,
+            },
+        }
+    }
+
+    fn validate(&self) -> Result<(), ControlError> {
+        let positive = [
+            ("force", self.force),
+            ("approach_speed", self.approach_speed),
+            ("ramp_s", self.ramp_s),
+            ("velocity_bandwidth", self.velocity_bandwidth),
+            ("max_dt", self.max_dt),
+            ("tare_s", self.tare_s),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ControlError::InvalidParameter {
+                    name,
+                    value,
+                    requirement: "must be finite and > 0",
+                });
+            }
+        }
+        let g = &self.gains;
+        for (name, value) in [
+            ("kp", g.kp),
+            ("kv", g.kv),
+            ("kpo", g.kpo),
+            ("kvo", g.kvo),
+            ("kf", g.kf),
+            ("kdn", g.kdn),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ControlError::InvalidParameter {
+                    name,
+                    value,
+                    requirement: "must be finite and >= 0",
+                });
+            }
+        }
+        let norm = self.approach_dir.norm();
+        if !norm.is_finite() || norm <= 1e-9 {
+            return Err(ControlError::InvalidParameter {
+                name: "approach_dir",
+                value: norm,
+                requirement: "must be a non-zero vector",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One tick's sensor input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Time stamp, s (monotonic).
+    pub t: f64,
+    /// Joint angles from the encoders, rad.
+    pub q: JointVector,
+    /// Raw F/T reading in the flange frame: force N, then torque N·m.
+    pub wrench: Vector6<f64>,
+}
+
+/// What the controller reports every tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Telemetry {
+    pub state: TaskState,
+    /// Tip position from the encoders, and the desired tip position.
+    pub tip_position: Vector3<f64>,
+    pub tip_desired: Vector3<f64>,
+    /// λ estimate, the force reference λ_d(t) (ramped), and the command λ_cmd of (3.19).
+    pub lambda_est: f64,
+    pub lambda_ref: f64,
+    pub lambda_cmd: f64,
+    pub normal_est: Vector3<f64>,
+    pub sigma_min: f64,
+    /// Damped least squares in use this tick.
+    pub damped: bool,
+    /// Φ = GΛ⁻¹Gᵀ, the inverse effective mass along the normal.
+    pub phi: f64,
+    pub moment_residual: f64,
+    /// Force-loop gains in use.
+    pub kf: f64,
+    pub kdn: f64,
+    /// Surface stiffness estimated during the approach, N/m.
+    pub stiffness_estimate: Option<f64>,
+    pub qd_est: JointVector,
+    /// Arc length covered along the known path, m.
+    pub path_progress: f64,
+}
+
+/// Torques and telemetry of one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Output {
+    pub tau: JointVector,
+    pub telemetry: Telemetry,
+}
+
+/// The hybrid force/position task controller.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    model: Model,
+    data: Data,
+    params: ControllerParams,
+    approach_dir: Vector3<f64>,
+    guidance: Guidance,
+    sensing: ForceSensing,
+    velocity: VelocityEstimator,
+    stiffness: StiffnessEstimator,
+    state: TaskState,
+    state_since: f64,
+    last_t: Option<f64>,
+    failure: Option<FailureReason>,
+    hold_position: Vector3<f64>,
+    start_rotation: Matrix3<f64>,
+    ramp_from: f64,
+    integral: f64,
+    track_elapsed: f64,
+    path_cursor: usize,
+    lost_since: Option<f64>,
+    fail_lambda: f64,
+    sigma_vector: Vector6<f64>,
+    output: Output,
+}
+
+impl Controller {
+    /// A controller for `model` (with its tool attached: the tool's inertia is in the model).
+    pub fn new(
+        model: Model,
+        params: ControllerParams,
+        guidance: Guidance,
+    ) -> Result<Self, ControlError> {
+        params.validate()?;
+        let approach_dir = params.approach_dir.normalize();
+        let data = Data::new(&model);
+        Ok(Self {
+            sensing: ForceSensing::new(params.sensing, -approach_dir),
+            velocity: VelocityEstimator::new(params.velocity_method, params.velocity_bandwidth),
+            stiffness: StiffnessEstimator::new(approach_dir),
+            model,
+            data,
+            approach_dir,
+            guidance,
+            state: TaskState::Tare,
+            state_since: 0.0,
+            last_t: None,
+            failure: None,
+            hold_position: Vector3::zeros(),
+            start_rotation: Matrix3::identity(),
+            ramp_from: 0.0,
+            integral: 0.0,
+            track_elapsed: 0.0,
+            path_cursor: 0,
+            lost_since: None,
+            fail_lambda: 0.0,
+            sigma_vector: Vector6::zeros(),
+            output: Output {
+                tau: JointVector::zeros(),
+                telemetry: Telemetry {
+                    state: TaskState::Tare,
+                    tip_position: Vector3::zeros(),
+                    tip_desired: Vector3::zeros(),
+                    lambda_est: 0.0,
+                    lambda_ref: 0.0,
+                    lambda_cmd: 0.0,
+                    normal_est: -approach_dir,
+                    sigma_min: 0.0,
+                    damped: false,
+                    phi: 0.0,
+                    moment_residual: 0.0,
+                    kf: params.gains.kf,
+                    kdn: params.gains.kdn,
+                    stiffness_estimate: None,
+                    qd_est: JointVector::zeros(),
+                    path_progress: 0.0,
+                },
+            },
+            params,
+        })
+    }
+
+    /// The current task state.
+    pub fn state(&self) -> TaskState {
+        self.state
+    }
+
+    /// Why the task failed, once it has.
+    pub fn failure(&self) -> Option<&FailureReason> {
+        self.failure.as_ref()
+    }
+
+    /// The last output (its torque is the last safe command).
+    pub fn output(&self) -> &Output {
+        &self.output
+    }
+
+    /// The configuration.
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// One control tick. On a rejected input the controller moves to `Failed`, keeps the last
+    /// safe torque in [`Self::output`] and returns the error.
+    pub fn step(&mut self, input: &Measurement) -> Result<&Output, ControlError> {
+        match self.try_step(input) {
+            Ok(()) => Ok(&self.output),
+            Err(err) => {
+                self.fail(input.t, FailureReason::Input(err.clone()));
+                Err(err)
+            }
+        }
+    }
+
+    fn fail(&mut self, t: f64, reason: FailureReason) {
+        if self.state != TaskState::Failed {
+            self.fail_lambda = self.output.telemetry.lambda_ref.max(0.0);
+            self.hold_position = self.output.telemetry.tip_position;
+            self.enter(TaskState::Failed, t);
+            self.failure = Some(reason);
+        }
+    }
+
+    fn enter(&mut self, state: TaskState, t: f64) {
+        self.state = state;
+        self.state_since = t;
+    }
+
+    fn validate_input(&self, input: &Measurement) -> Result<f64, ControlError> {
+        if !input.t.is_finite() {
+            return Err(ControlError::NonFinite {
+                signal: "t",
+                index: 0,
+                value: input.t,
+            });
+        }
+        let dt = match self.last_t {
+            None => 1e-3,
+            Some(prev) => {
+                let dt = input.t - prev;
+                if !(dt > 0.0 && dt <= self.params.max_dt) {
+                    return Err(ControlError::BadTimeStep {
+                        t: input.t,
+                        previous: prev,
+                        max_step: self.params.max_dt,
+                    });
+                }
+                dt
+            }
+        };
+        self.model.check_joint_limits(&input.q)?;
+        for (index, value) in input.wrench.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(ControlError::NonFinite {
+                    signal: "wrench",
+                    index,
+                    value: *value,
+                });
+            }
+            let limit = if index < 3 {
+                self.params.ft_range_force
+            } else {
+                self.params.ft_range_torque
+            };
+            if value.abs() >= limit {
+                return Err(ControlError::OutOfRange {
+                    signal: "wrench",
+                    index,
+                    value: *value,
+                    limit,
+                });
+            }
+        }
+        Ok(dt)
+    }
+
+    fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
+        let dt = self.validate_input(input)?;
+        let t = input.t;
+        let first_tick = self.last_t.is_none();
+        self.last_t = Some(t);
+
+        let (_, qd) = self.velocity.correct(&input.q, dt);
+        let q = input.q;
+        let model = &self.model;
+        let data = &mut self.data;
+        let jacobian = *tip_jacobian(model, data, &q);
+        let tip_pose = data.base_from_tip;
+        let base_rot_flange = *data.base_from_flange().rotation.matrix();
+        let tip = AttachedPoint::tip(model);
+        let jdot_qd = point_bias_acceleration(model, data, &q, &qd, &tip);
+        let mass = *crba(model, data, &q);
+        let bias = nonlinear_effects(model, data, &q, &qd);
+        let chol = Cholesky::<f64, U6>::new(mass)
+            .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
+        let twist = jacobian * qd;
+        let tip_state = TipState {
+            position: tip_pose.translation.vector,
+            rotation: *tip_pose.rotation.matrix(),
+            velocity: Vector3::new(twist[0], twist[1], twist[2]),
+            angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
+        };
+        let sigma_min = sigma_min_estimate(&jacobian, &mut self.sigma_vector, 2);
+
+        if first_tick {
+            self.hold_position = tip_state.position;
+            self.start_rotation = tip_state.rotation;
+            self.state_since = t;
+        }
+
+        // Force sensing: tare in free space, then the contact estimate.
+        let contact = if self.state == TaskState::Tare {
+            if t - self.state_since >= 0.5 * self.params.tare_s {
+                self.sensing
+                    .add_tare_sample(&input.wrench, &base_rot_flange);
+            }
+            ContactEstimate {
+                force: Vector3::zeros(),
+                normal: -self.approach_dir,
+                normal_rate: Vector3::zeros(),
+                lambda: 0.0,
+                moment_residual: 0.0,
+            }
+        } else {
+            self.sensing
+                .update(&input.wrench, &base_rot_flange, &Vector3::zeros(), dt)
+        };
+
+        self.transitions(t, &tip_state, &contact);
+
+        // Normal-direction quantities for the hybrid law: Mᵀ = J D⁻¹ J_vᵀ n, Φ = n·J_v D⁻¹ J_vᵀ n.
+        let n = contact.normal;
+        let jv_t_n = jacobian.fixed_rows::<3>(0).transpose() * n;
+        let w = chol.solve(&jv_t_n);
+        let m_t = jacobian * w;
+        let phi = jv_t_n.dot(&w).max(1e-9);
+        let (kf, kdn) = self.force_gains(phi);
+
+        let (reference, lambda_ref, force_active) = self.reference(t, dt, &tip_state, &contact);
+        let normal_velocity = n.dot(&tip_state.velocity);
+        let mut lambda_cmd = 0.0;
+        let u = if force_active {
+            // λ_cmd = λ_d + K_f ∫(λ_d − λ) dt with anti-windup — paper (3.19).
+            let limit = self.params.integral_limit * self.params.force;
+            if kf > 0.0 {
+                self.integral = (self.integral + (lambda_ref - contact.lambda) * dt)
+                    .clamp(-limit / kf, limit / kf);
+            }
+            lambda_cmd = lambda_ref + kf * self.integral;
+            hybrid_motion(
+                self.params.normal_law,
+                &self.params.gains,
+                &reference,
+                &tip_state,
+                &n,
+                &contact.normal_rate,
+            ) + hybrid_force(&m_t, phi, lambda_cmd, kdn, normal_velocity)
+        } else {
+            self.integral = 0.0;
+            motion_control(&self.params.gains, &reference, &tip_state)
+        };
+
+        let inner = feedback_linearisation(
+            &jacobian,
+            &mass,
+            &bias,
+            &jdot_qd,
+            &u,
+            sigma_min,
+            self.params.sigma_threshold,
+        );
+        let mut tau = inner.tau;
+
+        // Observer prediction with the torque about to be applied and the measured contact force.
+        let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
+        let qdd_pred = chol.solve(&(tau + contact_torque - bias));
+        self.velocity.predict(&qdd_pred, dt);
+
+        self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);
+        if !tau.iter().all(|v| v.is_finite()) {
+            // Unreachable with validated inputs; never let a NaN reach the motors.
+            tau = self.output.tau;
+        }
+
+        self.output = Output {
+            tau,
+            telemetry: Telemetry {
+                state: self.state,
+                tip_position: tip_state.position,
+                tip_desired: reference.position,
+                lambda_est: contact.lambda,
+                lambda_ref,
+                lambda_cmd,
+                normal_est: n,
+                sigma_min,
+                damped: inner.damped,
+                phi,
+                moment_residual: contact.moment_residual,
+                kf,
+                kdn,
+                stiffness_estimate: self.stiffness.estimate(),
+                qd_est: qd,
+                path_progress: self.output.telemetry.path_progress,
+            },
+        };
+        if let Guidance::KnownPath(path) = &self.guidance {
+            let mut cursor = self.path_cursor;
+            self.output.telemetry.path_progress =
+                path.sample(self.track_elapsed, &mut cursor).arc_length;
+        }
+        Ok(())
+    }
+
+    fn force_gains(&self, phi: f64) -> (f64, f64) {
+        let g = &self.params.gains;
+        match (self.params.gain_schedule, self.stiffness.estimate()) {
+            (true, Some(k)) => scheduled_force_gains(phi, k, 0.0),
+            _ => (g.kf, g.kdn),
+        }
+    }
+
+    /// State transitions of SPEC §3.
+    fn transitions(&mut self, t: f64, tip: &TipState, contact: &ContactEstimate) {
+        let lambda_d = self.params.force;
+        let elapsed = t - self.state_since;
+        match self.state {
+            TaskState::Tare => {
+                if elapsed >= self.params.tare_s {
+                    self.sensing.finish_tare();
+                    self.hold_position = tip.position;
+                    self.enter(TaskState::Approach, t);
+                }
+            }
+            TaskState::Approach | TaskState::Lost => {
+                if self.state == TaskState::Approach {
+                    self.stiffness.add(&tip.position, contact);
+                }
+                if contact.lambda > self.params.contact_fraction * lambda_d {
+                    self.stiffness.finish();
+                    self.ramp_from = contact.lambda;
+                    self.integral = 0.0;
+                    self.hold_position = tip.position;
+                    self.enter(TaskState::Ramp, t);
+                } else if self.state == TaskState::Lost && elapsed > self.params.lost_timeout_s {
+                    self.fail(t, FailureReason::ContactNotRegained { after_s: elapsed });
+                }
+            }
+            TaskState::Ramp | TaskState::Track | TaskState::Done => {
+                if contact.lambda < self.params.lost_fraction * lambda_d {
+                    let since = *self.lost_since.get_or_insert(t);
+                    if t - since > self.params.lost_delay_s {
+                        self.lost_since = None;
+                        self.hold_position = tip.position;
+                        self.enter(TaskState::Lost, t);
+                        return;
+                    }
+                } else {
+                    self.lost_since = None;
+                }
+                if self.state == TaskState::Ramp && elapsed >= self.params.ramp_s {
+                    self.enter(TaskState::Track, t);
+                }
+                if self.state == TaskState::Track {
+                    if let Guidance::KnownPath(path) = &self.guidance {
+                        let mut cursor = self.path_cursor;
+                        let sample = path.sample(self.track_elapsed, &mut cursor);
+                        let end = path.markers()[path.markers().len() - 1];
+                        let close = (tip.position.xy() - end).norm() < self.params.done_tolerance;
+                        let settled =
+                            self.track_elapsed > path.duration() + self.params.done_settle_s;
+                        if sample.finished && (close || settled) {
+                            self.enter(TaskState::Done, t);
+                        }
+                    } else {
+                        self.enter(TaskState::Done, t);
+                    }
+                }
+            }
+            TaskState::Hold | TaskState::Failed => {}
+        }
+    }
+
+    /// The motion reference, the force reference and whether the force loop is active.
+    fn reference(
+        &mut self,
+        t: f64,
+        dt: f64,
+        tip: &TipState,
+        contact: &ContactEstimate,
+    ) -> (MotionReference, f64, bool) {
+        let rotation = self.desired_rotation(&contact.normal);
+        let hold = |position: Vector3<f64>| MotionReference {
+            position,
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+            rotation,
+        };
+        let elapsed = t - self.state_since;
+        let lambda_d = self.params.force;
+        let n = contact.normal;
+        let on_plane = |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy, &tip.position, &n);
+        match self.state {
+            TaskState::Tare => (hold(self.hold_position), 0.0, false),
+            TaskState::Approach => {
+                let mut r = hold(
+                    self.hold_position + self.approach_dir * (self.params.approach_speed * elapsed),
+                );
+                r.velocity = self.approach_dir * self.params.approach_speed;
+                (r, 0.0, false)
+            }
+            TaskState::Lost => {
+                let dir = -n;
+                let mut r = hold(self.hold_position + dir * (self.params.approach_speed * elapsed));
+                r.velocity = dir * self.params.approach_speed;
+                (r, 0.0, false)
+            }
+            TaskState::Ramp => {
+                let x = (elapsed / self.params.ramp_s).clamp(0.0, 1.0);
+                let smooth = x * x * (3.0 - 2.0 * x);
+                let lambda_ref = self.ramp_from + (lambda_d - self.ramp_from) * smooth;
+                let anchor = match &self.guidance {
+                    Guidance::KnownPath(path) => {
+                        let mut cursor = self.path_cursor;
+                        on_plane(path.sample(self.track_elapsed, &mut cursor).position)
+                    }
+                    Guidance::HoldContact => on_plane(self.hold_position.xy()),
+                };
+                (hold(anchor), lambda_ref, true)
+            }
+            TaskState::Track => {
+                let reference = match &self.guidance {
+                    Guidance::KnownPath(path) => {
+                        self.track_elapsed += dt;
+                        let s = path.sample(self.track_elapsed, &mut self.path_cursor);
+                        let mut r = hold(on_plane(s.position));
+                        r.velocity = lift_vector(s.velocity, &n);
+                        r.acceleration = lift_vector(s.acceleration, &n);
+                        r
+                    }
+                    Guidance::HoldContact => hold(on_plane(self.hold_position.xy())),
+                };
+                (self.clamp_error(reference, tip), lambda_d, true)
+            }
+            TaskState::Done => {
+                let anchor = match &self.guidance {
+                    Guidance::KnownPath(path) => {
+                        let m = path.markers();
+                        on_plane(m[m.len() - 1])
+                    }
+                    Guidance::HoldContact => on_plane(self.hold_position.xy()),
+                };
+                (hold(anchor), lambda_d, true)
+            }
+            TaskState::Hold => (hold(on_plane(self.hold_position.xy())), lambda_d, true),
+            TaskState::Failed => {
+                // Ramp the force down over 0.5 s under force control, then hold position.
+                let x = (elapsed / 0.5).clamp(0.0, 1.0);
+                if x < 1.0 && self.fail_lambda > 0.0 {
+                    let lambda_ref = self.fail_lambda * (1.0 - x * x * (3.0 - 2.0 * x));
+                    (hold(on_plane(self.hold_position.xy())), lambda_ref, true)
+                } else {
+                    if self.fail_lambda > 0.0 {
+                        self.fail_lambda = 0.0;
+                        self.hold_position = tip.position;
+                    }
+                    (hold(self.hold_position), 0.0, false)
+                }
+            }
+        }
+    }
+
+    fn clamp_error(&self, mut reference: MotionReference, tip: &TipState) -> MotionReference {
+        let error = reference.position - tip.position;
+        let limit = self.params.max_position_error;
+        if error.norm() > limit {
+            reference.position = tip.position + error * (limit / error.norm());
+        }
+        reference
+    }
+
+    fn desired_rotation(&self, normal: &Vector3<f64>) -> Matrix3<f64> {
+        match self.params.orientation {
+            OrientationMode::Constant => self.start_rotation,
+            OrientationMode::AlignNormal => {
+                // The smallest rotation taking the start tool axis onto −n̂.
+                let axis = self.start_rotation.column(2).into_owned();
+                let target = -normal;
+                match nalgebra::Rotation3::rotation_between(&axis, &target) {
+                    Some(r) => r.matrix() * self.start_rotation,
+                    None => self.start_rotation,
+                }
+            }
+        }
+    }
+
+    fn check_safety(
+        &mut self,
+        t: f64,
+        tau: &mut JointVector,
+        qd: &JointVector,
+        tip: &TipState,
+        lambda: f64,
+    ) {
+        let limits = self.params.safety;
+        let mut reason = None;
+        for i in 0..tau.len() {
+            if tau[i].abs() > limits.torque[i] {
+                reason.get_or_insert(FailureReason::TorqueLimit {
+                    joint: i + 1,
+                    value: tau[i],
+                    limit: limits.torque[i],
+                });
+                tau[i] = tau[i].clamp(-limits.torque[i], limits.torque[i]);
+            }
+            if qd[i].abs() > limits.joint_speed {
+                reason.get_or_insert(FailureReason::JointSpeedLimit {
+                    joint: i + 1,
+                    value: qd[i],
+                    limit: limits.joint_speed,
+                });
+            }
+        }
+        let speed = tip.velocity.norm();
+        if speed > limits.tip_speed {
+            reason.get_or_insert(FailureReason::TipSpeedLimit {
+                value: speed,
+                limit: limits.tip_speed,
+            });
+        }
+        let force_limit = limits.force_factor * self.params.force;
+        if lambda > force_limit {
+            reason.get_or_insert(FailureReason::ForceLimit {
+                value: lambda,
+                limit: force_limit,
+            });
+        }
+        if let Some(reason) = reason {
+            self.fail(t, reason);
+        }
+    }
+}
+
+/// `(x, y)` lifted onto the plane through `p` with normal `n`: `z = p_z − (n_x Δx + n_y Δy)/n_z`.
+fn lift_to_tangent_plane(
+    xy: nalgebra::Vector2<f64>,
+    p: &Vector3<f64>,
+    n: &Vector3<f64>,
+) -> Vector3<f64> {
+    let nz = if n.z.abs() < 1e-3 { 1e-3 } else { n.z };
+    let z = p.z - (n.x * (xy.x - p.x) + n.y * (xy.y - p.y)) / nz;
+    Vector3::new(xy.x, xy.y, z)
+}
+
+/// A horizontal `(v_x, v_y)` lifted into the tangent plane with normal `n`.
+fn lift_vector(v: nalgebra::Vector2<f64>, n: &Vector3<f64>) -> Vector3<f64> {
+    let nz = if n.z.abs() < 1e-3 { 1e-3 } else { n.z };
+    Vector3::new(v.x, v.y, -(n.x * v.x + n.y * v.y) / nz)
+}

@@ -1,0 +1,248 @@
+//! Force sensing (SPEC §3): bias tare, tool-gravity removal, base-frame contact force, the
+//! filtered normal `n̂`, its rate `ṅ`, the contact force magnitude `λ`, and the
+//! point-contact moment check.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+use crate::filter::{LowPass3, SecondOrder3};
+
+/// Parameters of the force-sensing pipeline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceSensingParams {
+    /// Tool mass, kg, and centre of mass in the flange frame, m (known to the controller).
+    pub tool_mass: f64,
+    pub tool_com: Vector3<f64>,
+    /// Tool tip in the flange frame, m.
+    pub tip: Vector3<f64>,
+    /// Gravity in the base frame, m/s².
+    pub gravity: Vector3<f64>,
+    /// Low-pass time constant of the contact force, s (≈ 5 ms).
+    pub force_time_constant: f64,
+    /// Bandwidth of the normal filter, rad/s (20).
+    pub normal_bandwidth: f64,
+    /// Lead `n̂ + (lead)·ṅ` added to the normal; SPEC suggests `2/ω_c`, 0 disables.
+    pub normal_lead: f64,
+    /// A new normal is accepted only while `|f̂_c|` exceeds this, N (0.5).
+    pub normal_min_force: f64,
+}
+
+/// The processed contact force of one tick, base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactEstimate {
+    /// Filtered contact force on the tool `f̂_c`, N.
+    pub force: Vector3<f64>,
+    /// Filtered unit normal `n̂` (outward, towards the robot).
+    pub normal: Vector3<f64>,
+    /// Its rate `ṅ`, 1/s (perpendicular to `n̂`).
+    pub normal_rate: Vector3<f64>,
+    /// `λ = n̂·f̂_c`, N.
+    pub lambda: f64,
+    /// `|m − t_tip × f|`: the moment not explained by a point contact at the tip, N·m.
+    pub moment_residual: f64,
+}
+
+/// The force-sensing state: the tared bias and the filters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceSensing {
+    params: ForceSensingParams,
+    bias: Option<Vector6<f64>>,
+    tare_sum: Vector6<f64>,
+    tare_count: u32,
+    force_filter: LowPass3,
+    normal_filter: SecondOrder3,
+    normal_accepted: bool,
+    last_raw_normal: Vector3<f64>,
+}
+
+impl ForceSensing {
+    /// A pipeline with `initial_normal` as the normal guess before contact (e.g. `−approach`).
+    pub fn new(params: ForceSensingParams, initial_normal: Vector3<f64>) -> Self {
+        Self {
+            params,
+            bias: None,
+            tare_sum: Vector6::zeros(),
+            tare_count: 0,
+            force_filter: LowPass3::new(params.force_time_constant),
+            normal_filter: SecondOrder3::new(params.normal_bandwidth, initial_normal),
+            normal_accepted: false,
+            last_raw_normal: initial_normal,
+        }
+    }
+
+    /// The tool's gravity wrench at the sensor in the flange frame: `(Rᵀ m g; c × Rᵀ m g)`.
+    fn tool_gravity_in_flange(&self, base_rot_flange: &Matrix3<f64>) -> Vector6<f64> {
+        let weight = base_rot_flange.transpose() * (self.params.gravity * self.params.tool_mass);
+        let moment = self.params.tool_com.cross(&weight);
+        Vector6::new(weight.x, weight.y, weight.z, moment.x, moment.y, moment.z)
+    }
+
+    /// Accumulates one free-space sample for the tare `b̂ = reading − m g(q_tare)` (SPEC §3:
+    /// the weight at the tare pose is removed so that it is not subtracted twice later).
+    pub fn add_tare_sample(&mut self, reading: &Vector6<f64>, base_rot_flange: &Matrix3<f64>) {
+        self.tare_sum += reading - self.tool_gravity_in_flange(base_rot_flange);
+        self.tare_count += 1;
+    }
+
+    /// Fixes the bias from the samples taken so far; returns it (None without samples).
+    pub fn finish_tare(&mut self) -> Option<Vector6<f64>> {
+        if self.tare_count == 0 {
+            return None;
+        }
+        self.bias = Some(self.tare_sum / f64::from(self.tare_count));
+        self.bias
+    }
+
+    /// The tared bias, once known.
+    pub fn bias(&self) -> Option<&Vector6<f64>> {
+        self.bias.as_ref()
+    }
+
+    /// Restarts the normal filter at `normal` (used at first contact).
+    pub fn reset_normal(&mut self, normal: Vector3<f64>) {
+        self.normal_filter.reset(normal);
+        self.last_raw_normal = normal;
+    }
+
+    /// Whether a normal has been measured since the start (|f̂| above the acceptance level).
+    pub fn normal_measured(&self) -> bool {
+        self.normal_accepted
+    }
+
+    /// Processes one reading: `f̂_c = R(reading − b̂) − m g_B` (the inertial term `m·a` of the
+    /// tool is passed in `tool_inertial_base`, base frame, and added back), filtered; the
+    /// normal and its rate; `λ = n̂·f̂_c`; the moment residual. SPEC §3.
+    pub fn update(
+        &mut self,
+        reading: &Vector6<f64>,
+        base_rot_flange: &Matrix3<f64>,
+        tool_inertial_base: &Vector3<f64>,
+        dt: f64,
+    ) -> ContactEstimate {
+        let bias = self.bias.unwrap_or_else(Vector6::zeros);
+        let corrected = reading - bias;
+        let p = &self.params;
+        let weight_base = p.gravity * p.tool_mass;
+        let sensor_force = base_rot_flange * Vector3::new(corrected[0], corrected[1], corrected[2]);
+        let raw_force = sensor_force - weight_base + tool_inertial_base;
+        // Moment about the flange origin, base frame: m = c × (m g − m a) + t_tip × f_c.
+        let sensor_moment =
+            base_rot_flange * Vector3::new(corrected[3], corrected[4], corrected[5]);
+        let com_base = base_rot_flange * p.tool_com;
+        let tip_base = base_rot_flange * p.tip;
+        let explained =
+            com_base.cross(&(weight_base - tool_inertial_base)) + tip_base.cross(&raw_force);
+        let moment_residual = (sensor_moment - explained).norm();
+
+        let force = self.force_filter.update(&raw_force, dt);
+        let magnitude = force.norm();
+        if magnitude > p.normal_min_force {
+            let raw = force / magnitude;
+            if !self.normal_accepted {
+                self.normal_accepted = true;
+                self.normal_filter.reset(raw);
+            }
+            self.last_raw_normal = raw;
+        }
+        self.normal_filter.update(&self.last_raw_normal, dt);
+        let filtered = self.normal_filter.value();
+        let rate = self.normal_filter.rate();
+        let led = filtered + rate * p.normal_lead;
+        let normal = led.try_normalize(1e-9).unwrap_or(self.last_raw_normal);
+        let normal_rate = rate - normal * normal.dot(&rate);
+        ContactEstimate {
+            force,
+            normal,
+            normal_rate,
+            lambda: normal.dot(&force),
+            moment_residual,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> ForceSensingParams {
+        ForceSensingParams {
+            tool_mass: 0.2,
+            tool_com: Vector3::new(0.0, 0.0, 0.07),
+            tip: Vector3::new(0.0, 0.0, 0.15),
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            force_time_constant: 0.0,
+            normal_bandwidth: 20.0,
+            normal_lead: 0.0,
+            normal_min_force: 0.5,
+        }
+    }
+
+    /// The sensor reading of SPEC §1 for a tool at rest: `Rᵀ(m g + f_c)` and its moment.
+    fn reading(rot: &Matrix3<f64>, contact: &Vector3<f64>, bias: &Vector6<f64>) -> Vector6<f64> {
+        let p = params();
+        let weight = p.gravity * p.tool_mass;
+        let f = rot.transpose() * (weight + contact);
+        let m = p.tool_com.cross(&(rot.transpose() * weight))
+            + p.tip.cross(&(rot.transpose() * contact));
+        Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z) + bias
+    }
+
+    #[test]
+    fn tare_then_contact_recovers_the_contact_force_without_removing_weight_twice() {
+        let tool_down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let bias = Vector6::new(0.5, -0.5, 0.5, 0.02, -0.02, 0.02);
+        let mut fs = ForceSensing::new(params(), Vector3::z());
+        fs.add_tare_sample(&reading(&tool_down, &Vector3::zeros(), &bias), &tool_down);
+        let b = fs.finish_tare().unwrap();
+        assert!((b - bias).norm() < 1e-12, "{b}");
+        // Tilted tool, contact along a tilted normal.
+        let tilted = nalgebra::Rotation3::from_euler_angles(0.2, -0.1, 0.3).matrix() * tool_down;
+        let n = Vector3::new(0.3, -0.2, 1.0).normalize();
+        let contact = n * 2.942;
+        let est = fs.update(
+            &reading(&tilted, &contact, &bias),
+            &tilted,
+            &Vector3::zeros(),
+            0.001,
+        );
+        assert!((est.force - contact).norm() < 1e-12);
+        assert!((est.lambda - 2.942).abs() < 1e-9);
+        assert!((est.normal - n).norm() < 1e-9);
+        assert!(est.moment_residual < 1e-12, "{}", est.moment_residual);
+    }
+
+    #[test]
+    fn a_contact_away_from_the_tip_shows_in_the_moment_residual() {
+        let rot = Matrix3::identity();
+        let mut fs = ForceSensing::new(params(), Vector3::z());
+        fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+        fs.finish_tare();
+        let mut r = reading(&rot, &Vector3::new(0.0, 0.0, 3.0), &Vector6::zeros());
+        r[3] += 0.1; // the force acts 33 mm off the tip
+        let est = fs.update(&r, &rot, &Vector3::zeros(), 0.001);
+        assert!((est.moment_residual - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn small_forces_hold_the_last_normal() {
+        let rot = Matrix3::identity();
+        let mut fs = ForceSensing::new(params(), Vector3::z());
+        fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+        fs.finish_tare();
+        let n = Vector3::new(0.0, 0.6, 0.8);
+        for _ in 0..500 {
+            fs.update(
+                &reading(&rot, &(n * 2.0), &Vector6::zeros()),
+                &rot,
+                &Vector3::zeros(),
+                0.001,
+            );
+        }
+        let est = fs.update(
+            &reading(&rot, &(Vector3::x() * 0.2), &Vector6::zeros()),
+            &rot,
+            &Vector3::zeros(),
+            0.001,
+        );
+        assert!((est.normal - n).norm() < 1e-3, "{}", est.normal);
+    }
+}

@@ -1,0 +1,366 @@
+//! The control laws: the hybrid force/position law (S.2)/(S.3), its paper `W`-matrix variant
+//! (3.24)/(3.29), pure motion control, force-loop gain scheduling, and the inner feedback
+//! linearisation (S.1).
+
+use nalgebra::{Cholesky, Matrix3, Matrix6, Vector3, Vector6, U6};
+use visforce_model::JointVector;
+
+/// Which motion part of the hybrid law is used on the surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NormalLaw {
+    /// `P_n(a_d + K_v(v_d − v) + K_p(p_d − p)) − n(ṅ·v)` — SPEC (S.3), the default.
+    Projected,
+    /// The paper's `W[ẍ_d + K_v(ẋ_d − ẋ) + K_p(x_d − x)] + Ẇẋ` in (x, y) coordinates with the
+    /// surface slaved through `z_x = −n_x/n_z, z_y = −n_y/n_z` — paper (3.24), (3.29).
+    PaperW,
+}
+
+/// Gains of the motion loops and of the force loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    pub kp: f64,
+    pub kv: f64,
+    pub kpo: f64,
+    pub kvo: f64,
+    pub kf: f64,
+    pub kdn: f64,
+}
+
+impl Default for Gains {
+    /// SPEC §3 starting gains.
+    fn default() -> Self {
+        Self {
+            kp: 100.0,
+            kv: 20.0,
+            kpo: 100.0,
+            kvo: 20.0,
+            kf: 10.0,
+            kdn: 15.0,
+        }
+    }
+}
+
+/// The desired motion of the tip: position, velocity, acceleration (base frame) and the
+/// desired orientation (angular velocity and acceleration references are zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionReference {
+    pub position: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+    pub acceleration: Vector3<f64>,
+    pub rotation: Matrix3<f64>,
+}
+
+/// The tip's measured state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TipState {
+    pub position: Vector3<f64>,
+    pub rotation: Matrix3<f64>,
+    pub velocity: Vector3<f64>,
+    pub angular_velocity: Vector3<f64>,
+}
+
+/// `e_o = log(R_d R_tᵀ)^∨`, the orientation error as a rotation vector (SPEC §2).
+pub fn orientation_error(desired: &Matrix3<f64>, actual: &Matrix3<f64>) -> Vector3<f64> {
+    nalgebra::Rotation3::from_matrix_unchecked(desired * actual.transpose()).scaled_axis()
+}
+
+fn join(linear: &Vector3<f64>, angular: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(
+        linear.x, linear.y, linear.z, angular.x, angular.y, angular.z,
+    )
+}
+
+/// Orientation part of (S.3): `α_d + K_vo(ω_d − ω) + K_po e_o` with `ω_d = α_d = 0`.
+fn orientation_accel(gains: &Gains, reference: &MotionReference, tip: &TipState) -> Vector3<f64> {
+    orientation_error(&reference.rotation, &tip.rotation) * gains.kpo
+        - tip.angular_velocity * gains.kvo
+}
+
+/// Free-space motion control: `u = (a_d + K_v(v_d − v) + K_p(p_d − p); orientation)`.
+pub fn motion_control(gains: &Gains, reference: &MotionReference, tip: &TipState) -> Vector6<f64> {
+    let linear = reference.acceleration
+        + (reference.velocity - tip.velocity) * gains.kv
+        + (reference.position - tip.position) * gains.kp;
+    join(&linear, &orientation_accel(gains, reference, tip))
+}
+
+/// Motion part `u_m` of the hybrid law on a surface with normal `n` and normal rate `ṅ`:
+/// SPEC (S.3) (`Projected`) or the paper's (3.24)/(3.29) (`PaperW`).
+pub fn hybrid_motion(
+    law: NormalLaw,
+    gains: &Gains,
+    reference: &MotionReference,
+    tip: &TipState,
+    normal: &Vector3<f64>,
+    normal_rate: &Vector3<f64>,
+) -> Vector6<f64> {
+    let a = reference.acceleration
+        + (reference.velocity - tip.velocity) * gains.kv
+        + (reference.position - tip.position) * gains.kp;
+    let linear = match law {
+        NormalLaw::Projected => {
+            // P_n a − n (ṅ·v)  — SPEC (S.3).
+            a - normal * normal.dot(&a) - normal * normal_rate.dot(&tip.velocity)
+        }
+        NormalLaw::PaperW => {
+            // W a_xy + Ẇ v_xy with W = [1 0; 0 1; z_x z_y], z_x = −n_x/n_z — paper (3.24).
+            let nz = if normal.z.abs() < 1e-3 {
+                1e-3_f64.copysign(normal.z)
+            } else {
+                normal.z
+            };
+            let (zx, zy) = (-normal.x / nz, -normal.y / nz);
+            let zx_dot = -(normal_rate.x * nz - normal.x * normal_rate.z) / (nz * nz);
+            let zy_dot = -(normal_rate.y * nz - normal.y * normal_rate.z) / (nz * nz);
+            Vector3::new(
+                a.x,
+                a.y,
+                zx * a.x + zy * a.y + zx_dot * tip.velocity.x + zy_dot * tip.velocity.y,
+            )
+        }
+    };
+    join(&linear, &orientation_accel(gains, reference, tip))
+}
+
+/// Force part of the hybrid law, SPEC (S.2): `u_f = −Mᵀ Φ⁻¹ (Φ λ_cmd + K_dn G ξ)`, with
+/// `Mᵀ = Λ⁻¹Gᵀ` (`m_t`, 6-vector) and `Φ = GΛ⁻¹Gᵀ`.
+pub fn hybrid_force(
+    m_t: &Vector6<f64>,
+    phi: f64,
+    lambda_cmd: f64,
+    kdn: f64,
+    normal_velocity: f64,
+) -> Vector6<f64> {
+    -m_t * ((phi * lambda_cmd + kdn * normal_velocity) / phi)
+}
+
+/// Force-loop gains by pole placement for the loop `s³ + (K_dn + Φb)s² + Φ(k + bK_f)s + ΦkK_f`
+/// (SPEC §3): a real pole at `−ω` and a pair at `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.7`. Returns
+/// `(K_f, K_dn)`, clamped to `[0.5, 60] s⁻¹` and `[2, 250] s⁻¹`.
+pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64) -> (f64, f64) {
+    const ZETA: f64 = 0.7;
+    // Match the s¹ and s⁰ coefficients: ω²(1 + 2ζ) = Φ(k + bK_f), ω³ = ΦkK_f.
+    let phik = phi * stiffness;
+    let mut omega = (phik / (1.0 + 2.0 * ZETA)).sqrt();
+    for _ in 0..20 {
+        let kf = omega.powi(3) / phik;
+        omega = (phi * (stiffness + damping * kf) / (1.0 + 2.0 * ZETA)).sqrt();
+    }
+    let kf = omega.powi(3) / phik;
+    let kdn = (1.0 + 2.0 * ZETA) * omega - phi * damping;
+    (kf.clamp(0.5, 60.0), kdn.clamp(2.0, 250.0))
+}
+
+/// Result of the inner loop (S.1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InnerLoop {
+    pub tau: JointVector,
+    /// `y = J⁻¹(u − J̇q̇)`, the commanded joint acceleration.
+    pub joint_accel: JointVector,
+    /// Whether damped least squares replaced the LU solve.
+    pub damped: bool,
+}
+
+/// `τ = c + p + D J⁻¹(u − J̇q̇)` — paper (3.10), SPEC (S.1). `J y = u − J̇q̇` is solved by LU;
+/// below `σ_min(J) < sigma_threshold` by damped least squares
+/// `y = Jᵀ(JJᵀ + μ²1)⁻¹(u − J̇q̇)` with `μ² = σ_th² − σ_min²`.
+pub fn feedback_linearisation(
+    jacobian: &Matrix6<f64>,
+    mass_matrix: &Matrix6<f64>,
+    bias: &JointVector,
+    jdot_qd: &Vector6<f64>,
+    u: &Vector6<f64>,
+    sigma_min: f64,
+    sigma_threshold: f64,
+) -> InnerLoop {
+    let rhs = u - jdot_qd;
+    let lu_solution = if sigma_min >= sigma_threshold {
+        jacobian.lu().solve(&rhs)
+    } else {
+        None
+    };
+    let (joint_accel, damped) = match lu_solution {
+        Some(y) => (y, false),
+        None => {
+            let mu2 = (sigma_threshold * sigma_threshold - sigma_min * sigma_min).max(1e-8);
+            let jjt = jacobian * jacobian.transpose() + Matrix6::identity() * mu2;
+            let y = Cholesky::<f64, U6>::new(jjt)
+                .map(|c| jacobian.transpose() * c.solve(&rhs))
+                .unwrap_or_else(JointVector::zeros);
+            (y, true)
+        }
+    };
+    InnerLoop {
+        tau: bias + mass_matrix * joint_accel,
+        joint_accel,
+        damped,
+    }
+}
+
+/// Smallest singular value of `J` by inverse iteration on `JᵀJ`, warm-started from `vector`
+/// (updated in place; a few iterations per tick suffice as `J` changes slowly). Returns 0 for
+/// a singular `J`.
+pub fn sigma_min_estimate(
+    jacobian: &Matrix6<f64>,
+    vector: &mut Vector6<f64>,
+    iterations: usize,
+) -> f64 {
+    let jtj = jacobian.transpose() * jacobian;
+    let Some(chol) = Cholesky::<f64, U6>::new(jtj) else {
+        return 0.0;
+    };
+    if vector.norm_squared() < 1e-24 || !vector.iter().all(|v| v.is_finite()) {
+        *vector = Vector6::repeat(1.0 / 6f64.sqrt());
+    }
+    for _ in 0..iterations {
+        let next = chol.solve(vector);
+        let norm = next.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            return 0.0;
+        }
+        *vector = next / norm;
+    }
+    // Rayleigh quotient of JᵀJ at the converged vector: σ_min² = xᵀJᵀJx.
+    (jacobian * *vector).norm()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tip_on_plane() -> (MotionReference, TipState) {
+        let reference = MotionReference {
+            position: Vector3::new(0.61, 0.02, 0.2),
+            velocity: Vector3::new(0.01, 0.005, 0.0),
+            acceleration: Vector3::new(0.02, -0.01, 0.0),
+            rotation: Matrix3::identity(),
+        };
+        let tip = TipState {
+            position: Vector3::new(0.6, 0.01, 0.2),
+            rotation: nalgebra::Rotation3::from_euler_angles(0.01, 0.0, 0.02).into_inner(),
+            velocity: Vector3::new(0.008, 0.004, 0.0),
+            angular_velocity: Vector3::new(0.0, 0.01, 0.0),
+        };
+        (reference, tip)
+    }
+
+    #[test]
+    fn projected_and_paper_w_agree_on_the_constraint_of_a_plane() {
+        // Reference and velocity in the tangent plane of a tilted plane, ṅ = 0.
+        let n = Vector3::new(0.2, -0.3, 1.0).normalize();
+        let project = |v: Vector3<f64>| v - n * n.dot(&v);
+        let (mut reference, mut tip) = tip_on_plane();
+        reference.velocity = project(reference.velocity);
+        reference.acceleration = project(reference.acceleration);
+        reference.position = tip.position + project(reference.position - tip.position);
+        tip.velocity = project(tip.velocity);
+        let gains = Gains::default();
+        let a = hybrid_motion(
+            NormalLaw::Projected,
+            &gains,
+            &reference,
+            &tip,
+            &n,
+            &Vector3::zeros(),
+        );
+        let b = hybrid_motion(
+            NormalLaw::PaperW,
+            &gains,
+            &reference,
+            &tip,
+            &n,
+            &Vector3::zeros(),
+        );
+        assert!((a - b).norm() < 1e-12, "{a} vs {b}");
+    }
+
+    #[test]
+    fn both_laws_give_the_curvature_term_along_the_normal() {
+        // G u_m = −ṅ·v for either law when n·v = 0 (the paper's Ẇẋ term).
+        let n = Vector3::new(0.1, 0.25, 1.0).normalize();
+        let n_dot = Vector3::new(0.3, -0.1, 0.0);
+        let n_dot = n_dot - n * n.dot(&n_dot);
+        let (mut reference, mut tip) = tip_on_plane();
+        tip.velocity -= n * n.dot(&tip.velocity);
+        reference.velocity -= n * n.dot(&reference.velocity);
+        reference.acceleration -= n * n.dot(&reference.acceleration);
+        reference.position = tip.position;
+        let gains = Gains::default();
+        for law in [NormalLaw::Projected, NormalLaw::PaperW] {
+            let u = hybrid_motion(law, &gains, &reference, &tip, &n, &n_dot);
+            let normal_part = n.dot(&Vector3::new(u[0], u[1], u[2]));
+            assert!(
+                (normal_part + n_dot.dot(&tip.velocity)).abs() < 1e-12,
+                "{law:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn force_part_sets_the_normal_acceleration_to_minus_phi_lambda_minus_damping() {
+        // G u_f = −Φ λ_cmd − K_dn G ξ, since G Mᵀ = Φ.
+        let n = Vector3::new(0.0, 0.3, 1.0).normalize();
+        let lambda_inv = Matrix6::from_fn(|i, j| if i == j { 0.2 } else { 0.01 * (i + j) as f64 });
+        let g = Vector6::new(n.x, n.y, n.z, 0.0, 0.0, 0.0);
+        let m_t = lambda_inv * g;
+        let phi = g.dot(&m_t);
+        let u = hybrid_force(&m_t, phi, 2.942, 15.0, -0.001);
+        assert!((g.dot(&u) - (-phi * 2.942 + 15.0 * 0.001)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn scheduled_gains_place_a_well_damped_loop() {
+        for (phi, k, b) in [
+            (0.05, 5e3, 30.0),
+            (0.28, 5e3, 30.0),
+            (0.05, 5e4, 100.0),
+            (0.28, 5e4, 100.0),
+            (0.1, 1e3, 0.0),
+        ] {
+            let (kf, kdn) = scheduled_force_gains(phi, k, b);
+            // Routh–Hurwitz of s³ + a2 s² + a1 s + a0 and the target damping of the pair.
+            let (a2, a1, a0) = (kdn + phi * b, phi * (k + b * kf), phi * k * kf);
+            assert!(
+                a2 > 0.0 && a1 > 0.0 && a0 > 0.0 && a2 * a1 > a0,
+                "unstable at {phi} {k}"
+            );
+            // With the real pole at −ω, the quadratic factor is s² + (a2 − ω)s + a0/ω.
+            let omega = a0.cbrt();
+            let zeta = (a2 - omega) / (2.0 * (a0 / omega).sqrt());
+            assert!(zeta > 0.5, "ζ = {zeta} at Φ = {phi}, k = {k}");
+        }
+    }
+
+    #[test]
+    fn inner_loop_realises_the_commanded_task_acceleration() {
+        let j = Matrix6::from_fn(|i, k| {
+            if i == k {
+                1.0 + 0.1 * i as f64
+            } else {
+                0.05 * (i as f64 - k as f64)
+            }
+        });
+        let d = Matrix6::identity() * 2.0;
+        let bias = JointVector::repeat(0.3);
+        let jdot = Vector6::repeat(0.01);
+        let u = Vector6::new(0.1, -0.2, 0.3, 0.0, 0.1, -0.1);
+        let out = feedback_linearisation(&j, &d, &bias, &jdot, &u, 1.0, 0.03);
+        assert!(!out.damped);
+        assert!((j * out.joint_accel + jdot - u).norm() < 1e-12);
+        assert!((out.tau - (bias + d * out.joint_accel)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn sigma_min_estimate_matches_the_svd() {
+        let j = Matrix6::from_fn(|i, k| {
+            ((i * 7 + k * 3) % 5) as f64 * 0.1 + if i == k { 0.5 } else { 0.0 }
+        });
+        let svd = j.svd(false, false).singular_values.min();
+        let mut v = Vector6::zeros();
+        let mut est = 0.0;
+        for _ in 0..20 {
+            est = sigma_min_estimate(&j, &mut v, 3);
+        }
+        assert!((est - svd).abs() < 1e-9 * (1.0 + svd), "{est} vs {svd}");
+    }
+}
