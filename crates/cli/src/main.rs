@@ -5,6 +5,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod model_cmd;
+#[allow(dead_code)]
+mod plot;
 
 /// Sensor-fusion hybrid position/force control of a PUMA 560 (Xiao, Ghosh, Xi, Tarn 2000).
 #[derive(Debug, Parser)]

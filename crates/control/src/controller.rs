@@ -166,8 +166,8 @@ impl Default for SafetyLimits {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerParams {
     pub gains: Gains,
-    /// Schedule `K_f`, `K_dn` by pole placement from Φ and the stiffness estimated during the
-    /// approach (falls back to `gains` until a stiffness is known).
+    /// Schedule `K_f`, `K_dn` by pole placement from Φ and the stiffness estimated over the
+    /// first force ramp (the fixed `gains` apply until then).
     pub gain_schedule: bool,
     /// Desired contact force λ_d, N.
     pub force: f64,
@@ -213,7 +213,7 @@ impl ControllerParams {
     pub fn new(force: f64, tool_mass: f64, tool_com: Vector3<f64>, tip: Vector3<f64>) -> Self {
         Self {
             gains: Gains::default(),
-            gain_schedule: false,
+            gain_schedule: true,
             force,
             approach_dir: -Vector3::z(),
             approach_speed: 0.002,
@@ -225,7 +225,7 @@ impl ControllerParams {
             tare_s: 0.3,
             normal_law: NormalLaw::Projected,
             orientation: OrientationMode::Constant,
-            velocity_method: VelocityMethod::Observer,
+            velocity_method: VelocityMethod::FilteredDifference,
             velocity_bandwidth: 100.0,
             sigma_threshold: 0.03,
             integral_limit: 1.0,
@@ -328,7 +328,7 @@ pub struct Telemetry {
     /// Force-loop gains in use.
     pub kf: f64,
     pub kdn: f64,
-    /// Surface stiffness estimated during the approach, N/m.
+    /// Surface stiffness estimated over the force ramp, N/m.
     pub stiffness_estimate: Option<f64>,
     pub qd_est: JointVector,
     /// Arc length covered along the known path, m.
@@ -382,7 +382,7 @@ impl Controller {
         Ok(Self {
             sensing: ForceSensing::new(params.sensing, -approach_dir),
             velocity: VelocityEstimator::new(params.velocity_method, params.velocity_bandwidth),
-            stiffness: StiffnessEstimator::new(approach_dir),
+            stiffness: StiffnessEstimator::new(),
             model,
             data,
             approach_dir,
@@ -677,11 +677,7 @@ impl Controller {
                 }
             }
             TaskState::Approach | TaskState::Lost => {
-                if self.state == TaskState::Approach {
-                    self.stiffness.add(&tip.position, contact);
-                }
                 if contact.lambda > self.params.contact_fraction * lambda_d {
-                    self.stiffness.finish();
                     self.ramp_from = contact.lambda;
                     self.integral = 0.0;
                     self.hold_position = tip.position;
@@ -702,8 +698,12 @@ impl Controller {
                 } else {
                     self.lost_since = None;
                 }
-                if self.state == TaskState::Ramp && elapsed >= self.params.ramp_s {
-                    self.enter(TaskState::Track, t);
+                if self.state == TaskState::Ramp {
+                    self.stiffness.add(&tip.position, contact);
+                    if elapsed >= self.params.ramp_s {
+                        self.stiffness.finish();
+                        self.enter(TaskState::Track, t);
+                    }
                 }
                 if self.state == TaskState::Track {
                     if let Guidance::KnownPath(path) = &self.guidance {
@@ -743,7 +743,17 @@ impl Controller {
         let elapsed = t - self.state_since;
         let lambda_d = self.params.force;
         let n = contact.normal;
-        let on_plane = |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy, &tip.position, &n);
+        // The tip sits δ inside a compliant surface; aim it so that its projection along the
+        // normal onto the undeformed surface — where the path is drawn — lies on the path:
+        // shift the target by −n_xy·δ̂ with δ̂ = λ̂/k̂ from the approach's stiffness estimate.
+        let depth = self
+            .stiffness
+            .estimate()
+            .map_or(0.0, |k| (contact.lambda / k).clamp(0.0, 0.01));
+        let shift = nalgebra::Vector2::new(n.x, n.y) * depth;
+        let on_plane =
+            |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy - shift, &tip.position, &n);
+        let here = |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy, &tip.position, &n);
         match self.state {
             TaskState::Tare => (hold(self.hold_position), 0.0, false),
             TaskState::Approach => {
@@ -768,7 +778,7 @@ impl Controller {
                         let mut cursor = self.path_cursor;
                         on_plane(path.sample(self.track_elapsed, &mut cursor).position)
                     }
-                    Guidance::HoldContact => on_plane(self.hold_position.xy()),
+                    Guidance::HoldContact => here(self.hold_position.xy()),
                 };
                 (hold(anchor), lambda_ref, true)
             }
@@ -782,7 +792,7 @@ impl Controller {
                         r.acceleration = lift_vector(s.acceleration, &n);
                         r
                     }
-                    Guidance::HoldContact => hold(on_plane(self.hold_position.xy())),
+                    Guidance::HoldContact => hold(here(self.hold_position.xy())),
                 };
                 (self.clamp_error(reference, tip), lambda_d, true)
             }
@@ -792,17 +802,17 @@ impl Controller {
                         let m = path.markers();
                         on_plane(m[m.len() - 1])
                     }
-                    Guidance::HoldContact => on_plane(self.hold_position.xy()),
+                    Guidance::HoldContact => here(self.hold_position.xy()),
                 };
                 (hold(anchor), lambda_d, true)
             }
-            TaskState::Hold => (hold(on_plane(self.hold_position.xy())), lambda_d, true),
+            TaskState::Hold => (hold(here(self.hold_position.xy())), lambda_d, true),
             TaskState::Failed => {
                 // Ramp the force down over 0.5 s under force control, then hold position.
                 let x = (elapsed / 0.5).clamp(0.0, 1.0);
                 if x < 1.0 && self.fail_lambda > 0.0 {
                     let lambda_ref = self.fail_lambda * (1.0 - x * x * (3.0 - 2.0 * x));
-                    (hold(on_plane(self.hold_position.xy())), lambda_ref, true)
+                    (hold(here(self.hold_position.xy())), lambda_ref, true)
                 } else {
                     if self.fail_lambda > 0.0 {
                         self.fail_lambda = 0.0;

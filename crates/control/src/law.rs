@@ -135,10 +135,12 @@ pub fn hybrid_force(
 }
 
 /// Force-loop gains by pole placement for the loop `s³ + (K_dn + Φb)s² + Φ(k + bK_f)s + ΦkK_f`
-/// (SPEC §3): a real pole at `−ω` and a pair at `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.7`. Returns
-/// `(K_f, K_dn)`, clamped to `[0.5, 60] s⁻¹` and `[2, 250] s⁻¹`.
+/// (SPEC §3): a real pole at `−ω` and a pair at `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.55`. Returns
+/// `(K_f, K_dn)`, clamped to `[0.5, 60] s⁻¹` and `[2, 80] s⁻¹` (the cap bounds the encoder
+/// noise fed through the normal damping on stiff surfaces, where ζ then drops below 0.55 but the
+/// loop stays stable).
 pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64) -> (f64, f64) {
-    const ZETA: f64 = 0.7;
+    const ZETA: f64 = 0.55;
     // Match the s¹ and s⁰ coefficients: ω²(1 + 2ζ) = Φ(k + bK_f), ω³ = ΦkK_f.
     let phik = phi * stiffness;
     let mut omega = (phik / (1.0 + 2.0 * ZETA)).sqrt();
@@ -148,7 +150,7 @@ pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64) -> (f64, f6
     }
     let kf = omega.powi(3) / phik;
     let kdn = (1.0 + 2.0 * ZETA) * omega - phi * damping;
-    (kf.clamp(0.5, 60.0), kdn.clamp(2.0, 250.0))
+    (kf.clamp(0.5, 60.0), kdn.clamp(2.0, 80.0))
 }
 
 /// Result of the inner loop (S.1).
@@ -310,24 +312,31 @@ mod tests {
 
     #[test]
     fn scheduled_gains_place_a_well_damped_loop() {
-        for (phi, k, b) in [
-            (0.05, 5e3, 30.0),
-            (0.28, 5e3, 30.0),
-            (0.05, 5e4, 100.0),
-            (0.28, 5e4, 100.0),
-            (0.1, 1e3, 0.0),
+        // (Φ, k, b, whether K_dn stays below its cap).
+        for (phi, k, b, free) in [
+            (0.05, 5e3, 30.0, true),
+            (0.28, 5e3, 30.0, true),
+            (0.05, 5e4, 100.0, true),
+            (0.1, 1e3, 0.0, true),
+            (0.28, 5e4, 100.0, false),
+            (0.28, 1e5, 100.0, false),
         ] {
             let (kf, kdn) = scheduled_force_gains(phi, k, b);
-            // Routh–Hurwitz of s³ + a2 s² + a1 s + a0 and the target damping of the pair.
+            // Routh–Hurwitz of s³ + a2 s² + a1 s + a0.
             let (a2, a1, a0) = (kdn + phi * b, phi * (k + b * kf), phi * k * kf);
             assert!(
                 a2 > 0.0 && a1 > 0.0 && a0 > 0.0 && a2 * a1 > a0,
                 "unstable at {phi} {k}"
             );
-            // With the real pole at −ω, the quadratic factor is s² + (a2 − ω)s + a0/ω.
-            let omega = a0.cbrt();
-            let zeta = (a2 - omega) / (2.0 * (a0 / omega).sqrt());
-            assert!(zeta > 0.5, "ζ = {zeta} at Φ = {phi}, k = {k}");
+            if free {
+                // With the real pole at −ω, the quadratic factor is s² + (a2 − ω)s + a0/ω.
+                let omega = a0.cbrt();
+                let zeta = (a2 - omega) / (2.0 * (a0 / omega).sqrt());
+                assert!(
+                    (zeta - 0.55).abs() < 0.02,
+                    "ζ = {zeta} at Φ = {phi}, k = {k}"
+                );
+            }
         }
     }
 

@@ -1,2 +1,21 @@
-//! The workcell simulator: plant, contact, sensors, camera renderer, scenarios, runner.
-//! Built in the simulator/controller issue.
+//! The workcell simulator (SPEC §1): the PUMA 560 plant with compliant frictionless contact on
+//! a plane, cylinder or bump, quantised encoders, a biased noisy F/T sensor, scenarios read
+//! from TOML, and a runner that ticks plant, sensors and controller and reports ground-truth
+//! metrics (SPEC §6).
+
+pub mod contact;
+mod error;
+pub mod ik;
+pub mod metrics;
+pub mod noise;
+pub mod plant;
+pub mod record;
+pub mod runner;
+pub mod scenario;
+pub mod sensors;
+pub mod surface;
+
+pub use error::SimError;
+pub use record::{NullSink, Record, Sink, Summary, VecSink};
+pub use runner::Simulation;
+pub use scenario::Scenario;

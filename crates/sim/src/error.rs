@@ -1,0 +1,53 @@
+//! Errors of building or running a simulation.
+
+use thiserror::Error;
+use visforce_control::ControlError;
+
+use crate::scenario::ScenarioError;
+
+/// Why a simulation could not be built (bad input: nothing is written) or did not finish.
+#[derive(Debug, Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A marker is not above the surface (the vertical through it misses the surface).
+    #[error("task.markers[{index}] = ({x}, {y}): not above the surface")]
+    MarkerOffSurface { index: usize, x: f64, y: f64 },
+    /// A marker cannot be reached with the tool pointing down inside the joint limits.
+    #[error("task.markers[{index}] = ({x}, {y}, z = {z:.4}): not reachable with the tool pointing down within the joint limits")]
+    UnreachableMarker {
+        index: usize,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
+    /// The start pose above the first marker is not reachable.
+    #[error("start pose {start:?} (task.start_height_m above task.markers[0]): not reachable within the joint limits")]
+    UnreachableStart { start: [f64; 3] },
+    /// The approach ray from the start does not meet the surface near the first marker.
+    #[error("task.approach_dir = {dir:?}: the approach from the start does not meet the surface within {range_m} m")]
+    SurfaceNotReached { dir: [f64; 3], range_m: f64 },
+    /// The start point is inside the surface.
+    #[error("task.start_height_m = {height}: the start is inside the surface")]
+    StartInsideSurface { height: f64 },
+    /// An option that exists in the scenario format but not yet in the simulator.
+    #[error("{key} = {value}: {reason}")]
+    Unsupported {
+        key: &'static str,
+        value: String,
+        reason: &'static str,
+    },
+    /// The controller refused its configuration.
+    #[error("controller: {0}")]
+    Control(#[from] ControlError),
+    /// The record sink failed (disk full, closed pipe).
+    #[error("writing the log: {0}")]
+    Sink(#[from] std::io::Error),
+}
+
+impl SimError {
+    /// Whether the error is the user's input (exit code 2, nothing written).
+    pub fn is_input_error(&self) -> bool {
+        !matches!(self, SimError::Sink(_))
+    }
+}

@@ -1,0 +1,102 @@
+//! Inverse kinematics of the tip (damped least squares with seeded restarts): used to place
+//! the arm at the start and to check that every marker is reachable.
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use visforce_model::{forward_kinematics, tip_jacobian, Data, JointVector, Model};
+
+use crate::noise::Gaussian;
+
+/// Smallest normalised distance of `q` to a joint limit, in `[0, 0.5]`.
+pub fn limit_margin(model: &Model, q: &JointVector) -> f64 {
+    model
+        .links()
+        .iter()
+        .zip(q.iter())
+        .map(|(l, &x)| ((x - l.q_min).min(l.q_max - x)) / (l.q_max - l.q_min))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Solves `tip(q) = (position, rotation)` from `seed`; `None` if it does not converge within
+/// the joint limits.
+pub fn solve_from(
+    model: &Model,
+    data: &mut Data,
+    position: &Vector3<f64>,
+    rotation: &Matrix3<f64>,
+    seed: &JointVector,
+) -> Option<JointVector> {
+    let mut q = *seed;
+    for _ in 0..200 {
+        let pose = *forward_kinematics(model, data, &q);
+        let dp = position - pose.translation.vector;
+        let dr = nalgebra::Rotation3::from_matrix_unchecked(
+            rotation * pose.rotation.matrix().transpose(),
+        )
+        .scaled_axis();
+        let e = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+        if e.norm() < 1e-12 {
+            return model.check_joint_limits(&q).is_ok().then_some(q);
+        }
+        let j = *tip_jacobian(model, data, &q);
+        let jjt = j * j.transpose() + Matrix6::identity() * 1e-6;
+        let step = j.transpose() * jjt.cholesky()?.solve(&e);
+        let norm = step.norm();
+        q += if norm > 0.3 {
+            step * (0.3 / norm)
+        } else {
+            step
+        };
+    }
+    None
+}
+
+/// Solves the IK from seeded random starts inside the limits and returns the solution with the
+/// largest limit margin.
+pub fn solve(
+    model: &Model,
+    position: &Vector3<f64>,
+    rotation: &Matrix3<f64>,
+) -> Option<JointVector> {
+    let mut data = Data::new(model);
+    let mut rng = Gaussian::new(0x1c, 0);
+    let mut best: Option<(f64, JointVector)> = None;
+    for _ in 0..48 {
+        let seed = JointVector::from_iterator(model.links().iter().map(|l| {
+            let mid = 0.5 * (l.q_min + l.q_max);
+            let half = 0.35 * (l.q_max - l.q_min);
+            rng.uniform(mid - half, mid + half)
+        }));
+        if let Some(q) = solve_from(model, &mut data, position, rotation, &seed) {
+            let margin = limit_margin(model, &q);
+            if best.is_none_or(|(m, _)| margin > m) {
+                best = Some((margin, q));
+            }
+        }
+    }
+    best.map(|(_, q)| q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use visforce_model::puma560;
+
+    #[test]
+    fn tool_down_pose_above_the_table_is_reached_with_margin() {
+        let model = puma560();
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let target = Vector3::new(0.52, -0.10, 0.22);
+        let q = solve(&model, &target, &down).expect("reachable");
+        let mut data = Data::new(&model);
+        let pose = *forward_kinematics(&model, &mut data, &q);
+        assert!((pose.translation.vector - target).norm() < 1e-9);
+        assert!(limit_margin(&model, &q) > 0.05, "{q}");
+    }
+
+    #[test]
+    fn a_point_out_of_reach_has_no_solution() {
+        let model = puma560();
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        assert!(solve(&model, &Vector3::new(2.0, 0.0, 0.2), &down).is_none());
+    }
+}

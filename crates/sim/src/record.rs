@@ -1,0 +1,182 @@
+//! What a run emits: one [`Record`] per log interval into a caller-supplied [`Sink`], and the
+//! [`Summary`] of SPEC §6 at the end.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+use visforce_control::TaskState;
+use visforce_model::JointVector;
+
+/// One row of `log.csv` (SPEC §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Record {
+    pub t: f64,
+    pub state: TaskState,
+    pub q: JointVector,
+    pub tau: JointVector,
+    pub tip: Vector3<f64>,
+    pub tip_desired: Vector3<f64>,
+    pub lambda_true: f64,
+    pub lambda_est: f64,
+    pub lambda_d: f64,
+    pub n_est: Vector3<f64>,
+    pub n_true: Vector3<f64>,
+    /// Image of the tool point and of the target, px (none without a camera frame).
+    pub tool_uv: Option<[f64; 2]>,
+    pub target_uv: Option<[f64; 2]>,
+    pub sigma_min: f64,
+    pub penetration_mm: f64,
+    /// Distance of the tip from the true path while tracking, mm.
+    pub path_error_mm: Option<f64>,
+}
+
+impl Record {
+    /// Column names, in the order of [`Record::values`].
+    pub const COLUMNS: [&'static str; 36] = [
+        "t",
+        "state",
+        "q1",
+        "q2",
+        "q3",
+        "q4",
+        "q5",
+        "q6",
+        "tau1",
+        "tau2",
+        "tau3",
+        "tau4",
+        "tau5",
+        "tau6",
+        "tip_x",
+        "tip_y",
+        "tip_z",
+        "tip_d_x",
+        "tip_d_y",
+        "tip_d_z",
+        "lambda_true",
+        "lambda_est",
+        "lambda_d",
+        "n_est_x",
+        "n_est_y",
+        "n_est_z",
+        "n_true_x",
+        "n_true_y",
+        "n_true_z",
+        "tool_u",
+        "tool_v",
+        "target_u",
+        "target_v",
+        "sigma_min",
+        "penetration_mm",
+        "path_error_mm",
+    ];
+
+    /// The row as text fields in [`Record::COLUMNS`] order (empty for absent values). Floats
+    /// use the shortest representation that round-trips.
+    pub fn fields(&self) -> [String; 36] {
+        let f = |x: f64| format!("{x}");
+        let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
+        let v3 = |v: &Vector3<f64>| [f(v.x), f(v.y), f(v.z)];
+        let mut out: Vec<String> = Vec::with_capacity(36);
+        out.push(f(self.t));
+        out.push(self.state.as_str().to_owned());
+        out.extend(self.q.iter().map(|x| f(*x)));
+        out.extend(self.tau.iter().map(|x| f(*x)));
+        out.extend(v3(&self.tip));
+        out.extend(v3(&self.tip_desired));
+        out.extend([f(self.lambda_true), f(self.lambda_est), f(self.lambda_d)]);
+        out.extend(v3(&self.n_est));
+        out.extend(v3(&self.n_true));
+        out.extend([
+            opt(self.tool_uv.map(|p| p[0])),
+            opt(self.tool_uv.map(|p| p[1])),
+        ]);
+        out.extend([
+            opt(self.target_uv.map(|p| p[0])),
+            opt(self.target_uv.map(|p| p[1])),
+        ]);
+        out.extend([
+            f(self.sigma_min),
+            f(self.penetration_mm),
+            opt(self.path_error_mm),
+        ]);
+        out.try_into()
+            .unwrap_or_else(|_| unreachable!("36 columns"))
+    }
+}
+
+/// Where records go: a CSV writer, a buffer for tests, a plot collector.
+pub trait Sink {
+    /// Takes one record; an error stops the run.
+    fn record(&mut self, record: &Record) -> std::io::Result<()>;
+}
+
+/// Keeps every record in memory.
+#[derive(Debug, Default, Clone)]
+pub struct VecSink(pub Vec<Record>);
+
+impl Sink for VecSink {
+    fn record(&mut self, record: &Record) -> std::io::Result<()> {
+        self.0.push(*record);
+        Ok(())
+    }
+}
+
+/// Discards records.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NullSink;
+
+impl Sink for NullSink {
+    fn record(&mut self, _record: &Record) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Force-loop gains reported in the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GainReport {
+    pub kp: f64,
+    pub kv: f64,
+    pub kpo: f64,
+    pub kvo: f64,
+    /// `K_f` and `K_dn` in use at the end of the ramp (scheduled or fixed).
+    pub kf: f64,
+    pub kdn: f64,
+    pub scheduled: bool,
+    /// Stiffness estimated during the approach, N/m.
+    pub stiffness_estimate_n_per_m: Option<f64>,
+}
+
+/// Metrics of one run (SPEC §6); `None` where a quantity does not apply (vision-only fields
+/// until the camera exists, path metrics when tracking never started).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub seed: u64,
+    pub guidance: String,
+    pub completed: bool,
+    pub final_state: String,
+    pub force_rms_n: Option<f64>,
+    pub force_rms_pct: Option<f64>,
+    pub force_max_pct: Option<f64>,
+    /// Peak of the true force over the ramp and the first 0.5 s after it, % of λ_d.
+    pub ramp_peak_pct: Option<f64>,
+    pub path_rms_mm: Option<f64>,
+    pub path_max_mm: Option<f64>,
+    pub contact_losses: u32,
+    pub lost_time_s: f64,
+    pub first_contact_s: Option<f64>,
+    pub camera_angle_error_deg: Option<f64>,
+    pub reprojection_rms_px: Option<f64>,
+    pub recalibrations: u32,
+    pub penetration_mm: Option<f64>,
+    pub min_jacobian_sigma: f64,
+    pub mean_speed_mm_s: Option<f64>,
+    pub tracking_s: Option<f64>,
+    pub control_tick_ns: f64,
+    pub duration_s: f64,
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+    pub interrupted: bool,
+    pub failure_reason: Option<String>,
+    pub gains: GainReport,
+}

@@ -1,0 +1,508 @@
+//! The workcell run: plant, sensors and controller ticked at their rates, records pushed into a
+//! sink, ground-truth metrics accumulated (SPEC §1, §6).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use nalgebra::{Matrix3, Vector3};
+use visforce_control::{
+    Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath, Measurement,
+    NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation, TaskState,
+    VelocityMethod,
+};
+use visforce_model::{
+    point_bias_acceleration, point_jacobian, puma560, AttachedPoint, Data, JointVector, Model,
+    RigidBody, Tool,
+};
+
+use crate::contact::KelvinVoigt;
+use crate::ik;
+use crate::metrics::{Stat, TruePath};
+use crate::plant::Plant;
+use crate::record::{GainReport, Record, Sink, Summary};
+use crate::scenario::{
+    Guidance, NormalLaw, OrientationMode, Scenario, SurfaceKind, VelocityEstimator,
+};
+use crate::sensors::{Encoders, FlangeMotion, FtSensor, FtSensorSpec, ToolInertia};
+use crate::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
+use crate::SimError;
+
+/// The controller's tick, s (SPEC §1: 1 kHz).
+pub const CONTROL_DT: f64 = 1e-3;
+
+/// The stylus of SPEC §1: 0.2 kg at (0, 0, 0.07) m, a thin rod's inertia, tip at (0, 0, 0.15).
+pub fn stylus() -> (ToolInertia, Tool) {
+    let inertia = ToolInertia {
+        mass: 0.2,
+        com: Vector3::new(0.0, 0.0, 0.07),
+        inertia_com: Matrix3::from_diagonal(&Vector3::new(3.75e-4, 3.75e-4, 1e-5)),
+        tip: Vector3::new(0.0, 0.0, 0.15),
+    };
+    let tool = Tool::new(
+        RigidBody {
+            mass: inertia.mass,
+            com: inertia.com,
+            inertia_com: inertia.inertia_com,
+        },
+        inertia.tip,
+    );
+    (inertia, tool)
+}
+
+/// Tool pointing down: tip frame x along `x_B`, z along `−z_B`.
+pub fn tool_down() -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+}
+
+/// The surface of a scenario.
+pub fn surface_of(scenario: &Scenario) -> SurfaceShape {
+    let s = &scenario.surface;
+    let c = Vector3::from(s.center_m);
+    match s.kind {
+        SurfaceKind::Plane => SurfaceShape::Plane(Plane::tilted(
+            Vector3::new(c.x, c.y, s.height_m),
+            s.tilt_deg.to_radians(),
+            s.tilt_axis_deg.to_radians(),
+        )),
+        SurfaceKind::Cylinder => SurfaceShape::Cylinder(Cylinder {
+            axis_point: c,
+            radius: s.radius_m,
+        }),
+        SurfaceKind::Bump => SurfaceShape::Bump(Bump {
+            center_xy: [c.x, c.y],
+            base: s.height_m,
+            height: s.bump_height_m,
+            width: s.bump_width_m,
+        }),
+    }
+}
+
+/// A ready-to-run workcell.
+pub struct Simulation {
+    scenario: Scenario,
+    plant: Plant,
+    sensor_model: Model,
+    sensor_data: Data,
+    tool: ToolInertia,
+    surface: SurfaceShape,
+    law: KelvinVoigt,
+    encoders: Encoders,
+    ft: FtSensor,
+    controller: Controller,
+    true_path: TruePath,
+    substeps: usize,
+}
+
+impl std::fmt::Debug for Simulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Simulation")
+            .field("scenario", &self.scenario.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Simulation {
+    /// Builds the workcell of `scenario`: checks every marker is on the surface and reachable,
+    /// solves the start pose, and configures sensors and controller.
+    pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
+        scenario.validate()?;
+        let task = &scenario.task;
+        if task.guidance == Guidance::Vision {
+            return Err(SimError::Unsupported {
+                key: "task.guidance",
+                value: "\"vision\"".into(),
+                reason: "the camera loop is not built yet; use task.guidance=known_path",
+            });
+        }
+        let (tool_inertia, tool) = stylus();
+        let model = puma560()
+            .with_tool(tool)
+            .map_err(visforce_control::ControlError::from)?;
+        let surface = surface_of(scenario);
+
+        // Markers on the surface, each reachable with the tool down (continuation from the
+        // previous solution, restarts if that fails).
+        let mut lifted = Vec::with_capacity(task.markers.len());
+        for (index, m) in task.markers.iter().enumerate() {
+            let z = surface
+                .height_at(m[0], m[1])
+                .ok_or(SimError::MarkerOffSurface {
+                    index,
+                    x: m[0],
+                    y: m[1],
+                })?;
+            lifted.push(Vector3::new(m[0], m[1], z));
+        }
+        let down = tool_down();
+        let mut data = Data::new(&model);
+        let mut previous: Option<JointVector> = None;
+        for (index, p) in lifted.iter().enumerate() {
+            let solution = previous
+                .and_then(|seed| ik::solve_from(&model, &mut data, p, &down, &seed))
+                .or_else(|| ik::solve(&model, p, &down));
+            match solution {
+                Some(q) => previous = Some(q),
+                None => {
+                    return Err(SimError::UnreachableMarker {
+                        index,
+                        x: p.x,
+                        y: p.y,
+                        z: p.z,
+                    })
+                }
+            }
+        }
+
+        let dir = Vector3::from(task.approach_dir).normalize();
+        let start = lifted[0] - dir * task.start_height_m;
+        if surface.signed_distance(&start) <= 0.0 {
+            return Err(SimError::StartInsideSurface {
+                height: task.start_height_m,
+            });
+        }
+        let range = task.start_height_m + 0.05;
+        let reaches = (0..=((range / 5e-4) as usize))
+            .any(|k| surface.signed_distance(&(start + dir * (k as f64 * 5e-4))) <= 0.0);
+        if !reaches {
+            return Err(SimError::SurfaceNotReached {
+                dir: task.approach_dir,
+                range_m: range,
+            });
+        }
+        let q0 = ik::solve(&model, &start, &down).ok_or(SimError::UnreachableStart {
+            start: start.into(),
+        })?;
+
+        let guidance = ControlGuidance::KnownPath(KnownPath::new(
+            &task.markers,
+            1e-3,
+            task.vmax_m_s,
+            task.max_accel_m_s2,
+        )?);
+        let c = &scenario.controller;
+        let mut params = ControllerParams::new(
+            task.force_n,
+            tool_inertia.mass,
+            tool_inertia.com,
+            tool_inertia.tip,
+        );
+        params.gains = Gains {
+            kp: c.kp,
+            kv: c.kv,
+            kpo: c.kpo,
+            kvo: c.kvo,
+            kf: c.kf,
+            kdn: c.kdn,
+        };
+        params.gain_schedule = c.gain_schedule;
+        params.approach_dir = dir;
+        params.approach_speed = task.approach_speed_m_s;
+        params.ramp_s = task.ramp_s;
+        params.normal_law = match c.normal_law {
+            NormalLaw::Projected => ControlNormalLaw::Projected,
+            NormalLaw::PaperW => ControlNormalLaw::PaperW,
+        };
+        params.velocity_method = match c.velocity_estimator {
+            VelocityEstimator::Observer => VelocityMethod::Observer,
+            VelocityEstimator::FilteredDifference => VelocityMethod::FilteredDifference,
+        };
+        params.orientation = match c.orientation {
+            OrientationMode::Constant => ControlOrientation::Constant,
+            OrientationMode::Normal => ControlOrientation::AlignNormal,
+        };
+        params.ft_range_force = scenario.ft_sensor.saturation_n;
+        params.ft_range_torque = scenario.ft_sensor.saturation_nm;
+        let controller = Controller::new(model.clone(), params, guidance)?;
+
+        let f = &scenario.ft_sensor;
+        let ft = FtSensor::new(
+            FtSensorSpec {
+                bias_force: f.bias_n,
+                bias_torque: f.bias_nm,
+                noise_force: f.noise_n,
+                noise_torque: f.torque_noise_nm,
+                resolution_force: f.resolution_n,
+                saturation_force: f.saturation_n,
+                saturation_torque: f.saturation_nm,
+            },
+            scenario.seed,
+        );
+        let true_path =
+            TruePath::new(&task.markers, &surface).ok_or(SimError::MarkerOffSurface {
+                index: 0,
+                x: task.markers[0][0],
+                y: task.markers[0][1],
+            })?;
+        Ok(Self {
+            scenario: scenario.clone(),
+            plant: Plant::new(model.clone(), q0),
+            sensor_data: Data::new(&model),
+            sensor_model: model,
+            tool: tool_inertia,
+            law: KelvinVoigt {
+                stiffness: scenario.surface.stiffness_n_per_m,
+                damping: scenario.surface.damping_ns_per_m,
+                friction: scenario.surface.friction,
+            },
+            surface,
+            encoders: Encoders {
+                resolution: scenario.encoder.resolution_rad,
+            },
+            ft,
+            controller,
+            true_path,
+            substeps: (scenario.sim.plant_rate_hz * CONTROL_DT).round() as usize,
+        })
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The undeformed surface (for plots).
+    pub fn surface(&self) -> &SurfaceShape {
+        &self.surface
+    }
+
+    /// The true path samples (for plots).
+    pub fn true_path(&self) -> &[Vector3<f64>] {
+        self.true_path.points()
+    }
+
+    /// The F/T reading of the current plant state.
+    fn read_wrench(&mut self) -> nalgebra::Vector6<f64> {
+        let model = &self.sensor_model;
+        let data = &mut self.sensor_data;
+        let (q, qd, qdd) = (self.plant.q, self.plant.qd, self.plant.qdd);
+        let com = AttachedPoint::on_flange(self.tool.com);
+        let j = *point_jacobian(model, data, &q, &com);
+        let rotation = *data.base_from_flange().rotation.matrix();
+        let tip_jv = {
+            let tip = AttachedPoint::on_flange(self.tool.tip);
+            let jt = *point_jacobian(model, data, &q, &tip);
+            (
+                data.base_from_tip.translation.vector,
+                jt.fixed_rows::<3>(0) * qd,
+            )
+        };
+        let bias = point_bias_acceleration(model, data, &q, &qd, &com);
+        let a = j * qdd + bias;
+        let w = j * qd;
+        let motion = FlangeMotion {
+            rotation,
+            com_acceleration: Vector3::new(a[0], a[1], a[2]),
+            angular_velocity: Vector3::new(w[3], w[4], w[5]),
+            angular_acceleration: Vector3::new(a[3], a[4], a[5]),
+        };
+        let contact = self.law.evaluate(&self.surface, &tip_jv.0, &tip_jv.1);
+        let wrench = FtSensor::true_wrench(&self.tool, &motion, model.gravity(), &contact.force);
+        self.ft.read(&wrench)
+    }
+
+    /// Runs to completion, failure, `sim.max_duration_s` or `interrupt`. `progress` is called
+    /// every 0.1 s of simulated time with the time reached.
+    pub fn run(
+        &mut self,
+        sink: &mut dyn Sink,
+        progress: &mut dyn FnMut(f64),
+        interrupt: &AtomicBool,
+    ) -> Result<Summary, SimError> {
+        let wall = Instant::now();
+        let lambda_d = self.scenario.task.force_n;
+        let log_every = ((1.0 / self.scenario.log.rate_hz) / CONTROL_DT)
+            .round()
+            .max(1.0) as u64;
+        let plant_dt = CONTROL_DT / self.substeps as f64;
+        let max_ticks = (self.scenario.sim.max_duration_s / CONTROL_DT).ceil() as u64;
+        let mut force = Stat::default();
+        let mut path = Stat::default();
+        let mut penetration = Stat::default();
+        let mut first_contact: Option<f64> = None;
+        let mut in_contact = false;
+        let mut losses = 0u32;
+        let mut lost_time = 0.0;
+        let mut sigma_min = f64::INFINITY;
+        let mut ramp_peak: Option<f64> = None;
+        let mut ramp_end: Option<f64> = None;
+        let mut track_time = 0.0;
+        let mut done_since: Option<f64> = None;
+        let mut failed_since: Option<f64> = None;
+        let mut tick_ns = 0.0;
+        let mut gains_at_ramp_end: Option<(f64, f64)> = None;
+        let mut interrupted = false;
+        let mut tick: u64 = 0;
+        let mut t;
+        loop {
+            t = tick as f64 * CONTROL_DT;
+            let measurement = Measurement {
+                t,
+                q: self.encoders.read(&self.plant.q),
+                wrench: self.read_wrench(),
+            };
+            let started = Instant::now();
+            let output = match self.controller.step(&measurement) {
+                Ok(out) => *out,
+                Err(_) => *self.controller.output(),
+            };
+            tick_ns += started.elapsed().as_nanos() as f64;
+            let telemetry = output.telemetry;
+            let state = telemetry.state;
+            sigma_min = sigma_min.min(telemetry.sigma_min);
+
+            // Ground truth at this instant.
+            let (tip_pose, tip_v) = self.plant.tip();
+            let tip = tip_pose.translation.vector;
+            let contact = self.law.evaluate(&self.surface, &tip, &tip_v);
+            let lambda_true = contact.normal_force;
+            if matches!(state, TaskState::Ramp) {
+                ramp_peak = Some(ramp_peak.unwrap_or(0.0).max(lambda_true));
+            }
+            if ramp_end.is_none() && state == TaskState::Track {
+                ramp_end = Some(t);
+                gains_at_ramp_end = Some((telemetry.kf, telemetry.kdn));
+            }
+            if let Some(end) = ramp_end {
+                if t - end <= 0.5 {
+                    ramp_peak = Some(ramp_peak.unwrap_or(0.0).max(lambda_true));
+                }
+            }
+            let force_window =
+                ramp_end.is_some() && done_since.is_none() && state != TaskState::Failed;
+            if force_window {
+                force.add(lambda_true - lambda_d);
+            }
+            let mut path_error = None;
+            if state == TaskState::Track {
+                let on_surface = self.surface.project(&tip);
+                let d = self.true_path.distance(&on_surface);
+                path.add(d);
+                penetration.add(contact.penetration.max(0.0));
+                path_error = Some(d * 1e3);
+                track_time += CONTROL_DT;
+            }
+            if state == TaskState::Lost {
+                lost_time += CONTROL_DT;
+            }
+            if tick % log_every == 0 {
+                sink.record(&Record {
+                    t,
+                    state,
+                    q: self.plant.q,
+                    tau: output.tau,
+                    tip,
+                    tip_desired: telemetry.tip_desired,
+                    lambda_true,
+                    lambda_est: telemetry.lambda_est,
+                    lambda_d: telemetry.lambda_ref,
+                    n_est: telemetry.normal_est,
+                    n_true: contact.normal,
+                    tool_uv: None,
+                    target_uv: None,
+                    sigma_min: telemetry.sigma_min,
+                    penetration_mm: contact.penetration.max(0.0) * 1e3,
+                    path_error_mm: path_error,
+                })?;
+            }
+            if tick % 100 == 0 {
+                progress(t);
+            }
+            match state {
+                TaskState::Done => {
+                    done_since.get_or_insert(t);
+                }
+                TaskState::Failed => {
+                    failed_since.get_or_insert(t);
+                }
+                _ => {}
+            }
+            let stop = done_since.is_some_and(|s| t - s >= 0.25)
+                || failed_since.is_some_and(|s| t - s >= 1.0)
+                || tick >= max_ticks;
+            if interrupt.load(Ordering::Relaxed) {
+                interrupted = true;
+                break;
+            }
+            if stop {
+                break;
+            }
+            for _ in 0..self.substeps {
+                self.plant
+                    .step(&output.tau, &self.surface, &self.law, plant_dt);
+                let touching = self.plant.contact().normal_force > 0.0;
+                if touching && first_contact.is_none() {
+                    first_contact = Some(t);
+                }
+                if first_contact.is_some() && in_contact && !touching {
+                    losses += 1;
+                }
+                in_contact = touching;
+            }
+            tick += 1;
+        }
+        progress(t);
+        let wall_s = wall.elapsed().as_secs_f64();
+        let pct = |x: Option<f64>| x.map(|v| 100.0 * v / lambda_d);
+        let final_state = self.controller.state();
+        let (kf, kdn) = gains_at_ramp_end
+            .unwrap_or((self.scenario.controller.kf, self.scenario.controller.kdn));
+        let c = &self.scenario.controller;
+        let path_length: f64 = self
+            .true_path
+            .points()
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum();
+        Ok(Summary {
+            scenario: self.scenario.name.clone(),
+            seed: self.scenario.seed,
+            guidance: "known_path".into(),
+            completed: final_state == TaskState::Done,
+            final_state: final_state.as_str().into(),
+            force_rms_n: force.rms(),
+            force_rms_pct: pct(force.rms()),
+            force_max_pct: pct(force.max()),
+            ramp_peak_pct: pct(ramp_peak),
+            path_rms_mm: path.rms().map(|v| v * 1e3),
+            path_max_mm: path.max().map(|v| v * 1e3),
+            contact_losses: losses,
+            lost_time_s: lost_time,
+            first_contact_s: first_contact,
+            camera_angle_error_deg: None,
+            reprojection_rms_px: None,
+            recalibrations: 0,
+            penetration_mm: penetration.mean().map(|v| v * 1e3),
+            min_jacobian_sigma: sigma_min,
+            mean_speed_mm_s: (track_time > 0.0).then(|| path_length / track_time * 1e3),
+            tracking_s: (track_time > 0.0).then_some(track_time),
+            control_tick_ns: tick_ns / (tick + 1) as f64,
+            duration_s: t,
+            wall_s,
+            realtime_factor: t / wall_s.max(1e-9),
+            interrupted,
+            failure_reason: self
+                .controller
+                .failure()
+                .map(|r| r.to_string())
+                .or_else(|| {
+                    (final_state != TaskState::Done && !interrupted).then(|| {
+                        format!(
+                            "sim.max_duration_s = {} reached in state {}",
+                            self.scenario.sim.max_duration_s,
+                            final_state.as_str()
+                        )
+                    })
+                }),
+            gains: GainReport {
+                kp: c.kp,
+                kv: c.kv,
+                kpo: c.kpo,
+                kvo: c.kvo,
+                kf,
+                kdn,
+                scheduled: c.gain_schedule,
+                stiffness_estimate_n_per_m: self.controller.output().telemetry.stiffness_estimate,
+            },
+        })
+    }
+}
