@@ -333,8 +333,18 @@ impl Simulation {
         let mut interrupted = false;
         let mut tick: u64 = 0;
         let mut t;
+        let drop = &self.scenario.surface;
+        let (drop_at, drop_m) = (drop.drop_at_s, drop.drop_m);
+        let mut dropped = drop_m <= 0.0;
         loop {
             t = tick as f64 * CONTROL_DT;
+            if !dropped && t >= drop_at {
+                dropped = true;
+                self.surface = self.surface.shifted_z(-drop_m);
+                if let Some(path) = TruePath::new(&self.scenario.task.markers, &self.surface) {
+                    self.true_path = path;
+                }
+            }
             let measurement = Measurement {
                 t,
                 q: self.encoders.read(&self.plant.q),

@@ -145,6 +145,26 @@ pub enum SurfaceShape {
     Bump(Bump),
 }
 
+impl SurfaceShape {
+    /// The same surface moved by `dz` m along `z`.
+    pub fn shifted_z(&self, dz: f64) -> SurfaceShape {
+        match *self {
+            SurfaceShape::Plane(mut s) => {
+                s.point.z += dz;
+                SurfaceShape::Plane(s)
+            }
+            SurfaceShape::Cylinder(mut s) => {
+                s.axis_point.z += dz;
+                SurfaceShape::Cylinder(s)
+            }
+            SurfaceShape::Bump(mut s) => {
+                s.base += dz;
+                SurfaceShape::Bump(s)
+            }
+        }
+    }
+}
+
 impl Surface for SurfaceShape {
     fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
         match self {

@@ -124,6 +124,10 @@ pub struct SurfaceConfig {
     pub damping_ns_per_m: f64,
     /// Coulomb friction coefficient μ (0: frictionless, as SPEC assumes).
     pub friction: f64,
+    /// At this time (s) the whole surface drops by `drop_m` (0: never) — a lost-contact test.
+    pub drop_at_s: f64,
+    /// How far the surface drops, m (downwards, −z).
+    pub drop_m: f64,
 }
 
 impl Default for SurfaceConfig {
@@ -140,6 +144,8 @@ impl Default for SurfaceConfig {
             stiffness_n_per_m: 5e3,
             damping_ns_per_m: 30.0,
             friction: 0.0,
+            drop_at_s: 0.0,
+            drop_m: 0.0,
         }
     }
 }

@@ -23,6 +23,8 @@ pub(super) fn check(scenario: &Scenario, origin: &str) -> Result<(), ScenarioErr
     rules.positive("surface.stiffness_n_per_m", surface.stiffness_n_per_m)?;
     rules.non_negative("surface.damping_ns_per_m", surface.damping_ns_per_m)?;
     rules.non_negative("surface.friction", surface.friction)?;
+    rules.non_negative("surface.drop_at_s", surface.drop_at_s)?;
+    rules.non_negative("surface.drop_m", surface.drop_m)?;
     match surface.kind {
         SurfaceKind::Plane => {}
         SurfaceKind::Cylinder => rules.positive("surface.radius_m", surface.radius_m)?,
