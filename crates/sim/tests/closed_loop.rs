@@ -1,30 +1,332 @@
-//! Whole-scenario behaviour of the closed loop with known-path guidance (release profile).
+//! Whole-scenario behaviour of the closed loop with known-path guidance (release profile):
+//! the SPEC §7 targets on the built-in scenarios, stability on the extreme surfaces, the
+//! paper's undamped force loop failing where the SPEC §3 normal damping fixes it, contact loss
+//! and recovery, the start transient, the paper-W law against the projected one, seeding,
+//! coarse encoders, and rejection of bad scenarios before anything runs.
+//!
+//! Every run prints its summary as JSON on stderr (`--nocapture` shows it).
 
 use std::sync::atomic::AtomicBool;
 
-use visforce_sim::{NullSink, Scenario, Simulation, Summary};
+use visforce_control::TaskState;
+use visforce_sim::{NullSink, Record, Scenario, SimError, Simulation, Summary, VecSink};
 
-fn run(name: &str, overrides: &[&str]) -> Summary {
+/// The expected first contact: 20 mm above the surface at 2 mm/s after the 0.3 s tare.
+const EXPECTED_FIRST_CONTACT_S: f64 = 0.3 + 0.020 / 0.002;
+
+fn scenario(name: &str, overrides: &[&str]) -> Scenario {
     let mut scenario = Scenario::builtin(name).expect("builtin");
     scenario.set("task.guidance=known_path").unwrap();
     for o in overrides {
-        scenario.set(o).unwrap();
+        scenario
+            .set(o)
+            .unwrap_or_else(|e| panic!("--set {o}: {e}"));
     }
-    let mut sim = Simulation::new(&scenario).expect("valid scenario");
+    scenario
+}
+
+fn print(name: &str, overrides: &[&str], summary: &Summary) {
+    eprintln!(
+        "{name} {overrides:?}: {}",
+        serde_json::to_string(summary).unwrap()
+    );
+}
+
+/// Runs builtin `name` with `overrides` (known-path guidance) and prints the summary.
+fn run(name: &str, overrides: &[&str]) -> Summary {
+    let mut sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
     let summary = sim
         .run(&mut NullSink, &mut |_| {}, &AtomicBool::new(false))
         .expect("run");
-    eprintln!(
-        "{name} {overrides:?}: {}",
-        serde_json::to_string(&summary).unwrap()
-    );
+    print(name, overrides, &summary);
     summary
 }
 
+/// As [`run`], keeping the records.
+fn run_recorded(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
+    let mut sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
+    let mut sink = VecSink::default();
+    let summary = sim
+        .run(&mut sink, &mut |_| {}, &AtomicBool::new(false))
+        .expect("run");
+    print(name, overrides, &summary);
+    (summary, sink.0)
+}
+
+/// The SPEC §7 known-path targets.
+fn assert_known_path_targets(label: &str, s: &Summary) {
+    assert!(s.completed, "{label}: not completed: {s:?}");
+    assert_eq!(s.contact_losses, 0, "{label}: contact lost (or bounced): {s:?}");
+    let rms = s.force_rms_pct.expect("force rms");
+    let max = s.force_max_pct.expect("force max");
+    let peak = s.ramp_peak_pct.expect("ramp peak");
+    let path = s.path_rms_mm.expect("path rms");
+    assert!(rms <= 1.0, "{label}: force RMS {rms:.3} % > 1 %");
+    assert!(max <= 5.0, "{label}: force max {max:.3} % > 5 %");
+    assert!(peak <= 103.0, "{label}: ramp peak {peak:.2} % > 103 %");
+    assert!(path <= 0.1, "{label}: path RMS {path:.4} mm > 0.1 mm");
+}
+
+/// The state sequence with consecutive repeats removed.
+fn state_sequence(records: &[Record]) -> Vec<TaskState> {
+    let mut out: Vec<TaskState> = Vec::new();
+    for r in records {
+        if out.last() != Some(&r.state) {
+            out.push(r.state);
+        }
+    }
+    out
+}
+
+/// RMS of `λ_true − λ_d` over the last `window_s` of tracking, as a fraction of λ_d.
+fn late_tracking_rms_fraction(records: &[Record], lambda_d: f64, window_s: f64) -> f64 {
+    let track: Vec<&Record> = records
+        .iter()
+        .filter(|r| r.state == TaskState::Track)
+        .collect();
+    let end = track.last().expect("tracking records").t;
+    let late: Vec<f64> = track
+        .iter()
+        .filter(|r| r.t >= end - window_s)
+        .map(|r| r.lambda_true - lambda_d)
+        .collect();
+    assert!(late.len() > 10, "too few late tracking records: {}", late.len());
+    (late.iter().map(|e| e * e).sum::<f64>() / late.len() as f64).sqrt() / lambda_d
+}
+
+fn relative_gap(a: f64, reference: f64) -> f64 {
+    (a - reference).abs() / reference.abs()
+}
+
 #[test]
-fn smoke_flat() {
-    let s = run("flat", &[]);
-    assert!(s.completed, "{s:?}");
+fn builtin_scenarios_meet_the_known_path_targets() {
+    for name in ["flat", "sloped", "curved"] {
+        let s = run(name, &[]);
+        assert_known_path_targets(name, &s);
+    }
+}
+
+#[test]
+fn camera_moved_behaves_like_sloped_without_vision() {
+    // With known-path guidance the camera is not used, so its move must change nothing.
+    let s = run("camera-moved", &[]);
+    assert_known_path_targets("camera-moved", &s);
+}
+
+#[test]
+fn stable_on_the_stiffest_and_softest_surfaces() {
+    for (k, b) in [("1e5", "100"), ("1e3", "10")] {
+        let stiffness = format!("surface.stiffness_n_per_m={k}");
+        let damping = format!("surface.damping_ns_per_m={b}");
+        let overrides = [stiffness.as_str(), damping.as_str()];
+        let label = format!("flat k={k} b={b}");
+        let (s, records) = run_recorded("flat", &overrides);
+        assert!(s.completed, "{label}: not completed: {s:?}");
+        assert_eq!(s.contact_losses, 0, "{label}: contact lost: {s:?}");
+        let rms = s.force_rms_pct.expect("force rms");
+        assert!(rms <= 2.0, "{label}: force RMS {rms:.3} % > 2 %");
+        let lambda_d = scenario("flat", &[]).task.force_n;
+        let late = late_tracking_rms_fraction(&records, lambda_d, 3.0);
+        eprintln!("{label}: RMS(λ_true − λ_d) over the last 3 s of tracking = {:.3} % of λ_d", 100.0 * late);
+        assert!(
+            late <= 0.02,
+            "{label}: sustained oscillation, late RMS {:.3} % of λ_d",
+            100.0 * late
+        );
+    }
+}
+
+#[test]
+fn paper_law_without_normal_damping_is_unstable_on_foam() {
+    // SPEC §3: with normal penetration δ and λ = kδ + bδ̇, the paper's pure integral force loop
+    // (K_dn = 0) has the characteristic polynomial
+    //     s³ + Φb s² + Φ(k + bK_f) s + Φk K_f,
+    // which by Routh–Hurwitz is stable only if Φb·(k + bK_f) > k K_f. On foam (k = 5e3 N/m,
+    // b = 30 N·s/m) with K_f = 10 the right side needs Φb > kK_f/(k + bK_f) ≈ 9.4 s⁻¹, but the
+    // arm's Φ = 0.05–0.28 gives Φb = 1.5–8.4 s⁻¹: unstable along the whole path. With the normal
+    // damping K_dn the s² coefficient becomes K_dn + Φb, and K_dn = 15 puts it well above 9.4.
+    let undamped = ["controller.kdn=0", "controller.gain_schedule=false"];
+    let s = run("flat", &undamped);
+    let max = s.force_max_pct.unwrap_or(f64::INFINITY);
+    assert!(
+        s.contact_losses > 0 || !s.completed || max > 20.0,
+        "the paper's undamped force loop should fail on foam: {s:?}"
+    );
+
+    let damped = ["controller.kdn=15", "controller.gain_schedule=false"];
+    let s = run("flat", &damped);
+    assert!(s.completed, "K_dn = 15: not completed: {s:?}");
+    assert_eq!(s.contact_losses, 0, "K_dn = 15: contact lost: {s:?}");
+    let max = s.force_max_pct.expect("force max");
+    assert!(max <= 5.0, "K_dn = 15: force max {max:.3} % > 5 %");
+}
+
+#[test]
+fn recovers_from_a_dropped_surface() {
+    let (s, records) = run_recorded("flat", &["surface.drop_at_s=15", "surface.drop_m=0.003"]);
+    assert!(s.completed, "not completed after a 3 mm drop: {s:?}");
+    assert!(s.contact_losses >= 1, "the drop should lose contact: {s:?}");
+    assert!(s.lost_time_s > 0.5, "lost for only {} s", s.lost_time_s);
+    let states = state_sequence(&records);
+    let expected = [
+        TaskState::Track,
+        TaskState::Lost,
+        TaskState::Ramp,
+        TaskState::Track,
+    ];
+    assert!(
+        states.windows(4).any(|w| w == expected),
+        "no Track → Lost → Ramp → Track in {states:?}"
+    );
+
+    // Too deep to regain within the 5 s timeout at 2 mm/s: fails, with a summary.
+    let s = run("flat", &["surface.drop_at_s=15", "surface.drop_m=0.02"]);
+    assert!(!s.completed, "{s:?}");
+    assert_eq!(s.final_state, "failed", "{s:?}");
+    let reason = s.failure_reason.as_deref().expect("a failure reason");
+    assert!(
+        reason.contains("contact"),
+        "the failure reason should name the contact: {reason}"
+    );
+}
+
+#[test]
+fn start_transient_has_no_bounce_and_bounded_force() {
+    for name in ["flat", "curved"] {
+        // Log every control tick so that a short separation cannot fall between records.
+        let (s, records) = run_recorded(name, &["log.rate_hz=1000"]);
+        let lambda_d = scenario(name, &[]).task.force_n;
+        let first = records
+            .iter()
+            .position(|r| r.lambda_true > 0.0)
+            .expect("contact");
+        let track = records
+            .iter()
+            .position(|r| r.state == TaskState::Track)
+            .expect("tracking");
+        assert!(first < track, "{name}: tracking before contact");
+        let transient = &records[first..track];
+        if let Some(r) = transient.iter().find(|r| r.lambda_true <= 0.0) {
+            panic!(
+                "{name}: separation at t = {:.3} s after first contact at {:.3} s",
+                r.t, records[first].t
+            );
+        }
+        let peak = transient
+            .iter()
+            .map(|r| r.lambda_true)
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{name}: start transient peak {:.2} % of λ_d, first contact {:?} s",
+            100.0 * peak / lambda_d,
+            s.first_contact_s
+        );
+        assert!(
+            peak <= 1.05 * lambda_d,
+            "{name}: peak {peak:.3} N before the end of the ramp > 1.05 λ_d = {:.3} N",
+            1.05 * lambda_d
+        );
+        let t = s.first_contact_s.expect("first contact");
+        assert!(
+            (t - EXPECTED_FIRST_CONTACT_S).abs() <= 1.0,
+            "{name}: first contact at {t:.3} s, expected ≈ {EXPECTED_FIRST_CONTACT_S} s"
+        );
+        assert_eq!(s.contact_losses, 0, "{name}: {s:?}");
+    }
+}
+
+#[test]
+fn paper_w_law_matches_the_projected_law_within_10_percent() {
+    for name in ["flat", "sloped", "curved"] {
+        let projected = run(name, &[]);
+        let paper = run(name, &["controller.normal_law=paper_w"]);
+        assert!(projected.completed, "{name} projected: {projected:?}");
+        assert!(paper.completed, "{name} paper_w: {paper:?}");
+        let (fp, fw) = (
+            projected.force_rms_pct.unwrap(),
+            paper.force_rms_pct.unwrap(),
+        );
+        assert!(
+            relative_gap(fw, fp) <= 0.10,
+            "{name}: force RMS paper_w {fw:.4} % vs projected {fp:.4} %"
+        );
+        let (pp, pw) = (projected.path_rms_mm.unwrap(), paper.path_rms_mm.unwrap());
+        assert!(
+            relative_gap(pw, pp) <= 0.10 || (pw - pp).abs() <= 0.005,
+            "{name}: path RMS paper_w {pw:.5} mm vs projected {pp:.5} mm"
+        );
+    }
+}
+
+#[test]
+fn same_seed_gives_identical_records_and_another_seed_differs() {
+    let (_, a) = run_recorded("sloped", &["seed=7"]);
+    let (_, b) = run_recorded("sloped", &["seed=7"]);
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), b.len(), "same seed, different lengths");
+    if let Some(i) = (0..a.len()).find(|&i| a[i] != b[i]) {
+        panic!("same seed, record {i} differs:\n{:?}\n{:?}", a[i], b[i]);
+    }
+    assert!(a == b);
+    let (_, c) = run_recorded("sloped", &["seed=8"]);
+    assert!(a != c, "seed 8 gave the same records as seed 7");
+}
+
+#[test]
+fn coarse_puma_encoders_still_complete() {
+    for name in ["flat", "curved"] {
+        let s = run(name, &["encoder.resolution_rad=1e-4"]);
+        let rms = s.force_rms_pct.expect("force rms");
+        let max = s.force_max_pct.expect("force max");
+        eprintln!(
+            "{name} with 1e-4 rad encoders: force RMS {rms:.3} %, max {max:.3} %, path RMS {:?} mm",
+            s.path_rms_mm
+        );
+        assert!(s.completed, "{name}: {s:?}");
+        assert_eq!(s.contact_losses, 0, "{name}: {s:?}");
+        assert!(rms <= 5.0, "{name}: force RMS {rms:.3} %");
+        assert!(max <= 20.0, "{name}: force max {max:.3} %");
+    }
+}
+
+#[test]
+fn bad_scenarios_are_rejected_before_running() {
+    // Out of reach (the plane extends there, the arm does not).
+    let err = Simulation::new(&scenario("flat", &["task.markers=[[1.5,0.0],[1.6,0.0]]"]))
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::UnreachableMarker { index: 0, .. } | SimError::MarkerOffSurface { .. }
+        ),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("task.markers"), "{err}");
+
+    // Vision guidance is not built yet.
+    let err = Simulation::new(&scenario("flat", &["task.guidance=vision"])).unwrap_err();
+    assert!(
+        matches!(err, SimError::Unsupported { key: "task.guidance", .. }),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("task.guidance"), "{err}");
+
+    // Beyond the cylinder's radius (axis at x = 0.60, r = 0.30): no surface under the marker.
+    let err = Simulation::new(&scenario(
+        "flat",
+        &[
+            "surface.kind=cylinder",
+            "surface.center_m=[0.60,0.0,-0.10]",
+            "surface.radius_m=0.30",
+            "task.markers=[[0.95,0.0],[0.95,0.05]]",
+        ],
+    ))
+    .unwrap_err();
+    assert!(
+        matches!(err, SimError::MarkerOffSurface { index: 0, .. }),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("task.markers"), "{err}");
 }
 
 #[test]
