@@ -78,6 +78,8 @@ pub enum FailureReason {
     ContactNotRegained { after_s: f64 },
     /// An input was rejected.
     Input(ControlError),
+    /// The law produced a non-finite torque (an internal fault); the last safe torque is held.
+    NonFiniteCommand,
 }
 
 impl std::fmt::Display for FailureReason {
@@ -119,6 +121,9 @@ impl std::fmt::Display for FailureReason {
                 write!(f, "contact not regained after {after_s:.1} s")
             }
             FailureReason::Input(err) => write!(f, "input rejected: {err}"),
+            FailureReason::NonFiniteCommand => {
+                write!(f, "non-finite torque command (internal fault)")
+            }
         }
     }
 }
@@ -225,7 +230,7 @@ impl ControllerParams {
             tare_s: 0.3,
             normal_law: NormalLaw::Projected,
             orientation: OrientationMode::Constant,
-            velocity_method: VelocityMethod::FilteredDifference,
+            velocity_method: VelocityMethod::Observer,
             velocity_bandwidth: 100.0,
             sigma_threshold: 0.03,
             integral_limit: 1.0,
@@ -623,8 +628,9 @@ impl Controller {
 
         self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);
         if !tau.iter().all(|v| v.is_finite()) {
-            // Unreachable with validated inputs; never let a NaN reach the motors.
+            // Never let a NaN reach the motors: keep the last safe torque and stop the task.
             tau = self.output.tau;
+            self.fail(t, FailureReason::NonFiniteCommand);
         }
 
         self.output = Output {

@@ -18,9 +18,7 @@ fn scenario(name: &str, overrides: &[&str]) -> Scenario {
     let mut scenario = Scenario::builtin(name).expect("builtin");
     scenario.set("task.guidance=known_path").unwrap();
     for o in overrides {
-        scenario
-            .set(o)
-            .unwrap_or_else(|e| panic!("--set {o}: {e}"));
+        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
     }
     scenario
 }
@@ -56,7 +54,10 @@ fn run_recorded(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
 /// The SPEC §7 known-path targets.
 fn assert_known_path_targets(label: &str, s: &Summary) {
     assert!(s.completed, "{label}: not completed: {s:?}");
-    assert_eq!(s.contact_losses, 0, "{label}: contact lost (or bounced): {s:?}");
+    assert_eq!(
+        s.contact_losses, 0,
+        "{label}: contact lost (or bounced): {s:?}"
+    );
     let rms = s.force_rms_pct.expect("force rms");
     let max = s.force_max_pct.expect("force max");
     let peak = s.ramp_peak_pct.expect("ramp peak");
@@ -90,7 +91,11 @@ fn late_tracking_rms_fraction(records: &[Record], lambda_d: f64, window_s: f64) 
         .filter(|r| r.t >= end - window_s)
         .map(|r| r.lambda_true - lambda_d)
         .collect();
-    assert!(late.len() > 10, "too few late tracking records: {}", late.len());
+    assert!(
+        late.len() > 10,
+        "too few late tracking records: {}",
+        late.len()
+    );
     (late.iter().map(|e| e * e).sum::<f64>() / late.len() as f64).sqrt() / lambda_d
 }
 
@@ -115,25 +120,46 @@ fn camera_moved_behaves_like_sloped_without_vision() {
 
 #[test]
 fn stable_on_the_stiffest_and_softest_surfaces() {
+    // Both surfaces are run before anything is asserted, so a failure shows both sets of figures.
+    let mut failures = Vec::new();
     for (k, b) in [("1e5", "100"), ("1e3", "10")] {
         let stiffness = format!("surface.stiffness_n_per_m={k}");
         let damping = format!("surface.damping_ns_per_m={b}");
         let overrides = [stiffness.as_str(), damping.as_str()];
         let label = format!("flat k={k} b={b}");
         let (s, records) = run_recorded("flat", &overrides);
-        assert!(s.completed, "{label}: not completed: {s:?}");
-        assert_eq!(s.contact_losses, 0, "{label}: contact lost: {s:?}");
-        let rms = s.force_rms_pct.expect("force rms");
-        assert!(rms <= 2.0, "{label}: force RMS {rms:.3} % > 2 %");
         let lambda_d = scenario("flat", &[]).task.force_n;
         let late = late_tracking_rms_fraction(&records, lambda_d, 3.0);
-        eprintln!("{label}: RMS(λ_true − λ_d) over the last 3 s of tracking = {:.3} % of λ_d", 100.0 * late);
-        assert!(
-            late <= 0.02,
-            "{label}: sustained oscillation, late RMS {:.3} % of λ_d",
+        eprintln!(
+            "{label}: RMS(λ_true − λ_d) over the last 3 s of tracking = {:.3} % of λ_d",
             100.0 * late
         );
+        if !s.completed {
+            failures.push(format!("{label}: not completed ({:?})", s.failure_reason));
+        }
+        if s.contact_losses != 0 {
+            let lost: Vec<f64> = records
+                .windows(2)
+                .filter(|w| w[0].lambda_true > 0.0 && w[1].lambda_true <= 0.0)
+                .map(|w| w[1].t)
+                .collect();
+            failures.push(format!(
+                "{label}: {} contact loss(es), separations logged at t = {lost:?} s",
+                s.contact_losses
+            ));
+        }
+        let rms = s.force_rms_pct.unwrap_or(f64::INFINITY);
+        if rms > 2.0 {
+            failures.push(format!("{label}: force RMS {rms:.3} % > 2 %"));
+        }
+        if late > 0.02 {
+            failures.push(format!(
+                "{label}: sustained oscillation, RMS over the last 3 s {:.3} % of λ_d > 2 %",
+                100.0 * late
+            ));
+        }
     }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]
@@ -212,10 +238,7 @@ fn start_transient_has_no_bounce_and_bounded_force() {
                 r.t, records[first].t
             );
         }
-        let peak = transient
-            .iter()
-            .map(|r| r.lambda_true)
-            .fold(0.0, f64::max);
+        let peak = transient.iter().map(|r| r.lambda_true).fold(0.0, f64::max);
         eprintln!(
             "{name}: start transient peak {:.2} % of λ_d, first contact {:?} s",
             100.0 * peak / lambda_d,
@@ -274,26 +297,38 @@ fn same_seed_gives_identical_records_and_another_seed_differs() {
 
 #[test]
 fn coarse_puma_encoders_still_complete() {
+    // Figures for the notes (1e-4 rad is about the PUMA's own encoder step); only sanity bounds
+    // are asserted, after both scenarios have run.
+    let mut failures = Vec::new();
     for name in ["flat", "curved"] {
         let s = run(name, &["encoder.resolution_rad=1e-4"]);
-        let rms = s.force_rms_pct.expect("force rms");
-        let max = s.force_max_pct.expect("force max");
+        let rms = s.force_rms_pct.unwrap_or(f64::INFINITY);
+        let max = s.force_max_pct.unwrap_or(f64::INFINITY);
         eprintln!(
-            "{name} with 1e-4 rad encoders: force RMS {rms:.3} %, max {max:.3} %, path RMS {:?} mm",
-            s.path_rms_mm
+            "{name} with 1e-4 rad encoders: force RMS {rms:.3} %, max {max:.3} %, ramp peak {:?} %, path RMS {:?} mm",
+            s.ramp_peak_pct, s.path_rms_mm
         );
-        assert!(s.completed, "{name}: {s:?}");
-        assert_eq!(s.contact_losses, 0, "{name}: {s:?}");
-        assert!(rms <= 5.0, "{name}: force RMS {rms:.3} %");
-        assert!(max <= 20.0, "{name}: force max {max:.3} %");
+        if !s.completed {
+            failures.push(format!("{name}: not completed ({:?})", s.failure_reason));
+        }
+        if s.contact_losses != 0 {
+            failures.push(format!("{name}: {} contact loss(es)", s.contact_losses));
+        }
+        if rms > 5.0 {
+            failures.push(format!("{name}: force RMS {rms:.3} % > 5 %"));
+        }
+        if max > 20.0 {
+            failures.push(format!("{name}: force max {max:.3} % > 20 %"));
+        }
     }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]
 fn bad_scenarios_are_rejected_before_running() {
     // Out of reach (the plane extends there, the arm does not).
-    let err = Simulation::new(&scenario("flat", &["task.markers=[[1.5,0.0],[1.6,0.0]]"]))
-        .unwrap_err();
+    let err =
+        Simulation::new(&scenario("flat", &["task.markers=[[1.5,0.0],[1.6,0.0]]"])).unwrap_err();
     assert!(
         matches!(
             err,
@@ -306,7 +341,13 @@ fn bad_scenarios_are_rejected_before_running() {
     // Vision guidance is not built yet.
     let err = Simulation::new(&scenario("flat", &["task.guidance=vision"])).unwrap_err();
     assert!(
-        matches!(err, SimError::Unsupported { key: "task.guidance", .. }),
+        matches!(
+            err,
+            SimError::Unsupported {
+                key: "task.guidance",
+                ..
+            }
+        ),
         "{err:?}"
     );
     assert!(err.to_string().contains("task.guidance"), "{err}");

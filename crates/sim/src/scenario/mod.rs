@@ -396,7 +396,7 @@ impl Default for ControllerConfig {
             kdn: 15.0,
             tool_point: ToolPoint::Tip,
             normal_law: NormalLaw::Projected,
-            velocity_estimator: VelocityEstimator::FilteredDifference,
+            velocity_estimator: VelocityEstimator::Observer,
             orientation: OrientationMode::Constant,
             gain_schedule: true,
         }

@@ -1,0 +1,241 @@
+//! `Controller::step` runs without touching the heap (a counting global allocator proves it,
+//! SPEC §7), and rejected inputs give typed errors while the torque stays finite.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+use visforce_control::{
+    ControlError, Controller, ControllerParams, FailureReason, Guidance, KnownPath, Measurement,
+    TaskState,
+};
+use visforce_model::{
+    forward_kinematics, puma560, Data, JointVector, Model, ModelError, RigidBody, Tool,
+};
+
+struct Counting;
+
+// Counted per thread, so that the harness and the other test of this binary, running on their
+// own threads, do not disturb the count. A `const`-initialised `Cell<usize>` has no destructor:
+// its thread-local slot is never lazily registered and touching it never allocates.
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+// SAFETY: forwards every call unchanged to the system allocator, which upholds the
+// `GlobalAlloc` contract; the counter is a thread-local `Cell` and has no effect on the memory.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        // `try_with`: during thread teardown the slot may be gone; the count then does not matter.
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: same layout, caller's obligations passed through.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const TOOL_MASS: f64 = 0.2;
+const FORCE: f64 = 2.942;
+
+fn tool_com() -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, 0.07)
+}
+
+fn tool_tip() -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, 0.15)
+}
+
+fn model() -> Model {
+    puma560()
+        .with_tool(Tool::new(
+            RigidBody::point_mass(TOOL_MASS, tool_com()),
+            tool_tip(),
+        ))
+        .expect("tool")
+}
+
+/// A pose inside the joint limits, away from singularities, the tool pointing down.
+fn pose() -> JointVector {
+    JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0)
+}
+
+/// The flange rotation and the tip position at `q`.
+fn flange_and_tip(model: &Model, q: &JointVector) -> (Matrix3<f64>, Vector3<f64>) {
+    let mut data = Data::new(model);
+    let tip = forward_kinematics(model, &mut data, q).translation.vector;
+    (*data.base_from_flange().rotation.matrix(), tip)
+}
+
+/// A controller on a known path that starts under the tip at `q`.
+fn controller(model: &Model, q: &JointVector) -> Controller {
+    let (_, tip) = flange_and_tip(model, q);
+    let markers = [
+        [tip.x, tip.y],
+        [tip.x + 0.03, tip.y + 0.01],
+        [tip.x + 0.06, tip.y + 0.03],
+    ];
+    let path = KnownPath::new(&markers, 1e-3, 0.02, 0.2).expect("path");
+    let params = ControllerParams::new(FORCE, TOOL_MASS, tool_com(), tool_tip());
+    Controller::new(model.clone(), params, Guidance::KnownPath(path)).expect("controller")
+}
+
+/// The raw F/T reading (flange frame) for the tool's weight plus a contact force `f_base` at
+/// the tip: `(Rᵀ(m g + f); c × Rᵀ m g + t × Rᵀ f)`.
+fn reading(rotation: &Matrix3<f64>, f_base: &Vector3<f64>) -> Vector6<f64> {
+    let weight = rotation.transpose() * (Vector3::new(0.0, 0.0, -9.81) * TOOL_MASS);
+    let contact = rotation.transpose() * f_base;
+    let force = weight + contact;
+    let moment = tool_com().cross(&weight) + tool_tip().cross(&contact);
+    Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+}
+
+#[test]
+fn controller_step_does_not_allocate() {
+    let model = model();
+    let q = pose();
+    let (rotation, tip) = flange_and_tip(&model, &q);
+    eprintln!(
+        "pose: tip at {:?}, tool axis {:?}",
+        tip.as_slice(),
+        (rotation * Vector3::z()).as_slice()
+    );
+    assert!(
+        (rotation * Vector3::z()).z < -0.99,
+        "the tool should point down"
+    );
+    let built = allocations();
+    let mut ctl = controller(&model, &q);
+    // The counter is live: building the controller (the path) allocates.
+    assert!(allocations() > built, "the counting allocator saw nothing");
+    // Free space, then (after the tare and some approach) the surface pushing up with λ_d.
+    let free = reading(&rotation, &Vector3::zeros());
+    let pressed = reading(&rotation, &Vector3::new(0.0, 0.0, FORCE));
+
+    let mut checksum = 0.0;
+    let mut reached_track = false;
+    let before = allocations();
+    for tick in 0..2000u32 {
+        let input = Measurement {
+            t: f64::from(tick) * 1e-3,
+            q,
+            wrench: if tick < 500 { free } else { pressed },
+        };
+        let out = ctl.step(&input).expect("valid input");
+        checksum += out.tau.sum();
+        reached_track |= out.telemetry.state == TaskState::Track;
+    }
+    let after = allocations();
+    assert!(checksum.is_finite());
+    assert_eq!(ctl.failure(), None);
+    assert!(
+        reached_track,
+        "the steps should cover Tare → Approach → Ramp → Track (now {:?})",
+        ctl.state()
+    );
+    assert_eq!(after - before, 0, "heap allocations in Controller::step");
+}
+
+/// Steps `ctl` through 50 good ticks, then gives it `bad` and checks the aftermath.
+fn after_bad_input(bad: impl Fn(&mut Measurement)) -> ControlError {
+    let model = model();
+    let q = pose();
+    let (rotation, _) = flange_and_tip(&model, &q);
+    let mut ctl = controller(&model, &q);
+    let free = reading(&rotation, &Vector3::zeros());
+    let mut input = Measurement {
+        t: 0.0,
+        q,
+        wrench: free,
+    };
+    for tick in 0..50u32 {
+        input.t = f64::from(tick) * 1e-3;
+        ctl.step(&input).expect("valid input");
+    }
+    let mut wrong = input;
+    wrong.t += 1e-3;
+    bad(&mut wrong);
+    let err = ctl.step(&wrong).expect_err("the input should be rejected");
+    assert_eq!(ctl.state(), TaskState::Failed, "{err}");
+    assert!(
+        // By message: a NaN payload never compares equal.
+        matches!(ctl.failure(), Some(FailureReason::Input(e)) if e.to_string() == err.to_string()),
+        "{:?}",
+        ctl.failure()
+    );
+    assert!(
+        ctl.output().tau.iter().all(|v| v.is_finite()),
+        "{:?}",
+        ctl.output().tau
+    );
+    // Good input again: still Failed, still a finite torque.
+    let mut next = input;
+    next.t = wrong.t.max(input.t) + 1e-3;
+    let out = ctl.step(&next).expect("valid input after the failure");
+    assert!(out.tau.iter().all(|v| v.is_finite()), "{:?}", out.tau);
+    assert_eq!(ctl.state(), TaskState::Failed);
+    err
+}
+
+#[test]
+fn bad_inputs_give_typed_errors_and_a_finite_torque() {
+    let err = after_bad_input(|m| m.wrench[2] = f64::NAN);
+    assert!(
+        matches!(
+            err,
+            ControlError::NonFinite {
+                signal: "wrench",
+                index: 2,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+
+    // The joint check is the model's: a NaN angle comes back as the model's NonFinite, wrapped.
+    let err = after_bad_input(|m| m.q[3] = f64::NAN);
+    assert!(
+        matches!(
+            err,
+            ControlError::NonFinite {
+                signal: "q",
+                index: 3,
+                ..
+            } | ControlError::Model(ModelError::NonFinite {
+                signal: "q",
+                index: 3,
+                ..
+            })
+        ),
+        "{err:?}"
+    );
+
+    let err = after_bad_input(|m| m.wrench[0] = 100.0);
+    assert!(
+        matches!(
+            err,
+            ControlError::OutOfRange {
+                signal: "wrench",
+                index: 0,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+
+    // The same time stamp again.
+    let err = after_bad_input(|m| m.t -= 1e-3);
+    assert!(matches!(err, ControlError::BadTimeStep { .. }), "{err:?}");
+    // A time stamp going backwards.
+    let err = after_bad_input(|m| m.t -= 0.01);
+    assert!(matches!(err, ControlError::BadTimeStep { .. }), "{err:?}");
+}
