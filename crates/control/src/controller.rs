@@ -11,7 +11,7 @@ use visforce_model::{
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
 use crate::law::{
     feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
-    sigma_min_estimate, Gains, MotionReference, NormalLaw, TipState,
+    sigma_min_estimate, Gains, MotionReference, NormalFeedforward, NormalLaw, TipState,
 };
 use crate::path::KnownPath;
 use crate::stiffness::StiffnessEstimator;
@@ -171,8 +171,8 @@ impl Default for SafetyLimits {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerParams {
     pub gains: Gains,
-    /// Schedule `K_f`, `K_dn` by pole placement from Φ and the stiffness estimated over the
-    /// first force ramp (the fixed `gains` apply until then).
+    /// Schedule `K_f`, `K_dn` by pole placement from Φ and the stiffness estimated since the
+    /// first touch (the fixed `gains` apply until an estimate exists).
     pub gain_schedule: bool,
     /// Desired contact force λ_d, N.
     pub force: f64,
@@ -182,7 +182,14 @@ pub struct ControllerParams {
     /// Duration of the smoothstep force ramp, s.
     pub ramp_s: f64,
     /// Contact detection and loss thresholds as fractions of λ_d, and the loss delay, s.
+    /// Force control takes over at `max(contact_fraction·λ_d, touch_force)` — earlier than the
+    /// paper's hand-made contact, so that a stiff surface cannot bounce the tool off.
     pub contact_fraction: f64,
+    /// Force at which the surface counts as touched: the stiffness fit starts, N.
+    pub touch_force: f64,
+    /// Normal damping used from contact until the stiffness estimate exists (gain schedule on):
+    /// high enough to meet a 1e5 N/m surface at the approach speed without a bounce.
+    pub kdn_contact: f64,
     pub lost_fraction: f64,
     pub lost_delay_s: f64,
     /// Give up re-approaching after this long, s.
@@ -223,7 +230,9 @@ impl ControllerParams {
             approach_dir: -Vector3::z(),
             approach_speed: 0.002,
             ramp_s: 1.0,
-            contact_fraction: 0.3,
+            contact_fraction: 0.1,
+            touch_force: 0.25,
+            kdn_contact: 200.0,
             lost_fraction: 0.1,
             lost_delay_s: 0.02,
             lost_timeout_s: 5.0,
@@ -333,7 +342,7 @@ pub struct Telemetry {
     /// Force-loop gains in use.
     pub kf: f64,
     pub kdn: f64,
-    /// Surface stiffness estimated over the force ramp, N/m.
+    /// Surface stiffness estimated since the first touch (final after the first ramp), N/m.
     pub stiffness_estimate: Option<f64>,
     pub qd_est: JointVector,
     /// Arc length covered along the known path, m.
@@ -576,7 +585,7 @@ impl Controller {
                 .update(&input.wrench, &base_rot_flange, &Vector3::zeros(), dt)
         };
 
-        self.transitions(t, &tip_state, &contact);
+        self.transitions(t, dt, &tip_state, &contact);
 
         // Normal-direction quantities for the hybrid law: Mᵀ = J D⁻¹ J_vᵀ n, Φ = n·J_v D⁻¹ J_vᵀ n.
         let n = contact.normal;
@@ -604,7 +613,14 @@ impl Controller {
                 &tip_state,
                 &n,
                 &contact.normal_rate,
-            ) + hybrid_force(&m_t, phi, lambda_cmd, kdn, normal_velocity)
+            ) + hybrid_force(
+                &m_t,
+                phi,
+                lambda_cmd,
+                kdn,
+                normal_velocity,
+                self.ramp_feedforward(t),
+            )
         } else {
             self.integral = 0.0;
             motion_control(&self.params.gains, &reference, &tip_state)
@@ -664,14 +680,39 @@ impl Controller {
 
     fn force_gains(&self, phi: f64) -> (f64, f64) {
         let g = &self.params.gains;
+        // Making contact may use the damping a stiff surface needs to be met without a bounce;
+        // while tracking, the cap keeps encoder noise through K_dn in bounds.
+        let kdn_max = if self.state == TaskState::Ramp {
+            250.0
+        } else {
+            100.0
+        };
         match (self.params.gain_schedule, self.stiffness.estimate()) {
-            (true, Some(k)) => scheduled_force_gains(phi, k, 0.0),
+            (true, Some(k)) => scheduled_force_gains(phi, k, 0.0, kdn_max),
+            (true, None) if self.state == TaskState::Ramp => (g.kf, self.params.kdn_contact),
             _ => (g.kf, g.kdn),
         }
     }
 
+    /// Normal-motion feed-forward of the smoothstep force ramp: `v_ref = −λ̇_ref/k̂`,
+    /// `a_ref = −λ̈_ref/k̂` (none before a stiffness estimate exists or outside the ramp).
+    fn ramp_feedforward(&self, t: f64) -> NormalFeedforward {
+        let (TaskState::Ramp, Some(k)) = (self.state, self.stiffness.estimate()) else {
+            return NormalFeedforward::default();
+        };
+        let duration = self.params.ramp_s;
+        let x = ((t - self.state_since) / duration).clamp(0.0, 1.0);
+        let span = self.params.force - self.ramp_from;
+        let rate = span * (6.0 * x - 6.0 * x * x) / duration;
+        let accel = span * (6.0 - 12.0 * x) / (duration * duration);
+        NormalFeedforward {
+            velocity: -rate / k,
+            acceleration: -accel / k,
+        }
+    }
+
     /// State transitions of SPEC §3.
-    fn transitions(&mut self, t: f64, tip: &TipState, contact: &ContactEstimate) {
+    fn transitions(&mut self, t: f64, dt: f64, tip: &TipState, contact: &ContactEstimate) {
         let lambda_d = self.params.force;
         let elapsed = t - self.state_since;
         match self.state {
@@ -683,7 +724,13 @@ impl Controller {
                 }
             }
             TaskState::Approach | TaskState::Lost => {
-                if contact.lambda > self.params.contact_fraction * lambda_d {
+                if self.state == TaskState::Approach && contact.lambda > self.params.touch_force {
+                    self.stiffness
+                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+                }
+                let threshold =
+                    (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
+                if contact.lambda > threshold {
                     self.ramp_from = contact.lambda;
                     self.integral = 0.0;
                     self.hold_position = tip.position;
@@ -705,7 +752,8 @@ impl Controller {
                     self.lost_since = None;
                 }
                 if self.state == TaskState::Ramp {
-                    self.stiffness.add(&tip.position, contact);
+                    self.stiffness
+                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
                     if elapsed >= self.params.ramp_s {
                         self.stiffness.finish();
                         self.enter(TaskState::Track, t);
@@ -752,10 +800,10 @@ impl Controller {
         // The tip sits δ inside a compliant surface; aim it so that its projection along the
         // normal onto the undeformed surface — where the path is drawn — lies on the path:
         // shift the target by −n_xy·δ̂ with δ̂ = λ̂/k̂ from the approach's stiffness estimate.
-        let depth = self
-            .stiffness
-            .estimate()
-            .map_or(0.0, |k| (contact.lambda / k).clamp(0.0, 0.01));
+        let depth = match (self.stiffness.is_final(), self.stiffness.estimate()) {
+            (true, Some(k)) => (contact.lambda / k).clamp(0.0, 0.01),
+            _ => 0.0,
+        };
         let shift = nalgebra::Vector2::new(n.x, n.y) * depth;
         let on_plane =
             |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy - shift, &tip.position, &n);

@@ -155,24 +155,36 @@ pub fn hybrid_motion(
 }
 
 /// Force part of the hybrid law, SPEC (S.2): `u_f = −Mᵀ Φ⁻¹ (Φ λ_cmd + K_dn G ξ)`, with
-/// `Mᵀ = Λ⁻¹Gᵀ` (`m_t`, 6-vector) and `Φ = GΛ⁻¹Gᵀ`.
+/// `Mᵀ = Λ⁻¹Gᵀ` (`m_t`, 6-vector) and `Φ = GΛ⁻¹Gᵀ`, extended by a feed-forward of the normal
+/// motion a force ramp needs (an addition, like `K_dn`): with `v_ref`, `a_ref` the outward
+/// normal velocity and acceleration of the penetration that gives λ_ref (`−λ̇_ref/k̂`,
+/// `−λ̈_ref/k̂`), `u_f = −MᵀΦ⁻¹(Φλ_cmd + K_dn(Gξ − v_ref) − a_ref)`; zero references recover (S.2).
 pub fn hybrid_force(
     m_t: &Vector6<f64>,
     phi: f64,
     lambda_cmd: f64,
     kdn: f64,
     normal_velocity: f64,
+    feedforward: NormalFeedforward,
 ) -> Vector6<f64> {
-    -m_t * ((phi * lambda_cmd + kdn * normal_velocity) / phi)
+    let v_err = normal_velocity - feedforward.velocity;
+    -m_t * ((phi * lambda_cmd + kdn * v_err - feedforward.acceleration) / phi)
+}
+
+/// Outward normal velocity and acceleration references of a force ramp (zero: none).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NormalFeedforward {
+    pub velocity: f64,
+    pub acceleration: f64,
 }
 
 /// Force-loop gains by pole placement for the loop `s³ + (K_dn + Φb)s² + Φ(k + bK_f)s + ΦkK_f`
-/// (SPEC §3): a real pole at `−ω` and a pair at `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.55`. Returns
-/// `(K_f, K_dn)`, clamped to `[0.5, 60] s⁻¹` and `[2, 80] s⁻¹` (the cap bounds the encoder
-/// noise fed through the normal damping on stiff surfaces, where ζ then drops below 0.55 but the
+/// (SPEC §3): a real pole at `−ω` and a pair at `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.7`. Returns
+/// `(K_f, K_dn)`, clamped to `[0.5, 60] s⁻¹` and `[2, kdn_max] s⁻¹` (the cap bounds the encoder
+/// noise fed through the normal damping on stiff surfaces, where ζ then drops below 0.7 but the
 /// loop stays stable).
-pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64) -> (f64, f64) {
-    const ZETA: f64 = 0.55;
+pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64, kdn_max: f64) -> (f64, f64) {
+    const ZETA: f64 = 0.7;
     // Match the s¹ and s⁰ coefficients: ω²(1 + 2ζ) = Φ(k + bK_f), ω³ = ΦkK_f.
     let phik = phi * stiffness;
     let mut omega = (phik / (1.0 + 2.0 * ZETA)).sqrt();
@@ -182,7 +194,7 @@ pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64) -> (f64, f6
     }
     let kf = omega.powi(3) / phik;
     let kdn = (1.0 + 2.0 * ZETA) * omega - phi * damping;
-    (kf.clamp(0.5, 60.0), kdn.clamp(2.0, 80.0))
+    (kf.clamp(0.5, 60.0), kdn.clamp(2.0, kdn_max.max(2.0)))
 }
 
 /// Result of the inner loop (S.1).
@@ -366,7 +378,7 @@ mod tests {
         let g = Vector6::new(n.x, n.y, n.z, 0.0, 0.0, 0.0);
         let m_t = lambda_inv * g;
         let phi = g.dot(&m_t);
-        let u = hybrid_force(&m_t, phi, 2.942, 15.0, -0.001);
+        let u = hybrid_force(&m_t, phi, 2.942, 15.0, -0.001, NormalFeedforward::default());
         assert!((g.dot(&u) - (-phi * 2.942 + 15.0 * 0.001)).abs() < 1e-12);
     }
 
@@ -381,7 +393,7 @@ mod tests {
             (0.28, 5e4, 100.0, false),
             (0.28, 1e5, 100.0, false),
         ] {
-            let (kf, kdn) = scheduled_force_gains(phi, k, b);
+            let (kf, kdn) = scheduled_force_gains(phi, k, b, 80.0);
             // Routh–Hurwitz of s³ + a2 s² + a1 s + a0.
             let (a2, a1, a0) = (kdn + phi * b, phi * (k + b * kf), phi * k * kf);
             assert!(
@@ -393,7 +405,7 @@ mod tests {
                 let omega = a0.cbrt();
                 let zeta = (a2 - omega) / (2.0 * (a0 / omega).sqrt());
                 assert!(
-                    (zeta - 0.55).abs() < 0.02,
+                    (zeta - 0.7).abs() < 0.02,
                     "ζ = {zeta} at Φ = {phi}, k = {k}"
                 );
             }

@@ -27,9 +27,9 @@ pub enum SimError {
     /// The approach ray from the start does not meet the surface near the first marker.
     #[error("task.approach_dir = {dir:?}: the approach from the start does not meet the surface within {range_m} m")]
     SurfaceNotReached { dir: [f64; 3], range_m: f64 },
-    /// The start point is inside the surface.
-    #[error("task.start_height_m = {height}: the start is inside the surface")]
-    StartInsideSurface { height: f64 },
+    /// The start point (back from the first marker along the approach) is not above the surface.
+    #[error("task.start_height_m = {height} back along task.approach_dir = {dir:?}: the start is not above the surface")]
+    StartInsideSurface { height: f64, dir: [f64; 3] },
     /// An option that exists in the scenario format but not yet in the simulator.
     #[error("{key} = {value}: {reason}")]
     Unsupported {

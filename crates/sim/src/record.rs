@@ -158,7 +158,7 @@ pub struct Summary {
     pub force_rms_n: Option<f64>,
     pub force_rms_pct: Option<f64>,
     pub force_max_pct: Option<f64>,
-    /// Peak of the true force over the ramp and the first 0.5 s after it, % of λ_d.
+    /// Peak of the true force over the first ramp and the 0.5 s after it, % of λ_d.
     pub ramp_peak_pct: Option<f64>,
     pub path_rms_mm: Option<f64>,
     pub path_max_mm: Option<f64>,

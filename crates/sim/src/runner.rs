@@ -158,6 +158,7 @@ impl Simulation {
         if surface.signed_distance(&start) <= 0.0 {
             return Err(SimError::StartInsideSurface {
                 height: task.start_height_m,
+                dir: task.approach_dir,
             });
         }
         let range = task.start_height_m + 0.05;
@@ -365,7 +366,7 @@ impl Simulation {
             let tip = tip_pose.translation.vector;
             let contact = self.law.evaluate(&self.surface, &tip, &tip_v);
             let lambda_true = contact.normal_force;
-            if matches!(state, TaskState::Ramp) {
+            if state == TaskState::Ramp && ramp_end.is_none() {
                 ramp_peak = Some(ramp_peak.unwrap_or(0.0).max(lambda_true));
             }
             if ramp_end.is_none() && state == TaskState::Track {
@@ -483,7 +484,8 @@ impl Simulation {
             recalibrations: 0,
             penetration_mm: penetration.mean().map(|v| v * 1e3),
             min_jacobian_sigma: sigma_min,
-            mean_speed_mm_s: (track_time > 0.0).then(|| path_length / track_time * 1e3),
+            mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
+                .then(|| path_length / track_time * 1e3),
             tracking_s: (track_time > 0.0).then_some(track_time),
             control_tick_ns: tick_ns / (tick + 1) as f64,
             duration_s: t,

@@ -1,0 +1,195 @@
+//! `visforce run` and `visforce scenario` as a user runs them: outputs, exit codes, errors.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn visforce(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_visforce"))
+        .args(args)
+        .output()
+        .expect("spawn visforce")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("visforce-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn run_writes_log_summary_and_figures_and_exits_zero() {
+    let dir = temp_dir("flat");
+    let out = dir.join("flat");
+    let o = visforce(&["run", "flat", "--out", out.to_str().unwrap(), "--json"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for file in [
+        "log.csv",
+        "summary.json",
+        "force.svg",
+        "force.png",
+        "path.svg",
+        "path.png",
+    ] {
+        let meta = std::fs::metadata(out.join(file)).unwrap_or_else(|_| panic!("{file} missing"));
+        assert!(meta.len() > 0, "{file} empty");
+    }
+    assert!(
+        !dir.join("flat.partial").exists(),
+        "partial directory left behind"
+    );
+    // --json prints the summary object; it matches summary.json.
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json on stdout");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(printed["force_rms_pct"], saved["force_rms_pct"]);
+    for key in [
+        "scenario",
+        "seed",
+        "completed",
+        "force_rms_n",
+        "force_rms_pct",
+        "force_max_pct",
+        "path_rms_mm",
+        "path_max_mm",
+        "contact_losses",
+        "lost_time_s",
+        "camera_angle_error_deg",
+        "reprojection_rms_px",
+        "recalibrations",
+        "penetration_mm",
+        "min_jacobian_sigma",
+        "mean_speed_mm_s",
+        "control_tick_ns",
+        "duration_s",
+        "wall_s",
+        "realtime_factor",
+        "interrupted",
+        "failure_reason",
+        "gains",
+    ] {
+        assert!(saved.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(saved["completed"], true);
+    // log.csv has SPEC §5's columns and one row per 10 ms.
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    for col in [
+        "t",
+        "state",
+        "q1",
+        "tau6",
+        "tip_x",
+        "tip_d_z",
+        "lambda_true",
+        "lambda_est",
+        "lambda_d",
+        "n_est_x",
+        "n_true_z",
+        "tool_u",
+        "target_v",
+    ] {
+        assert!(header.contains(&col), "log.csv lacks {col}");
+    }
+    let rows = log.lines().count() - 1;
+    let duration = saved["duration_s"].as_f64().unwrap();
+    assert!(
+        (rows as f64 - duration * 100.0).abs() < 3.0,
+        "{rows} rows for {duration} s"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_input_exits_2_with_a_one_line_error_and_writes_nothing() {
+    let dir = temp_dir("bad");
+    let out = dir.join("run");
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["--set", "surface.stiffness_n_per_m=-5"],
+            "surface.stiffness_n_per_m",
+        ),
+        (&["--set", "surface.stifness_n_per_m=5"], "unknown key"),
+        (&["--set", "task.force_n=nan"], "task.force_n"),
+        (&["--set", "task.force_n=\"heavy\""], "task.force_n"),
+        (
+            &["--set", "task.markers=[[1.5,0.0],[1.6,0.0]]"],
+            "task.markers[0]",
+        ),
+        (&["--set", "task.approach_dir=[1,0,0]"], "task.approach_dir"),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec!["run", "flat", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = visforce(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert_eq!(
+            err.trim().lines().count(),
+            1,
+            "{extra:?}: not one line: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            !out.exists() && !dir.join("run.partial").exists(),
+            "{extra:?} wrote output"
+        );
+    }
+    let o = visforce(&["run", "no-such-scenario", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("flat"),
+        "lists the built-ins"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_uncompleted_task_exits_1_with_the_reason() {
+    let dir = temp_dir("short");
+    let out = dir.join("short");
+    let o = visforce(&[
+        "run",
+        "flat",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "sim.max_duration_s=5",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("max_duration"));
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(saved["completed"], false);
+    assert!(saved["failure_reason"]
+        .as_str()
+        .unwrap()
+        .contains("max_duration"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn scenario_show_round_trips_through_a_file() {
+    let dir = temp_dir("show");
+    std::fs::create_dir_all(&dir).unwrap();
+    let o = visforce(&["scenario", "show", "sloped", "--full"]);
+    assert!(o.status.success());
+    let file = dir.join("my.toml");
+    std::fs::write(&file, &o.stdout).unwrap();
+    let again = visforce(&["scenario", "show", file.to_str().unwrap(), "--full"]);
+    assert_eq!(
+        String::from_utf8_lossy(&again.stdout),
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let list = visforce(&["scenario", "list"]);
+    let text = String::from_utf8_lossy(&list.stdout);
+    for name in ["flat", "sloped", "curved", "camera-moved"] {
+        assert!(text.contains(name), "{text}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
