@@ -193,3 +193,48 @@ fn scenario_show_round_trips_through_a_file() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn ctrl_c_keeps_the_outputs_records_the_interruption_and_exits_130() {
+    let dir = temp_dir("interrupt");
+    let out = dir.join("slow");
+    // A slow path (0.5–1 mm/s) keeps the run going for several seconds of wall time.
+    let child = Command::new(env!("CARGO_BIN_EXE_visforce"))
+        .args(["run", "flat", "--json", "--out", out.to_str().unwrap()])
+        .args([
+            "--set",
+            "task.vmin_m_s=0.0005",
+            "--set",
+            "task.vmax_m_s=0.001",
+        ])
+        .args(["--set", "sim.max_duration_s=600"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let partial = dir.join("slow.partial");
+    let started = std::time::Instant::now();
+    while !partial.join("log.csv").exists() && started.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let o = child.wait_with_output().expect("wait");
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).expect("summary on stdout");
+    assert_eq!(printed["interrupted"], true);
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(saved["interrupted"], true);
+    assert!(out.join("log.csv").exists() && !partial.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -800,10 +800,10 @@ impl Controller {
         // The tip sits δ inside a compliant surface; aim it so that its projection along the
         // normal onto the undeformed surface — where the path is drawn — lies on the path:
         // shift the target by −n_xy·δ̂ with δ̂ = λ̂/k̂ from the approach's stiffness estimate.
-        let depth = match (self.stiffness.is_final(), self.stiffness.estimate()) {
-            (true, Some(k)) => (contact.lambda / k).clamp(0.0, 0.01),
-            _ => 0.0,
-        };
+        let depth = self
+            .stiffness
+            .estimate()
+            .map_or(0.0, |k| (contact.lambda / k).clamp(0.0, 0.01));
         let shift = nalgebra::Vector2::new(n.x, n.y) * depth;
         let on_plane =
             |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy - shift, &tip.position, &n);

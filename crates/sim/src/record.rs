@@ -170,6 +170,11 @@ pub struct Summary {
     pub recalibrations: u32,
     pub penetration_mm: Option<f64>,
     pub min_jacobian_sigma: f64,
+    /// Time the inner loop spent in damped least squares (σ_min(J) below its threshold), s.
+    pub damped_least_squares_s: f64,
+    /// Largest moment not explained by a point contact at the tip while in contact, N·m
+    /// (SPEC §3's consistency check: large means the contact is not at the tip).
+    pub max_moment_residual_nm: f64,
     pub mean_speed_mm_s: Option<f64>,
     pub tracking_s: Option<f64>,
     pub control_tick_ns: f64,

@@ -324,6 +324,8 @@ impl Simulation {
         let mut losses = 0u32;
         let mut lost_time = 0.0;
         let mut sigma_min = f64::INFINITY;
+        let mut damped_ticks = 0u64;
+        let mut moment_residual: f64 = 0.0;
         let mut ramp_peak: Option<f64> = None;
         let mut ramp_end: Option<f64> = None;
         let mut track_time = 0.0;
@@ -360,6 +362,12 @@ impl Simulation {
             let telemetry = output.telemetry;
             let state = telemetry.state;
             sigma_min = sigma_min.min(telemetry.sigma_min);
+            if telemetry.damped {
+                damped_ticks += 1;
+            }
+            if !matches!(state, TaskState::Tare | TaskState::Approach) {
+                moment_residual = moment_residual.max(telemetry.moment_residual);
+            }
 
             // Ground truth at this instant.
             let (tip_pose, tip_v) = self.plant.tip();
@@ -484,6 +492,8 @@ impl Simulation {
             recalibrations: 0,
             penetration_mm: penetration.mean().map(|v| v * 1e3),
             min_jacobian_sigma: sigma_min,
+            damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,
+            max_moment_residual_nm: moment_residual,
             mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
                 .then(|| path_length / track_time * 1e3),
             tracking_s: (track_time > 0.0).then_some(track_time),
