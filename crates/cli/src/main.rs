@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod model_cmd;
+mod paper_cmd;
 mod plot;
 mod run_cmd;
 mod scenario_cmd;
@@ -22,6 +23,8 @@ enum Command {
     /// Inspect and evaluate the robot model.
     #[command(subcommand)]
     Model(model_cmd::ModelCommand),
+    /// The paper's experiments: flat, sloped, curved, camera-moved → out/paper/ with report.md.
+    Paper(paper_cmd::PaperArgs),
     /// Run one scenario: log.csv, summary.json, force and path figures in out/<name>/.
     Run(run_cmd::RunArgs),
     /// List or print the built-in scenarios.
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(cmd) => model_cmd::run(cmd).map(|()| 0).map_err(Failure::input),
+        Command::Paper(args) => paper_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Scenario(cmd) => scenario_cmd::run(cmd),
     };

@@ -11,7 +11,9 @@ pub mod force;
 pub mod law;
 pub mod path;
 mod stiffness;
+pub mod trajectory;
 pub mod velocity;
+pub mod vision;
 
 pub use controller::{
     Controller, ControllerParams, FailureReason, Guidance, Measurement, OrientationMode, Output,

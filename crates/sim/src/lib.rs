@@ -3,6 +3,7 @@
 //! from TOML, and a runner that ticks plant, sensors and controller and reports ground-truth
 //! metrics (SPEC §6).
 
+pub mod camera;
 pub mod contact;
 mod error;
 pub mod ik;

@@ -1,0 +1,379 @@
+//! The visual planner (SPEC §4, paper (4.32)–(4.39) corrected): the image polyline of the
+//! markers, the look-ahead target on it, the tip-image prediction, and the tangential velocity
+//! `v_d = −k T Q̂⁻¹ e_im` (S.5) with `Q = [f 0 −x_im; 0 f −y_im] R T` (S.4).
+
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
+
+use super::camera::{CameraIntrinsics, CameraPose};
+
+/// Most markers a path may have.
+pub const MAX_PATH_POINTS: usize = 64;
+
+/// The markers' image positions in path order, with cumulative arc length (px).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImagePath {
+    points: [Vector2<f64>; MAX_PATH_POINTS],
+    arc: [f64; MAX_PATH_POINTS],
+    len: usize,
+}
+
+/// Where a point projects onto the image path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathProjection {
+    /// Arc length of the foot point from the first marker, px.
+    pub arc_length: f64,
+    /// The foot point.
+    pub foot: Vector2<f64>,
+    /// Signed distance from the path (left positive), px.
+    pub offset: f64,
+}
+
+impl ImagePath {
+    /// A path through `points` (at least 2, at most [`MAX_PATH_POINTS`]); `None` otherwise or
+    /// when two consecutive points coincide.
+    pub fn new(points: &[Vector2<f64>]) -> Option<Self> {
+        if points.len() < 2 || points.len() > MAX_PATH_POINTS {
+            return None;
+        }
+        let mut path = Self {
+            points: [Vector2::zeros(); MAX_PATH_POINTS],
+            arc: [0.0; MAX_PATH_POINTS],
+            len: points.len(),
+        };
+        for (i, p) in points.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                return None;
+            }
+            path.points[i] = *p;
+            if i > 0 {
+                let step = (p - points[i - 1]).norm();
+                if step < 1e-9 {
+                    return None;
+                }
+                path.arc[i] = path.arc[i - 1] + step;
+            }
+        }
+        Some(path)
+    }
+
+    /// The markers, in order.
+    pub fn points(&self) -> &[Vector2<f64>] {
+        &self.points[..self.len]
+    }
+
+    /// Total length, px.
+    pub fn length(&self) -> f64 {
+        self.arc[self.len - 1]
+    }
+
+    /// The last marker.
+    pub fn end(&self) -> Vector2<f64> {
+        self.points[self.len - 1]
+    }
+
+    /// The point at arc length `s` (clamped to the path).
+    pub fn point_at(&self, s: f64) -> Vector2<f64> {
+        let s = s.clamp(0.0, self.length());
+        let mut i = 1;
+        while i < self.len - 1 && self.arc[i] < s {
+            i += 1;
+        }
+        let (a, b) = (self.points[i - 1], self.points[i]);
+        let u = (s - self.arc[i - 1]) / (self.arc[i] - self.arc[i - 1]);
+        a + (b - a) * u
+    }
+
+    /// The projection of `p` onto the path, searching segments from the one containing
+    /// `from_arc` onwards (so the tool's progress only moves forward and the path may cross
+    /// itself in the image), and one segment back.
+    pub fn project(&self, p: &Vector2<f64>, from_arc: f64) -> PathProjection {
+        let mut start = 1;
+        while start < self.len - 1 && self.arc[start] < from_arc {
+            start += 1;
+        }
+        let first = start.saturating_sub(1).max(1);
+        let mut best: Option<(f64, PathProjection)> = None;
+        for i in first..self.len {
+            let (a, b) = (self.points[i - 1], self.points[i]);
+            let ab = b - a;
+            let u = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+            let foot = a + ab * u;
+            let d = (p - foot).norm();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                let offset = ab.perp(&(p - a)) / ab.norm();
+                best = Some((
+                    d,
+                    PathProjection {
+                        arc_length: self.arc[i - 1] + u * ab.norm(),
+                        foot,
+                        offset,
+                    },
+                ));
+            }
+        }
+        best.map(|(_, p)| p).unwrap_or(PathProjection {
+            arc_length: 0.0,
+            foot: self.points[0],
+            offset: 0.0,
+        })
+    }
+}
+
+/// The tangent basis of SPEC §4: `t₁ = (1, 0, −n_x/n_z)`, `t₂ = (0, 1, −n_y/n_z)` (the
+/// paper's choice; `ṗ_b = T ṡ`). `n_z` is kept away from 0 (a wall seen edge-on).
+pub fn tangent_basis(normal: &Vector3<f64>) -> Matrix3x2<f64> {
+    let nz = if normal.z.abs() < 1e-3 {
+        1e-3f64.copysign(normal.z)
+    } else {
+        normal.z
+    };
+    Matrix3x2::new(1.0, 0.0, 0.0, 1.0, -normal.x / nz, -normal.y / nz)
+}
+
+/// `Q = [f 0 −x_im; 0 f −y_im] R T` (2×2), SPEC (S.4), at the metric image point `image`.
+pub fn image_jacobian(
+    focal: f64,
+    rotation: &Matrix3<f64>,
+    tangent: &Matrix3x2<f64>,
+    image: &Vector2<f64>,
+) -> Matrix2<f64> {
+    let projection = nalgebra::Matrix2x3::new(focal, 0.0, -image.x, 0.0, focal, -image.y);
+    projection * rotation * tangent
+}
+
+/// `Q⁻¹` as `adj/det`, damped (`adj/(det + ε·sign)`) when `|det|` is tiny: the tangent plane
+/// seen edge-on (SPEC §4).
+pub fn damped_inverse(q: &Matrix2<f64>, epsilon: f64) -> Matrix2<f64> {
+    let det = q.determinant();
+    let adj = Matrix2::new(q[(1, 1)], -q[(0, 1)], -q[(1, 0)], q[(0, 0)]);
+    let denominator = if det.abs() < epsilon {
+        epsilon.copysign(if det == 0.0 { 1.0 } else { det })
+    } else {
+        det
+    };
+    adj / denominator
+}
+
+/// Planner settings (SPEC §4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerParams {
+    /// Speed bounds, m/s (paper: 0.01, 0.02).
+    pub v_min: f64,
+    pub v_max: f64,
+    /// Look-ahead along the image polyline, px (4).
+    pub lookahead_px: f64,
+    /// Done within this of the last marker, px (0.3).
+    pub finish_px: f64,
+    /// Image error at which the speed reaches `v_max` on the final approach, px.
+    pub full_speed_px: f64,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        Self {
+            v_min: 0.01,
+            v_max: 0.02,
+            lookahead_px: 4.0,
+            finish_px: 0.3,
+            full_speed_px: 4.0,
+        }
+    }
+}
+
+/// `v_d = −k T Q̂⁻¹ e_im` — SPEC (S.5) — with `e_im = tip − target` in metric image
+/// coordinates, `Q̂` from the estimated camera rotation, and `k` chosen so that
+/// `v_min ≤ |v_d| ≤ v_max` (no floor when `final_approach`, where the speed falls with the
+/// error to stop on the last marker). Returns the base-frame tangential velocity.
+pub fn planned_velocity(
+    intrinsics: &CameraIntrinsics,
+    estimated: &CameraPose,
+    normal: &Vector3<f64>,
+    tip_pixel: &Vector2<f64>,
+    target_pixel: &Vector2<f64>,
+    params: &PlannerParams,
+    final_approach: bool,
+) -> Vector3<f64> {
+    let tip_image = intrinsics.pixel_to_image_plane(tip_pixel);
+    let error = tip_image - intrinsics.pixel_to_image_plane(target_pixel);
+    let t = tangent_basis(normal);
+    let q = image_jacobian(intrinsics.focal_m, &estimated.rotation, &t, &tip_image);
+    let scale = intrinsics.focal_m * intrinsics.focal_m;
+    let direction = -(t * (damped_inverse(&q, 1e-6 * scale) * error));
+    let norm = direction.norm();
+    if !(norm.is_finite() && norm > 0.0) {
+        return Vector3::zeros();
+    }
+    let error_px = (tip_pixel - target_pixel).norm();
+    let speed = if final_approach {
+        params.v_max * (error_px / params.full_speed_px).min(1.0)
+    } else {
+        params.v_max.clamp(params.v_min, params.v_max)
+    };
+    direction * (speed / norm)
+}
+
+/// The tip's image predicted from the tool marker's measured image and the kinematics at the
+/// frame's capture time: `m_tip ≈ m_mark + π(R̂p_tip + Ŝ) − π(R̂p_mark + Ŝ)` (SPEC §4).
+pub fn predict_tip_pixel(
+    intrinsics: &CameraIntrinsics,
+    estimated: &CameraPose,
+    marker_pixel: &Vector2<f64>,
+    tip_base: &Vector3<f64>,
+    marker_base: &Vector3<f64>,
+) -> Option<Vector2<f64>> {
+    let tip = estimated.project(intrinsics, tip_base)?;
+    let mark = estimated.project(intrinsics, marker_base)?;
+    Some(marker_pixel + (tip - mark))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> CameraPose {
+        // Looking straight down from 2 m above (0.6, 0, 0.2): x_c = x_b, y_c = −y_b, z_c = −z_b.
+        let rotation = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let centre = Vector3::new(0.6, 0.0, 2.2);
+        CameraPose {
+            rotation,
+            translation: -(rotation * centre),
+        }
+    }
+
+    #[test]
+    fn image_jacobian_matches_finite_differences_of_the_projection() {
+        // ẋ_im = (1/z_c) Q ṡ for a point moving in the tangent plane (S.4).
+        let k = CameraIntrinsics::default();
+        let tilted = {
+            let r = *nalgebra::Rotation3::from_euler_angles(0.1, -0.2, 0.3).matrix();
+            CameraPose {
+                rotation: r * camera().rotation,
+                translation: Vector3::new(0.05, -0.1, 2.0),
+            }
+        };
+        let n = Vector3::new(0.2, -0.3, 1.0).normalize();
+        let t = tangent_basis(&n);
+        let p = Vector3::new(0.62, 0.03, 0.21);
+        let s_dot = Vector2::new(0.7, -0.4);
+        let h = 1e-7;
+        let img = |p: &Vector3<f64>| k.pixel_to_image_plane(&tilted.project(&k, p).unwrap());
+        let fd = (img(&(p + t * s_dot * h)) - img(&(p - t * s_dot * h))) / (2.0 * h);
+        let z_c = tilted.to_camera(&p).z;
+        let q = image_jacobian(k.focal_m, &tilted.rotation, &t, &img(&p));
+        assert!(
+            (fd - q * s_dot / z_c).norm() < 1e-9 * fd.norm().max(1e-12) + 1e-12,
+            "{fd} vs {}",
+            q * s_dot / z_c
+        );
+    }
+
+    #[test]
+    fn planned_velocity_moves_the_tip_image_towards_the_target_at_the_bounded_speed() {
+        let k = CameraIntrinsics::default();
+        let cam = camera();
+        let n = Vector3::new(0.1, 0.2, 1.0).normalize();
+        let tip = Vector3::new(0.6, 0.0, 0.2);
+        let tip_px = cam.project(&k, &tip).unwrap();
+        let target = tip_px + Vector2::new(3.0, -2.0);
+        let v = planned_velocity(
+            &k,
+            &cam,
+            &n,
+            &tip_px,
+            &target,
+            &PlannerParams::default(),
+            false,
+        );
+        assert!((v.norm() - 0.02).abs() < 1e-12);
+        assert!(v.dot(&n).abs() < 1e-12, "stays in the tangent plane");
+        // A small step along v moves the image straight at the target.
+        let next = cam.project(&k, &(tip + v * 1e-3)).unwrap();
+        let moved = (next - tip_px).normalize();
+        assert!(
+            (moved - (target - tip_px).normalize()).norm() < 1e-6,
+            "{moved}"
+        );
+        // On the final approach the speed falls with the error.
+        let close = tip_px + Vector2::new(0.4, 0.0);
+        let slow = planned_velocity(
+            &k,
+            &cam,
+            &n,
+            &tip_px,
+            &close,
+            &PlannerParams::default(),
+            true,
+        );
+        assert!((slow.norm() - 0.02 * 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_rotated_camera_estimate_still_converges_when_q_qhat_inverse_is_positive_definite() {
+        // SPEC §4: convergence needs only QQ̂⁻¹ with a positive-definite symmetric part (an
+        // imprecise R̂ works); check the image error decreases with a 30° wrong estimate.
+        let k = CameraIntrinsics::default();
+        let cam = camera();
+        let wrong = CameraPose {
+            rotation: nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 30f64.to_radians())
+                .matrix()
+                * cam.rotation,
+            translation: cam.translation,
+        };
+        let n = Vector3::z();
+        let mut tip = Vector3::new(0.6, 0.0, 0.2);
+        let target = cam.project(&k, &Vector3::new(0.63, 0.02, 0.2)).unwrap();
+        let start = (cam.project(&k, &tip).unwrap() - target).norm();
+        for _ in 0..300 {
+            let px = cam.project(&k, &tip).unwrap();
+            let v = planned_velocity(
+                &k,
+                &wrong,
+                &n,
+                &px,
+                &target,
+                &PlannerParams::default(),
+                true,
+            );
+            tip += v * 0.01;
+        }
+        let end = (cam.project(&k, &tip).unwrap() - target).norm();
+        assert!(end < 0.05 * start, "{start} → {end}");
+    }
+
+    #[test]
+    fn path_projection_and_lookahead() {
+        let path = ImagePath::new(&[
+            Vector2::new(0.0, 0.0),
+            Vector2::new(10.0, 0.0),
+            Vector2::new(10.0, 10.0),
+        ])
+        .unwrap();
+        assert!((path.length() - 20.0).abs() < 1e-12);
+        let pr = path.project(&Vector2::new(4.0, 1.0), 0.0);
+        assert!((pr.arc_length - 4.0).abs() < 1e-12 && (pr.offset - 1.0).abs() < 1e-12);
+        assert!((path.point_at(pr.arc_length + 4.0) - Vector2::new(8.0, 0.0)).norm() < 1e-12);
+        assert!((path.point_at(12.0) - Vector2::new(10.0, 2.0)).norm() < 1e-12);
+        assert!(ImagePath::new(&[Vector2::new(1.0, 1.0)]).is_none());
+    }
+
+    #[test]
+    fn tip_prediction_offsets_the_marker_image_by_the_projected_tool() {
+        let k = CameraIntrinsics::default();
+        let cam = camera();
+        let tip = Vector3::new(0.61, 0.02, 0.2);
+        let mark = tip + Vector3::new(0.0, 0.0, 0.1);
+        let measured = cam.project(&k, &mark).unwrap();
+        let predicted = predict_tip_pixel(&k, &cam, &measured, &tip, &mark).unwrap();
+        assert!((predicted - cam.project(&k, &tip).unwrap()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn damped_inverse_is_exact_when_well_conditioned_and_finite_when_singular() {
+        let q = Matrix2::new(2.0, 1.0, 0.5, 3.0);
+        assert!((damped_inverse(&q, 1e-9) * q - Matrix2::identity()).norm() < 1e-12);
+        let singular = Matrix2::new(1.0, 2.0, 2.0, 4.0);
+        assert!(damped_inverse(&singular, 1e-6)
+            .iter()
+            .all(|x| x.is_finite()));
+    }
+}

@@ -1,0 +1,140 @@
+//! The true ceiling camera (SPEC §1): its pose from `camera.*`, the optional move of the
+//! `camera-moved` scenario, and radial distortion. The controller never sees any of this.
+
+use nalgebra::{Matrix3, Rotation3, Unit, Vector2, Vector3};
+use visforce_control::vision::{CameraIntrinsics, CameraPose};
+
+use crate::scenario::{CameraConfig, MoveAxis};
+
+/// `R_BC = Rz(yaw)·Ry(tilt)·Rx(π)`, `C = T − (h/cos tilt)·z_C`, `R = R_BCᵀ`, `S = −R C` (SPEC §1).
+pub fn camera_pose(config: &CameraConfig) -> CameraPose {
+    let (tilt, yaw) = (config.tilt_deg.to_radians(), config.yaw_deg.to_radians());
+    let base_rot_camera = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), tilt)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let z_c = base_rot_camera.matrix().column(2).into_owned();
+    let target = Vector3::from(config.target_m);
+    let centre = target - z_c * (config.height_m / tilt.cos());
+    pose_from(base_rot_camera.matrix(), &centre)
+}
+
+fn pose_from(base_rot_camera: &Matrix3<f64>, centre: &Vector3<f64>) -> CameraPose {
+    let rotation = base_rot_camera.transpose();
+    CameraPose {
+        rotation,
+        translation: -(rotation * centre),
+    }
+}
+
+/// The pose after the scenario's move: turned by `move_deg` about the optical axis or about the
+/// vertical through the optical centre.
+pub fn moved_pose(config: &CameraConfig, pose: &CameraPose) -> CameraPose {
+    let angle = config.move_deg.to_radians();
+    let base_rot_camera = pose.rotation.transpose();
+    let centre = pose.centre();
+    let axis = match config.move_axis {
+        MoveAxis::Optical => Unit::new_normalize(base_rot_camera.column(2).into_owned()),
+        MoveAxis::Vertical => Vector3::z_axis(),
+    };
+    let turned = Rotation3::from_axis_angle(&axis, angle).matrix() * base_rot_camera;
+    pose_from(&turned, &centre)
+}
+
+/// The true camera over a run: its pose (which may change once) and its lens.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrueCamera {
+    pub intrinsics: CameraIntrinsics,
+    pub pose: CameraPose,
+    moved: Option<(f64, CameraPose)>,
+    /// Radial distortion `k₁` on normalised coordinates (0: ideal pinhole).
+    pub distortion_k1: f64,
+}
+
+impl TrueCamera {
+    /// The camera of a scenario.
+    pub fn new(config: &CameraConfig) -> Self {
+        let pose = camera_pose(config);
+        let moved = (config.move_deg != 0.0).then(|| (config.move_at_s, moved_pose(config, &pose)));
+        Self {
+            intrinsics: CameraIntrinsics::default(),
+            pose,
+            moved,
+            distortion_k1: config.distortion_k1,
+        }
+    }
+
+    /// The pose at time `t`.
+    pub fn pose_at(&self, t: f64) -> CameraPose {
+        match self.moved {
+            Some((at, moved)) if t >= at => moved,
+            _ => self.pose,
+        }
+    }
+
+    /// The time of the camera move, if any.
+    pub fn move_time(&self) -> Option<f64> {
+        self.moved.map(|(at, _)| at)
+    }
+
+    /// The pixel of a base-frame point at time `t`, with the lens distortion
+    /// `x̃_d = x̃ (1 + k₁ r²)`.
+    pub fn project(&self, t: f64, p: &Vector3<f64>) -> Option<Vector2<f64>> {
+        let pose = self.pose_at(t);
+        let pc = pose.to_camera(p);
+        if pc.z <= 1e-9 {
+            return None;
+        }
+        let n = Vector2::new(pc.x / pc.z, pc.y / pc.z);
+        let d = n * (1.0 + self.distortion_k1 * n.norm_squared());
+        Some(
+            self.intrinsics
+                .image_plane_to_pixel(&(d * self.intrinsics.focal_m)),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_camera_sees_the_target_at_the_principal_point_from_2_m_above() {
+        let config = CameraConfig::default();
+        let pose = camera_pose(&config);
+        let k = CameraIntrinsics::default();
+        let target = Vector3::from(config.target_m);
+        let px = pose.project(&k, &target).unwrap();
+        assert!((px - Vector2::new(127.5, 127.5)).norm() < 1e-9, "{px}");
+        assert!((pose.centre().z - target.z - 2.0).abs() < 1e-12);
+        // The S-path fits in the image.
+        for m in [[0.52, -0.10], [0.68, 0.12], [0.48, 0.0], [0.72, 0.08]] {
+            let px = pose.project(&k, &Vector3::new(m[0], m[1], 0.2)).unwrap();
+            assert!(k.contains(&px), "{m:?} → {px}");
+        }
+        // R is a rotation.
+        let r = pose.rotation;
+        assert!(
+            (r * r.transpose() - Matrix3::identity()).norm() < 1e-12
+                && (r.determinant() - 1.0).abs() < 1e-12
+        );
+    }
+
+    #[test]
+    fn optical_axis_move_turns_the_image_about_the_principal_point() {
+        let mut config = CameraConfig::default();
+        config.move_deg = 10.0;
+        config.move_at_s = 5.0;
+        let camera = TrueCamera::new(&config);
+        let p = Vector3::new(0.65, 0.08, 0.2);
+        let before = camera.project(0.0, &p).unwrap() - Vector2::new(127.5, 127.5);
+        let after = camera.project(6.0, &p).unwrap() - Vector2::new(127.5, 127.5);
+        let angle = before
+            .perp(&after)
+            .atan2(before.dot(&after))
+            .to_degrees()
+            .abs();
+        assert!((angle - 10.0).abs() < 1e-6, "{angle}");
+        assert!((before.norm() - after.norm()).abs() < 1e-9);
+        assert!((camera.pose_at(6.0).rotation_error_deg(&camera.pose_at(0.0)) - 10.0).abs() < 1e-9);
+    }
+}
