@@ -275,7 +275,7 @@ fn run_parallel(
                 };
                 let label = format!("{} seed {}", scenario.name, scenario.seed);
                 let outcome =
-                    run_scenario(scenario, dir, false, &label, interrupt).map(|o| o.summary);
+                    run_scenario(scenario, dir, false, &label, interrupt, None).map(|o| o.summary);
                 if let Ok(s) = &outcome {
                     eprintln!(
                         "{label}: {} in {:.2} s",

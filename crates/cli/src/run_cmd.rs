@@ -34,6 +34,19 @@ pub struct RunArgs {
     /// Print the summary as JSON on stdout (and no progress bar).
     #[arg(long)]
     pub json: bool,
+    /// Save the camera frames the controller receives as PNG files in this directory.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// With `--frames`: save every Nth frame (the reference image is always saved).
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub frame_every: u64,
+}
+
+/// Where and how often frames are saved.
+#[derive(Debug, Clone)]
+pub struct FrameOptions {
+    pub dir: PathBuf,
+    pub every: u64,
 }
 
 /// The scenario of `spec` with `--seed` and `--set` applied (bad input: exit code 2).
@@ -68,10 +81,15 @@ struct CsvSink {
     tip: Vec<[f64; 3]>,
     spans: Vec<(f64, f64, &'static str)>,
     last_state: Option<TaskState>,
+    frames: Option<FrameOptions>,
+    frame_count: u64,
 }
 
 impl CsvSink {
-    fn create(path: &Path) -> Result<Self> {
+    fn create(path: &Path, frames: Option<FrameOptions>) -> Result<Self> {
+        if let Some(f) = &frames {
+            fs::create_dir_all(&f.dir).with_context(|| format!("creating {}", f.dir.display()))?;
+        }
         let file =
             fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut writer = csv::Writer::from_writer(BufWriter::new(file));
@@ -86,6 +104,8 @@ impl CsvSink {
             tip: Vec::new(),
             spans: Vec::new(),
             last_state: None,
+            frames,
+            frame_count: 0,
         })
     }
 
@@ -116,6 +136,38 @@ impl CsvSink {
 }
 
 impl Sink for CsvSink {
+    fn frame(
+        &mut self,
+        capture_t: f64,
+        image: &visforce_control::vision::GreyImage,
+    ) -> std::io::Result<()> {
+        let Some(options) = &self.frames else {
+            return Ok(());
+        };
+        let reference = capture_t < 0.0;
+        let keep = reference || self.frame_count % options.every.max(1) == 0;
+        if !reference {
+            self.frame_count += 1;
+        }
+        if !keep {
+            return Ok(());
+        }
+        let name = if reference {
+            "reference.png".to_owned()
+        } else {
+            format!("frame-{:05}-t{:07.3}.png", self.frame_count - 1, capture_t)
+        };
+        let buffer = image::GrayImage::from_raw(
+            image.width() as u32,
+            image.height() as u32,
+            image.pixels().to_vec(),
+        )
+        .ok_or_else(|| std::io::Error::other("frame size mismatch"))?;
+        buffer
+            .save(options.dir.join(name))
+            .map_err(std::io::Error::other)
+    }
+
     fn record(&mut self, r: &Record) -> std::io::Result<()> {
         self.writer
             .write_record(r.fields())
@@ -200,6 +252,7 @@ pub fn run_scenario(
     show_progress: bool,
     label: &str,
     interrupt: &AtomicBool,
+    frames: Option<FrameOptions>,
 ) -> Result<RunOutcome, Failure> {
     let mut sim = Simulation::new(scenario).map_err(|e| match e {
         SimError::Sink(_) => Failure::run(e.into()),
@@ -214,7 +267,7 @@ pub fn run_scenario(
     fs::create_dir_all(&partial)
         .with_context(|| format!("creating {}", partial.display()))
         .map_err(Failure::run)?;
-    let mut sink = CsvSink::create(&partial.join("log.csv")).map_err(Failure::run)?;
+    let mut sink = CsvSink::create(&partial.join("log.csv"), frames).map_err(Failure::run)?;
     let mut progress = Progress::new(scenario.sim.max_duration_s, show_progress);
     progress.bar.set_prefix(label.to_owned());
     let result = sim.run(&mut sink, &mut |t| progress.update(t), interrupt);
@@ -408,7 +461,18 @@ pub fn run(args: RunArgs) -> Result<u8, Failure> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
     let interrupt = interrupt_flag();
-    let outcome = run_scenario(&scenario, &dir, !args.json, &scenario.name, &interrupt)?;
+    let frames = args.frames.clone().map(|dir| FrameOptions {
+        dir,
+        every: args.frame_every,
+    });
+    let outcome = run_scenario(
+        &scenario,
+        &dir,
+        !args.json,
+        &scenario.name,
+        &interrupt,
+        frames,
+    )?;
     let s = &outcome.summary;
     if args.json {
         println!(

@@ -238,3 +238,40 @@ fn ctrl_c_keeps_the_outputs_records_the_interruption_and_exits_130() {
     assert!(out.join("log.csv").exists() && !partial.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn paper_runs_the_four_scenarios_and_writes_the_report() {
+    let dir = temp_dir("paper");
+    let o = visforce(&["paper", "--out", dir.to_str().unwrap()]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for name in ["flat", "sloped", "curved", "camera-moved"] {
+        assert!(
+            report.contains(&format!("| {name} |")),
+            "report lacks {name}"
+        );
+        assert!(
+            stdout.contains(&format!("| {name} |")),
+            "stdout lacks {name}"
+        );
+        for file in ["log.csv", "summary.json", "force.png", "path.svg"] {
+            assert!(dir.join(name).join(file).exists(), "{name}/{file}");
+        }
+    }
+    let bad = visforce(&[
+        "paper",
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+        "--set",
+        "task.force_n=-1",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(!dir.join("bad").exists(), "bad input wrote output");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -15,7 +15,10 @@ use crate::law::{
 };
 use crate::path::KnownPath;
 use crate::stiffness::StiffnessEstimator;
+use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
+use crate::vision::guidance::{VisionError, VisionGuidance};
+use crate::vision::GreyImage;
 use crate::ControlError;
 
 /// The task states of SPEC §3.
@@ -23,6 +26,9 @@ use crate::ControlError;
 pub enum TaskState {
     /// Holding still in free space while the F/T bias is measured.
     Tare,
+    /// The camera pass in free space (vision guidance): a pattern traced at two heights while
+    /// the tool marker's images are collected, then the camera estimate.
+    Calibrate,
     /// Guarded move along the approach direction until `λ > 0.3 λ_d`.
     Approach,
     /// Force reference from the measured λ to λ_d along a smoothstep.
@@ -44,6 +50,7 @@ impl TaskState {
     pub fn as_str(self) -> &'static str {
         match self {
             TaskState::Tare => "tare",
+            TaskState::Calibrate => "calibrate",
             TaskState::Approach => "approach",
             TaskState::Ramp => "ramp",
             TaskState::Track => "track",
@@ -78,6 +85,8 @@ pub enum FailureReason {
     ContactNotRegained { after_s: f64 },
     /// An input was rejected.
     Input(ControlError),
+    /// The vision loop failed (no camera estimate, no path in the image).
+    Vision(VisionError),
     /// The law produced a non-finite torque (an internal fault); the last safe torque is held.
     NonFiniteCommand,
 }
@@ -121,6 +130,7 @@ impl std::fmt::Display for FailureReason {
                 write!(f, "contact not regained after {after_s:.1} s")
             }
             FailureReason::Input(err) => write!(f, "input rejected: {err}"),
+            FailureReason::Vision(err) => write!(f, "vision: {err}"),
             FailureReason::NonFiniteCommand => {
                 write!(f, "non-finite torque command (internal fault)")
             }
@@ -129,12 +139,14 @@ impl std::fmt::Display for FailureReason {
 }
 
 /// How the tip is guided along the surface.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub enum Guidance {
     /// No path: after the ramp, hold the contact point (force control only).
     HoldContact,
     /// The markers' (x, y) are known (SPEC §4, `known_path`).
     KnownPath(KnownPath),
+    /// The path is seen by the uncalibrated camera (SPEC §4).
+    Vision(Box<VisionGuidance>),
 }
 
 /// Desired tool orientation while on the surface.
@@ -211,6 +223,8 @@ pub struct ControllerParams {
     pub ft_range_torque: f64,
     /// Largest accepted control period, s.
     pub max_dt: f64,
+    /// Rate limit of the vision tracking reference, m/s² (SPEC §4: ≈ 0.2).
+    pub vision_max_accel: f64,
     /// Done when the path is finished and the tip is within this of the last marker (x, y), m,
     /// or `done_settle_s` after the end of the path.
     pub done_tolerance: f64,
@@ -247,6 +261,7 @@ impl ControllerParams {
             ft_range_force: 100.0,
             ft_range_torque: 10.0,
             max_dt: 0.01,
+            vision_max_accel: 0.2,
             done_tolerance: 3e-4,
             done_settle_s: 1.0,
             safety: SafetyLimits::default(),
@@ -347,6 +362,9 @@ pub struct Telemetry {
     pub qd_est: JointVector,
     /// Arc length covered along the known path, m.
     pub path_progress: f64,
+    /// The tool point's image and the look-ahead target, px (vision guidance, latest frame).
+    pub tool_pixel: Option<[f64; 2]>,
+    pub target_pixel: Option<[f64; 2]>,
 }
 
 /// Torques and telemetry of one tick.
@@ -380,6 +398,13 @@ pub struct Controller {
     lost_since: Option<f64>,
     fail_lambda: f64,
     sigma_vector: Vector6<f64>,
+    /// The free-space calibration pattern (vision guidance).
+    pattern: Option<WaypointMove>,
+    /// Vision tracking reference: position and velocity, rate-limited towards the plan.
+    vision_position: Vector3<f64>,
+    vision_velocity: Vector3<f64>,
+    /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
+    surface_offset: Vector3<f64>,
     output: Output,
 }
 
@@ -414,6 +439,10 @@ impl Controller {
             lost_since: None,
             fail_lambda: 0.0,
             sigma_vector: Vector6::zeros(),
+            pattern: None,
+            vision_position: Vector3::zeros(),
+            vision_velocity: Vector3::zeros(),
+            surface_offset: Vector3::zeros(),
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -433,6 +462,8 @@ impl Controller {
                     stiffness_estimate: None,
                     qd_est: JointVector::zeros(),
                     path_progress: 0.0,
+                    tool_pixel: None,
+                    target_pixel: None,
                 },
             },
             params,
@@ -457,6 +488,39 @@ impl Controller {
     /// The configuration.
     pub fn params(&self) -> &ControllerParams {
         &self.params
+    }
+
+    /// The vision loop, when the guidance is visual.
+    pub fn vision(&self) -> Option<&VisionGuidance> {
+        match &self.guidance {
+            Guidance::Vision(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// The image taken before the arm covers the markers (SPEC §4 Path): builds the marker
+    /// map. Returns the number of markers found. A no-op without vision guidance.
+    pub fn set_reference_image(&mut self, image: &GreyImage) -> Result<usize, VisionError> {
+        match &mut self.guidance {
+            Guidance::Vision(v) => v.set_reference_image(image),
+            _ => Ok(0),
+        }
+    }
+
+    /// A camera frame captured at `capture_t` (it arrives a frame later): perception, the
+    /// calibration points, the camera-move watch and the visual plan. A frame perception cannot
+    /// use is skipped (the plan of the last good frame stays) and its error returned.
+    pub fn on_frame(&mut self, image: &GreyImage, capture_t: f64) -> Result<(), VisionError> {
+        let tracking = self.state == TaskState::Track;
+        let normal = self.output.telemetry.normal_est;
+        let offset = self.surface_offset;
+        let Guidance::Vision(vision) = &mut self.guidance else {
+            return Ok(());
+        };
+        let outcome = *vision.on_frame(image, capture_t, tracking, &normal, &offset)?;
+        self.output.telemetry.tool_pixel = outcome.tool_pixel.map(|p| [p.x, p.y]);
+        self.output.telemetry.target_pixel = outcome.target_pixel.map(|p| [p.x, p.y]);
+        Ok(())
     }
 
     /// One control tick. On a rejected input the controller moves to `Failed`, keeps the last
@@ -560,6 +624,12 @@ impl Controller {
             angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
         };
         let sigma_min = sigma_min_estimate(&jacobian, &mut self.sigma_vector, 2);
+        if let Guidance::Vision(vision) = &mut self.guidance {
+            let flange = self.data.base_from_frame[visforce_model::NJ];
+            let marker =
+                flange.translation.vector + base_rot_flange * vision.params().marker_in_flange;
+            vision.record_kinematics(t, &tip_state.position, &marker);
+        }
 
         if first_tick {
             self.hold_position = tip_state.position;
@@ -668,6 +738,8 @@ impl Controller {
                 stiffness_estimate: self.stiffness.estimate(),
                 qd_est: qd,
                 path_progress: self.output.telemetry.path_progress,
+                tool_pixel: self.output.telemetry.tool_pixel,
+                target_pixel: self.output.telemetry.target_pixel,
             },
         };
         if let Guidance::KnownPath(path) = &self.guidance {
@@ -720,7 +792,31 @@ impl Controller {
                 if elapsed >= self.params.tare_s {
                     self.sensing.finish_tare();
                     self.hold_position = tip.position;
-                    self.enter(TaskState::Approach, t);
+                    if let Guidance::Vision(vision) = &mut self.guidance {
+                        self.pattern = Some(calibration_pattern(
+                            &tip.position,
+                            &self.approach_dir,
+                            vision.params(),
+                        ));
+                        vision.set_collecting(true);
+                        self.enter(TaskState::Calibrate, t);
+                    } else {
+                        self.enter(TaskState::Approach, t);
+                    }
+                }
+            }
+            TaskState::Calibrate => {
+                let done = self
+                    .pattern
+                    .as_ref()
+                    .is_none_or(|m| elapsed >= m.duration() + 0.1);
+                if done {
+                    if let Guidance::Vision(vision) = &mut self.guidance {
+                        match vision.finish_calibration(&self.hold_position, &self.approach_dir) {
+                            Ok(_) => self.enter(TaskState::Approach, t),
+                            Err(err) => self.fail(t, FailureReason::Vision(err)),
+                        }
+                    }
                 }
             }
             TaskState::Approach | TaskState::Lost => {
@@ -756,6 +852,8 @@ impl Controller {
                         .add(contact.lambda, &tip.velocity, &contact.normal, dt);
                     if elapsed >= self.params.ramp_s {
                         self.stiffness.finish();
+                        self.vision_position = tip.position;
+                        self.vision_velocity = Vector3::zeros();
                         self.enter(TaskState::Track, t);
                     }
                 }
@@ -769,6 +867,14 @@ impl Controller {
                             self.track_elapsed > path.duration() + self.params.done_settle_s;
                         if sample.finished && (close || settled) {
                             self.enter(TaskState::Done, t);
+                        }
+                    } else if let Guidance::Vision(vision) = &self.guidance {
+                        if vision.finished() {
+                            self.hold_position = tip.position;
+                            self.enter(TaskState::Done, t);
+                        } else if vision.camera_moved() {
+                            self.hold_position = tip.position;
+                            self.enter(TaskState::Hold, t);
                         }
                     } else {
                         self.enter(TaskState::Done, t);
@@ -805,11 +911,22 @@ impl Controller {
             .estimate()
             .map_or(0.0, |k| (contact.lambda / k).clamp(0.0, 0.01));
         let shift = nalgebra::Vector2::new(n.x, n.y) * depth;
+        self.surface_offset = n * depth;
         let on_plane =
             |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy - shift, &tip.position, &n);
         let here = |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy, &tip.position, &n);
         match self.state {
             TaskState::Tare => (hold(self.hold_position), 0.0, false),
+            TaskState::Calibrate => match &self.pattern {
+                Some(pattern) => {
+                    let s = pattern.sample(elapsed);
+                    let mut r = hold(s.position);
+                    r.velocity = s.velocity;
+                    r.acceleration = s.acceleration;
+                    (r, 0.0, false)
+                }
+                None => (hold(self.hold_position), 0.0, false),
+            },
             TaskState::Approach => {
                 let mut r = hold(
                     self.hold_position + self.approach_dir * (self.params.approach_speed * elapsed),
@@ -832,7 +949,7 @@ impl Controller {
                         let mut cursor = self.path_cursor;
                         on_plane(path.sample(self.track_elapsed, &mut cursor).position)
                     }
-                    Guidance::HoldContact => here(self.hold_position.xy()),
+                    Guidance::HoldContact | Guidance::Vision(_) => here(self.hold_position.xy()),
                 };
                 (hold(anchor), lambda_ref, true)
             }
@@ -847,8 +964,35 @@ impl Controller {
                         r
                     }
                     Guidance::HoldContact => hold(here(self.hold_position.xy())),
+                    Guidance::Vision(vision) => {
+                        // The plan holds for a frame; the reference approaches it at
+                        // `max_accel` (SPEC §4: ≈ 0.2 m/s²) and is integrated to a position.
+                        let planned = vision.velocity();
+                        let planned = planned - n * n.dot(&planned);
+                        let change = planned - self.vision_velocity;
+                        let limit = self.params.vision_max_accel * dt;
+                        let step = if change.norm() > limit {
+                            change * (limit / change.norm())
+                        } else {
+                            change
+                        };
+                        let accel = step / dt;
+                        self.vision_velocity += step;
+                        self.vision_position += self.vision_velocity * dt;
+                        // Keep the reference on the measured tangent plane through the tip.
+                        let offset = self.vision_position - tip.position;
+                        self.vision_position -= n * n.dot(&offset);
+                        let mut r = hold(self.vision_position);
+                        r.velocity = self.vision_velocity;
+                        r.acceleration = accel - n * n.dot(&accel);
+                        r
+                    }
                 };
-                (self.clamp_error(reference, tip), lambda_d, true)
+                let reference = self.clamp_error(reference, tip);
+                if matches!(self.guidance, Guidance::Vision(_)) {
+                    self.vision_position = reference.position;
+                }
+                (reference, lambda_d, true)
             }
             TaskState::Done => {
                 let anchor = match &self.guidance {
@@ -856,7 +1000,7 @@ impl Controller {
                         let m = path.markers();
                         on_plane(m[m.len() - 1])
                     }
-                    Guidance::HoldContact => here(self.hold_position.xy()),
+                    Guidance::HoldContact | Guidance::Vision(_) => here(self.hold_position.xy()),
                 };
                 (hold(anchor), lambda_d, true)
             }
@@ -964,4 +1108,46 @@ fn lift_to_tangent_plane(
 fn lift_vector(v: nalgebra::Vector2<f64>, n: &Vector3<f64>) -> Vector3<f64> {
     let nz = if n.z.abs() < 1e-3 { 1e-3 } else { n.z };
     Vector3::new(v.x, v.y, -(n.x * v.x + n.y * v.y) / nz)
+}
+
+/// The free-space calibration pattern (SPEC §4 (1)): from `start`, away from the surface
+/// (against the approach direction) by `pattern_lift_m`, a square of half size
+/// `pattern_half_size_m` in the plane across the approach, again `layer_gap_m` further away,
+/// and back to `start`. Moving away from the surface is always safe; the first layer is lifted
+/// because a 10 cm square at the start height would meet a 20° slope.
+fn calibration_pattern(
+    start: &Vector3<f64>,
+    approach_dir: &Vector3<f64>,
+    params: &crate::vision::guidance::VisionParams,
+) -> WaypointMove {
+    let up = -approach_dir;
+    let e1 = {
+        let guess = if up.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        (guess - up * up.dot(&guess)).normalize()
+    };
+    let e2 = up.cross(&e1);
+    let h = params.pattern_half_size_m;
+    let corners = [
+        e1 * h + e2 * h,
+        -e1 * h + e2 * h,
+        -e1 * h - e2 * h,
+        e1 * h - e2 * h,
+        e1 * h + e2 * h,
+    ];
+    let mut points = vec![*start];
+    for lift in [
+        params.pattern_lift_m,
+        params.pattern_lift_m + params.layer_gap_m,
+    ] {
+        let centre = start + up * lift;
+        points.push(centre);
+        points.extend(corners.iter().map(|c| centre + c));
+        points.push(centre);
+    }
+    points.push(*start);
+    WaypointMove::new(&points, params.pattern_speed_m_s, 0.3)
 }

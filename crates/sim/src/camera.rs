@@ -121,9 +121,11 @@ mod tests {
 
     #[test]
     fn optical_axis_move_turns_the_image_about_the_principal_point() {
-        let mut config = CameraConfig::default();
-        config.move_deg = 10.0;
-        config.move_at_s = 5.0;
+        let config = CameraConfig {
+            move_deg: 10.0,
+            move_at_s: 5.0,
+            ..CameraConfig::default()
+        };
         let camera = TrueCamera::new(&config);
         let p = Vector3::new(0.65, 0.08, 0.2);
         let before = camera.project(0.0, &p).unwrap() - Vector2::new(127.5, 127.5);

@@ -11,6 +11,7 @@ pub mod metrics;
 pub mod noise;
 pub mod plant;
 pub mod record;
+pub mod render;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;

@@ -108,6 +108,15 @@ impl Record {
 pub trait Sink {
     /// Takes one record; an error stops the run.
     fn record(&mut self, record: &Record) -> std::io::Result<()>;
+    /// Sees each camera frame as the controller receives it (captured at `capture_t`); the
+    /// default ignores it.
+    fn frame(
+        &mut self,
+        _capture_t: f64,
+        _image: &visforce_control::vision::GreyImage,
+    ) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Keeps every record in memory.

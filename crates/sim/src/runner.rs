@@ -5,6 +5,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::{Matrix3, Vector3};
+use visforce_control::vision::guidance::{
+    ToolPoint as VisionToolPoint, VisionGuidance, VisionParams,
+};
+use visforce_control::vision::GreyImage;
 use visforce_control::{
     Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath, Measurement,
     NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation, TaskState,
@@ -15,13 +19,16 @@ use visforce_model::{
     RigidBody, Tool,
 };
 
+use crate::camera::TrueCamera;
 use crate::contact::KelvinVoigt;
 use crate::ik;
 use crate::metrics::{Stat, TruePath};
+use crate::noise::Gaussian;
 use crate::plant::Plant;
 use crate::record::{GainReport, Record, Sink, Summary};
+use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 use crate::scenario::{
-    Guidance, NormalLaw, OrientationMode, Scenario, SurfaceKind, VelocityEstimator,
+    Guidance, NormalLaw, OrientationMode, Scenario, SurfaceKind, ToolPoint, VelocityEstimator,
 };
 use crate::sensors::{Encoders, FlangeMotion, FtSensor, FtSensorSpec, ToolInertia};
 use crate::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
@@ -29,6 +36,12 @@ use crate::SimError;
 
 /// The controller's tick, s (SPEC §1: 1 kHz).
 pub const CONTROL_DT: f64 = 1e-3;
+
+/// The camera's frame period, s (SPEC §1: 30 Hz).
+pub const FRAME_DT: f64 = 1.0 / 30.0;
+
+/// The tool marker in the flange frame (SPEC §1 `t_mark`), m.
+pub const MARKER_IN_FLANGE: Vector3<f64> = Vector3::new(0.0, 0.0, 0.05);
 
 /// The stylus of SPEC §1: 0.2 kg at (0, 0, 0.07) m, a thin rod's inertia, tip at (0, 0, 0.15).
 pub fn stylus() -> (ToolInertia, Tool) {
@@ -77,6 +90,16 @@ pub fn surface_of(scenario: &Scenario) -> SurfaceShape {
     }
 }
 
+/// The frames of the workcell: SPEC §4's defaults, with the stylus body a grey close to the
+/// table's (a matt, light stylus) so that it hides what is under it without itself reading as a
+/// dark path marker.
+pub fn render_config() -> RenderConfig {
+    RenderConfig {
+        tool_level: 125.0,
+        ..RenderConfig::default()
+    }
+}
+
 /// A ready-to-run workcell.
 pub struct Simulation {
     scenario: Scenario,
@@ -91,6 +114,16 @@ pub struct Simulation {
     controller: Controller,
     true_path: TruePath,
     substeps: usize,
+    vision: Option<VisionWorld>,
+}
+
+/// What the camera needs: the true camera, the renderer, the markers and the frame buffer.
+struct VisionWorld {
+    camera: TrueCamera,
+    renderer: Renderer,
+    noise: Gaussian,
+    markers: Vec<MarkerDisk>,
+    frame: GreyImage,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -107,13 +140,6 @@ impl Simulation {
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         scenario.validate()?;
         let task = &scenario.task;
-        if task.guidance == Guidance::Vision {
-            return Err(SimError::Unsupported {
-                key: "task.guidance",
-                value: "\"vision\"".into(),
-                reason: "the camera loop is not built yet; use task.guidance=known_path",
-            });
-        }
         let (tool_inertia, tool) = stylus();
         let model = puma560()
             .with_tool(tool)
@@ -174,12 +200,32 @@ impl Simulation {
             start: start.into(),
         })?;
 
-        let guidance = ControlGuidance::KnownPath(KnownPath::new(
-            &task.markers,
-            1e-3,
-            task.vmax_m_s,
-            task.max_accel_m_s2,
-        )?);
+        let guidance = match task.guidance {
+            Guidance::KnownPath => ControlGuidance::KnownPath(KnownPath::new(
+                &task.markers,
+                1e-3,
+                task.vmax_m_s,
+                task.max_accel_m_s2,
+            )?),
+            Guidance::Vision => {
+                let mut params = VisionParams {
+                    marker_in_flange: MARKER_IN_FLANGE,
+                    tool_point: match scenario.controller.tool_point {
+                        ToolPoint::Tip => VisionToolPoint::Tip,
+                        ToolPoint::Paper => VisionToolPoint::Marker,
+                    },
+                    ..VisionParams::default()
+                };
+                params.planner.v_min = task.vmin_m_s;
+                params.planner.v_max = task.vmax_m_s;
+                let vision = VisionGuidance::new(params).map_err(|_| SimError::Unsupported {
+                    key: "task.guidance",
+                    value: "\"vision\"".into(),
+                    reason: "the vision loop could not be set up for the camera",
+                })?;
+                ControlGuidance::Vision(Box::new(vision))
+            }
+        };
         let c = &scenario.controller;
         let mut params = ControllerParams::new(
             task.force_n,
@@ -212,6 +258,7 @@ impl Simulation {
             OrientationMode::Normal => ControlOrientation::AlignNormal,
         };
         params.ft_range_force = scenario.ft_sensor.saturation_n;
+        params.vision_max_accel = task.max_accel_m_s2;
         params.ft_range_torque = scenario.ft_sensor.saturation_nm;
         let controller = Controller::new(model.clone(), params, guidance)?;
 
@@ -253,6 +300,23 @@ impl Simulation {
             controller,
             true_path,
             substeps: (scenario.sim.plant_rate_hz * CONTROL_DT).round() as usize,
+            vision: (task.guidance == Guidance::Vision).then(|| {
+                let camera = TrueCamera::new(&scenario.camera);
+                let markers = lifted
+                    .iter()
+                    .map(|p| MarkerDisk {
+                        center: *p,
+                        normal: surface.normal(p),
+                    })
+                    .collect();
+                VisionWorld {
+                    renderer: Renderer::new(render_config(), camera.intrinsics),
+                    frame: GreyImage::new(camera.intrinsics.width, camera.intrinsics.height),
+                    camera,
+                    noise: Gaussian::new(scenario.seed, 23),
+                    markers,
+                }
+            }),
         })
     }
 
@@ -269,6 +333,13 @@ impl Simulation {
     /// The true path samples (for plots).
     pub fn true_path(&self) -> &[Vector3<f64>] {
         self.true_path.points()
+    }
+
+    /// The angle between the controller's camera estimate and the true camera at `t`, deg.
+    fn camera_error_deg(&self, t: f64) -> Option<f64> {
+        let estimate = self.controller.vision()?.estimate()?;
+        let truth = self.vision.as_ref()?.camera.pose_at(t);
+        Some(estimate.pose.rotation_error_deg(&truth))
     }
 
     /// The F/T reading of the current plant state.
@@ -336,6 +407,16 @@ impl Simulation {
         let mut interrupted = false;
         let mut tick: u64 = 0;
         let mut t;
+        let mut next_capture = 0.0;
+        let mut pending_capture: Option<f64> = None;
+        if let Some(v) = &mut self.vision {
+            // The image taken before the arm covers the markers (the arm parked out of view).
+            let pose = v.camera.pose_at(0.0);
+            v.renderer
+                .render(&pose, &v.markers, None, &mut v.noise, &mut v.frame);
+            let _ = self.controller.set_reference_image(&v.frame);
+            sink.frame(-1.0, &v.frame)?;
+        }
         let drop = &self.scenario.surface;
         let (drop_at, drop_m) = (drop.drop_at_s, drop.drop_m);
         let mut dropped = drop_m <= 0.0;
@@ -347,6 +428,37 @@ impl Simulation {
                 if let Some(path) = TruePath::new(&self.scenario.task.markers, &self.surface) {
                     self.true_path = path;
                 }
+            }
+            if self.vision.is_some() && t >= next_capture - 1e-9 {
+                // Deliver the frame captured one period ago, then capture the next.
+                if let (Some(tc), Some(v)) = (pending_capture, &self.vision) {
+                    let _ = self.controller.on_frame(&v.frame, tc);
+                    sink.frame(tc, &v.frame)?;
+                }
+                let (tip_pose, _) = self.plant.tip();
+                let rot = *tip_pose.rotation.matrix();
+                let tip = tip_pose.translation.vector;
+                let flange = tip - rot * self.tool.tip;
+                let marker = flange + rot * MARKER_IN_FLANGE;
+                // The stylus is drawn from the tip up to the marker, which crowns it: seen from
+                // the ceiling the marker is the tool's top (the arm above it is not drawn).
+                let geometry = ToolGeometry {
+                    tip,
+                    top: marker,
+                    marker,
+                };
+                if let Some(v) = &mut self.vision {
+                    let pose = v.camera.pose_at(t);
+                    v.renderer.render(
+                        &pose,
+                        &v.markers,
+                        Some(&geometry),
+                        &mut v.noise,
+                        &mut v.frame,
+                    );
+                }
+                pending_capture = Some(t);
+                next_capture += FRAME_DT;
             }
             let measurement = Measurement {
                 t,
@@ -416,8 +528,8 @@ impl Simulation {
                     lambda_d: telemetry.lambda_ref,
                     n_est: telemetry.normal_est,
                     n_true: contact.normal,
-                    tool_uv: None,
-                    target_uv: None,
+                    tool_uv: telemetry.tool_pixel,
+                    target_uv: telemetry.target_pixel,
                     sigma_min: telemetry.sigma_min,
                     penetration_mm: contact.penetration.max(0.0) * 1e3,
                     path_error_mm: path_error,
@@ -475,7 +587,10 @@ impl Simulation {
         Ok(Summary {
             scenario: self.scenario.name.clone(),
             seed: self.scenario.seed,
-            guidance: "known_path".into(),
+            guidance: match self.scenario.task.guidance {
+                Guidance::Vision => "vision".into(),
+                Guidance::KnownPath => "known_path".into(),
+            },
             completed: final_state == TaskState::Done,
             final_state: final_state.as_str().into(),
             force_rms_n: force.rms(),
@@ -487,8 +602,12 @@ impl Simulation {
             contact_losses: losses,
             lost_time_s: lost_time,
             first_contact_s: first_contact,
-            camera_angle_error_deg: None,
-            reprojection_rms_px: None,
+            camera_angle_error_deg: self.camera_error_deg(t),
+            reprojection_rms_px: self
+                .controller
+                .vision()
+                .and_then(|v| v.estimate())
+                .map(|e| e.reprojection_rms_px),
             recalibrations: 0,
             penetration_mm: penetration.mean().map(|v| v * 1e3),
             min_jacobian_sigma: sigma_min,

@@ -338,19 +338,15 @@ fn bad_scenarios_are_rejected_before_running() {
     );
     assert!(err.to_string().contains("task.markers"), "{err}");
 
-    // Vision guidance is not built yet.
-    let err = Simulation::new(&scenario("flat", &["task.guidance=vision"])).unwrap_err();
+    // A start pose the arm cannot take: 0.9 m above the first marker.
+    let err = Simulation::new(&scenario("flat", &["task.start_height_m=0.9"])).unwrap_err();
     assert!(
         matches!(
             err,
-            SimError::Unsupported {
-                key: "task.guidance",
-                ..
-            }
+            SimError::UnreachableStart { .. } | SimError::SurfaceNotReached { .. }
         ),
         "{err:?}"
     );
-    assert!(err.to_string().contains("task.guidance"), "{err}");
 
     // Beyond the cylinder's radius (axis at x = 0.60, r = 0.30): no surface under the marker.
     let err = Simulation::new(&scenario(

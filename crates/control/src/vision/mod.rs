@@ -2,8 +2,11 @@
 //! the camera delivers, perception (blobs → markers and tool point), camera estimation, and
 //! the visual planner.
 
+pub mod calibration;
 pub mod camera;
+pub mod guidance;
 pub mod image;
+pub mod perception;
 pub mod planner;
 
 pub use camera::{CameraIntrinsics, CameraPose};

@@ -1,0 +1,386 @@
+//! Vision guidance (SPEC §4): the camera frames turned into a path, a camera estimate and a
+//! tangential velocity. The controller feeds it kinematics every tick and frames as they
+//! arrive; it never sees the true camera. Everything is preallocated at construction.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::calibration::{estimate_camera, CalibrationError, Correspondence, Estimate};
+use super::camera::CameraIntrinsics;
+use super::image::GreyImage;
+use super::perception::{
+    BlobClass, MarkerMap, Perception, PerceptionConfig, PerceptionError, ToolObservation, Tracker,
+};
+use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerParams};
+
+/// Which point of the tool follows the path in the image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToolPoint {
+    /// The tip, its image predicted from the marker's and the kinematics (SPEC §4 default).
+    Tip,
+    /// The marker itself, as the paper did (its offset from the tip becomes path error).
+    Marker,
+}
+
+/// Settings of the vision loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisionParams {
+    pub intrinsics: CameraIntrinsics,
+    pub perception: PerceptionConfig,
+    pub planner: PlannerParams,
+    /// The tool marker in the flange frame, m (SPEC §1 `t_mark`).
+    pub marker_in_flange: Vector3<f64>,
+    pub tool_point: ToolPoint,
+    /// Free-space calibration pattern: a square of this half size, m, traced at
+    /// `pattern_lift_m` above the start and again `layer_gap_m` higher, at `pattern_speed_m_s`.
+    pub pattern_half_size_m: f64,
+    pub pattern_lift_m: f64,
+    pub layer_gap_m: f64,
+    pub pattern_speed_m_s: f64,
+    /// A camera move: the static markers' residual above this, px, for `move_frames` frames.
+    pub move_threshold_px: f64,
+    pub move_frames: usize,
+}
+
+impl Default for VisionParams {
+    fn default() -> Self {
+        Self {
+            intrinsics: CameraIntrinsics::default(),
+            perception: PerceptionConfig {
+                // 8 mm markers and a 12 mm tool marker seen from ≈ 2 m: 3.1 and 4.7 px.
+                path_marker_diameter_px: 3.1,
+                tool_marker_diameter_px: 4.7,
+                ..PerceptionConfig::default()
+            },
+            planner: PlannerParams::default(),
+            marker_in_flange: Vector3::new(0.0, 0.0, 0.05),
+            tool_point: ToolPoint::Tip,
+            pattern_half_size_m: 0.05,
+            pattern_lift_m: 0.03,
+            layer_gap_m: 0.05,
+            pattern_speed_m_s: 0.05,
+            move_threshold_px: 2.5,
+            move_frames: 5,
+        }
+    }
+}
+
+/// Why the vision loop cannot go on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VisionError {
+    #[error("perception: {0}")]
+    Perception(#[from] PerceptionError),
+    #[error("camera estimation: {0}")]
+    Calibration(#[from] CalibrationError),
+    #[error("no marker map: the reference image showed no path")]
+    NoMap,
+    #[error("the path's first marker is not found near the approach line")]
+    NoStart,
+}
+
+/// Kinematics kept for pairing frames with their capture time (1 s at 1 kHz).
+const HISTORY: usize = 1024;
+/// Most correspondences one calibration pass keeps.
+const MAX_POINTS: usize = 4096;
+
+/// What the latest frame said.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrameOutcome {
+    /// Measured tool-marker image, px.
+    pub marker_pixel: Option<Vector2<f64>>,
+    /// The tool point's image (predicted tip, or the marker), px.
+    pub tool_pixel: Option<Vector2<f64>>,
+    /// The look-ahead target, px.
+    pub target_pixel: Option<Vector2<f64>>,
+    /// Static markers' residual, px.
+    pub static_residual_px: Option<f64>,
+}
+
+/// The vision loop's state.
+#[derive(Debug, Clone)]
+pub struct VisionGuidance {
+    params: VisionParams,
+    perception: Perception,
+    reference: Option<MarkerMap>,
+    tracker: Option<Tracker>,
+    path: Option<ImagePath>,
+    estimate: Option<Estimate>,
+    history: [(f64, Vector3<f64>, Vector3<f64>); HISTORY],
+    history_len: usize,
+    history_head: usize,
+    points: Vec<Correspondence>,
+    collecting: bool,
+    progress_px: f64,
+    velocity: Vector3<f64>,
+    finished: bool,
+    over_threshold: usize,
+    moved: bool,
+    last: FrameOutcome,
+    frames: u64,
+}
+
+impl VisionGuidance {
+    /// A vision loop with its buffers allocated.
+    pub fn new(params: VisionParams) -> Result<Self, VisionError> {
+        let k = params.intrinsics;
+        Ok(Self {
+            perception: Perception::new(params.perception, k.width, k.height)?,
+            params,
+            reference: None,
+            tracker: None,
+            path: None,
+            estimate: None,
+            history: [(f64::NEG_INFINITY, Vector3::zeros(), Vector3::zeros()); HISTORY],
+            history_len: 0,
+            history_head: 0,
+            points: Vec::with_capacity(MAX_POINTS),
+            collecting: false,
+            progress_px: 0.0,
+            velocity: Vector3::zeros(),
+            finished: false,
+            over_threshold: 0,
+            moved: false,
+            last: FrameOutcome::default(),
+            frames: 0,
+        })
+    }
+
+    pub fn params(&self) -> &VisionParams {
+        &self.params
+    }
+
+    /// The camera estimate, once made.
+    pub fn estimate(&self) -> Option<&Estimate> {
+        self.estimate.as_ref()
+    }
+
+    /// The ordered path in the image, once known.
+    pub fn path(&self) -> Option<&ImagePath> {
+        self.path.as_ref()
+    }
+
+    /// The latest frame's outcome.
+    pub fn last(&self) -> &FrameOutcome {
+        &self.last
+    }
+
+    /// The planned tangential velocity from the latest frame (zero before tracking).
+    pub fn velocity(&self) -> Vector3<f64> {
+        self.velocity
+    }
+
+    /// Whether the tool point reached the last marker (within `finish_px`).
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// Whether a camera move has been detected (and not yet recovered).
+    pub fn camera_moved(&self) -> bool {
+        self.moved
+    }
+
+    /// Correspondences collected so far.
+    pub fn point_count(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Stores this tick's tip and marker positions (base frame) for pairing with frames.
+    pub fn record_kinematics(&mut self, t: f64, tip: &Vector3<f64>, marker: &Vector3<f64>) {
+        self.history[self.history_head] = (t, *tip, *marker);
+        self.history_head = (self.history_head + 1) % HISTORY;
+        self.history_len = (self.history_len + 1).min(HISTORY);
+    }
+
+    /// The kinematics recorded nearest `t`.
+    fn kinematics_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let mut best: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
+        for k in 0..self.history_len {
+            let (tk, tip, mark) = self.history[(self.history_head + HISTORY - 1 - k) % HISTORY];
+            let d = (tk - t).abs();
+            if best.is_none_or(|(bd, _, _)| d < bd) {
+                best = Some((d, tip, mark));
+            }
+            if tk < t - 0.01 {
+                break;
+            }
+        }
+        best.filter(|(d, _, _)| *d <= 0.002)
+            .map(|(_, tip, mark)| (tip, mark))
+    }
+
+    /// The image taken before the arm covers the markers (SPEC §4 Path): the marker map.
+    pub fn set_reference_image(&mut self, image: &GreyImage) -> Result<usize, VisionError> {
+        let blobs = self.perception.detect(image)?;
+        let centre = Vector2::new(self.params.intrinsics.u0, self.params.intrinsics.v0);
+        let map = MarkerMap::from_blobs(blobs, centre)?;
+        let n = map.len();
+        self.reference = Some(map);
+        Ok(n)
+    }
+
+    /// Starts or stops collecting calibration correspondences (clearing them on start).
+    pub fn set_collecting(&mut self, on: bool) {
+        if on && !self.collecting {
+            self.points.clear();
+        }
+        self.collecting = on;
+    }
+
+    /// Estimates the camera from the points collected, then orders the path: its first marker
+    /// is the one whose image lies nearest the image of the approach line from `start` along
+    /// `approach_dir`; the rest follow by nearest-neighbour chaining.
+    pub fn finish_calibration(
+        &mut self,
+        start: &Vector3<f64>,
+        approach_dir: &Vector3<f64>,
+    ) -> Result<&Estimate, VisionError> {
+        self.collecting = false;
+        let estimate = estimate_camera(&self.params.intrinsics, &self.points)?;
+        self.estimate = Some(estimate);
+        let map = self.reference.ok_or(VisionError::NoMap)?;
+        let k = &self.params.intrinsics;
+        let (a, b) = (
+            estimate
+                .pose
+                .project(k, start)
+                .ok_or(VisionError::NoStart)?,
+            estimate
+                .pose
+                .project(k, &(start + approach_dir * 0.2))
+                .ok_or(VisionError::NoStart)?,
+        );
+        let distance = |p: &Vector2<f64>| {
+            let ab = b - a;
+            let u = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+            (a + ab * u - p).norm()
+        };
+        let first = map
+            .positions()
+            .iter()
+            .min_by(|x, y| distance(x).total_cmp(&distance(y)))
+            .copied()
+            .ok_or(VisionError::NoStart)?;
+        if distance(&first) > 6.0 {
+            return Err(VisionError::NoStart);
+        }
+        let ordered = reorder_from(&map, first)?;
+        self.path = ImagePath::new(ordered.positions());
+        if self.path.is_none() {
+            return Err(VisionError::NoMap);
+        }
+        self.tracker = Some(Tracker::new(ordered, Tracker::DEFAULT_GATE_PX));
+        self.progress_px = 0.0;
+        self.finished = false;
+        self.estimate.as_ref().ok_or(VisionError::NoMap)
+    }
+
+    /// Processes one frame captured at `capture_t`. When `tracking`, plans the tangential
+    /// velocity on the surface with normal `normal` (SPEC (S.4)/(S.5)). `tip_offset` moves the
+    /// tip point whose image is predicted (the controller passes `n̂·δ̂`, so that the point on
+    /// the undeformed surface above the penetrating tip follows the path).
+    pub fn on_frame(
+        &mut self,
+        image: &GreyImage,
+        capture_t: f64,
+        tracking: bool,
+        normal: &Vector3<f64>,
+        tip_offset: &Vector3<f64>,
+    ) -> Result<&FrameOutcome, VisionError> {
+        self.frames += 1;
+        let blobs = self.perception.detect(image)?;
+        let mut outcome = FrameOutcome::default();
+        // The tool marker: the single bright blob of the right size, not over a dark marker.
+        let mut tool = None;
+        let mut count = 0;
+        for blob in blobs.iter().filter(|b| b.class == BlobClass::ToolMarker) {
+            count += 1;
+            tool = (!blob.touches_opposite).then_some(blob.centroid);
+        }
+        if count != 1 {
+            tool = None;
+        }
+        if let Some(tracker) = &mut self.tracker {
+            let report = tracker.update(blobs);
+            outcome.static_residual_px = report.static_residual_px;
+            if let ToolObservation::Seen {
+                centroid,
+                touches_opposite: false,
+            } = report.tool
+            {
+                tool = Some(centroid);
+            }
+            let jumped = report
+                .static_residual_px
+                .is_some_and(|r| r > self.params.move_threshold_px)
+                || report.seen * 2 < tracker.map().len();
+            self.over_threshold = if jumped { self.over_threshold + 1 } else { 0 };
+            if self.over_threshold >= self.params.move_frames {
+                self.moved = true;
+            }
+        }
+        outcome.marker_pixel = tool;
+        let kinematics = self.kinematics_at(capture_t);
+        if let (true, Some(pixel), Some((_, mark))) = (self.collecting, tool, kinematics) {
+            if self.points.len() < MAX_POINTS {
+                self.points.push(Correspondence { point: mark, pixel });
+            }
+        }
+        if let (Some(estimate), Some(path), Some(pixel), Some((tip, mark))) =
+            (self.estimate, self.path, tool, kinematics)
+        {
+            let k = &self.params.intrinsics;
+            let tool_pixel = match self.params.tool_point {
+                ToolPoint::Tip => {
+                    predict_tip_pixel(k, &estimate.pose, &pixel, &(tip + tip_offset), &mark)
+                }
+                ToolPoint::Marker => Some(pixel),
+            };
+            outcome.tool_pixel = tool_pixel;
+            if let (true, Some(tp)) = (tracking && !self.moved, tool_pixel) {
+                let projection = path.project(&tp, self.progress_px);
+                self.progress_px = self.progress_px.max(projection.arc_length);
+                let p = &self.params.planner;
+                let ahead = self.progress_px + p.lookahead_px;
+                let final_approach = ahead >= path.length();
+                let target = if final_approach {
+                    path.end()
+                } else {
+                    path.point_at(ahead)
+                };
+                outcome.target_pixel = Some(target);
+                if final_approach && (tp - path.end()).norm() <= p.finish_px {
+                    self.finished = true;
+                }
+                self.velocity = if self.finished {
+                    Vector3::zeros()
+                } else {
+                    planned_velocity(k, &estimate.pose, normal, &tp, &target, p, final_approach)
+                };
+            }
+        }
+        if !tracking || self.moved {
+            self.velocity = Vector3::zeros();
+        }
+        self.last = outcome;
+        Ok(&self.last)
+    }
+}
+
+/// The map's markers re-chained by nearest neighbour from `first`.
+fn reorder_from(map: &MarkerMap, first: Vector2<f64>) -> Result<MarkerMap, PerceptionError> {
+    let mut remaining = [Vector2::zeros(); MarkerMap::CAPACITY];
+    let n = map.len();
+    remaining[..n].copy_from_slice(map.positions());
+    let mut from = first;
+    for k in 0..n {
+        let nearest = (k..n)
+            .min_by(|&a, &b| {
+                (remaining[a] - from)
+                    .norm_squared()
+                    .total_cmp(&(remaining[b] - from).norm_squared())
+            })
+            .unwrap_or(k);
+        remaining.swap(k, nearest);
+        from = remaining[k];
+    }
+    MarkerMap::from_positions(&remaining[..n])
+}

@@ -1,0 +1,191 @@
+//! Connected components with 8-connectivity: the classical two-pass labelling (Rosenfeld &
+//! Pfaltz 1966) with a union–find equivalence array, in arrays allocated once.
+//!
+//! Pixels carry a class (0: background, 1: dark, 2: bright, from a per-frame lookup table of
+//! grey levels); two pixels are connected when they are 8-neighbours of the same nonzero class,
+//! so both masks are labelled in one raster scan.
+//!
+//! Pass 1 gives each foreground pixel a provisional label from its already-visited neighbours
+//! (W, NW, N, NE — the decision tree of Wu, Otoo & Suzuki 2009: an N neighbour of the same class
+//! is adjacent to the other three, so it alone decides) and records equivalences in `parent`.
+//! A union always makes the smaller label the root, so `parent[l] ≤ l`; one increasing sweep then
+//! turns `parent` into provisional → final label. Pass 2 rewrites the label image.
+//!
+//! A pixel starts at most one provisional label, so `width·height + 1` entries of `parent` can
+//! never overflow: the labeller has no failure mode other than more components than the caller's
+//! limit.
+
+/// Preallocated union–find for one image size.
+#[derive(Debug, Clone)]
+pub(super) struct Labeller {
+    width: usize,
+    height: usize,
+    /// Provisional label → parent label (`≤` itself; 0 unused); after resolution → final label.
+    parent: Vec<u32>,
+}
+
+impl Labeller {
+    /// Allocates the equivalence array for `width × height` images; the caller guarantees
+    /// `width·height < u32::MAX`.
+    pub(super) fn new(width: usize, height: usize) -> Self {
+        Self {
+            width,
+            height,
+            parent: vec![0; width * height + 1],
+        }
+    }
+
+    /// Labels the 8-connected components of equal nonzero `class[pixel]` into `labels`
+    /// (row-major, 0 for background, components numbered 1..=n in raster order of their first
+    /// pixel) and returns `n`, or `None` if `n > limit` (then `labels` holds no final labels).
+    /// `pixels` and `labels` must both have `width·height` entries.
+    pub(super) fn label(
+        &mut self,
+        pixels: &[u8],
+        class: &[u8; 256],
+        labels: &mut [u32],
+        limit: usize,
+    ) -> Option<usize> {
+        let (w, h) = (self.width, self.height);
+        let n = w * h;
+        if pixels.len() != n || labels.len() != n {
+            return None;
+        }
+        let parent = &mut self.parent;
+        let same = |i: usize, c: u8| class[usize::from(pixels[i])] == c;
+        let mut next = 0u32;
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let c = class[usize::from(pixels[i])];
+                if c == 0 {
+                    labels[i] = 0;
+                    continue;
+                }
+                let west = x > 0 && same(i - 1, c);
+                let (north_west, north, north_east) = if y > 0 {
+                    let up = i - w;
+                    (
+                        x > 0 && same(up - 1, c),
+                        same(up, c),
+                        x + 1 < w && same(up + 1, c),
+                    )
+                } else {
+                    (false, false, false)
+                };
+                labels[i] = if north {
+                    labels[i - w]
+                } else if north_east {
+                    let ne = labels[i - w + 1];
+                    if west {
+                        union(parent, ne, labels[i - 1])
+                    } else if north_west {
+                        union(parent, ne, labels[i - w - 1])
+                    } else {
+                        ne
+                    }
+                } else if north_west {
+                    labels[i - w - 1]
+                } else if west {
+                    labels[i - 1]
+                } else {
+                    next += 1;
+                    parent[next as usize] = next;
+                    next
+                };
+            }
+        }
+
+        // Roots in increasing order get 1, 2, …; a non-root's parent is smaller, hence resolved.
+        let mut count = 0u32;
+        for l in 1..=next as usize {
+            let p = parent[l];
+            parent[l] = if p as usize == l {
+                count += 1;
+                count
+            } else {
+                parent[p as usize]
+            };
+        }
+        if count as usize > limit {
+            return None;
+        }
+        for label in labels.iter_mut().filter(|l| **l != 0) {
+            *label = parent[*label as usize];
+        }
+        Some(count as usize)
+    }
+}
+
+/// The root of `a`, halving the path on the way (every parent stays `≤` its child).
+fn find(parent: &mut [u32], mut a: u32) -> u32 {
+    while parent[a as usize] != a {
+        let grandparent = parent[parent[a as usize] as usize];
+        parent[a as usize] = grandparent;
+        a = grandparent;
+    }
+    a
+}
+
+/// Joins the sets of `a` and `b` under the smaller root and returns that root.
+fn union(parent: &mut [u32], a: u32, b: u32) -> u32 {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    let (low, high) = if ra < rb { (ra, rb) } else { (rb, ra) };
+    parent[high as usize] = low;
+    low
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lut() -> [u8; 256] {
+        let mut class = [0u8; 256];
+        class[1] = 1;
+        class[2] = 2;
+        class
+    }
+
+    #[test]
+    fn a_u_shape_joins_through_a_later_union() {
+        // The two arms get different provisional labels and meet on the last row.
+        #[rustfmt::skip]
+        let pixels = [
+            1, 0, 1,
+            1, 0, 1,
+            1, 1, 1,
+        ];
+        let mut labeller = Labeller::new(3, 3);
+        let mut labels = [0u32; 9];
+        assert_eq!(labeller.label(&pixels, &lut(), &mut labels, 8), Some(1));
+        assert!(labels
+            .iter()
+            .zip(pixels)
+            .all(|(&l, p)| (l == 1) == (p == 1)));
+    }
+
+    #[test]
+    fn diagonal_neighbours_connect_only_within_a_class() {
+        // A dark diagonal and a bright anti-diagonal cross without joining.
+        #[rustfmt::skip]
+        let pixels = [
+            1, 0, 2,
+            0, 1, 0,
+            2, 0, 1,
+        ];
+        let mut labeller = Labeller::new(3, 3);
+        let mut labels = [0u32; 9];
+        assert_eq!(labeller.label(&pixels, &lut(), &mut labels, 8), Some(3));
+        assert_eq!((labels[0], labels[4], labels[8]), (1, 1, 1));
+        assert_ne!(labels[2], labels[6]);
+    }
+
+    #[test]
+    fn more_components_than_the_limit_is_reported() {
+        let pixels = [1, 0, 1, 0, 1];
+        let mut labeller = Labeller::new(5, 1);
+        let mut labels = [0u32; 5];
+        assert_eq!(labeller.label(&pixels, &lut(), &mut labels, 2), None);
+        assert_eq!(labeller.label(&pixels, &lut(), &mut labels, 3), Some(3));
+    }
+}
