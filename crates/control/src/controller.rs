@@ -405,6 +405,8 @@ pub struct Controller {
     vision_velocity: Vector3<f64>,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     surface_offset: Vector3<f64>,
+    /// When the camera-move recovery's tool turns began.
+    recovery_since: Option<f64>,
     output: Output,
 }
 
@@ -443,6 +445,7 @@ impl Controller {
             vision_position: Vector3::zeros(),
             vision_velocity: Vector3::zeros(),
             surface_offset: Vector3::zeros(),
+            recovery_since: None,
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -881,7 +884,44 @@ impl Controller {
                     }
                 }
             }
-            TaskState::Hold | TaskState::Failed => {}
+            TaskState::Hold => self.recover_from_camera_move(t, elapsed, tip, contact),
+            TaskState::Failed => {}
+        }
+    }
+
+    /// Hold after a camera move (SPEC §4): settle, then turn the tool about its tip while the
+    /// tool marker's images are collected, re-estimate the camera and re-measure the markers,
+    /// and resume tracking from where the tool stopped — on the surface throughout.
+    fn recover_from_camera_move(
+        &mut self,
+        t: f64,
+        elapsed: f64,
+        tip: &TipState,
+        contact: &ContactEstimate,
+    ) {
+        let Guidance::Vision(vision) = &mut self.guidance else {
+            return;
+        };
+        match self.recovery_since {
+            None if elapsed >= RECOVERY_SETTLE_S => {
+                let surface_point = tip.position + self.surface_offset;
+                match vision.begin_recovery(&surface_point, &contact.normal) {
+                    Ok(()) => self.recovery_since = Some(t),
+                    Err(err) => self.fail(t, FailureReason::Vision(err)),
+                }
+            }
+            Some(since) if t - since >= RECOVERY_TURNS_S + 0.2 => {
+                self.recovery_since = None;
+                match vision.finish_recovery() {
+                    Ok(_) => {
+                        self.vision_position = tip.position;
+                        self.vision_velocity = Vector3::zeros();
+                        self.enter(TaskState::Track, t);
+                    }
+                    Err(err) => self.fail(t, FailureReason::Vision(err)),
+                }
+            }
+            _ => {}
         }
     }
 
@@ -1004,7 +1044,13 @@ impl Controller {
                 };
                 (hold(anchor), lambda_d, true)
             }
-            TaskState::Hold => (hold(here(self.hold_position.xy())), lambda_d, true),
+            TaskState::Hold => {
+                let mut r = hold(here(self.hold_position.xy()));
+                if let Some(since) = self.recovery_since {
+                    r.rotation = recovery_turn(t - since) * r.rotation;
+                }
+                (r, lambda_d, true)
+            }
             TaskState::Failed => {
                 // Ramp the force down over 0.5 s under force control, then hold position.
                 let x = (elapsed / 0.5).clamp(0.0, 1.0);
@@ -1150,4 +1196,29 @@ fn calibration_pattern(
     }
     points.push(*start);
     WaypointMove::new(&points, params.pattern_speed_m_s, 0.3)
+}
+
+/// Settling time before the recovery from a camera move starts, s.
+const RECOVERY_SETTLE_S: f64 = 0.3;
+/// Duration of the recovery's tool turns, s.
+const RECOVERY_TURNS_S: f64 = 8.0;
+
+/// The tool turns of the camera-move recovery, `τ` s in: 10° about `+x_B`, `+y_B`, `−x_B`,
+/// `−y_B` in turn, each out and back over 2 s as `θ = A sin²(πτ/2)` — the tool marker
+/// (0.1 m above the tip) sweeps ±17 mm about the tip, a layer 0.1 m off the surface.
+fn recovery_turn(tau: f64) -> Matrix3<f64> {
+    const LEG: f64 = RECOVERY_TURNS_S / 4.0;
+    let leg = (tau / LEG).floor();
+    if !(0.0..4.0).contains(&leg) {
+        return Matrix3::identity();
+    }
+    let phase = (tau - leg * LEG) / LEG;
+    let amplitude = 10f64.to_radians() * if leg < 2.0 { 1.0 } else { -1.0 };
+    let angle = amplitude * (std::f64::consts::PI * phase).sin().powi(2);
+    let axis = if leg as usize % 2 == 0 {
+        Vector3::x_axis()
+    } else {
+        Vector3::y_axis()
+    };
+    *nalgebra::Rotation3::from_axis_angle(&axis, angle).matrix()
 }

@@ -177,6 +177,8 @@ pub struct Summary {
     pub camera_angle_error_deg: Option<f64>,
     pub reprojection_rms_px: Option<f64>,
     pub recalibrations: u32,
+    /// Time spent in `Hold` (the camera-move recovery: excluded from the path metric), s.
+    pub recalibration_s: f64,
     pub penetration_mm: Option<f64>,
     pub min_jacobian_sigma: f64,
     /// Time the inner loop spent in damped least squares (σ_min(J) below its threshold), s.

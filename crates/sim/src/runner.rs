@@ -394,6 +394,7 @@ impl Simulation {
         let mut in_contact = false;
         let mut losses = 0u32;
         let mut lost_time = 0.0;
+        let mut hold_time = 0.0;
         let mut sigma_min = f64::INFINITY;
         let mut damped_ticks = 0u64;
         let mut moment_residual: f64 = 0.0;
@@ -515,6 +516,9 @@ impl Simulation {
             if state == TaskState::Lost {
                 lost_time += CONTROL_DT;
             }
+            if state == TaskState::Hold {
+                hold_time += CONTROL_DT;
+            }
             if tick % log_every == 0 {
                 sink.record(&Record {
                     t,
@@ -608,7 +612,8 @@ impl Simulation {
                 .vision()
                 .and_then(|v| v.estimate())
                 .map(|e| e.reprojection_rms_px),
-            recalibrations: 0,
+            recalibrations: self.controller.vision().map_or(0, |v| v.recalibrations()),
+            recalibration_s: hold_time,
             penetration_mm: penetration.mean().map(|v| v * 1e3),
             min_jacobian_sigma: sigma_min,
             damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,

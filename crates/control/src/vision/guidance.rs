@@ -57,7 +57,7 @@ impl Default for VisionParams {
             pattern_half_size_m: 0.05,
             pattern_lift_m: 0.03,
             layer_gap_m: 0.05,
-            pattern_speed_m_s: 0.05,
+            pattern_speed_m_s: 0.1,
             move_threshold_px: 2.5,
             move_frames: 5,
         }
@@ -116,6 +116,11 @@ pub struct VisionGuidance {
     moved: bool,
     last: FrameOutcome,
     frames: u64,
+    /// Camera-move recovery: the markers' base-frame positions, back-projected with the old
+    /// estimate onto the surface's tangent plane at the contact.
+    marker_points: [Vector3<f64>; MarkerMap::CAPACITY],
+    recovering: bool,
+    recalibrations: u32,
 }
 
 impl VisionGuidance {
@@ -141,6 +146,9 @@ impl VisionGuidance {
             moved: false,
             last: FrameOutcome::default(),
             frames: 0,
+            marker_points: [Vector3::zeros(); MarkerMap::CAPACITY],
+            recovering: false,
+            recalibrations: 0,
         })
     }
 
@@ -176,6 +184,16 @@ impl VisionGuidance {
     /// Whether a camera move has been detected (and not yet recovered).
     pub fn camera_moved(&self) -> bool {
         self.moved
+    }
+
+    /// Completed camera-move recoveries.
+    pub fn recalibrations(&self) -> u32 {
+        self.recalibrations
+    }
+
+    /// Whether a camera-move recovery is under way.
+    pub fn recovering(&self) -> bool {
+        self.recovering
     }
 
     /// Correspondences collected so far.
@@ -273,6 +291,100 @@ impl VisionGuidance {
         self.estimate.as_ref().ok_or(VisionError::NoMap)
     }
 
+    /// Starts the recovery from a camera move (SPEC §4) with the tool resting on the surface at
+    /// `contact` (a point of the undeformed surface) with normal `normal`: the markers' 3-D
+    /// positions are the old estimate's rays through their old images met with that tangent
+    /// plane (exact on a plane, an approximation on a curved surface); from now on the tool
+    /// marker's images are collected while the controller turns the tool about its tip.
+    pub fn begin_recovery(
+        &mut self,
+        contact: &Vector3<f64>,
+        normal: &Vector3<f64>,
+    ) -> Result<(), VisionError> {
+        let (Some(estimate), Some(tracker)) = (self.estimate, &self.tracker) else {
+            return Err(VisionError::NoMap);
+        };
+        let k = &self.params.intrinsics;
+        let centre = estimate.pose.centre();
+        for (slot, pixel) in self.marker_points.iter_mut().zip(tracker.map().positions()) {
+            let x = k.pixel_to_normalised(pixel);
+            let ray = estimate.pose.rotation.transpose() * Vector3::new(x.x, x.y, 1.0);
+            let along = ray.dot(normal);
+            if along.abs() < 1e-9 {
+                return Err(VisionError::NoStart);
+            }
+            *slot = centre + ray * ((contact - centre).dot(normal) / along);
+        }
+        self.recovering = true;
+        self.set_collecting(true);
+        Ok(())
+    }
+
+    /// Ends the recovery: matches the markers of the latest frame to the old map (the best
+    /// similarity transform through a pair of consecutive markers), estimates the camera from
+    /// the matched markers (on the surface) and the tool-marker points (≈ 0.1 m above it — two
+    /// layers, so the estimate is the non-coplanar DLT), and re-measures the map: matched
+    /// markers from the image, hidden ones projected with the new estimate.
+    pub fn finish_recovery(&mut self) -> Result<&Estimate, VisionError> {
+        self.collecting = false;
+        self.recovering = false;
+        let Some(tracker) = &self.tracker else {
+            return Err(VisionError::NoMap);
+        };
+        let old = *tracker.map();
+        let n = old.len();
+        let mut fresh = [Vector2::zeros(); MarkerMap::CAPACITY];
+        let mut m = 0;
+        for blob in self
+            .perception
+            .blobs()
+            .iter()
+            .filter(|b| b.class == BlobClass::PathMarker)
+        {
+            if m < fresh.len() {
+                fresh[m] = blob.centroid;
+                m += 1;
+            }
+        }
+        let matched = match_markers(old.positions(), &fresh[..m], 3.0);
+        let mut points = std::mem::take(&mut self.points);
+        for (i, found) in matched.iter().take(n).enumerate() {
+            if let Some(pixel) = found {
+                points.push(Correspondence {
+                    point: self.marker_points[i],
+                    pixel: *pixel,
+                });
+            }
+        }
+        let estimate = estimate_camera(&self.params.intrinsics, &points);
+        points.clear();
+        self.points = points;
+        let estimate = estimate?;
+        let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
+        for i in 0..n {
+            positions[i] = match matched[i] {
+                Some(pixel) => pixel,
+                None => estimate
+                    .pose
+                    .project(&self.params.intrinsics, &self.marker_points[i])
+                    .ok_or(VisionError::NoMap)?,
+            };
+        }
+        let map = MarkerMap::from_positions(&positions[..n])?;
+        self.path = ImagePath::new(map.positions());
+        if self.path.is_none() {
+            return Err(VisionError::NoMap);
+        }
+        if let Some(tracker) = &mut self.tracker {
+            tracker.set_map(map);
+        }
+        self.estimate = Some(estimate);
+        self.moved = false;
+        self.over_threshold = 0;
+        self.recalibrations += 1;
+        self.estimate.as_ref().ok_or(VisionError::NoMap)
+    }
+
     /// Processes one frame captured at `capture_t`. When `tracking`, plans the tangential
     /// velocity on the surface with normal `normal` (SPEC (S.4)/(S.5)). `tip_offset` moves the
     /// tip point whose image is predicted (the controller passes `n̂·δ̂`, so that the point on
@@ -312,7 +424,11 @@ impl VisionGuidance {
                 .static_residual_px
                 .is_some_and(|r| r > self.params.move_threshold_px)
                 || report.seen * 2 < tracker.map().len();
-            self.over_threshold = if jumped { self.over_threshold + 1 } else { 0 };
+            self.over_threshold = if jumped && !self.recovering {
+                self.over_threshold + 1
+            } else {
+                0
+            };
             if self.over_threshold >= self.params.move_frames {
                 self.moved = true;
             }
@@ -383,4 +499,134 @@ fn reorder_from(map: &MarkerMap, first: Vector2<f64>) -> Result<MarkerMap, Perce
         from = remaining[k];
     }
     MarkerMap::from_positions(&remaining[..n])
+}
+
+/// For each old marker, its match among `fresh` (a new frame's markers) under the similarity
+/// transform, through some pair of consecutive old markers and some pair of fresh ones, that
+/// brings the most old markers within `tolerance` px of a fresh one. A camera turned about its
+/// optical axis moves the image by exactly such a transform.
+fn match_markers(
+    old: &[Vector2<f64>],
+    fresh: &[Vector2<f64>],
+    tolerance: f64,
+) -> [Option<Vector2<f64>>; MarkerMap::CAPACITY] {
+    let mut best: Option<(usize, f64, Similarity)> = None;
+    let nearest = |p: &Vector2<f64>| {
+        fresh
+            .iter()
+            .map(|q| (q - p).norm())
+            .fold(f64::INFINITY, f64::min)
+    };
+    for pair in old.windows(2) {
+        for (a, qa) in fresh.iter().enumerate() {
+            for (b, qb) in fresh.iter().enumerate() {
+                if a == b {
+                    continue;
+                }
+                let Some(t) = Similarity::through(&pair[0], &pair[1], qa, qb) else {
+                    continue;
+                };
+                let (mut inliers, mut residual) = (0, 0.0);
+                for p in old {
+                    let d = nearest(&t.apply(p));
+                    if d < tolerance {
+                        inliers += 1;
+                        residual += d;
+                    }
+                }
+                if best.is_none_or(|(i, r, _)| inliers > i || (inliers == i && residual < r)) {
+                    best = Some((inliers, residual, t));
+                }
+            }
+        }
+    }
+    let mut out = [None; MarkerMap::CAPACITY];
+    if let Some((_, _, t)) = best {
+        for (slot, p) in out.iter_mut().zip(old) {
+            let predicted = t.apply(p);
+            *slot = fresh
+                .iter()
+                .copied()
+                .filter(|q| (q - predicted).norm() < tolerance)
+                .min_by(|x, y| (x - predicted).norm().total_cmp(&(y - predicted).norm()));
+        }
+    }
+    out
+}
+
+/// `q = s R p + t` in the image.
+#[derive(Debug, Clone, Copy)]
+struct Similarity {
+    a: f64,
+    b: f64,
+    t: Vector2<f64>,
+}
+
+impl Similarity {
+    /// The similarity taking `p1 → q1`, `p2 → q2` (complex ratio); `None` for coincident points.
+    fn through(
+        p1: &Vector2<f64>,
+        p2: &Vector2<f64>,
+        q1: &Vector2<f64>,
+        q2: &Vector2<f64>,
+    ) -> Option<Self> {
+        let dp = p2 - p1;
+        let dq = q2 - q1;
+        let d2 = dp.norm_squared();
+        if d2 < 1e-9 {
+            return None;
+        }
+        // (a + ib) = dq / dp as complex numbers.
+        let a = (dq.x * dp.x + dq.y * dp.y) / d2;
+        let b = (dq.y * dp.x - dq.x * dp.y) / d2;
+        let scale = a.hypot(b);
+        if !(0.8..1.25).contains(&scale) {
+            return None;
+        }
+        let t = q1 - Vector2::new(a * p1.x - b * p1.y, b * p1.x + a * p1.y);
+        Some(Self { a, b, t })
+    }
+
+    fn apply(&self, p: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::new(self.a * p.x - self.b * p.y, self.b * p.x + self.a * p.y) + self.t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn markers_are_matched_through_a_rotation_of_the_image_with_one_hidden() {
+        let old: Vec<Vector2<f64>> = (0..9)
+            .map(|k| {
+                Vector2::new(
+                    100.0 + 6.0 * k as f64,
+                    170.0 - 9.0 * k as f64 + (k as f64 * 0.7).sin() * 4.0,
+                )
+            })
+            .collect();
+        let (c, s) = (10f64.to_radians().cos(), 10f64.to_radians().sin());
+        let centre = Vector2::new(127.5, 127.5);
+        let turn = |p: &Vector2<f64>| {
+            let d = p - centre;
+            centre + Vector2::new(c * d.x - s * d.y, s * d.x + c * d.y)
+        };
+        // Marker 4 hidden, a stray blob added, the rest shuffled.
+        let mut fresh: Vec<Vector2<f64>> = old
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != 4)
+            .map(|(_, p)| turn(p))
+            .collect();
+        fresh.push(Vector2::new(30.0, 40.0));
+        fresh.reverse();
+        let matched = match_markers(&old, &fresh, 3.0);
+        for (k, p) in old.iter().enumerate() {
+            match matched[k] {
+                Some(q) => assert!((q - turn(p)).norm() < 1e-9, "marker {k}"),
+                None => assert_eq!(k, 4),
+            }
+        }
+    }
 }

@@ -311,7 +311,7 @@ impl Default for TaskConfig {
             start_height_m: 0.02,
             ramp_s: 1.0,
             max_accel_m_s2: 0.2,
-            guidance: Guidance::KnownPath,
+            guidance: Guidance::Vision,
             markers: S_PATH.to_vec(),
         }
     }

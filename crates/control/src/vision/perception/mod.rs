@@ -392,7 +392,10 @@ struct Accumulator {
     touches_border: bool,
     touches_opposite: bool,
     mask: Moments,
-    rim: Moments,
+    /// Rim pixels brighter and darker than the background, apart: a blob uses only the rim on
+    /// its own side (see [`Accumulator::finish`]).
+    rim_bright: Moments,
+    rim_dark: Moments,
 }
 
 impl Accumulator {
@@ -408,7 +411,8 @@ impl Accumulator {
         touches_border: false,
         touches_opposite: false,
         mask: Moments::ZERO,
-        rim: Moments::ZERO,
+        rim_bright: Moments::ZERO,
+        rim_dark: Moments::ZERO,
     };
 
     /// The blob: centroid and second moments from mask + rim with `w = ±(I − b)`, unless the
@@ -421,7 +425,16 @@ impl Accumulator {
             Polarity::Bright => 1.0,
         };
         let mask = self.mask.signed_sum(&Moments::ZERO, sign);
-        let total = self.mask.signed_sum(&self.rim, sign);
+        // Only rim pixels on the blob's own side of the background count: a rim pixel on the
+        // other side is not marker but something else next to it — the stylus beside the
+        // bright tool marker, at 25 grey levels below the table, pulled the centroid 0.1 px
+        // away from it with signed weights. Untouched rim pixels then add |noise|/2 on average
+        // all round the blob, which does not move its centroid.
+        let rim = match self.polarity {
+            Polarity::Dark => &self.rim_dark,
+            Polarity::Bright => &self.rim_bright,
+        };
+        let total = self.mask.signed_sum(rim, sign);
         let m = if total.mass >= 0.5 * mask.mass {
             total
         } else {
@@ -620,7 +633,11 @@ impl Perception {
                     }
                     for &l in &seen[..n] {
                         if let Some(acc) = accumulators.get_mut(l as usize - 1) {
-                            acc.rim.add(contrast, xf, yf);
+                            if contrast > 0.0 {
+                                acc.rim_bright.add(contrast, xf, yf);
+                            } else {
+                                acc.rim_dark.add(contrast, xf, yf);
+                            }
                         }
                     }
                 }
