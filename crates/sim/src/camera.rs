@@ -120,6 +120,38 @@ mod tests {
     }
 
     #[test]
+    fn distortion_moves_a_point_outwards_by_k1_r2() {
+        // A bright pixel off-centre moves to where TrueCamera::project puts the distorted point.
+        let k = CameraIntrinsics::default();
+        let mut image = visforce_control::vision::GreyImage::new(256, 256);
+        for y in 0..256 {
+            for x in 0..256 {
+                // A smooth ramp: its warped value at a pixel reveals the source position.
+                image.set(x, y, x as u8);
+            }
+        }
+        let mut lens = LensDistortion::new(2.0);
+        lens.apply(&k, &mut image);
+        // Along the row through the principal point, the pixel at u_d shows the ideal u.
+        let v = 127;
+        let u_d = 240usize;
+        let scale = k.pixel_m / k.focal_m;
+        let xd = (u_d as f64 - k.u0) * scale;
+        let yd = (v as f64 - k.v0) * scale;
+        let mut x = Vector2::new(xd, yd);
+        for _ in 0..20 {
+            x = Vector2::new(xd, yd) / (1.0 + 2.0 * x.norm_squared());
+        }
+        let expected = x.x / scale + k.u0;
+        let got = f64::from(image.get(u_d, v).unwrap());
+        assert!((got - expected).abs() <= 0.6, "{got} vs {expected}");
+        assert!(
+            expected < u_d as f64 - 3.0,
+            "distortion too weak to test: {expected}"
+        );
+    }
+
+    #[test]
     fn optical_axis_move_turns_the_image_about_the_principal_point() {
         let config = CameraConfig {
             move_deg: 10.0,
@@ -138,5 +170,65 @@ mod tests {
         assert!((angle - 10.0).abs() < 1e-6, "{angle}");
         assert!((before.norm() - after.norm()).abs() < 1e-9);
         assert!((camera.pose_at(6.0).rotation_error_deg(&camera.pose_at(0.0)) - 10.0).abs() < 1e-9);
+    }
+}
+
+/// Radial lens distortion applied to a rendered (ideal pinhole) frame: the pixel at distorted
+/// normalised coordinates `x̃_d` shows the ideal image at `x̃`, `x̃_d = x̃ (1 + k₁ |x̃|²)`
+/// (inverted by fixed-point iteration), bilinearly interpolated. The controller's model
+/// ignores it (SPEC §4 lets it); its cost is reported. Allocates its buffer once.
+#[derive(Debug, Clone)]
+pub struct LensDistortion {
+    k1: f64,
+    scratch: Vec<u8>,
+}
+
+impl LensDistortion {
+    pub fn new(k1: f64) -> Self {
+        Self {
+            k1,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Warps `image` in place (no-op for `k₁ = 0`).
+    pub fn apply(
+        &mut self,
+        intrinsics: &CameraIntrinsics,
+        image: &mut visforce_control::vision::GreyImage,
+    ) {
+        if self.k1 == 0.0 || !self.k1.is_finite() {
+            return;
+        }
+        let (w, h) = (image.width(), image.height());
+        self.scratch.clear();
+        self.scratch.extend_from_slice(image.pixels());
+        let source = &self.scratch;
+        let scale = intrinsics.pixel_m / intrinsics.focal_m;
+        let out = image.pixels_mut();
+        for v in 0..h {
+            for u in 0..w {
+                let d = Vector2::new(u as f64 - intrinsics.u0, v as f64 - intrinsics.v0) * scale;
+                let mut x = d;
+                for _ in 0..6 {
+                    x = d / (1.0 + self.k1 * x.norm_squared());
+                }
+                let (su, sv) = (x.x / scale + intrinsics.u0, x.y / scale + intrinsics.v0);
+                let (u0, v0) = (su.floor(), sv.floor());
+                let (fu, fv) = (su - u0, sv - v0);
+                let at = |uu: f64, vv: f64| -> f64 {
+                    let (uu, vv) = (
+                        uu.clamp(0.0, (w - 1) as f64) as usize,
+                        vv.clamp(0.0, (h - 1) as f64) as usize,
+                    );
+                    f64::from(source[vv * w + uu])
+                };
+                let value = at(u0, v0) * (1.0 - fu) * (1.0 - fv)
+                    + at(u0 + 1.0, v0) * fu * (1.0 - fv)
+                    + at(u0, v0 + 1.0) * (1.0 - fu) * fv
+                    + at(u0 + 1.0, v0 + 1.0) * fu * fv;
+                out[v * w + u] = value.round().clamp(0.0, 255.0) as u8;
+            }
+        }
     }
 }

@@ -19,7 +19,7 @@ use visforce_model::{
     RigidBody, Tool,
 };
 
-use crate::camera::TrueCamera;
+use crate::camera::{LensDistortion, TrueCamera};
 use crate::contact::KelvinVoigt;
 use crate::ik;
 use crate::metrics::{Stat, TruePath};
@@ -124,6 +124,7 @@ struct VisionWorld {
     noise: Gaussian,
     markers: Vec<MarkerDisk>,
     frame: GreyImage,
+    lens: LensDistortion,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -315,6 +316,7 @@ impl Simulation {
                     camera,
                     noise: Gaussian::new(scenario.seed, 23),
                     markers,
+                    lens: LensDistortion::new(scenario.camera.distortion_k1),
                 }
             }),
         })
@@ -415,6 +417,7 @@ impl Simulation {
             let pose = v.camera.pose_at(0.0);
             v.renderer
                 .render(&pose, &v.markers, None, &mut v.noise, &mut v.frame);
+            v.lens.apply(&v.camera.intrinsics, &mut v.frame);
             let _ = self.controller.set_reference_image(&v.frame);
             sink.frame(-1.0, &v.frame)?;
         }
@@ -457,6 +460,7 @@ impl Simulation {
                         &mut v.noise,
                         &mut v.frame,
                     );
+                    v.lens.apply(&v.camera.intrinsics, &mut v.frame);
                 }
                 pending_capture = Some(t);
                 next_capture += FRAME_DT;
