@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod frame_plot;
 mod model_cmd;
 mod paper_cmd;
 mod plot;
@@ -25,7 +26,7 @@ enum Command {
     Model(model_cmd::ModelCommand),
     /// The paper's experiments: flat, sloped, curved, camera-moved → out/paper/ with report.md.
     Paper(paper_cmd::PaperArgs),
-    /// Run one scenario: log.csv, summary.json, force and path figures in out/<name>/.
+    /// Run one scenario: log.csv, summary.json, force and path figures in out/NAME/.
     Run(run_cmd::RunArgs),
     /// List or print the built-in scenarios.
     #[command(subcommand)]

@@ -351,6 +351,21 @@ Each cell is the worst seed's value; ✓/✗ against SPEC §7. Wall time for the
             md,
             "![{name}: contact force]({dir}/force.png)\n![{name}: tip path]({dir}/path.png)\n"
         );
+        if s.guidance == "vision" {
+            let _ = writeln!(
+                md,
+                "![{name}: a camera frame with what the controller detected and planned]({dir}/frame.png)\n"
+            );
+            if s.recalibrations > 0 {
+                let _ = writeln!(
+                    md,
+                    "Camera move detected and recovered {} time(s); {:.1} s in `hold` (excluded from the path metric); final R̂ error {} deg.\n",
+                    s.recalibrations,
+                    s.recalibration_s,
+                    s.camera_angle_error_deg.map_or("—".into(), |v| format!("{v:.3}"))
+                );
+            }
+        }
     }
     md
 }

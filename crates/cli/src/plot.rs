@@ -132,7 +132,7 @@ fn write_figure(stem: &Path, figure: &impl Figure) -> anyhow::Result<()> {
 }
 
 /// Registers the embedded font once per process; plotters looks fonts up by family name.
-fn register_font() -> anyhow::Result<()> {
+pub(crate) fn register_font() -> anyhow::Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED
         .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());

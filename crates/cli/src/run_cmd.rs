@@ -28,7 +28,7 @@ pub struct RunArgs {
     /// Seed of every random stream (overrides the scenario's `seed`).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output directory (default: out/<scenario name>).
+    /// Output directory (default: out/NAME, NAME the scenario).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print the summary as JSON on stdout (and no progress bar).
@@ -69,6 +69,9 @@ pub fn resolve_scenario(
     Ok(scenario)
 }
 
+/// The controller's tool point and target pixels for one frame.
+type ToolAndTarget = (Option<[f64; 2]>, Option<[f64; 2]>);
+
 /// `log.csv` written row by row, flushed every 100 rows, with the series the figures need kept
 /// in memory.
 struct CsvSink {
@@ -83,6 +86,10 @@ struct CsvSink {
     last_state: Option<TaskState>,
     frames: Option<FrameOptions>,
     frame_count: u64,
+    /// A frame 5 s into tracking and the controller's tool point and target for it.
+    snapshot: Option<visforce_control::vision::GreyImage>,
+    snapshot_pixels: Option<ToolAndTarget>,
+    track_since: Option<f64>,
 }
 
 impl CsvSink {
@@ -106,6 +113,9 @@ impl CsvSink {
             last_state: None,
             frames,
             frame_count: 0,
+            snapshot: None,
+            snapshot_pixels: None,
+            track_since: None,
         })
     }
 
@@ -141,6 +151,9 @@ impl Sink for CsvSink {
         capture_t: f64,
         image: &visforce_control::vision::GreyImage,
     ) -> std::io::Result<()> {
+        if self.snapshot.is_none() && self.track_since.is_some_and(|t0| capture_t >= t0 + 5.0) {
+            self.snapshot = Some(image.clone());
+        }
         let Some(options) = &self.frames else {
             return Ok(());
         };
@@ -175,6 +188,12 @@ impl Sink for CsvSink {
         self.rows += 1;
         if self.rows % 100 == 0 {
             self.writer.flush()?;
+        }
+        if r.state == TaskState::Track && self.track_since.is_none() {
+            self.track_since = Some(r.t);
+        }
+        if self.snapshot.is_some() && self.snapshot_pixels.is_none() {
+            self.snapshot_pixels = Some((r.tool_uv, r.target_uv));
         }
         self.t.push(r.t);
         self.lambda_true.push(r.lambda_true);
@@ -331,6 +350,22 @@ fn write_outputs(
             sim.surface().height_at(m[0], m[1]).map(|z| [m[0], m[1], z])
         })
         .collect();
+    if let Some(frame) = &sink.snapshot {
+        let (tool, target) = sink.snapshot_pixels.unwrap_or((None, None));
+        let title = format!(
+            "{} — camera frame 5 s into tracking, as the controller read it",
+            scenario.name
+        );
+        crate::frame_plot::write_frame_overlay(
+            &dir.join("frame.png"),
+            &crate::frame_plot::FrameOverlay {
+                title: &title,
+                image: frame,
+                tool,
+                target,
+            },
+        )?;
+    }
     let path_title = format!("{} — tip path", scenario.name);
     write_path_plot(
         &dir.join("path"),

@@ -30,7 +30,7 @@ pub struct Record {
 }
 
 impl Record {
-    /// Column names, in the order of [`Record::values`].
+    /// Column names, in the order of [`Record::fields`].
     pub const COLUMNS: [&'static str; 36] = [
         "t",
         "state",

@@ -1,0 +1,343 @@
+//! Whole-scenario behaviour of the closed loop with vision guidance (release profile): the
+//! SPEC §7 vision targets on the four built-in scenarios, automatic recovery after a camera
+//! move, the logged image columns while tracking, the paper's marker-servo option against the
+//! tip prediction (SPEC §4), lens distortion, and bit-identical frames and logs per seed.
+//!
+//! Every run prints its summary as JSON on stderr (`--nocapture` shows it).
+
+use std::sync::atomic::AtomicBool;
+
+use visforce_control::vision::GreyImage;
+use visforce_control::TaskState;
+use visforce_sim::{NullSink, Record, Scenario, Simulation, Sink, Summary, VecSink};
+
+/// Image size of the simulated camera (SPEC §1), px.
+const IMAGE_PX: f64 = 256.0;
+
+/// Builtin `name` (vision guidance, the default) with `overrides` applied.
+fn scenario(name: &str, overrides: &[&str]) -> Scenario {
+    let mut scenario = Scenario::builtin(name).expect("builtin");
+    for o in overrides {
+        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
+    }
+    scenario
+}
+
+fn print(name: &str, overrides: &[&str], summary: &Summary) {
+    eprintln!(
+        "{name} {overrides:?}: {}",
+        serde_json::to_string(summary).unwrap()
+    );
+}
+
+/// Runs builtin `name` with `overrides` into `sink` and prints the summary.
+fn run_into(name: &str, overrides: &[&str], sink: &mut dyn Sink) -> Summary {
+    let mut sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
+    let summary = sim
+        .run(sink, &mut |_| {}, &AtomicBool::new(false))
+        .expect("run");
+    print(name, overrides, &summary);
+    summary
+}
+
+fn run(name: &str, overrides: &[&str]) -> Summary {
+    run_into(name, overrides, &mut NullSink)
+}
+
+fn run_recorded(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
+    let mut sink = VecSink::default();
+    let summary = run_into(name, overrides, &mut sink);
+    (summary, sink.0)
+}
+
+/// The state sequence with consecutive repeats removed.
+fn state_sequence(records: &[Record]) -> Vec<TaskState> {
+    let mut out: Vec<TaskState> = Vec::new();
+    for r in records {
+        if out.last() != Some(&r.state) {
+            out.push(r.state);
+        }
+    }
+    out
+}
+
+/// Whether `pattern` occurs in `seq` in order (not necessarily contiguously).
+fn contains_in_order(seq: &[TaskState], pattern: &[TaskState]) -> bool {
+    let mut rest = seq.iter();
+    pattern.iter().all(|p| rest.any(|s| s == p))
+}
+
+/// The SPEC §7 vision targets; returns every miss, so that all runs can be reported at once.
+fn vision_target_misses(label: &str, s: &Summary) -> Vec<String> {
+    let mut misses = Vec::new();
+    if !s.completed {
+        misses.push(format!(
+            "{label}: not completed ({}, {:?})",
+            s.final_state, s.failure_reason
+        ));
+    }
+    if s.guidance != "vision" {
+        misses.push(format!("{label}: guidance {:?}, not vision", s.guidance));
+    }
+    if s.contact_losses != 0 {
+        misses.push(format!("{label}: {} contact loss(es)", s.contact_losses));
+    }
+    let check = |misses: &mut Vec<String>, what: &str, value: Option<f64>, limit: f64| match value {
+        Some(v) if v <= limit => {}
+        Some(v) => misses.push(format!("{label}: {what} {v:.4} > {limit}")),
+        None => misses.push(format!("{label}: {what} missing")),
+    };
+    check(&mut misses, "force RMS %", s.force_rms_pct, 1.0);
+    check(&mut misses, "force max %", s.force_max_pct, 5.0);
+    check(&mut misses, "path RMS mm", s.path_rms_mm, 0.5);
+    check(&mut misses, "path max mm", s.path_max_mm, 2.0);
+    check(
+        &mut misses,
+        "camera angle error deg",
+        s.camera_angle_error_deg,
+        0.2,
+    );
+    misses
+}
+
+#[test]
+fn vision_guided_scenarios_meet_the_spec_targets() {
+    let jobs: Vec<(&str, &str)> = ["flat", "sloped", "curved", "camera-moved"]
+        .into_iter()
+        .flat_map(|name| [(name, "seed=1"), (name, "seed=2")])
+        .collect();
+    // Two workers, each taking every other job; the results keep the job order.
+    let mut results: Vec<Option<Summary>> = vec![None; jobs.len()];
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..2)
+            .map(|worker| {
+                let jobs = &jobs;
+                scope.spawn(move || {
+                    (worker..jobs.len())
+                        .step_by(2)
+                        .map(|i| (i, run(jobs[i].0, &[jobs[i].1])))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for h in handles {
+            for (i, s) in h.join().expect("worker panicked") {
+                results[i] = Some(s);
+            }
+        }
+    });
+    let mut misses = Vec::new();
+    for ((name, seed), s) in jobs.iter().zip(&results) {
+        let s = s.as_ref().expect("every job ran");
+        eprintln!(
+            "{name} {seed}: force RMS {:?} %, max {:?} %, path RMS {:?} mm, max {:?} mm, camera {:?}°, reproj {:?} px, recal {}",
+            s.force_rms_pct,
+            s.force_max_pct,
+            s.path_rms_mm,
+            s.path_max_mm,
+            s.camera_angle_error_deg,
+            s.reprojection_rms_px,
+            s.recalibrations
+        );
+        misses.extend(vision_target_misses(&format!("{name} {seed}"), s));
+    }
+    assert!(misses.is_empty(), "{misses:#?}");
+}
+
+#[test]
+fn camera_move_is_detected_and_recovered_automatically() {
+    let (s, records) = run_recorded("camera-moved", &["seed=1"]);
+    let states = state_sequence(&records);
+    eprintln!("camera-moved seed=1 states: {states:?}");
+    assert!(s.completed, "not completed: {s:?}");
+    assert_eq!(s.recalibrations, 1, "{s:?}");
+    let expected = [
+        TaskState::Track,
+        TaskState::Hold,
+        TaskState::Track,
+        TaskState::Done,
+    ];
+    assert!(
+        contains_in_order(&states, &expected),
+        "no Track → Hold → Track → Done in {states:?}"
+    );
+    assert!(
+        s.recalibration_s > 0.0 && s.recalibration_s < 15.0,
+        "Hold lasted {} s (want 0 < t < 15 s)",
+        s.recalibration_s
+    );
+    let angle = s.camera_angle_error_deg.expect("camera estimate");
+    assert!(
+        angle <= 0.2,
+        "final camera estimate {angle:.4}° from the moved camera > 0.2°"
+    );
+    let hold: Vec<&Record> = records
+        .iter()
+        .filter(|r| r.state == TaskState::Hold)
+        .collect();
+    assert!(!hold.is_empty(), "no Hold records");
+    if let Some(r) = hold.iter().find(|r| r.path_error_mm.is_some()) {
+        panic!(
+            "Hold record at t = {:.3} s carries a path error {:?} mm",
+            r.t, r.path_error_mm
+        );
+    }
+}
+
+#[test]
+fn the_image_columns_are_logged_while_tracking() {
+    let (s, records) = run_recorded("sloped", &["seed=1"]);
+    assert!(s.completed, "not completed: {s:?}");
+    let start = records
+        .iter()
+        .find(|r| r.state == TaskState::Track)
+        .expect("tracking records")
+        .t;
+    let inside = |p: [f64; 2]| {
+        p.iter()
+            .all(|&c| c.is_finite() && (-0.5..IMAGE_PX - 0.5).contains(&c))
+    };
+    let mut checked = 0usize;
+    let mut worst = 0.0f64;
+    for r in records
+        .iter()
+        .filter(|r| r.state == TaskState::Track && r.t >= start + 0.5)
+    {
+        let tool = r
+            .tool_uv
+            .unwrap_or_else(|| panic!("t = {:.3} s: no tool_uv", r.t));
+        let target = r
+            .target_uv
+            .unwrap_or_else(|| panic!("t = {:.3} s: no target_uv", r.t));
+        assert!(inside(tool), "t = {:.3} s: tool_uv {tool:?} outside", r.t);
+        assert!(
+            inside(target),
+            "t = {:.3} s: target_uv {target:?} outside",
+            r.t
+        );
+        let d = (tool[0] - target[0]).hypot(tool[1] - target[1]);
+        worst = worst.max(d);
+        assert!(
+            d <= 6.0,
+            "t = {:.3} s: |tool − target| = {d:.3} px > 6 px ({tool:?} vs {target:?})",
+            r.t
+        );
+        checked += 1;
+    }
+    eprintln!(
+        "sloped seed=1: {checked} tracking records checked, max |tool − target| = {worst:.3} px"
+    );
+    assert!(checked > 100, "only {checked} tracking records checked");
+}
+
+#[test]
+fn marker_servo_option_costs_path_accuracy() {
+    let tip = run("sloped", &["seed=1"]);
+    let paper = run("sloped", &["seed=1", "controller.tool_point=paper"]);
+    eprintln!(
+        "sloped seed=1 path RMS: tip {:?} mm (max {:?}), paper {:?} mm (max {:?})",
+        tip.path_rms_mm, tip.path_max_mm, paper.path_rms_mm, paper.path_max_mm
+    );
+    assert!(tip.completed, "tip: not completed: {tip:?}");
+    assert!(paper.completed, "paper: not completed: {paper:?}");
+    let (t, p) = (
+        tip.path_rms_mm.expect("tip path RMS"),
+        paper.path_rms_mm.expect("paper path RMS"),
+    );
+    assert!(
+        p > t,
+        "servoing the marker (0.10 m above the tip) should cost path accuracy: paper {p:.4} mm ≤ tip {t:.4} mm"
+    );
+}
+
+#[test]
+fn lens_distortion_is_tolerated_and_its_cost_reported() {
+    let plain = run("sloped", &["seed=1"]);
+    let distorted = run("sloped", &["seed=1", "camera.distortion_k1=0.5"]);
+    eprintln!(
+        "sloped seed=1 k1=0 → 0.5: camera angle error {:?} → {:?} deg, reprojection RMS {:?} → {:?} px, path RMS {:?} → {:?} mm, path max {:?} → {:?} mm",
+        plain.camera_angle_error_deg,
+        distorted.camera_angle_error_deg,
+        plain.reprojection_rms_px,
+        distorted.reprojection_rms_px,
+        plain.path_rms_mm,
+        distorted.path_rms_mm,
+        plain.path_max_mm,
+        distorted.path_max_mm
+    );
+    assert!(
+        distorted.completed,
+        "k1 = 0.5: not completed: {distorted:?}"
+    );
+    let path = distorted.path_rms_mm.expect("path RMS");
+    assert!(path <= 0.5, "k1 = 0.5: path RMS {path:.4} mm > 0.5 mm");
+}
+
+/// Keeps the records and an FNV-1a hash of every frame with its capture time.
+#[derive(Default)]
+struct HashingSink {
+    records: Vec<Record>,
+    frames: Vec<(u64, u64)>,
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+impl Sink for HashingSink {
+    fn record(&mut self, record: &Record) -> std::io::Result<()> {
+        self.records.push(*record);
+        Ok(())
+    }
+
+    fn frame(&mut self, capture_t: f64, image: &GreyImage) -> std::io::Result<()> {
+        let mut h = fnv1a(image.pixels());
+        h = fnv1a(&[h.to_le_bytes(), (image.width() as u64).to_le_bytes()].concat());
+        self.frames.push((capture_t.to_bits(), h));
+        Ok(())
+    }
+}
+
+#[test]
+fn same_seed_same_frames_and_log() {
+    let mut a = HashingSink::default();
+    let mut b = HashingSink::default();
+    let sa = run_into("sloped", &["seed=5"], &mut a);
+    let sb = run_into("sloped", &["seed=5"], &mut b);
+    eprintln!(
+        "sloped seed=5: {} records, {} frames per run",
+        a.records.len(),
+        a.frames.len()
+    );
+    assert!(!a.records.is_empty(), "no records");
+    assert!(a.frames.len() > 100, "only {} frames", a.frames.len());
+    assert_eq!(
+        a.records.len(),
+        b.records.len(),
+        "same seed, different lengths"
+    );
+    if let Some(i) = (0..a.records.len()).find(|&i| a.records[i] != b.records[i]) {
+        panic!(
+            "same seed, record {i} differs:\n{:?}\n{:?}",
+            a.records[i], b.records[i]
+        );
+    }
+    assert!(a.records == b.records);
+    assert_eq!(
+        a.frames.len(),
+        b.frames.len(),
+        "same seed, different frame counts"
+    );
+    if let Some(i) = (0..a.frames.len()).find(|&i| a.frames[i] != b.frames[i]) {
+        panic!(
+            "same seed, frame {i} differs: (t bits, hash) {:?} vs {:?}",
+            a.frames[i], b.frames[i]
+        );
+    }
+    // The summaries agree apart from the wall-clock figures.
+    assert_eq!(sa.path_rms_mm, sb.path_rms_mm);
+    assert_eq!(sa.force_rms_pct, sb.force_rms_pct);
+    assert_eq!(sa.camera_angle_error_deg, sb.camera_angle_error_deg);
+}
