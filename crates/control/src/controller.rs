@@ -839,7 +839,11 @@ impl Controller {
                 }
             }
             TaskState::Ramp | TaskState::Track | TaskState::Done => {
-                if contact.lambda < self.params.lost_fraction * lambda_d {
+                // Below half the level that started force control — so that the first instants
+                // of a ramp begun at that level cannot read as a loss.
+                let entry = (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
+                let lost_level = (self.params.lost_fraction * lambda_d).min(0.5 * entry);
+                if contact.lambda < lost_level {
                     let since = *self.lost_since.get_or_insert(t);
                     if t - since > self.params.lost_delay_s {
                         self.lost_since = None;

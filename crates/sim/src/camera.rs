@@ -176,11 +176,14 @@ mod tests {
 /// Radial lens distortion applied to a rendered (ideal pinhole) frame: the pixel at distorted
 /// normalised coordinates `x̃_d` shows the ideal image at `x̃`, `x̃_d = x̃ (1 + k₁ |x̃|²)`
 /// (inverted by fixed-point iteration), bilinearly interpolated. The controller's model
-/// ignores it (SPEC §4 lets it); its cost is reported. Allocates its buffer once.
+/// ignores it (SPEC §4 lets it); its cost is reported. The source positions are computed once
+/// (the first frame allocates the table and a scratch copy; later frames do not).
 #[derive(Debug, Clone)]
 pub struct LensDistortion {
     k1: f64,
     scratch: Vec<u8>,
+    /// Per output pixel: the top-left source pixel and the bilinear fractions.
+    table: Vec<(u32, u32, f32, f32)>,
 }
 
 impl LensDistortion {
@@ -188,6 +191,26 @@ impl LensDistortion {
         Self {
             k1,
             scratch: Vec::new(),
+            table: Vec::new(),
+        }
+    }
+
+    fn build_table(&mut self, intrinsics: &CameraIntrinsics, w: usize, h: usize) {
+        let scale = intrinsics.pixel_m / intrinsics.focal_m;
+        self.table.clear();
+        for v in 0..h {
+            for u in 0..w {
+                let d = Vector2::new(u as f64 - intrinsics.u0, v as f64 - intrinsics.v0) * scale;
+                let mut x = d;
+                for _ in 0..8 {
+                    x = d / (1.0 + self.k1 * x.norm_squared());
+                }
+                let su = (x.x / scale + intrinsics.u0).clamp(0.0, (w - 1) as f64);
+                let sv = (x.y / scale + intrinsics.v0).clamp(0.0, (h - 1) as f64);
+                let (u0, v0) = (su.floor(), sv.floor());
+                self.table
+                    .push((u0 as u32, v0 as u32, (su - u0) as f32, (sv - v0) as f32));
+            }
         }
     }
 
@@ -201,34 +224,21 @@ impl LensDistortion {
             return;
         }
         let (w, h) = (image.width(), image.height());
+        if self.table.len() != w * h {
+            self.build_table(intrinsics, w, h);
+        }
         self.scratch.clear();
         self.scratch.extend_from_slice(image.pixels());
         let source = &self.scratch;
-        let scale = intrinsics.pixel_m / intrinsics.focal_m;
-        let out = image.pixels_mut();
-        for v in 0..h {
-            for u in 0..w {
-                let d = Vector2::new(u as f64 - intrinsics.u0, v as f64 - intrinsics.v0) * scale;
-                let mut x = d;
-                for _ in 0..6 {
-                    x = d / (1.0 + self.k1 * x.norm_squared());
-                }
-                let (su, sv) = (x.x / scale + intrinsics.u0, x.y / scale + intrinsics.v0);
-                let (u0, v0) = (su.floor(), sv.floor());
-                let (fu, fv) = (su - u0, sv - v0);
-                let at = |uu: f64, vv: f64| -> f64 {
-                    let (uu, vv) = (
-                        uu.clamp(0.0, (w - 1) as f64) as usize,
-                        vv.clamp(0.0, (h - 1) as f64) as usize,
-                    );
-                    f64::from(source[vv * w + uu])
-                };
-                let value = at(u0, v0) * (1.0 - fu) * (1.0 - fv)
-                    + at(u0 + 1.0, v0) * fu * (1.0 - fv)
-                    + at(u0, v0 + 1.0) * (1.0 - fu) * fv
-                    + at(u0 + 1.0, v0 + 1.0) * fu * fv;
-                out[v * w + u] = value.round().clamp(0.0, 255.0) as u8;
-            }
+        let at = |u: u32, v: u32| {
+            f32::from(source[(v as usize).min(h - 1) * w + (u as usize).min(w - 1)])
+        };
+        for (out, &(u0, v0, fu, fv)) in image.pixels_mut().iter_mut().zip(&self.table) {
+            let value = at(u0, v0) * (1.0 - fu) * (1.0 - fv)
+                + at(u0 + 1, v0) * fu * (1.0 - fv)
+                + at(u0, v0 + 1) * (1.0 - fu) * fv
+                + at(u0 + 1, v0 + 1) * fu * fv;
+            *out = value.round().clamp(0.0, 255.0) as u8;
         }
     }
 }
