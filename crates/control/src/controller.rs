@@ -398,8 +398,10 @@ pub struct Controller {
     lost_since: Option<f64>,
     fail_lambda: f64,
     sigma_vector: Vector6<f64>,
-    /// The free-space calibration pattern (vision guidance).
+    /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
+    /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
     pattern: Option<WaypointMove>,
+    pattern_on_surface: bool,
     /// Vision tracking reference: position and velocity, rate-limited towards the plan.
     vision_position: Vector3<f64>,
     vision_velocity: Vector3<f64>,
@@ -442,6 +444,7 @@ impl Controller {
             fail_lambda: 0.0,
             sigma_vector: Vector6::zeros(),
             pattern: None,
+            pattern_on_surface: false,
             vision_position: Vector3::zeros(),
             vision_velocity: Vector3::zeros(),
             surface_offset: Vector3::zeros(),
@@ -815,9 +818,18 @@ impl Controller {
                     .is_none_or(|m| elapsed >= m.duration() + 0.1);
                 if done {
                     if let Guidance::Vision(vision) = &mut self.guidance {
-                        match vision.finish_calibration(&self.hold_position, &self.approach_dir) {
-                            Ok(_) => self.enter(TaskState::Approach, t),
-                            Err(err) => self.fail(t, FailureReason::Vision(err)),
+                        if self.pattern_on_surface {
+                            // A failed refinement keeps the free-space estimate.
+                            let _ = vision.refine_calibration();
+                            self.vision_position = tip.position;
+                            self.vision_velocity = Vector3::zeros();
+                            self.enter(TaskState::Track, t);
+                        } else {
+                            match vision.finish_calibration(&self.hold_position, &self.approach_dir)
+                            {
+                                Ok(_) => self.enter(TaskState::Approach, t),
+                                Err(err) => self.fail(t, FailureReason::Vision(err)),
+                            }
                         }
                     }
                 }
@@ -861,7 +873,20 @@ impl Controller {
                         self.stiffness.finish();
                         self.vision_position = tip.position;
                         self.vision_velocity = Vector3::zeros();
-                        self.enter(TaskState::Track, t);
+                        match &mut self.guidance {
+                            // The on-surface camera pass, once, before the first tracking.
+                            Guidance::Vision(vision) if !self.pattern_on_surface => {
+                                self.pattern = Some(surface_pattern(
+                                    &tip.position,
+                                    &contact.normal,
+                                    vision.params(),
+                                ));
+                                self.pattern_on_surface = true;
+                                vision.resume_collecting();
+                                self.enter(TaskState::Calibrate, t);
+                            }
+                            _ => self.enter(TaskState::Track, t),
+                        }
                     }
                 }
                 if self.state == TaskState::Track {
@@ -962,6 +987,16 @@ impl Controller {
         match self.state {
             TaskState::Tare => (hold(self.hold_position), 0.0, false),
             TaskState::Calibrate => match &self.pattern {
+                Some(pattern) if self.pattern_on_surface => {
+                    // Traced on the surface under force control: the pattern's points lifted
+                    // onto the measured tangent plane, the normal left to the force loop.
+                    let s = pattern.sample(elapsed);
+                    let onto = |v: Vector3<f64>| v - n * n.dot(&v);
+                    let mut r = hold(tip.position + onto(s.position - tip.position));
+                    r.velocity = onto(s.velocity);
+                    r.acceleration = onto(s.acceleration);
+                    (self.clamp_error(r, tip), lambda_d, true)
+                }
                 Some(pattern) => {
                     let s = pattern.sample(elapsed);
                     let mut r = hold(s.position);
@@ -1225,4 +1260,35 @@ fn recovery_turn(tau: f64) -> Matrix3<f64> {
         Vector3::y_axis()
     };
     *nalgebra::Rotation3::from_axis_angle(&axis, angle).matrix()
+}
+
+/// The on-surface calibration pattern (SPEC §4 (2), the paper's procedure): a square of half
+/// size `0.8·pattern_half_size_m` around `start` in the tangent plane of `normal`, traced at
+/// 3 cm/s under force control, and back to `start`.
+fn surface_pattern(
+    start: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    params: &crate::vision::guidance::VisionParams,
+) -> WaypointMove {
+    let e1 = {
+        let guess = if normal.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        (guess - normal * normal.dot(&guess)).normalize()
+    };
+    let e2 = normal.cross(&e1);
+    let h = 0.8 * params.pattern_half_size_m;
+    let points = [
+        *start,
+        start + e1 * h,
+        start + e1 * h + e2 * h,
+        start - e1 * h + e2 * h,
+        start - e1 * h - e2 * h,
+        start + e1 * h - e2 * h,
+        start + e1 * h,
+        *start,
+    ];
+    WaypointMove::new(&points, 0.03, 0.5)
 }

@@ -311,7 +311,13 @@ impl Simulation {
                     })
                     .collect();
                 VisionWorld {
-                    renderer: Renderer::new(render_config(), camera.intrinsics),
+                    renderer: Renderer::new(
+                        RenderConfig {
+                            blur_sigma_px: scenario.camera.blur_px,
+                            ..render_config()
+                        },
+                        camera.intrinsics,
+                    ),
                     frame: GreyImage::new(camera.intrinsics.width, camera.intrinsics.height),
                     camera,
                     noise: Gaussian::new(scenario.seed, 23),

@@ -385,6 +385,22 @@ impl VisionGuidance {
         self.estimate.as_ref().ok_or(VisionError::NoMap)
     }
 
+    /// Resumes collecting without clearing the points already collected (the on-surface pass
+    /// after the free-space one).
+    pub fn resume_collecting(&mut self) {
+        self.collecting = true;
+    }
+
+    /// Re-estimates the camera from every point collected so far (free space and surface:
+    /// SPEC §4 passes (1) and (2)); the path, measured in the image, is unchanged. On failure
+    /// the free-space estimate is kept and the error returned.
+    pub fn refine_calibration(&mut self) -> Result<&Estimate, VisionError> {
+        self.collecting = false;
+        let refined = estimate_camera(&self.params.intrinsics, &self.points)?;
+        self.estimate = Some(refined);
+        self.estimate.as_ref().ok_or(VisionError::NoMap)
+    }
+
     /// Processes one frame captured at `capture_t`. When `tracking`, plans the tangential
     /// velocity on the surface with normal `normal` (SPEC (S.4)/(S.5)). `tip_offset` moves the
     /// tip point whose image is predicted (the controller passes `n̂·δ̂`, so that the point on

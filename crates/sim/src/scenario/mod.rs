@@ -183,6 +183,8 @@ pub struct CameraConfig {
     pub move_axis: MoveAxis,
     /// Radial lens distortion k1 on normalised image coordinates (0: ideal pinhole).
     pub distortion_k1: f64,
+    /// Gaussian blur σ of the frames, px (0: sharp).
+    pub blur_px: f64,
 }
 
 impl Default for CameraConfig {
@@ -196,6 +198,7 @@ impl Default for CameraConfig {
             move_deg: 0.0,
             move_axis: MoveAxis::Optical,
             distortion_k1: 0.0,
+            blur_px: 0.0,
         }
     }
 }
@@ -416,7 +419,7 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            max_duration_s: 60.0,
+            max_duration_s: 120.0,
             plant_rate_hz: 2000.0,
         }
     }

@@ -24,6 +24,7 @@ pub(super) fn check(scenario: &Scenario, origin: &str) -> Result<(), ScenarioErr
     rules.non_negative("surface.damping_ns_per_m", surface.damping_ns_per_m)?;
     rules.non_negative("surface.friction", surface.friction)?;
     rules.non_negative("surface.drop_at_s", surface.drop_at_s)?;
+    rules.non_negative("camera.blur_px", scenario.camera.blur_px)?;
     rules.non_negative("surface.drop_m", surface.drop_m)?;
     match surface.kind {
         SurfaceKind::Plane => {}
