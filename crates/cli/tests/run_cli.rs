@@ -275,3 +275,41 @@ fn paper_runs_the_four_scenarios_and_writes_the_report() {
     assert!(!dir.join("bad").exists(), "bad input wrote output");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn frames_are_saved_as_png_every_nth_and_the_annotated_frame_is_written() {
+    let dir = temp_dir("frames");
+    let out = dir.join("run");
+    let frames = dir.join("frames");
+    let o = visforce(&[
+        "run",
+        "flat",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        frames.to_str().unwrap(),
+        "--frame-every",
+        "100",
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let names: Vec<String> = std::fs::read_dir(&frames)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().any(|n| n == "reference.png"), "{names:?}");
+    // ≈ 52 s at 30 Hz is ≈ 1560 frames: every 100th keeps ≈ 16.
+    let kept = names.iter().filter(|n| n.starts_with("frame-")).count();
+    assert!((10..=20).contains(&kept), "{kept} frames kept");
+    let png = image::open(frames.join("reference.png"))
+        .expect("decodes")
+        .to_luma8();
+    assert_eq!(png.dimensions(), (256, 256));
+    assert!(out.join("frame.png").exists(), "annotated frame");
+    let _ = std::fs::remove_dir_all(&dir);
+}
