@@ -277,6 +277,19 @@ pub fn run_scenario(
         SimError::Sink(_) => Failure::run(e.into()),
         other => Failure::input(other.into()),
     })?;
+    // Replace only an earlier run's output (or an empty directory), never an arbitrary one.
+    if dir.exists() {
+        let earlier_run = dir.join("summary.json").is_file()
+            || fs::read_dir(dir)
+                .map(|mut d| d.next().is_none())
+                .unwrap_or(false);
+        if !earlier_run {
+            return Err(Failure::input(anyhow::anyhow!(
+                "--out {}: exists and is not an earlier visforce output (no summary.json): not replacing it",
+                dir.display()
+            )));
+        }
+    }
     let partial = partial_dir(dir);
     if partial.exists() {
         fs::remove_dir_all(&partial)

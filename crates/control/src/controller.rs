@@ -193,7 +193,9 @@ pub struct ControllerParams {
     pub approach_speed: f64,
     /// Duration of the smoothstep force ramp, s.
     pub ramp_s: f64,
-    /// Contact detection and loss thresholds as fractions of λ_d, and the loss delay, s.
+    /// Contact detection and loss thresholds as fractions of λ_d, and the loss delay, s. The
+    /// loss level is `min(lost_fraction·λ_d, ½·entry)` with the entry level below — with the
+    /// defaults 0.05 λ_d, under SPEC's 0.1 λ_d because force control starts as low as 0.1 λ_d.
     /// Force control takes over at `max(contact_fraction·λ_d, touch_force)` — earlier than the
     /// paper's hand-made contact, so that a stiff surface cannot bounce the tool off.
     pub contact_fraction: f64,
@@ -409,6 +411,8 @@ pub struct Controller {
     surface_offset: Vector3<f64>,
     /// When the camera-move recovery's tool turns began.
     recovery_since: Option<f64>,
+    /// The last wrench that passed validation (used while holding after a fault).
+    last_wrench: Vector6<f64>,
     output: Output,
 }
 
@@ -449,6 +453,7 @@ impl Controller {
             vision_velocity: Vector3::zeros(),
             surface_offset: Vector3::zeros(),
             recovery_since: None,
+            last_wrench: Vector6::zeros(),
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -536,6 +541,11 @@ impl Controller {
             Ok(()) => Ok(&self.output),
             Err(err) => {
                 self.fail(input.t, FailureReason::Input(err.clone()));
+                // Keep the clock moving, so that one late or bad tick does not make every
+                // later one look late: `Failed` then computes its hold torque from fresh input.
+                if input.t.is_finite() && self.last_t.is_none_or(|prev| input.t > prev) {
+                    self.last_t = Some(input.t);
+                }
                 Err(err)
             }
         }
@@ -553,6 +563,7 @@ impl Controller {
     fn enter(&mut self, state: TaskState, t: f64) {
         self.state = state;
         self.state_since = t;
+        self.lost_since = None;
     }
 
     fn validate_input(&self, input: &Measurement) -> Result<f64, ControlError> {
@@ -577,6 +588,12 @@ impl Controller {
                 dt
             }
         };
+        if self.state == TaskState::Failed {
+            // Holding after a fault: any finite joint angles will do, and a bad wrench is
+            // replaced by the last good one (see `try_step`).
+            Model::check_finite("q", &input.q)?;
+            return Ok(dt);
+        }
         self.model.check_joint_limits(&input.q)?;
         for (index, value) in input.wrench.iter().enumerate() {
             if !value.is_finite() {
@@ -605,6 +622,23 @@ impl Controller {
 
     fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
         let dt = self.validate_input(input)?;
+        let wrench_ok = input.wrench.iter().enumerate().all(|(i, v)| {
+            let limit = if i < 3 {
+                self.params.ft_range_force
+            } else {
+                self.params.ft_range_torque
+            };
+            v.is_finite() && v.abs() < limit
+        });
+        let input = &Measurement {
+            wrench: if wrench_ok {
+                input.wrench
+            } else {
+                self.last_wrench
+            },
+            ..*input
+        };
+        self.last_wrench = input.wrench;
         let t = input.t;
         let first_tick = self.last_t.is_none();
         self.last_t = Some(t);
@@ -713,16 +747,17 @@ impl Controller {
         );
         let mut tau = inner.tau;
 
-        // Observer prediction with the torque about to be applied and the measured contact force.
-        let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
-        let qdd_pred = chol.solve(&(tau + contact_torque - bias));
-        self.velocity.predict(&qdd_pred, dt);
-
         self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);
         if !tau.iter().all(|v| v.is_finite()) {
             // Never let a NaN reach the motors: keep the last safe torque and stop the task.
             tau = self.output.tau;
             self.fail(t, FailureReason::NonFiniteCommand);
+        }
+        // Observer prediction with the torque actually applied and the measured contact force.
+        let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
+        let qdd_pred = chol.solve(&(tau + contact_torque - bias));
+        if qdd_pred.iter().all(|v| v.is_finite()) {
+            self.velocity.predict(&qdd_pred, dt);
         }
 
         self.output = Output {
@@ -812,6 +847,13 @@ impl Controller {
                 }
             }
             TaskState::Calibrate => {
+                if self.pattern_on_surface && self.contact_lost(t, tip, contact) {
+                    // The on-surface pass is abandoned; the free-space estimate stays.
+                    if let Guidance::Vision(vision) = &mut self.guidance {
+                        vision.set_collecting(false);
+                    }
+                    return;
+                }
                 let done = self
                     .pattern
                     .as_ref()
@@ -851,20 +893,8 @@ impl Controller {
                 }
             }
             TaskState::Ramp | TaskState::Track | TaskState::Done => {
-                // Below half the level that started force control — so that the first instants
-                // of a ramp begun at that level cannot read as a loss.
-                let entry = (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
-                let lost_level = (self.params.lost_fraction * lambda_d).min(0.5 * entry);
-                if contact.lambda < lost_level {
-                    let since = *self.lost_since.get_or_insert(t);
-                    if t - since > self.params.lost_delay_s {
-                        self.lost_since = None;
-                        self.hold_position = tip.position;
-                        self.enter(TaskState::Lost, t);
-                        return;
-                    }
-                } else {
-                    self.lost_since = None;
+                if self.contact_lost(t, tip, contact) {
+                    return;
                 }
                 if self.state == TaskState::Ramp {
                     self.stiffness
@@ -913,9 +943,36 @@ impl Controller {
                     }
                 }
             }
-            TaskState::Hold => self.recover_from_camera_move(t, elapsed, tip, contact),
+            TaskState::Hold => {
+                if self.contact_lost(t, tip, contact) {
+                    // The recovery starts again once contact is back and tracking resumes.
+                    self.recovery_since = None;
+                    return;
+                }
+                self.recover_from_camera_move(t, elapsed, tip, contact);
+            }
             TaskState::Failed => {}
         }
+    }
+
+    /// The loss test of SPEC §3 on a state that presses on the surface: λ below the loss level
+    /// for `lost_delay_s` → `Lost` (returns true). The level is below half the one that started
+    /// force control, so that the first instants of a ramp begun there cannot read as a loss.
+    fn contact_lost(&mut self, t: f64, tip: &TipState, contact: &ContactEstimate) -> bool {
+        let lambda_d = self.params.force;
+        let entry = (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
+        let lost_level = (self.params.lost_fraction * lambda_d).min(0.5 * entry);
+        if contact.lambda >= lost_level {
+            self.lost_since = None;
+            return false;
+        }
+        let since = *self.lost_since.get_or_insert(t);
+        if t - since <= self.params.lost_delay_s {
+            return false;
+        }
+        self.hold_position = tip.position;
+        self.enter(TaskState::Lost, t);
+        true
     }
 
     /// Hold after a camera move (SPEC §4): settle, then turn the tool about its tip while the
@@ -1046,7 +1103,7 @@ impl Controller {
                     Guidance::Vision(vision) => {
                         // The plan holds for a frame; the reference approaches it at
                         // `max_accel` (SPEC §4: ≈ 0.2 m/s²) and is integrated to a position.
-                        let planned = vision.velocity();
+                        let planned = vision.velocity_at(t);
                         let planned = planned - n * n.dot(&planned);
                         let change = planned - self.vision_velocity;
                         let limit = self.params.vision_max_accel * dt;
@@ -1184,14 +1241,22 @@ fn lift_to_tangent_plane(
     p: &Vector3<f64>,
     n: &Vector3<f64>,
 ) -> Vector3<f64> {
-    let nz = if n.z.abs() < 1e-3 { 1e-3 } else { n.z };
+    let nz = if n.z.abs() < 1e-3 {
+        1e-3f64.copysign(n.z)
+    } else {
+        n.z
+    };
     let z = p.z - (n.x * (xy.x - p.x) + n.y * (xy.y - p.y)) / nz;
     Vector3::new(xy.x, xy.y, z)
 }
 
 /// A horizontal `(v_x, v_y)` lifted into the tangent plane with normal `n`.
 fn lift_vector(v: nalgebra::Vector2<f64>, n: &Vector3<f64>) -> Vector3<f64> {
-    let nz = if n.z.abs() < 1e-3 { 1e-3 } else { n.z };
+    let nz = if n.z.abs() < 1e-3 {
+        1e-3f64.copysign(n.z)
+    } else {
+        n.z
+    };
     Vector3::new(v.x, v.y, -(n.x * v.x + n.y * v.y) / nz)
 }
 
@@ -1264,7 +1329,7 @@ fn recovery_turn(tau: f64) -> Matrix3<f64> {
 
 /// The on-surface calibration pattern (SPEC §4 (2), the paper's procedure): a square of half
 /// size `0.8·pattern_half_size_m` around `start` in the tangent plane of `normal`, traced at
-/// 3 cm/s under force control, and back to `start`.
+/// 1.5 cm/s under force control (the force metric includes it), and back to `start`.
 fn surface_pattern(
     start: &Vector3<f64>,
     normal: &Vector3<f64>,
@@ -1290,5 +1355,5 @@ fn surface_pattern(
         start + e1 * h,
         *start,
     ];
-    WaypointMove::new(&points, 0.03, 0.5)
+    WaypointMove::new(&points, 0.015, 0.5)
 }

@@ -408,6 +408,7 @@ impl Simulation {
         let mut moment_residual: f64 = 0.0;
         let mut ramp_peak: Option<f64> = None;
         let mut ramp_end: Option<f64> = None;
+        let mut ramp_seen = false;
         let mut track_time = 0.0;
         let mut done_since: Option<f64> = None;
         let mut failed_since: Option<f64> = None;
@@ -500,10 +501,16 @@ impl Simulation {
             if state == TaskState::Ramp && ramp_end.is_none() {
                 ramp_peak = Some(ramp_peak.unwrap_or(0.0).max(lambda_true));
             }
-            if ramp_end.is_none() && state == TaskState::Track {
+            // The first ramp ends when the controller leaves it for anything but a loss
+            // (tracking, or the on-surface camera pass, which the force metric includes).
+            if ramp_end.is_none()
+                && ramp_seen
+                && !matches!(state, TaskState::Ramp | TaskState::Lost)
+            {
                 ramp_end = Some(t);
                 gains_at_ramp_end = Some((telemetry.kf, telemetry.kdn));
             }
+            ramp_seen |= state == TaskState::Ramp;
             if let Some(end) = ramp_end {
                 if t - end <= 0.5 {
                     ramp_peak = Some(ramp_peak.unwrap_or(0.0).max(lambda_true));

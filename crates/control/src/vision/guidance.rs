@@ -1,6 +1,8 @@
 //! Vision guidance (SPEC §4): the camera frames turned into a path, a camera estimate and a
 //! tangential velocity. The controller feeds it kinematics every tick and frames as they
-//! arrive; it never sees the true camera. Everything is preallocated at construction.
+//! arrive; it never sees the true camera. Per tick and per frame nothing is allocated; the
+//! camera estimates (at the end of a calibration pass or of a camera-move recovery) allocate
+//! and take milliseconds — on a robot they belong off the real-time thread.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -77,6 +79,9 @@ pub enum VisionError {
     NoStart,
 }
 
+/// A plan older than this (three frames at 30 Hz plus the latency) is not used, s.
+pub const PLAN_MAX_AGE_S: f64 = 0.15;
+
 /// Kinematics kept for pairing frames with their capture time (1 s at 1 kHz).
 const HISTORY: usize = 1024;
 /// Most correspondences one calibration pass keeps.
@@ -116,6 +121,8 @@ pub struct VisionGuidance {
     moved: bool,
     last: FrameOutcome,
     frames: u64,
+    /// Capture time of the frame the current plan came from.
+    plan_time: f64,
     /// Camera-move recovery: the markers' base-frame positions, back-projected with the old
     /// estimate onto the surface's tangent plane at the contact.
     marker_points: [Vector3<f64>; MarkerMap::CAPACITY],
@@ -146,6 +153,7 @@ impl VisionGuidance {
             moved: false,
             last: FrameOutcome::default(),
             frames: 0,
+            plan_time: f64::NEG_INFINITY,
             marker_points: [Vector3::zeros(); MarkerMap::CAPACITY],
             recovering: false,
             recalibrations: 0,
@@ -174,6 +182,16 @@ impl VisionGuidance {
     /// The planned tangential velocity from the latest frame (zero before tracking).
     pub fn velocity(&self) -> Vector3<f64> {
         self.velocity
+    }
+
+    /// The plan at time `t`: zero when its frame is older than [`PLAN_MAX_AGE_S`] (the tool
+    /// marker not seen, or no frames), so that the tool stops rather than slides on blind.
+    pub fn velocity_at(&self, t: f64) -> Vector3<f64> {
+        if t - self.plan_time > PLAN_MAX_AGE_S {
+            Vector3::zeros()
+        } else {
+            self.velocity
+        }
     }
 
     /// Whether the tool point reached the last marker (within `finish_px`).
@@ -416,12 +434,17 @@ impl VisionGuidance {
         self.frames += 1;
         let blobs = self.perception.detect(image)?;
         let mut outcome = FrameOutcome::default();
-        // The tool marker: the single bright blob of the right size, not over a dark marker.
+        // The tool marker: the single bright blob of the right size. One touching a dark blob
+        // (over a path marker or beside the stylus) has a centroid biased by a fraction of a
+        // pixel: good enough to steer by — stopping instead could leave the tool parked in that
+        // very spot — but not to calibrate with.
         let mut tool = None;
+        let mut clean = false;
         let mut count = 0;
         for blob in blobs.iter().filter(|b| b.class == BlobClass::ToolMarker) {
             count += 1;
-            tool = (!blob.touches_opposite).then_some(blob.centroid);
+            tool = Some(blob.centroid);
+            clean = !blob.touches_opposite;
         }
         if count != 1 {
             tool = None;
@@ -431,10 +454,11 @@ impl VisionGuidance {
             outcome.static_residual_px = report.static_residual_px;
             if let ToolObservation::Seen {
                 centroid,
-                touches_opposite: false,
+                touches_opposite,
             } = report.tool
             {
                 tool = Some(centroid);
+                clean = !touches_opposite;
             }
             let jumped = report
                 .static_residual_px
@@ -451,7 +475,9 @@ impl VisionGuidance {
         }
         outcome.marker_pixel = tool;
         let kinematics = self.kinematics_at(capture_t);
-        if let (true, Some(pixel), Some((_, mark))) = (self.collecting, tool, kinematics) {
+        if let (true, true, Some(pixel), Some((_, mark))) =
+            (self.collecting, clean, tool, kinematics)
+        {
             if self.points.len() < MAX_POINTS {
                 self.points.push(Correspondence { point: mark, pixel });
             }
@@ -487,6 +513,7 @@ impl VisionGuidance {
                 } else {
                     planned_velocity(k, &estimate.pose, normal, &tp, &target, p, final_approach)
                 };
+                self.plan_time = capture_t;
             }
         }
         if !tracking || self.moved {

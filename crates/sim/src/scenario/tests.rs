@@ -115,7 +115,7 @@ fn camera_moved_is_sloped_with_a_10_deg_optical_turn() {
     assert_eq!(moved.task, sloped.task);
     assert_eq!(moved.camera.move_deg, 10.0);
     assert_eq!(moved.camera.move_axis, MoveAxis::Optical);
-    assert_eq!(moved.camera.move_at_s, 44.0);
+    assert_eq!(moved.camera.move_at_s, 58.0);
     let unmoved = CameraConfig {
         move_at_s: 0.0,
         move_deg: 0.0,
