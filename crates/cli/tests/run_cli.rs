@@ -313,3 +313,27 @@ fn frames_are_saved_as_png_every_nth_and_the_annotated_frame_is_written() {
     assert!(out.join("frame.png").exists(), "annotated frame");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn out_never_replaces_a_directory_that_is_not_an_earlier_run() {
+    let dir = temp_dir("precious");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("thesis.tex"), "do not delete").unwrap();
+    let o = visforce(&[
+        "run",
+        "flat",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "task.guidance=known_path",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not replacing"));
+    assert!(dir.join("thesis.tex").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

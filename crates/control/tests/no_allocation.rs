@@ -239,3 +239,53 @@ fn bad_inputs_give_typed_errors_and_a_finite_torque() {
     let err = after_bad_input(|m| m.t -= 0.01);
     assert!(matches!(err, ControlError::BadTimeStep { .. }), "{err:?}");
 }
+
+#[test]
+fn after_a_late_tick_the_controller_keeps_running_and_holds_from_fresh_input() {
+    let model = model();
+    let q = pose();
+    let (rotation, _) = flange_and_tip(&model, &q);
+    let mut ctl = controller(&model, &q);
+    let free = reading(&rotation, &Vector3::zeros());
+    for tick in 0..100u32 {
+        let input = Measurement {
+            t: f64::from(tick) * 1e-3,
+            q,
+            wrench: free,
+        };
+        ctl.step(&input).expect("valid input");
+    }
+    // A 50 ms stall: rejected, the task fails…
+    let late = Measurement {
+        t: 0.149,
+        q,
+        wrench: free,
+    };
+    assert!(matches!(
+        ctl.step(&late),
+        Err(ControlError::BadTimeStep { .. })
+    ));
+    assert_eq!(ctl.state(), TaskState::Failed);
+    // …but the next ticks are accepted and the hold torque follows the arm, even with a
+    // saturated F/T reading, which is replaced by the last good one while failed.
+    let moved = q + visforce_model::JointVector::new(0.0, 0.01, 0.0, 0.0, 0.0, 0.0);
+    let mut saturated = free;
+    saturated[2] = 1e3;
+    let first = *ctl
+        .step(&Measurement {
+            t: 0.150,
+            q: moved,
+            wrench: saturated,
+        })
+        .expect("accepted");
+    let second = *ctl
+        .step(&Measurement {
+            t: 0.151,
+            q: moved,
+            wrench: free,
+        })
+        .expect("accepted");
+    assert!(first.tau.iter().all(|v| v.is_finite()) && second.tau.iter().all(|v| v.is_finite()));
+    assert_ne!(first.tau, ctl.output().tau * 0.0, "a real torque");
+    assert_eq!(ctl.state(), TaskState::Failed);
+}
