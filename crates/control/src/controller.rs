@@ -39,7 +39,7 @@ pub enum TaskState {
     Done,
     /// Contact lost: tangential motion frozen, pushing along the last normal.
     Lost,
-    /// Motion paused (vision lost, camera moved — with the vision issue).
+    /// Motion paused on the surface: the camera moved and is being re-estimated (SPEC §4).
     Hold,
     /// A safety limit or a fault stopped the task: force ramped down, position held.
     Failed,

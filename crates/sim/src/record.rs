@@ -156,7 +156,7 @@ pub struct GainReport {
 }
 
 /// Metrics of one run (SPEC §6); `None` where a quantity does not apply (vision-only fields
-/// until the camera exists, path metrics when tracking never started).
+/// without the camera (known-path guidance), path metrics when tracking never started).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     pub scenario: String,
