@@ -2,7 +2,7 @@
 //! (SPEC §5, §6).
 
 use std::fs;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -394,10 +394,11 @@ fn write_outputs(
 
 /// A human-readable summary for stdout.
 pub fn summary_text(s: &Summary) -> String {
+    use std::fmt::Write as _;
     let f = |x: Option<f64>, digits: usize| x.map_or("—".to_owned(), |v| format!("{v:.digits$}"));
     let mut out = String::new();
     let _ = writeln!(
-        &mut StringWriter(&mut out),
+        out,
         "{}: {} ({} s simulated in {:.2} s, {:.0}× real time)",
         s.scenario,
         if s.completed {
@@ -472,24 +473,12 @@ pub fn summary_text(s: &Summary) -> String {
         ),
     ];
     for (k, v) in rows {
-        let _ = writeln!(&mut StringWriter(&mut out), "  {k:<16} {v}");
+        let _ = writeln!(out, "  {k:<16} {v}");
     }
     if let Some(reason) = &s.failure_reason {
-        let _ = writeln!(&mut StringWriter(&mut out), "  {:<16} {reason}", "reason");
+        let _ = writeln!(out, "  {:<16} {reason}", "reason");
     }
     out
-}
-
-struct StringWriter<'a>(&'a mut String);
-
-impl Write for StringWriter<'_> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.push_str(&String::from_utf8_lossy(buf));
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
 }
 
 /// Installs the Ctrl-C handler once; returns the flag it sets.
