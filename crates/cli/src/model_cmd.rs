@@ -26,8 +26,10 @@ pub enum ModelCommand {
 pub fn run(cmd: ModelCommand) -> Result<()> {
     match cmd {
         ModelCommand::Info => {
-            print!("{}", info_table(&puma560()));
-            Ok(())
+            let mut out = io::stdout().lock();
+            out.write_all(info_table(&puma560()).as_bytes())
+                .and_then(|()| out.flush())
+                .context("writing to stdout")
         }
         ModelCommand::Eval { armature } => {
             let model = puma560().with_armature(armature);

@@ -4,15 +4,17 @@
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::Context;
+use anyhow::{anyhow, Context};
 use clap::Args;
 use visforce_sim::{Scenario, Summary};
 
-use crate::run_cmd::{interrupt_flag, resolve_scenario, run_scenario};
+use crate::outdir::{self, Kind, OutputLock};
+use crate::run_cmd::{prepare_output, resolve_scenario, run_scenario, PreparedOutput, RunOutput};
+use crate::signals::{self, Interrupt};
 use crate::Failure;
 
 /// The scenarios of the paper's Section V, in report order.
@@ -192,61 +194,145 @@ fn run_dir(out: &Path, name: &str, seed: u64, many: bool) -> PathBuf {
     }
 }
 
+/// One scenario run of the suite and where it writes.
+struct Job {
+    scenario: Scenario,
+    output: PreparedOutput,
+}
+
 /// `visforce paper`.
+///
+/// Everything is checked before anything runs: the scenarios, the seeds (no repeats), and the
+/// output directories (`OUT`, `OUT.partial`, `OUT.interrupted`: absent, empty or visforce's,
+/// and not in use). The suite is written into `OUT.partial/` and renamed to `OUT` when every
+/// run has finished. An interrupted suite never replaces `OUT`: the runs that finished are
+/// kept in `OUT.interrupted/` with a report that says what did not run.
 pub fn run(args: PaperArgs) -> Result<u8, Failure> {
     let started = Instant::now();
-    let many = args.seeds.len() > 1;
-    // Resolve every scenario first: bad input is refused before anything runs or is written.
-    let mut jobs: Vec<(Scenario, PathBuf)> = Vec::new();
-    for name in PAPER_SCENARIOS {
-        for &seed in &args.seeds {
-            let scenario = resolve_scenario(name, Some(seed), &args.sets)?;
-            visforce_sim::Simulation::new(&scenario).map_err(|e| Failure::input(e.into()))?;
-            jobs.push((scenario, run_dir(&args.out, name, seed, many)));
+    if args.seeds.is_empty() {
+        return Err(Failure::input(anyhow!(
+            "--seeds: expected at least one seed"
+        )));
+    }
+    for (i, seed) in args.seeds.iter().enumerate() {
+        if args.seeds[..i].contains(seed) {
+            return Err(Failure::input(anyhow!(
+                "--seeds: seed {seed} is given twice (each seed's runs would overwrite the other's)"
+            )));
         }
     }
-    fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))
-        .map_err(Failure::run)?;
-    let interrupt = interrupt_flag();
+    let many = args.seeds.len() > 1;
+    let out = &args.out;
+    outdir::check_output_path(out, "--out")?;
+    let _lock = OutputLock::acquire(out, "--out")?;
+    outdir::check_replaceable(out, Kind::Suite, "--out")?;
+    let partial = outdir::sibling(out, ".partial");
+    let interrupted_dir = outdir::sibling(out, ".interrupted");
+    outdir::check_replaceable(&partial, Kind::Suite, "the unfinished output")?;
+    outdir::check_replaceable(&interrupted_dir, Kind::Suite, "the interrupted output")?;
+    let mut jobs: Vec<Job> = Vec::new();
+    for name in PAPER_SCENARIOS {
+        for &seed in &args.seeds {
+            let scenario = resolve_scenario(name, Some(seed), "--seeds", &args.sets)?;
+            visforce_sim::Simulation::new(&scenario).map_err(|e| Failure::input(e.into()))?;
+            let output = prepare_output(&RunOutput {
+                dir: run_dir(&partial, name, seed, many),
+                frames: None,
+                lock: false,
+            })?;
+            jobs.push(Job { scenario, output });
+        }
+    }
+
+    let env = Failure::environment;
+    outdir::remove_marked(&partial).map_err(env)?;
+    if let Some(parent) = partial.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))
+            .map_err(env)?;
+    }
+    outdir::create_marked(&partial, Kind::Suite, &outdir::new_run_id()).map_err(env)?;
+    let interrupt = signals::install();
     let results = run_parallel(&jobs, &interrupt)?;
 
     let mut grouped: Vec<(String, Vec<(u64, Summary)>)> = Vec::new();
-    for ((scenario, _), summary) in jobs.iter().zip(results) {
+    let mut not_run: Vec<String> = Vec::new();
+    for (job, result) in jobs.iter().zip(results) {
+        let scenario = &job.scenario;
+        let Some(summary) = result else {
+            not_run.push(format!("{} seed {}", scenario.name, scenario.seed));
+            continue;
+        };
         match grouped.iter_mut().find(|(n, _)| *n == scenario.name) {
             Some((_, runs)) => runs.push((scenario.seed, summary)),
             None => grouped.push((scenario.name.clone(), vec![(scenario.seed, summary)])),
         }
     }
-    let table = report_table(&grouped);
-    let wall = started.elapsed().as_secs_f64();
-    let report = report_markdown(&grouped, &table, &args, many, wall);
-    fs::write(args.out.join("report.md"), report)
-        .context("writing report.md")
-        .map_err(Failure::run)?;
-    if args.json {
-        for (_, runs) in &grouped {
-            for (_, s) in runs {
-                println!(
-                    "{}",
-                    serde_json::to_string(s).map_err(|e| Failure::run(e.into()))?
-                );
-            }
-        }
-    } else {
-        print!("{table}");
-        println!(
-            "\n{} runs in {wall:.2} s wall; report: {}",
-            jobs.len(),
-            args.out.join("report.md").display()
-        );
-    }
     let all: Vec<&Summary> = grouped
         .iter()
         .flat_map(|(_, r)| r.iter().map(|(_, s)| s))
         .collect();
-    Ok(if all.iter().any(|s| s.interrupted) {
-        130
+    let interrupted = interrupt.is_set() || all.iter().any(|s| s.interrupted);
+    let table = report_table(&grouped);
+    let wall = started.elapsed().as_secs_f64();
+    let note = interrupted.then(|| {
+        let cut: Vec<String> = grouped
+            .iter()
+            .flat_map(|(n, r)| {
+                r.iter()
+                    .filter(|(_, s)| s.interrupted)
+                    .map(move |(seed, _)| format!("{n} seed {seed}"))
+            })
+            .collect();
+        format!(
+            "**Interrupted.** {} of {} runs finished; cut short: {}; not run: {}. \
+             `{}` (an earlier complete result, if any) was left as it was.\n",
+            all.iter().filter(|s| !s.interrupted).count(),
+            jobs.len(),
+            if cut.is_empty() {
+                "none".to_owned()
+            } else {
+                cut.join(", ")
+            },
+            if not_run.is_empty() {
+                "none".to_owned()
+            } else {
+                not_run.join(", ")
+            },
+            out.display()
+        )
+    });
+    let report = report_markdown(&grouped, &table, &args, many, wall, note.as_deref());
+    fs::write(partial.join("report.md"), report)
+        .context("writing report.md")
+        .map_err(env)?;
+    let final_dir = if interrupted { &interrupted_dir } else { out };
+    outdir::remove_marked(final_dir).map_err(env)?;
+    fs::rename(&partial, final_dir)
+        .with_context(|| format!("renaming {} to {}", partial.display(), final_dir.display()))
+        .map_err(env)?;
+    if interrupted {
+        eprintln!(
+            "interrupted: the runs that finished are in {}; {} was left as it was",
+            final_dir.display(),
+            out.display()
+        );
+    }
+    if args.json {
+        for s in &all {
+            let json = serde_json::to_string(s).map_err(|e| env(e.into()))?;
+            crate::outln!("{json}")?;
+        }
+    } else {
+        crate::out!("{table}")?;
+        crate::outln!(
+            "\n{} runs in {wall:.2} s wall; report: {}",
+            all.len(),
+            final_dir.join("report.md").display()
+        )?;
+    }
+    Ok(if interrupted {
+        interrupt.exit_code()
     } else if all.iter().all(|s| s.completed) {
         0
     } else {
@@ -254,11 +340,10 @@ pub fn run(args: PaperArgs) -> Result<u8, Failure> {
     })
 }
 
-/// Runs the jobs on all cores (a shared queue, one worker per core).
-fn run_parallel(
-    jobs: &[(Scenario, PathBuf)],
-    interrupt: &AtomicBool,
-) -> Result<Vec<Summary>, Failure> {
+/// Runs the jobs on all cores (a shared queue, one worker per core). After a signal no worker
+/// takes another job: those jobs' slots stay `None`. The first run that failed to write ends
+/// the suite with its error.
+fn run_parallel(jobs: &[Job], interrupt: &Interrupt) -> Result<Vec<Option<Summary>>, Failure> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<Result<Summary, Failure>>>> =
         Mutex::new((0..jobs.len()).map(|_| None).collect());
@@ -269,17 +354,23 @@ fn run_parallel(
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| loop {
+                if interrupt.is_set() {
+                    break;
+                }
                 let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some((scenario, dir)) = jobs.get(i) else {
+                let Some(job) = jobs.get(i) else {
                     break;
                 };
+                let scenario = &job.scenario;
                 let label = format!("{} seed {}", scenario.name, scenario.seed);
-                let outcome =
-                    run_scenario(scenario, dir, false, &label, interrupt, None).map(|o| o.summary);
+                let outcome = run_scenario(scenario, &job.output, false, &label, interrupt)
+                    .map(|o| o.summary);
                 if let Ok(s) = &outcome {
                     eprintln!(
                         "{label}: {} in {:.2} s",
-                        if s.completed {
+                        if s.interrupted {
+                            "interrupted"
+                        } else if s.completed {
                             "completed"
                         } else {
                             "not completed"
@@ -295,13 +386,8 @@ fn run_parallel(
     });
     let slots = results
         .into_inner()
-        .map_err(|_| Failure::run(anyhow::anyhow!("a worker thread panicked")))?;
-    slots
-        .into_iter()
-        .map(|slot| {
-            slot.unwrap_or_else(|| Err(Failure::run(anyhow::anyhow!("a run did not report"))))
-        })
-        .collect()
+        .map_err(|_| Failure::environment(anyhow!("a worker thread panicked")))?;
+    slots.into_iter().map(|slot| slot.transpose()).collect()
 }
 
 fn report_markdown(
@@ -310,9 +396,13 @@ fn report_markdown(
     args: &PaperArgs,
     many: bool,
     wall: f64,
+    interrupted_note: Option<&str>,
 ) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# visforce — the paper's experiments\n");
+    if let Some(note) = interrupted_note {
+        let _ = writeln!(md, "{note}");
+    }
     let _ = writeln!(
         md,
         "Xiao, Ghosh, Xi & Tarn (IEEE TCST 2000), Section V, simulated: the four built-in scenarios, seeds {:?}{}. \

@@ -643,7 +643,7 @@ fn finite_runs(t: &[f64], v: &[f64]) -> Vec<Vec<(f64, f64)>> {
     let mut runs = vec![];
     let mut run = vec![];
     for (&t, &v) in t.iter().zip(v) {
-        if t.is_finite() && v.is_finite() {
+        if t.is_finite() && v.is_finite() && t.abs() <= 1e7 && v.abs() <= 1e9 {
             run.push((t, v));
         } else if !run.is_empty() {
             runs.push(std::mem::take(&mut run));
@@ -655,12 +655,18 @@ fn finite_runs(t: &[f64], v: &[f64]) -> Vec<Vec<(f64, f64)>> {
     runs
 }
 
-/// Splits 3-D points in m into runs of finite points in mm.
+/// No workcell point is further than this from the base (m); beyond it a point is treated as
+/// missing, so that a diverged or absurd value cannot stretch the axes without bound (plotters'
+/// tick search does not end on an infinite range).
+const PLOT_EXTENT_M: f64 = 100.0;
+
+/// Splits 3-D points in m into runs of finite points in mm; a point that is not finite or lies
+/// beyond [`PLOT_EXTENT_M`] ends a run.
 fn point_runs(points: &[[f64; 3]]) -> Vec<Vec<[f64; 3]>> {
     let mut runs = vec![];
     let mut run = vec![];
     for p in points {
-        if p.iter().all(|c| c.is_finite()) {
+        if p.iter().all(|c| c.is_finite() && c.abs() <= PLOT_EXTENT_M) {
             run.push(p.map(|c| 1e3 * c));
         } else if !run.is_empty() {
             runs.push(std::mem::take(&mut run));
@@ -1049,6 +1055,27 @@ mod tests {
         assert!(kept.contains(&(t[12_345], 9.0)));
         assert!(kept.contains(&(t[20_000], -1.0)));
         assert!(kept.windows(2).all(|w| w[0].0 < w[1].0), "time order lost");
+    }
+
+    #[test]
+    fn points_far_outside_the_workcell_are_dropped_and_the_figure_is_written() {
+        let dir = TestDir::new("far");
+        let tip = [[0.6, 0.0, 0.2], [0.6, 0.0, -1e308], [0.61, 0.0, 0.2]];
+        assert_eq!(point_runs(&tip).len(), 2);
+        let stem = dir.0.join("path");
+        write_path_plot(
+            &stem,
+            &PathPlot {
+                title: "far",
+                tip: &tip,
+                true_path: &[[0.6, 0.0, -1e308], [0.7, 0.0, -1e308]],
+                markers: &[],
+            },
+        )
+        .unwrap();
+        assert!(with_suffix(&stem, ".png").exists());
+        let t = [0.0, 1.0, 2.0];
+        assert_eq!(finite_runs(&t, &[1.0, 1e300, 1.0]).len(), 2);
     }
 
     #[test]

@@ -4,8 +4,6 @@
 use std::fs;
 use std::io::{BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -14,7 +12,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use visforce_control::TaskState;
 use visforce_sim::{Record, Scenario, SimError, Simulation, Sink, Summary};
 
+use crate::outdir::{self, Kind, OutputLock};
 use crate::plot::{write_force_plot, write_path_plot, ForcePlot, PathPlot};
+use crate::signals::{self, Interrupt};
 use crate::Failure;
 
 /// Arguments of `visforce run`.
@@ -49,24 +49,50 @@ pub struct FrameOptions {
     pub every: u64,
 }
 
-/// The scenario of `spec` with `--seed` and `--set` applied (bad input: exit code 2).
+/// The scenario of `spec` with the seed (from the flag named `seed_flag`) and `--set` applied
+/// (bad input: exit code 2). The scenario's name must be a plain file name: it names the
+/// default output directory.
 pub fn resolve_scenario(
     spec: &str,
     seed: Option<u64>,
+    seed_flag: &str,
     sets: &[String],
 ) -> Result<Scenario, Failure> {
     let mut scenario = Scenario::load(spec).map_err(|e| Failure::input(e.into()))?;
     if let Some(seed) = seed {
-        scenario
-            .set(&format!("seed={seed}"))
-            .map_err(|e| Failure::input(e.into()))?;
+        if i64::try_from(seed).is_err() {
+            return Err(Failure::input(anyhow::anyhow!(
+                "{seed_flag} {seed}: expected ≤ {} (a TOML integer)",
+                i64::MAX
+            )));
+        }
+        scenario.seed = seed;
     }
     for assignment in sets {
         scenario
             .set(assignment)
             .map_err(|e| Failure::input(e.into()))?;
     }
+    check_plain_name(&scenario.name, spec)?;
     Ok(scenario)
+}
+
+/// A scenario's `name` must be usable as one directory name: not empty, no path separators,
+/// not `.`/`..`, no leading dot or control characters, at most 64 bytes.
+fn check_plain_name(name: &str, origin: &str) -> Result<(), Failure> {
+    let plain = !name.is_empty()
+        && name.len() <= 64
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_alphanumeric() || matches!(c, '-' | '_' | '.' | '+'));
+    if plain {
+        return Ok(());
+    }
+    Err(Failure::input(anyhow::anyhow!(
+        "{origin}: name: expected a plain file name (letters, digits, - _ . +, not starting \
+         with a dot, at most 64 bytes), got {name:?}"
+    )))
 }
 
 /// The controller's tool point and target pixels for one frame.
@@ -94,9 +120,6 @@ struct CsvSink {
 
 impl CsvSink {
     fn create(path: &Path, frames: Option<FrameOptions>) -> Result<Self> {
-        if let Some(f) = &frames {
-            fs::create_dir_all(&f.dir).with_context(|| format!("creating {}", f.dir.display()))?;
-        }
         let file =
             fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut writer = csv::Writer::from_writer(BufWriter::new(file));
@@ -158,7 +181,7 @@ impl Sink for CsvSink {
             return Ok(());
         };
         let reference = capture_t < 0.0;
-        let keep = reference || self.frame_count % options.every.max(1) == 0;
+        let keep = reference || self.frame_count.is_multiple_of(options.every.max(1));
         if !reference {
             self.frame_count += 1;
         }
@@ -186,7 +209,7 @@ impl Sink for CsvSink {
             .write_record(r.fields())
             .map_err(std::io::Error::other)?;
         self.rows += 1;
-        if self.rows % 100 == 0 {
+        if self.rows.is_multiple_of(100) {
             self.writer.flush()?;
         }
         if r.state == TaskState::Track && self.track_since.is_none() {
@@ -264,80 +287,156 @@ pub struct RunOutcome {
     pub dir: PathBuf,
 }
 
-/// Runs `scenario` into `dir` (via `dir.partial/`), writes the log, summary and figures.
+/// Where one run writes.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// The run directory (written as `DIR.partial/`, renamed at the end).
+    pub dir: PathBuf,
+    /// Camera frames saved as PNG files, if asked.
+    pub frames: Option<FrameOptions>,
+    /// Take the lock `DIR.lock` (off when a suite's lock already covers `dir`).
+    pub lock: bool,
+}
+
+/// What a run may write, checked and locked before anything runs (exit 2 on refusal).
+pub struct PreparedOutput {
+    output: RunOutput,
+    partial: PathBuf,
+    _lock: Option<OutputLock>,
+}
+
+/// Checks `output` (and locks it): the run directory and its `.partial` are absent, empty or
+/// wholly visforce's; `--frames` does not overlap them and is absent, empty or a frames
+/// directory of visforce's.
+pub fn prepare_output(output: &RunOutput) -> Result<PreparedOutput, Failure> {
+    let dir = &output.dir;
+    outdir::check_output_path(dir, "--out")?;
+    let lock = if output.lock {
+        Some(OutputLock::acquire(dir, "--out")?)
+    } else {
+        None
+    };
+    outdir::check_replaceable(dir, Kind::Run, "--out")?;
+    let partial = outdir::sibling(dir, ".partial");
+    outdir::check_replaceable(&partial, Kind::Run, "the unfinished output")?;
+    if let Some(frames) = &output.frames {
+        outdir::check_output_path(&frames.dir, "--frames")?;
+        for (other, what) in [(dir, "--out"), (&partial, "its .partial directory")] {
+            if outdir::overlaps(&frames.dir, other) {
+                return Err(Failure::input(anyhow::anyhow!(
+                    "--frames {}: overlaps {what} {}: the frames would be lost when the run \
+                     directory is renamed; choose a directory outside it",
+                    frames.dir.display(),
+                    other.display()
+                )));
+            }
+        }
+        outdir::check_replaceable(&frames.dir, Kind::Frames, "--frames")?;
+    }
+    Ok(PreparedOutput {
+        output: output.clone(),
+        partial,
+        _lock: lock,
+    })
+}
+
+/// Runs `scenario` into the prepared output (via `DIR.partial/`): the log, summary and
+/// figures. An interrupt ends the simulation or skips the remaining figures; the summary then
+/// says `"interrupted": true` and the directory is renamed all the same.
 pub fn run_scenario(
     scenario: &Scenario,
-    dir: &Path,
+    prepared: &PreparedOutput,
     show_progress: bool,
     label: &str,
-    interrupt: &AtomicBool,
-    frames: Option<FrameOptions>,
+    interrupt: &Interrupt,
 ) -> Result<RunOutcome, Failure> {
     let mut sim = Simulation::new(scenario).map_err(|e| match e {
-        SimError::Sink(_) => Failure::run(e.into()),
+        SimError::Sink(_) => Failure::environment(e.into()),
         other => Failure::input(other.into()),
     })?;
-    // Replace only an earlier run's output (or an empty directory), never an arbitrary one.
-    if dir.exists() {
-        let earlier_run = dir.join("summary.json").is_file()
-            || fs::read_dir(dir)
-                .map(|mut d| d.next().is_none())
-                .unwrap_or(false);
-        if !earlier_run {
-            return Err(Failure::input(anyhow::anyhow!(
-                "--out {}: exists and is not an earlier visforce output (no summary.json): not replacing it",
-                dir.display()
-            )));
+    let dir = &prepared.output.dir;
+    let partial = &prepared.partial;
+    let env = Failure::environment;
+    outdir::remove_marked(partial).map_err(env)?;
+    if let Some(parent) = partial.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))
+            .map_err(env)?;
+    }
+    let run_id = outdir::new_run_id();
+    outdir::create_marked(partial, Kind::Run, &run_id).map_err(env)?;
+    if let Some(frames) = &prepared.output.frames {
+        if frames.dir.exists() {
+            outdir::clear_frames(&frames.dir).map_err(env)?;
+        } else {
+            fs::create_dir_all(&frames.dir)
+                .with_context(|| format!("creating {}", frames.dir.display()))
+                .map_err(env)?;
         }
+        outdir::write_marker(&frames.dir, Kind::Frames, &run_id).map_err(env)?;
     }
-    let partial = partial_dir(dir);
-    if partial.exists() {
-        fs::remove_dir_all(&partial)
-            .with_context(|| format!("removing stale {}", partial.display()))
-            .map_err(Failure::run)?;
-    }
-    fs::create_dir_all(&partial)
-        .with_context(|| format!("creating {}", partial.display()))
-        .map_err(Failure::run)?;
-    let mut sink = CsvSink::create(&partial.join("log.csv"), frames).map_err(Failure::run)?;
+    let mut sink =
+        CsvSink::create(&partial.join("log.csv"), prepared.output.frames.clone()).map_err(env)?;
     let mut progress = Progress::new(scenario.sim.max_duration_s, show_progress);
     progress.bar.set_prefix(label.to_owned());
-    let result = sim.run(&mut sink, &mut |t| progress.update(t), interrupt);
+    let result = sim.run(&mut sink, &mut |t| progress.update(t), interrupt.flag());
     progress.finish();
-    sink.finish()
-        .context("writing log.csv")
-        .map_err(Failure::run)?;
-    let summary = result.map_err(|e| Failure::run(e.into()))?;
-    write_outputs(&partial, scenario, &sim, &sink, &summary).map_err(Failure::run)?;
-    if dir.exists() {
-        fs::remove_dir_all(dir)
-            .with_context(|| format!("replacing {}", dir.display()))
-            .map_err(Failure::run)?;
-    }
-    fs::rename(&partial, dir)
+    sink.finish().context("writing log.csv").map_err(env)?;
+    let mut summary = result.map_err(|e| env(e.into()))?;
+    write_outputs(partial, scenario, &sim, &sink, &mut summary, interrupt).map_err(env)?;
+    outdir::remove_marked(dir).map_err(env)?;
+    fs::rename(partial, dir)
         .with_context(|| format!("renaming {} to {}", partial.display(), dir.display()))
-        .map_err(Failure::run)?;
+        .map_err(env)?;
     Ok(RunOutcome {
         summary,
         dir: dir.to_owned(),
     })
 }
 
-fn partial_dir(dir: &Path) -> PathBuf {
-    let mut name = dir.as_os_str().to_owned();
-    name.push(".partial");
-    PathBuf::from(name)
+fn write_summary(dir: &Path, summary: &Summary) -> Result<()> {
+    let json = serde_json::to_string_pretty(summary)?;
+    fs::write(dir.join("summary.json"), json + "\n").context("writing summary.json")
 }
 
+/// The summary, then the figures; a signal between figures skips the rest and marks the
+/// summary interrupted.
 fn write_outputs(
     dir: &Path,
     scenario: &Scenario,
     sim: &Simulation,
     sink: &CsvSink,
-    summary: &Summary,
+    summary: &mut Summary,
+    interrupt: &Interrupt,
 ) -> Result<()> {
-    let json = serde_json::to_string_pretty(summary)?;
-    fs::write(dir.join("summary.json"), json + "\n").context("writing summary.json")?;
+    write_summary(dir, summary)?;
+    if let Err(Stopped) = write_figures(dir, scenario, sim, sink, interrupt)? {
+        summary.interrupted = true;
+        write_summary(dir, summary)?;
+    }
+    Ok(())
+}
+
+/// A signal arrived between two output stages.
+struct Stopped;
+
+fn write_figures(
+    dir: &Path,
+    scenario: &Scenario,
+    sim: &Simulation,
+    sink: &CsvSink,
+    interrupt: &Interrupt,
+) -> Result<Result<(), Stopped>> {
+    let stage = || {
+        if interrupt.is_set() {
+            Err(Stopped)
+        } else {
+            Ok(())
+        }
+    };
+    if let Err(stopped) = stage() {
+        return Ok(Err(stopped));
+    }
     let title = format!(
         "{} — contact force (λ_d = {:.3} N)",
         scenario.name, scenario.task.force_n
@@ -363,6 +462,9 @@ fn write_outputs(
             sim.surface().height_at(m[0], m[1]).map(|z| [m[0], m[1], z])
         })
         .collect();
+    if let Err(stopped) = stage() {
+        return Ok(Err(stopped));
+    }
     if let Some(frame) = &sink.snapshot {
         let (tool, target) = sink.snapshot_pixels.unwrap_or((None, None));
         let title = format!(
@@ -379,6 +481,9 @@ fn write_outputs(
             },
         )?;
     }
+    if let Err(stopped) = stage() {
+        return Ok(Err(stopped));
+    }
     let path_title = format!("{} — tip path", scenario.name);
     write_path_plot(
         &dir.join("path"),
@@ -389,7 +494,7 @@ fn write_outputs(
             markers: &markers,
         },
     )?;
-    Ok(())
+    Ok(stage())
 }
 
 /// A human-readable summary for stdout.
@@ -481,53 +586,46 @@ pub fn summary_text(s: &Summary) -> String {
     out
 }
 
-/// Installs the Ctrl-C handler once; returns the flag it sets.
-pub fn interrupt_flag() -> Arc<AtomicBool> {
-    let flag = Arc::new(AtomicBool::new(false));
-    let handler_flag = Arc::clone(&flag);
-    // A second handler cannot be installed; without one, Ctrl-C ends the process as usual.
-    let _ = ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed));
-    flag
-}
-
 /// `visforce run`.
 pub fn run(args: RunArgs) -> Result<u8, Failure> {
-    let scenario = resolve_scenario(&args.scenario, args.seed, &args.sets)?;
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
-    let interrupt = interrupt_flag();
-    let frames = args.frames.clone().map(|dir| FrameOptions {
-        dir,
-        every: args.frame_every,
-    });
-    let outcome = run_scenario(
-        &scenario,
-        &dir,
-        !args.json,
-        &scenario.name,
-        &interrupt,
-        frames,
-    )?;
+    let scenario = resolve_scenario(&args.scenario, args.seed, "--seed", &args.sets)?;
+    if args.frame_every == 0 {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--frame-every 0: expected ≥ 1"
+        )));
+    }
+    let output = RunOutput {
+        dir: args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name)),
+        frames: args.frames.clone().map(|dir| FrameOptions {
+            dir,
+            every: args.frame_every,
+        }),
+        lock: true,
+    };
+    let prepared = prepare_output(&output)?;
+    let interrupt = signals::install();
+    let outcome = run_scenario(&scenario, &prepared, !args.json, &scenario.name, &interrupt)?;
+    drop(prepared);
     let s = &outcome.summary;
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(s).map_err(|e| Failure::run(e.into()))?
-        );
+        let json = serde_json::to_string(s).map_err(|e| Failure::environment(e.into()))?;
+        crate::outln!("{json}")?;
     } else {
-        print!("{}", summary_text(s));
-        println!("  {:<16} {}", "output", outcome.dir.display());
+        crate::out!("{}", summary_text(s))?;
+        crate::outln!("  {:<16} {}", "output", outcome.dir.display())?;
     }
-    Ok(exit_code(s))
+    Ok(exit_code(s, &interrupt))
 }
 
-/// SPEC §5 exit codes: 0 completed, 1 not completed (reason on stderr), 130 interrupted.
-pub fn exit_code(s: &Summary) -> u8 {
+/// SPEC §5 exit codes: 0 completed, 1 not completed (reason on stderr), 128 + signal when
+/// interrupted.
+pub fn exit_code(s: &Summary, interrupt: &Interrupt) -> u8 {
     if s.interrupted {
         eprintln!("{}: interrupted", s.scenario);
-        130
+        interrupt.exit_code()
     } else if s.completed {
         0
     } else {

@@ -25,14 +25,14 @@ pub fn run(cmd: ScenarioCommand) -> Result<u8, Failure> {
         ScenarioCommand::List => {
             for name in Scenario::builtin_names() {
                 let s = Scenario::builtin(name).map_err(|e| Failure::input(e.into()))?;
-                println!("{name:<14} {}", s.description);
+                crate::outln!("{name:<14} {}", s.description)?;
             }
         }
         ScenarioCommand::Show { name, full } => match (full, Scenario::builtin_toml(&name)) {
-            (false, Some(text)) => print!("{text}"),
+            (false, Some(text)) => crate::out!("{text}")?,
             _ => {
                 let s = Scenario::load(&name).map_err(|e| Failure::input(e.into()))?;
-                print!("{}", s.to_toml_string());
+                crate::out!("{}", s.to_toml_string())?;
             }
         },
     }

@@ -1319,7 +1319,7 @@ fn recovery_turn(tau: f64) -> Matrix3<f64> {
     let phase = (tau - leg * LEG) / LEG;
     let amplitude = 10f64.to_radians() * if leg < 2.0 { 1.0 } else { -1.0 };
     let angle = amplitude * (std::f64::consts::PI * phase).sin().powi(2);
-    let axis = if leg as usize % 2 == 0 {
+    let axis = if (leg as usize).is_multiple_of(2) {
         Vector3::x_axis()
     } else {
         Vector3::y_axis()

@@ -536,7 +536,7 @@ impl Simulation {
             if state == TaskState::Hold {
                 hold_time += CONTROL_DT;
             }
-            if tick % log_every == 0 {
+            if tick.is_multiple_of(log_every) {
                 sink.record(&Record {
                     t,
                     state,
@@ -556,7 +556,7 @@ impl Simulation {
                     path_error_mm: path_error,
                 })?;
             }
-            if tick % 100 == 0 {
+            if tick.is_multiple_of(100) {
                 progress(t);
             }
             match state {
