@@ -14,6 +14,7 @@ use crate::law::{
     sigma_min_estimate, Gains, MotionReference, NormalFeedforward, NormalLaw, TipState,
 };
 use crate::path::KnownPath;
+use crate::safe_stop::{SafeStop, SafeStopStart};
 use crate::stiffness::StiffnessEstimator;
 use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
@@ -398,7 +399,10 @@ pub struct Controller {
     track_elapsed: f64,
     path_cursor: usize,
     lost_since: Option<f64>,
-    fail_lambda: f64,
+    /// The reaction to a fault, once the task has failed.
+    safe_stop: Option<SafeStop>,
+    /// The tip position of the last tick whose measurement was valid.
+    last_tip: Option<Vector3<f64>>,
     sigma_vector: Vector6<f64>,
     /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
@@ -445,7 +449,8 @@ impl Controller {
             track_elapsed: 0.0,
             path_cursor: 0,
             lost_since: None,
-            fail_lambda: 0.0,
+            safe_stop: None,
+            last_tip: None,
             sigma_vector: Vector6::zeros(),
             pattern: None,
             pattern_on_surface: false,
@@ -501,6 +506,11 @@ impl Controller {
         &self.params
     }
 
+    /// Replaces the safety limits (e.g. tighter ones near people); they apply from the next tick.
+    pub fn set_safety_limits(&mut self, limits: SafetyLimits) {
+        self.params.safety = limits;
+    }
+
     /// The vision loop, when the guidance is visual.
     pub fn vision(&self) -> Option<&VisionGuidance> {
         match &self.guidance {
@@ -540,7 +550,15 @@ impl Controller {
         match self.try_step(input) {
             Ok(()) => Ok(&self.output),
             Err(err) => {
+                let first_failure = self.state != TaskState::Failed;
                 self.fail(input.t, FailureReason::Input(err.clone()));
+                // Answer in this very tick: `Failed` accepts any finite joint angles (and the
+                // last good wrench), so the hold torque comes from this input where it can.
+                if first_failure && self.try_step(input).is_ok() {
+                    return Err(err);
+                }
+                // Otherwise the last safe torque stays; the telemetry says the task has failed.
+                self.output.telemetry.state = self.state;
                 // Keep the clock moving, so that one late or bad tick does not make every
                 // later one look late: `Failed` then computes its hold torque from fresh input.
                 if input.t.is_finite() && self.last_t.is_none_or(|prev| input.t > prev) {
@@ -551,13 +569,45 @@ impl Controller {
         }
     }
 
+    /// Stops the task (SPEC §3 `Failed`): the safe stop anchors at the last valid tip position
+    /// (the first valid one, for a fault on the first tick), ramps the force down along the last
+    /// normal when the tool was pressing and the force sensing is not the fault, and retracts.
     fn fail(&mut self, t: f64, reason: FailureReason) {
-        if self.state != TaskState::Failed {
-            self.fail_lambda = self.output.telemetry.lambda_ref.max(0.0);
-            self.hold_position = self.output.telemetry.tip_position;
-            self.enter(TaskState::Failed, t);
-            self.failure = Some(reason);
+        if self.state == TaskState::Failed {
+            return;
         }
+        let telemetry = &self.output.telemetry;
+        let pressing = match self.state {
+            TaskState::Ramp
+            | TaskState::Track
+            | TaskState::Done
+            | TaskState::Hold
+            | TaskState::Lost => true,
+            TaskState::Calibrate => self.pattern_on_surface,
+            TaskState::Tare | TaskState::Approach | TaskState::Failed => {
+                telemetry.lambda_est > self.params.touch_force
+            }
+        };
+        let trust_force = !matches!(
+            reason,
+            FailureReason::Input(ControlError::NonFinite {
+                signal: "wrench",
+                ..
+            }) | FailureReason::Input(ControlError::OutOfRange {
+                signal: "wrench",
+                ..
+            })
+        );
+        self.safe_stop = Some(SafeStop::new(SafeStopStart {
+            t,
+            anchor: self.last_tip,
+            normal: telemetry.normal_est,
+            lambda_ref: telemetry.lambda_ref.max(0.0),
+            pressing,
+            trust_force,
+        }));
+        self.enter(TaskState::Failed, t);
+        self.failure = Some(reason);
     }
 
     fn enter(&mut self, state: TaskState, t: f64) {
@@ -640,7 +690,8 @@ impl Controller {
         };
         self.last_wrench = input.wrench;
         let t = input.t;
-        let first_tick = self.last_t.is_none();
+        // The first tick with a valid measurement (a fault may have rejected earlier ones).
+        let first_tick = self.last_tip.is_none();
         self.last_t = Some(t);
 
         let (_, qd) = self.velocity.correct(&input.q, dt);
@@ -671,6 +722,7 @@ impl Controller {
             vision.record_kinematics(t, &tip_state.position, &marker);
         }
 
+        self.last_tip = Some(tip_state.position);
         if first_tick {
             self.hold_position = tip_state.position;
             self.start_rotation = tip_state.rotation;
@@ -1148,18 +1200,21 @@ impl Controller {
                 (r, lambda_d, true)
             }
             TaskState::Failed => {
-                // Ramp the force down over 0.5 s under force control, then hold position.
-                let x = (elapsed / 0.5).clamp(0.0, 1.0);
-                if x < 1.0 && self.fail_lambda > 0.0 {
-                    let lambda_ref = self.fail_lambda * (1.0 - x * x * (3.0 - 2.0 * x));
-                    (hold(here(self.hold_position.xy())), lambda_ref, true)
-                } else {
-                    if self.fail_lambda > 0.0 {
-                        self.fail_lambda = 0.0;
-                        self.hold_position = tip.position;
-                    }
-                    (hold(self.hold_position), 0.0, false)
-                }
+                let stop = self.safe_stop.get_or_insert_with(|| {
+                    SafeStop::new(SafeStopStart {
+                        t,
+                        anchor: None,
+                        normal: n,
+                        lambda_ref: 0.0,
+                        pressing: false,
+                        trust_force: false,
+                    })
+                });
+                let c = stop.command(t, &tip.position);
+                let mut r = hold(c.position);
+                r.velocity = c.velocity;
+                r.acceleration = c.acceleration;
+                (r, c.lambda_ref, c.force_active)
             }
         }
     }

@@ -10,6 +10,7 @@ pub mod filter;
 pub mod force;
 pub mod law;
 pub mod path;
+pub mod safe_stop;
 mod stiffness;
 pub mod trajectory;
 pub mod velocity;

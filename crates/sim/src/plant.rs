@@ -72,4 +72,48 @@ impl Plant {
         self.qd += self.qdd * dt;
         self.q += self.qd * dt;
     }
+
+    /// Why the state is no longer a physical one — a non-finite value, or a joint rate beyond
+    /// [`DIVERGED_JOINT_RATE`] (no arm of this size moves so fast: the integration has blown up)
+    /// — or `None` while it is sane.
+    pub fn divergence(&self) -> Option<String> {
+        for (name, values) in [("q", &self.q), ("qd", &self.qd), ("qdd", &self.qdd)] {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Some(format!("joint {} {name} is {}", i + 1, values[i]));
+            }
+        }
+        if !self.contact.normal_force.is_finite() {
+            return Some("the contact force is not finite".to_owned());
+        }
+        self.qd
+            .iter()
+            .position(|v| v.abs() > DIVERGED_JOINT_RATE)
+            .map(|i| {
+                format!(
+                    "joint {} rate {:.4e} rad/s exceeds {DIVERGED_JOINT_RATE} rad/s",
+                    i + 1,
+                    self.qd[i]
+                )
+            })
+    }
+}
+
+/// A joint rate no simulated arm reaches unless the integration has diverged, rad/s.
+pub const DIVERGED_JOINT_RATE: f64 = 100.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sane_state_passes_and_a_poisoned_or_exploding_one_is_named() {
+        let mut plant = Plant::new(visforce_model::puma560(), JointVector::zeros());
+        assert_eq!(plant.divergence(), None);
+        plant.qd[2] = f64::NAN;
+        assert!(plant.divergence().unwrap().contains("joint 3 qd"));
+        plant.qd[2] = 150.0;
+        assert!(plant.divergence().unwrap().contains("joint 3 rate"));
+        plant.qd[2] = 1.0;
+        assert_eq!(plant.divergence(), None);
+    }
 }

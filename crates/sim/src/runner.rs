@@ -115,6 +115,8 @@ pub struct Simulation {
     true_path: TruePath,
     substeps: usize,
     vision: Option<VisionWorld>,
+    /// Test hook: the plant's state is made NaN after this tick's integration.
+    poison_at_tick: Option<u64>,
 }
 
 /// What the camera needs: the true camera, the renderer, the markers and the frame buffer.
@@ -325,7 +327,21 @@ impl Simulation {
                     lens: LensDistortion::new(scenario.camera.distortion_k1),
                 }
             }),
+            poison_at_tick: None,
         })
+    }
+
+    /// Test hook (fault injection): after control tick `tick` the plant's state is poisoned
+    /// with a NaN, as a diverging integrator would leave it. The run must stop at once with a
+    /// "simulator diverged" failure; scenario ranges keep real runs from getting there.
+    #[doc(hidden)]
+    pub fn poison_plant_after_tick(&mut self, tick: u64) {
+        self.poison_at_tick = Some(tick);
+    }
+
+    /// The controller, to change what a scenario cannot set (tests, tools scripting a run).
+    pub fn controller_mut(&mut self) -> &mut Controller {
+        &mut self.controller
     }
 
     /// The scenario being run.
@@ -415,6 +431,7 @@ impl Simulation {
         let mut tick_ns = 0.0;
         let mut gains_at_ramp_end: Option<(f64, f64)> = None;
         let mut interrupted = false;
+        let mut diverged: Option<String> = None;
         let mut tick: u64 = 0;
         let mut t;
         let mut next_capture = 0.0;
@@ -536,25 +553,26 @@ impl Simulation {
             if state == TaskState::Hold {
                 hold_time += CONTROL_DT;
             }
+            let record = Record {
+                t,
+                state,
+                q: self.plant.q,
+                tau: output.tau,
+                tip,
+                tip_desired: telemetry.tip_desired,
+                lambda_true,
+                lambda_est: telemetry.lambda_est,
+                lambda_d: telemetry.lambda_ref,
+                n_est: telemetry.normal_est,
+                n_true: contact.normal,
+                tool_uv: telemetry.tool_pixel,
+                target_uv: telemetry.target_pixel,
+                sigma_min: telemetry.sigma_min,
+                penetration_mm: contact.penetration.max(0.0) * 1e3,
+                path_error_mm: path_error,
+            };
             if tick.is_multiple_of(log_every) {
-                sink.record(&Record {
-                    t,
-                    state,
-                    q: self.plant.q,
-                    tau: output.tau,
-                    tip,
-                    tip_desired: telemetry.tip_desired,
-                    lambda_true,
-                    lambda_est: telemetry.lambda_est,
-                    lambda_d: telemetry.lambda_ref,
-                    n_est: telemetry.normal_est,
-                    n_true: contact.normal,
-                    tool_uv: telemetry.tool_pixel,
-                    target_uv: telemetry.target_pixel,
-                    sigma_min: telemetry.sigma_min,
-                    penetration_mm: contact.penetration.max(0.0) * 1e3,
-                    path_error_mm: path_error,
-                })?;
+                sink.record(&record)?;
             }
             if tick.is_multiple_of(100) {
                 progress(t);
@@ -581,6 +599,16 @@ impl Simulation {
             for _ in 0..self.substeps {
                 self.plant
                     .step(&output.tau, &self.surface, &self.law, plant_dt);
+                if self.poison_at_tick == Some(tick) {
+                    self.plant.qd[0] = f64::NAN;
+                }
+                if let Some(why) = self.plant.divergence() {
+                    diverged = Some(format!(
+                        "simulator diverged at t = {:.3} s: {why}",
+                        t + plant_dt
+                    ));
+                    break;
+                }
                 let touching = self.plant.contact().normal_force > 0.0;
                 if touching && first_contact.is_none() {
                     first_contact = Some(t);
@@ -589,6 +617,16 @@ impl Simulation {
                     losses += 1;
                 }
                 in_contact = touching;
+            }
+            if diverged.is_some() {
+                // The run ends here; the log's last row says so, with the last sane state.
+                sink.record(&Record {
+                    t: t + CONTROL_DT,
+                    state: TaskState::Failed,
+                    ..record
+                })?;
+                t += CONTROL_DT;
+                break;
             }
             tick += 1;
         }
@@ -612,8 +650,12 @@ impl Simulation {
                 Guidance::Vision => "vision".into(),
                 Guidance::KnownPath => "known_path".into(),
             },
-            completed: final_state == TaskState::Done,
-            final_state: final_state.as_str().into(),
+            completed: final_state == TaskState::Done && diverged.is_none(),
+            final_state: if diverged.is_some() {
+                TaskState::Failed.as_str().into()
+            } else {
+                final_state.as_str().into()
+            },
             force_rms_n: force.rms(),
             force_rms_pct: pct(force.rms()),
             force_max_pct: pct(force.max()),
@@ -643,10 +685,9 @@ impl Simulation {
             wall_s,
             realtime_factor: t / wall_s.max(1e-9),
             interrupted,
-            failure_reason: self
-                .controller
-                .failure()
-                .map(|r| r.to_string())
+            failure_reason: diverged
+                .clone()
+                .or_else(|| self.controller.failure().map(|r| r.to_string()))
                 .or_else(|| {
                     (final_state != TaskState::Done && !interrupted).then(|| {
                         format!(
