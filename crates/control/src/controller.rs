@@ -20,6 +20,7 @@ use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
 use crate::vision::guidance::{VisionError, VisionGuidance};
 use crate::vision::GreyImage;
+use crate::wrench_guard::{WrenchGuard, WrenchGuardParams};
 use crate::ControlError;
 
 /// The task states of SPEC §3.
@@ -234,6 +235,8 @@ pub struct ControllerParams {
     pub done_settle_s: f64,
     pub safety: SafetyLimits,
     pub sensing: ForceSensingParams,
+    /// The screen of the raw F/T readings for implausible jumps (spikes).
+    pub wrench_guard: WrenchGuardParams,
 }
 
 impl ControllerParams {
@@ -268,6 +271,7 @@ impl ControllerParams {
             done_tolerance: 3e-4,
             done_settle_s: 1.0,
             safety: SafetyLimits::default(),
+            wrench_guard: WrenchGuardParams::default(),
             sensing: ForceSensingParams {
                 tool_mass,
                 tool_com,
@@ -368,6 +372,8 @@ pub struct Telemetry {
     /// The tool point's image and the look-ahead target, px (vision guidance, latest frame).
     pub tool_pixel: Option<[f64; 2]>,
     pub target_pixel: Option<[f64; 2]>,
+    /// F/T readings rejected as spikes so far.
+    pub ft_spikes_rejected: u32,
 }
 
 /// Torques and telemetry of one tick.
@@ -417,6 +423,7 @@ pub struct Controller {
     recovery_since: Option<f64>,
     /// The last wrench that passed validation (used while holding after a fault).
     last_wrench: Vector6<f64>,
+    wrench_guard: WrenchGuard,
     output: Output,
 }
 
@@ -459,6 +466,7 @@ impl Controller {
             surface_offset: Vector3::zeros(),
             recovery_since: None,
             last_wrench: Vector6::zeros(),
+            wrench_guard: WrenchGuard::new(params.wrench_guard),
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -480,6 +488,7 @@ impl Controller {
                     path_progress: 0.0,
                     tool_pixel: None,
                     target_pixel: None,
+                    ft_spikes_rejected: 0,
                 },
             },
             params,
@@ -680,14 +689,13 @@ impl Controller {
             };
             v.is_finite() && v.abs() < limit
         });
-        let input = &Measurement {
-            wrench: if wrench_ok {
-                input.wrench
-            } else {
-                self.last_wrench
-            },
-            ..*input
+        // A reading that jumped implausibly is held back for a tick (a spike is then dropped).
+        let wrench = if wrench_ok {
+            *self.wrench_guard.screen(&input.wrench).reading()
+        } else {
+            self.last_wrench
         };
+        let input = &Measurement { wrench, ..*input };
         self.last_wrench = input.wrench;
         let t = input.t;
         // The first tick with a valid measurement (a fault may have rejected earlier ones).
@@ -833,6 +841,7 @@ impl Controller {
                 path_progress: self.output.telemetry.path_progress,
                 tool_pixel: self.output.telemetry.tool_pixel,
                 target_pixel: self.output.telemetry.target_pixel,
+                ft_spikes_rejected: self.wrench_guard.rejected(),
             },
         };
         if let Guidance::KnownPath(path) = &self.guidance {

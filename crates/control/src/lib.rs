@@ -15,6 +15,7 @@ mod stiffness;
 pub mod trajectory;
 pub mod velocity;
 pub mod vision;
+pub mod wrench_guard;
 
 pub use controller::{
     Controller, ControllerParams, FailureReason, Guidance, Measurement, OrientationMode, Output,

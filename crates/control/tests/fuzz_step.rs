@@ -3,46 +3,17 @@
 //! Never a panic, never a non-finite torque, and every rejection a typed error that leaves the
 //! task in `Failed`.
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+mod common;
+
+use nalgebra::{Vector3, Vector6};
 use proptest::prelude::*;
-use visforce_control::{
-    Controller, ControllerParams, Guidance, KnownPath, Measurement, TaskState,
-};
-use visforce_model::{forward_kinematics, puma560, Data, JointVector, Model, RigidBody, Tool};
+use visforce_control::{Measurement, TaskState};
+use visforce_model::JointVector;
+
+use common::{controller, flange_and_tip, model, pose, TOOL_MASS};
 
 /// Cases per property (each a sequence of up to 400 ticks); stated in the README.
 const CASES: u32 = 1000;
-
-const TOOL_MASS: f64 = 0.2;
-
-fn model() -> Model {
-    puma560()
-        .with_tool(Tool::new(
-            RigidBody::point_mass(TOOL_MASS, Vector3::new(0.0, 0.0, 0.07)),
-            Vector3::new(0.0, 0.0, 0.15),
-        ))
-        .expect("tool")
-}
-
-fn pose() -> JointVector {
-    JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0)
-}
-
-fn controller(model: &Model) -> (Controller, Matrix3<f64>) {
-    let mut data = Data::new(model);
-    let tip = forward_kinematics(model, &mut data, &pose()).translation.vector;
-    let rotation = *data.base_from_flange().rotation.matrix();
-    let markers = [[tip.x, tip.y], [tip.x + 0.03, tip.y + 0.01]];
-    let path = KnownPath::new(&markers, 1e-3, 0.02, 0.2).expect("path");
-    let params = ControllerParams::new(
-        2.942,
-        TOOL_MASS,
-        Vector3::new(0.0, 0.0, 0.07),
-        Vector3::new(0.0, 0.0, 0.15),
-    );
-    let ctl = Controller::new(model.clone(), params, Guidance::KnownPath(path)).expect("ctl");
-    (ctl, rotation)
-}
 
 /// A value that is sometimes ordinary and sometimes hostile.
 fn hostile(ordinary: std::ops::Range<f64>) -> impl Strategy<Value = f64> {
@@ -89,7 +60,8 @@ proptest! {
         ticks in prop::collection::vec(tick(), 1..400)
     ) {
         let model = model();
-        let (mut ctl, rotation) = controller(&model);
+        let mut ctl = controller(&model, &pose());
+        let (rotation, _) = flange_and_tip(&model, &pose());
         let weight = rotation.transpose() * Vector3::new(0.0, 0.0, -9.81 * TOOL_MASS);
         let nominal_wrench = Vector6::new(weight.x, weight.y, weight.z, 0.0, 0.0, 0.0);
         let mut t = 0.0;

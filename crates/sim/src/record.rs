@@ -186,6 +186,8 @@ pub struct Summary {
     /// Largest moment not explained by a point contact at the tip while in contact, N·m
     /// (SPEC §3's consistency check: large means the contact is not at the tip).
     pub max_moment_residual_nm: f64,
+    /// F/T readings the controller rejected as spikes.
+    pub ft_spikes_rejected: u32,
     pub mean_speed_mm_s: Option<f64>,
     pub tracking_s: Option<f64>,
     pub control_tick_ns: f64,

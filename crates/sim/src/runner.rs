@@ -677,6 +677,7 @@ impl Simulation {
             min_jacobian_sigma: sigma_min,
             damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,
             max_moment_residual_nm: moment_residual,
+            ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
             mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
                 .then(|| path_length / track_time * 1e3),
             tracking_s: (track_time > 0.0).then_some(track_time),
