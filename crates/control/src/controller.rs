@@ -9,6 +9,7 @@ use visforce_model::{
 };
 
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
+use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
 use crate::law::{
     feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
     sigma_min_estimate, Gains, MotionReference, NormalFeedforward, NormalLaw, TipState,
@@ -91,6 +92,9 @@ pub enum FailureReason {
     Vision(VisionError),
     /// The law produced a non-finite torque (an internal fault); the last safe torque is held.
     NonFiniteCommand,
+    /// The model residual found a joint fault (a stuck encoder, an actuator that did not
+    /// deliver).
+    Joint(JointFault),
 }
 
 impl std::fmt::Display for FailureReason {
@@ -133,6 +137,7 @@ impl std::fmt::Display for FailureReason {
             }
             FailureReason::Input(err) => write!(f, "input rejected: {err}"),
             FailureReason::Vision(err) => write!(f, "vision: {err}"),
+            FailureReason::Joint(fault) => write!(f, "{fault}"),
             FailureReason::NonFiniteCommand => {
                 write!(f, "non-finite torque command (internal fault)")
             }
@@ -237,6 +242,8 @@ pub struct ControllerParams {
     pub sensing: ForceSensingParams,
     /// The screen of the raw F/T readings for implausible jumps (spikes).
     pub wrench_guard: WrenchGuardParams,
+    /// Encoder screening and the model-residual fault detection.
+    pub joint_monitor: JointMonitorParams,
 }
 
 impl ControllerParams {
@@ -272,6 +279,7 @@ impl ControllerParams {
             done_settle_s: 1.0,
             safety: SafetyLimits::default(),
             wrench_guard: WrenchGuardParams::default(),
+            joint_monitor: JointMonitorParams::default(),
             sensing: ForceSensingParams {
                 tool_mass,
                 tool_com,
@@ -374,6 +382,10 @@ pub struct Telemetry {
     pub target_pixel: Option<[f64; 2]>,
     /// F/T readings rejected as spikes so far.
     pub ft_spikes_rejected: u32,
+    /// Encoder readings replaced as glitches so far.
+    pub encoder_glitches: u32,
+    /// The model residual: unexplained joint torque, low-passed, N·m.
+    pub joint_residual: JointVector,
 }
 
 /// Torques and telemetry of one tick.
@@ -424,6 +436,7 @@ pub struct Controller {
     /// The last wrench that passed validation (used while holding after a fault).
     last_wrench: Vector6<f64>,
     wrench_guard: WrenchGuard,
+    joints: JointMonitor,
     output: Output,
 }
 
@@ -467,6 +480,7 @@ impl Controller {
             recovery_since: None,
             last_wrench: Vector6::zeros(),
             wrench_guard: WrenchGuard::new(params.wrench_guard),
+            joints: JointMonitor::new(params.joint_monitor),
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -489,6 +503,8 @@ impl Controller {
                     tool_pixel: None,
                     target_pixel: None,
                     ft_spikes_rejected: 0,
+                    encoder_glitches: 0,
+                    joint_residual: JointVector::zeros(),
                 },
             },
             params,
@@ -653,7 +669,8 @@ impl Controller {
             Model::check_finite("q", &input.q)?;
             return Ok(dt);
         }
-        self.model.check_joint_limits(&input.q)?;
+        // The limits are checked on the screened reading (a one-tick glitch is no violation).
+        Model::check_finite("q", &input.q)?;
         for (index, value) in input.wrench.iter().enumerate() {
             if !value.is_finite() {
                 return Err(ControlError::NonFinite {
@@ -702,8 +719,13 @@ impl Controller {
         let first_tick = self.last_tip.is_none();
         self.last_t = Some(t);
 
-        let (_, qd) = self.velocity.correct(&input.q, dt);
-        let q = input.q;
+        // A joint reading that jumped for a tick takes the observer's prediction instead.
+        let predicted = self.velocity.predicted(dt);
+        let q = self.joints.screen(t, &input.q, predicted.as_ref());
+        if self.state != TaskState::Failed {
+            self.model.check_joint_limits(&q)?;
+        }
+        let (_, qd) = self.velocity.correct(&q, dt);
         let model = &self.model;
         let data = &mut self.data;
         let jacobian = *tip_jacobian(model, data, &q);
@@ -715,6 +737,16 @@ impl Controller {
         let bias = nonlinear_effects(model, data, &q, &qd);
         let chol = Cholesky::<f64, U6>::new(mass)
             .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
+        // The model residual: a joint that does not move as its torque says stops the task.
+        if self.velocity.method() == VelocityMethod::Observer {
+            let omega = self.velocity.bandwidth();
+            if let Some(fault) = self
+                .joints
+                .update(t, dt, self.velocity.innovation(), &mass, omega)
+            {
+                self.fail(t, FailureReason::Joint(fault));
+            }
+        }
         let twist = jacobian * qd;
         let tip_state = TipState {
             position: tip_pose.translation.vector,
@@ -842,6 +874,8 @@ impl Controller {
                 tool_pixel: self.output.telemetry.tool_pixel,
                 target_pixel: self.output.telemetry.target_pixel,
                 ft_spikes_rejected: self.wrench_guard.rejected(),
+                encoder_glitches: self.joints.glitches(),
+                joint_residual: *self.joints.residual(),
             },
         };
         if let Guidance::KnownPath(path) = &self.guidance {

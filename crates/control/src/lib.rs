@@ -8,6 +8,7 @@ mod controller;
 mod error;
 pub mod filter;
 pub mod force;
+pub mod joint_monitor;
 pub mod law;
 pub mod path;
 pub mod safe_stop;

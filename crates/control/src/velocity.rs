@@ -20,6 +20,8 @@ pub struct VelocityEstimator {
     q: JointVector,
     qd: JointVector,
     initialised: bool,
+    /// The last correction's `q_meas − q̂⁻` (reading minus prediction).
+    innovation: JointVector,
 }
 
 impl VelocityEstimator {
@@ -31,12 +33,38 @@ impl VelocityEstimator {
             q: JointVector::zeros(),
             qd: JointVector::zeros(),
             initialised: false,
+            innovation: JointVector::zeros(),
         }
     }
 
     /// The method in use.
     pub fn method(&self) -> VelocityMethod {
         self.method
+    }
+
+    /// The joint angles expected at the next reading, `dt` s after the last one: the observer's
+    /// prediction, or the last reading extrapolated with the filtered rate; `None` before the
+    /// first reading.
+    pub fn predicted(&self, dt: f64) -> Option<JointVector> {
+        if !self.initialised {
+            return None;
+        }
+        Some(match self.method {
+            VelocityMethod::Observer => self.q,
+            VelocityMethod::FilteredDifference => self.q + self.qd * dt,
+        })
+    }
+
+    /// The last correction's innovation `q_meas − q̂⁻` (zero before the second reading). For
+    /// the observer, a constant unmodelled acceleration `a` gives an innovation of `a/ω²`
+    /// (the α–β error dynamics' steady state), which is what the joint monitor reads.
+    pub fn innovation(&self) -> &JointVector {
+        &self.innovation
+    }
+
+    /// The observer bandwidth ω, rad/s.
+    pub fn bandwidth(&self) -> f64 {
+        self.bandwidth
     }
 
     /// Corrects with the encoder reading `q_meas` taken `dt` s after the last call; returns
@@ -48,6 +76,10 @@ impl VelocityEstimator {
             self.initialised = true;
             return (self.q, self.qd);
         }
+        self.innovation = match self.method {
+            VelocityMethod::Observer => q_meas - self.q,
+            VelocityMethod::FilteredDifference => q_meas - (self.q + self.qd * dt),
+        };
         match self.method {
             VelocityMethod::FilteredDifference => {
                 let raw = (q_meas - self.q) / dt;
@@ -103,6 +135,27 @@ mod tests {
             }
         }
         (sum / n as f64).sqrt()
+    }
+
+    #[test]
+    fn a_constant_unmodelled_acceleration_shows_as_an_innovation_of_a_over_omega_squared() {
+        let (omega, dt, a) = (100.0, 0.001, 2.0);
+        let mut est = VelocityEstimator::new(VelocityMethod::Observer, omega);
+        let (mut q, mut qd) = (0.0, 0.0);
+        for _ in 0..2000 {
+            est.correct(&JointVector::repeat(q), dt);
+            // The model predicts no acceleration; the joint accelerates at `a`.
+            est.predict(&JointVector::zeros(), dt);
+            qd += a * dt;
+            q += qd * dt;
+        }
+        let expected = a / (omega * omega);
+        let got = est.innovation()[0];
+        assert!(
+            (got - expected).abs() < 1e-3 * expected,
+            "{got} vs {expected}"
+        );
+        assert_eq!(est.predicted(dt).map(|p| p[0]), Some(est.q[0]));
     }
 
     #[test]

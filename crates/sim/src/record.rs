@@ -188,6 +188,11 @@ pub struct Summary {
     pub max_moment_residual_nm: f64,
     /// F/T readings the controller rejected as spikes.
     pub ft_spikes_rejected: u32,
+    /// Encoder readings the controller replaced as glitches.
+    pub encoder_glitches: u32,
+    /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
+    /// far the run stayed from the controller's joint-fault limits.
+    pub max_joint_residual_nm: [f64; 6],
     pub mean_speed_mm_s: Option<f64>,
     pub tracking_s: Option<f64>,
     pub control_tick_ns: f64,

@@ -432,6 +432,7 @@ impl Simulation {
         let mut gains_at_ramp_end: Option<(f64, f64)> = None;
         let mut interrupted = false;
         let mut diverged: Option<String> = None;
+        let mut max_residual = [0.0_f64; 6];
         let mut tick: u64 = 0;
         let mut t;
         let mut next_capture = 0.0;
@@ -503,6 +504,11 @@ impl Simulation {
             let telemetry = output.telemetry;
             let state = telemetry.state;
             sigma_min = sigma_min.min(telemetry.sigma_min);
+            if t >= 0.1 && state != TaskState::Failed {
+                for (m, r) in max_residual.iter_mut().zip(telemetry.joint_residual.iter()) {
+                    *m = m.max(r.abs());
+                }
+            }
             if telemetry.damped {
                 damped_ticks += 1;
             }
@@ -678,6 +684,8 @@ impl Simulation {
             damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,
             max_moment_residual_nm: moment_residual,
             ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
+            encoder_glitches: self.controller.output().telemetry.encoder_glitches,
+            max_joint_residual_nm: max_residual,
             mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
                 .then(|| path_length / track_time * 1e3),
             tracking_s: (track_time > 0.0).then_some(track_time),

@@ -49,7 +49,11 @@ pub fn controller(model: &Model, q: &JointVector) -> Controller {
         [tip.x + 0.06, tip.y + 0.03],
     ];
     let path = KnownPath::new(&markers, 1e-3, 0.02, 0.2).expect("path");
-    let params = ControllerParams::new(FORCE, TOOL_MASS, tool_com(), tool_tip());
+    let mut params = ControllerParams::new(FORCE, TOOL_MASS, tool_com(), tool_tip());
+    // These tests hold the joint readings still while the controller drives the arm: to the
+    // model residual that is a stuck encoder. Its detection is tested in the closed loop.
+    params.joint_monitor.stuck_limit = f64::INFINITY;
+    params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
     Controller::new(model.clone(), params, Guidance::KnownPath(path)).expect("controller")
 }
 

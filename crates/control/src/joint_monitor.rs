@@ -1,0 +1,333 @@
+//! Encoder screening and the model residual (issue 7's fault catalogue): a joint reading that
+//! jumps for a tick is replaced by the observer's prediction; a joint whose motion the model
+//! cannot explain — its actuator saturated or blocked, or its encoder frozen — stops the task.
+//!
+//! The residual comes from the velocity observer. With the known torques and the measured
+//! contact force in its prediction, an acceleration `a` the model does not explain leaves an
+//! innovation `e = a/ω²` in the α–β correction (see [`crate::velocity`]), so the unexplained
+//! joint torque is `τ_r = D(q) ω² e`, low-passed. On a healthy arm it is the encoder
+//! quantisation seen through `D ω²` (≈ 0.03 N·m filtered at 6e-6 rad); a torque the actuator
+//! did not deliver shows in full. A residual on a joint whose reading has not changed by a
+//! single count is a frozen encoder (the joint moved; its reading did not); elsewhere it is
+//! named an actuator that did not deliver (saturated or blocked).
+
+use nalgebra::Matrix6;
+use visforce_model::{JointVector, NJ};
+
+/// Thresholds of the monitor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointMonitorParams {
+    /// A reading this far from the prediction is a glitch, rad (1 mrad: 0.6 mm at the tip in
+    /// one tick, 0.6 m/s — no joint of this arm moves so in 1 ms under these limits).
+    pub glitch_rad: f64,
+    /// Ticks in a row a joint's reading may be replaced before it is taken as it is.
+    pub glitch_max_ticks: u32,
+    /// Low-pass time constant of the residual torque, s.
+    pub residual_time_constant: f64,
+    /// Residual torque beyond which a joint's actuator did not deliver, N·m per joint.
+    pub actuator_limit: JointVector,
+    /// Residual torque on a joint whose reading is frozen beyond which its encoder is stuck, N·m.
+    pub stuck_limit: f64,
+    /// How long a residual must persist, s.
+    pub persist_s: f64,
+    /// The residual is not judged for this long after the first reading (observer warm-up), s.
+    pub warmup_s: f64,
+}
+
+impl Default for JointMonitorParams {
+    fn default() -> Self {
+        Self {
+            glitch_rad: 1e-3,
+            glitch_max_ticks: 3,
+            residual_time_constant: 0.01,
+            actuator_limit: JointVector::new(7.5, 12.5, 6.0, 2.0, 2.0, 2.0),
+            stuck_limit: 0.5,
+            persist_s: 0.02,
+            warmup_s: 0.1,
+        }
+    }
+}
+
+/// A fault the monitor found (joints numbered from 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointFault {
+    /// The joint's reading has not changed while the model says the joint moved.
+    EncoderStuck {
+        joint: usize,
+        residual_nm: f64,
+        frozen_s: f64,
+    },
+    /// The joint did not move as its commanded torque should have made it.
+    ActuatorFault { joint: usize, residual_nm: f64 },
+}
+
+impl std::fmt::Display for JointFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            JointFault::EncoderStuck {
+                joint,
+                residual_nm,
+                frozen_s,
+            } => write!(
+                f,
+                "encoder stuck: joint {joint} reading unchanged for {frozen_s:.3} s while the model sees it driven ({residual_nm:.2} N·m unexplained)"
+            ),
+            JointFault::ActuatorFault { joint, residual_nm } => write!(
+                f,
+                "actuator saturated or blocked: joint {joint} moves as if {residual_nm:.2} N·m of its torque were missing"
+            ),
+        }
+    }
+}
+
+/// The monitor's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointMonitor {
+    params: JointMonitorParams,
+    start: Option<f64>,
+    last_raw: Option<JointVector>,
+    changed_at: [f64; NJ],
+    replaced_ticks: [u32; NJ],
+    glitches: u32,
+    residual: JointVector,
+    actuator_since: [Option<f64>; NJ],
+    stuck_since: [Option<f64>; NJ],
+}
+
+impl JointMonitor {
+    /// A monitor that has seen no reading.
+    pub fn new(params: JointMonitorParams) -> Self {
+        Self {
+            params,
+            start: None,
+            last_raw: None,
+            changed_at: [0.0; NJ],
+            replaced_ticks: [0; NJ],
+            glitches: 0,
+            residual: JointVector::zeros(),
+            actuator_since: [None; NJ],
+            stuck_since: [None; NJ],
+        }
+    }
+
+    /// Readings replaced as glitches so far (a glitch of several ticks counts once).
+    pub fn glitches(&self) -> u32 {
+        self.glitches
+    }
+
+    /// The low-passed unexplained joint torque, N·m.
+    pub fn residual(&self) -> &JointVector {
+        &self.residual
+    }
+
+    /// The reading to use at `t`: a joint that jumped more than `glitch_rad` from `predicted`
+    /// takes the prediction, for at most `glitch_max_ticks` ticks in a row.
+    pub fn screen(
+        &mut self,
+        t: f64,
+        raw: &JointVector,
+        predicted: Option<&JointVector>,
+    ) -> JointVector {
+        self.start.get_or_insert(t);
+        match self.last_raw {
+            None => self.changed_at = [t; NJ],
+            Some(last) => {
+                for j in 0..NJ {
+                    if raw[j] != last[j] {
+                        self.changed_at[j] = t;
+                    }
+                }
+            }
+        }
+        self.last_raw = Some(*raw);
+        let Some(predicted) = predicted else {
+            return *raw;
+        };
+        let mut used = *raw;
+        for j in 0..NJ {
+            let jumped = (raw[j] - predicted[j]).abs() > self.params.glitch_rad;
+            if jumped && self.replaced_ticks[j] < self.params.glitch_max_ticks {
+                if self.replaced_ticks[j] == 0 {
+                    self.glitches += 1;
+                }
+                self.replaced_ticks[j] += 1;
+                used[j] = predicted[j];
+            } else {
+                self.replaced_ticks[j] = 0;
+            }
+        }
+        used
+    }
+
+    /// Updates the residual from the observer's `innovation` (reading minus prediction, of the
+    /// screened reading) with the joint-space inertia `mass` and the observer bandwidth
+    /// `omega`; returns a fault once one has persisted. `τ_r = D ω² e`, low-passed.
+    pub fn update(
+        &mut self,
+        t: f64,
+        dt: f64,
+        innovation: &JointVector,
+        mass: &Matrix6<f64>,
+        omega: f64,
+    ) -> Option<JointFault> {
+        let unexplained = mass * (innovation * (omega * omega));
+        let a = dt / (self.params.residual_time_constant + dt);
+        self.residual += (unexplained - self.residual) * a;
+        let start = self.start.unwrap_or(t);
+        if t - start < self.params.warmup_s {
+            return None;
+        }
+        let persist = self.params.persist_s;
+        let mut fault = None;
+        for j in 0..NJ {
+            let r = self.residual[j];
+            let frozen_s = t - self.changed_at[j];
+            let stuck = frozen_s >= persist && r.abs() > self.params.stuck_limit;
+            self.stuck_since[j] = if stuck {
+                Some(self.stuck_since[j].unwrap_or(t))
+            } else {
+                None
+            };
+            let over = r.abs() > self.params.actuator_limit[j];
+            self.actuator_since[j] = if over {
+                Some(self.actuator_since[j].unwrap_or(t))
+            } else {
+                None
+            };
+            if fault.is_some() {
+                continue;
+            }
+            if self.stuck_since[j].is_some_and(|since| t - since >= persist) {
+                fault = Some(JointFault::EncoderStuck {
+                    joint: j + 1,
+                    residual_nm: r,
+                    frozen_s,
+                });
+            } else if self.actuator_since[j].is_some_and(|since| t - since >= persist) {
+                fault = Some(JointFault::ActuatorFault {
+                    joint: j + 1,
+                    residual_nm: r,
+                });
+            }
+        }
+        fault
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn monitor() -> JointMonitor {
+        JointMonitor::new(JointMonitorParams::default())
+    }
+
+    #[test]
+    fn a_one_tick_jump_is_replaced_by_the_prediction_and_counted_once() {
+        let mut m = monitor();
+        let pred = JointVector::repeat(0.5);
+        let mut raw = pred;
+        assert_eq!(m.screen(0.0, &raw, Some(&pred)), raw);
+        raw[2] += 0.05;
+        let used = m.screen(0.001, &raw, Some(&pred));
+        assert_eq!(used[2], pred[2]);
+        assert_eq!(used[1], raw[1]);
+        assert_eq!(m.glitches(), 1);
+        assert_eq!(m.screen(0.002, &pred, Some(&pred)), pred);
+        assert_eq!(m.glitches(), 1);
+    }
+
+    #[test]
+    fn a_lasting_jump_is_taken_after_the_allowed_ticks() {
+        let mut m = monitor();
+        let pred = JointVector::zeros();
+        let mut raw = pred;
+        raw[0] = 0.1;
+        for k in 0..3 {
+            assert_eq!(m.screen(k as f64 * 1e-3, &raw, Some(&pred))[0], 0.0);
+        }
+        assert_eq!(m.screen(0.003, &raw, Some(&pred))[0], 0.1);
+        assert_eq!(m.glitches(), 1);
+    }
+
+    #[test]
+    fn small_innovations_pass_and_leave_no_fault() {
+        let mut m = monitor();
+        let mass = Matrix6::identity() * 3.0;
+        for k in 0..1000 {
+            let t = k as f64 * 1e-3;
+            let raw = JointVector::repeat(1e-3 * t);
+            m.screen(t, &raw, Some(&raw));
+            // Quantisation-sized innovations, alternating.
+            let e = JointVector::repeat(if k % 2 == 0 { 3e-6 } else { -3e-6 });
+            assert_eq!(m.update(t, 1e-3, &e, &mass, 100.0), None);
+        }
+        assert!(m.residual().amax() < 0.1);
+    }
+
+    #[test]
+    fn a_torque_not_delivered_is_an_actuator_fault_after_it_persists() {
+        let mut m = monitor();
+        let mass = Matrix6::identity() * 2.0;
+        let mut found = None;
+        for k in 0..400 {
+            let t = k as f64 * 1e-3;
+            // Every joint moving, so that no reading looks frozen.
+            m.screen(t, &JointVector::repeat(t), None);
+            // 10 N·m missing on joint 4 (limit 2): e = τ/(D ω²).
+            let mut e = JointVector::zeros();
+            e[3] = -10.0 / (2.0 * 1e4);
+            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0) {
+                found = Some((t, f));
+                break;
+            }
+        }
+        let (t, fault) = found.expect("no fault");
+        assert!(
+            matches!(fault, JointFault::ActuatorFault { joint: 4, .. }),
+            "{fault}"
+        );
+        // Warm-up, the filter's rise and the persistence: well inside 0.2 s.
+        assert!((0.1..0.2).contains(&t), "found at {t}");
+        assert!(fault.to_string().contains("actuator saturated"));
+    }
+
+    #[test]
+    fn a_residual_on_a_frozen_reading_is_a_stuck_encoder() {
+        let mut m = monitor();
+        let mass = Matrix6::identity() * 2.0;
+        let mut found = None;
+        for k in 0..400 {
+            let t = k as f64 * 1e-3;
+            let mut raw = JointVector::repeat(t);
+            raw[1] = 0.3; // frozen
+            m.screen(t, &raw, None);
+            let mut e = JointVector::zeros();
+            if t > 0.2 {
+                e[1] = 1.0 / (2.0 * 1e4); // 1 N·m unexplained
+            }
+            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0) {
+                found = Some((t, f));
+                break;
+            }
+        }
+        let (t, fault) = found.expect("no fault");
+        assert!(
+            matches!(fault, JointFault::EncoderStuck { joint: 2, .. }),
+            "{fault}"
+        );
+        assert!(t < 0.3, "found at {t}");
+    }
+
+    #[test]
+    fn nothing_is_judged_during_the_warm_up() {
+        let mut m = monitor();
+        let mass = Matrix6::identity();
+        let e = JointVector::repeat(1.0);
+        for k in 0..90 {
+            let t = k as f64 * 1e-3;
+            m.screen(t, &JointVector::repeat(t), None);
+            assert_eq!(m.update(t, 1e-3, &e, &mass, 100.0), None);
+        }
+    }
+}
