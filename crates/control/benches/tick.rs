@@ -44,7 +44,12 @@ fn tracking_controller() -> (Controller, JointVector, Vector6<f64>, f64) {
         } else {
             pressed
         };
-        ctl.step(&Measurement { t, q, wrench }).expect("valid");
+        ctl.step(&Measurement {
+            t,
+            q,
+            wrench: Some(wrench),
+        })
+        .expect("valid");
         t += 1e-3;
     }
     assert_eq!(ctl.state(), TaskState::Track);
@@ -57,8 +62,12 @@ fn controller_tick_tracking(b: Bencher) {
     b.bench_local(|| {
         t += 1e-3;
         black_box(
-            ctl.step(black_box(&Measurement { t, q, wrench }))
-                .map(|o| o.tau[0]),
+            ctl.step(black_box(&Measurement {
+                t,
+                q,
+                wrench: Some(wrench),
+            }))
+            .map(|o| o.tau[0]),
         )
     });
 }

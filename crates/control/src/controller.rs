@@ -21,7 +21,9 @@ use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
 use crate::vision::guidance::{VisionError, VisionGuidance};
 use crate::vision::GreyImage;
-use crate::wrench_guard::{WrenchGuard, WrenchGuardParams};
+use crate::wrench_guard::{
+    Availability, SilenceParams, SilenceWatch, WrenchGuard, WrenchGuardParams,
+};
 use crate::ControlError;
 
 /// The task states of SPEC §3.
@@ -92,6 +94,8 @@ pub enum FailureReason {
     Vision(VisionError),
     /// The law produced a non-finite torque (an internal fault); the last safe torque is held.
     NonFiniteCommand,
+    /// The F/T delivered no new sample for this long, s.
+    ForceSensorSilent { after_s: f64 },
     /// The model residual found a joint fault (a stuck encoder, an actuator that did not
     /// deliver).
     Joint(JointFault),
@@ -138,6 +142,9 @@ impl std::fmt::Display for FailureReason {
             FailureReason::Input(err) => write!(f, "input rejected: {err}"),
             FailureReason::Vision(err) => write!(f, "vision: {err}"),
             FailureReason::Joint(fault) => write!(f, "{fault}"),
+            FailureReason::ForceSensorSilent { after_s } => {
+                write!(f, "F/T sensor silent: no new sample for {after_s:.2} s")
+            }
             FailureReason::NonFiniteCommand => {
                 write!(f, "non-finite torque command (internal fault)")
             }
@@ -242,6 +249,8 @@ pub struct ControllerParams {
     pub sensing: ForceSensingParams,
     /// The screen of the raw F/T readings for implausible jumps (spikes).
     pub wrench_guard: WrenchGuardParams,
+    /// How long the F/T may stay silent: ride-through, pause, stop.
+    pub ft_silence: SilenceParams,
     /// Encoder screening and the model-residual fault detection.
     pub joint_monitor: JointMonitorParams,
 }
@@ -279,6 +288,7 @@ impl ControllerParams {
             done_settle_s: 1.0,
             safety: SafetyLimits::default(),
             wrench_guard: WrenchGuardParams::default(),
+            ft_silence: SilenceParams::default(),
             joint_monitor: JointMonitorParams::default(),
             sensing: ForceSensingParams {
                 tool_mass,
@@ -347,8 +357,9 @@ pub struct Measurement {
     pub t: f64,
     /// Joint angles from the encoders, rad.
     pub q: JointVector,
-    /// Raw F/T reading in the flange frame: force N, then torque N·m.
-    pub wrench: Vector6<f64>,
+    /// Raw F/T reading in the flange frame: force N, then torque N·m; `None` when no new
+    /// sample arrived this tick (the driver flagged it missing).
+    pub wrench: Option<Vector6<f64>>,
 }
 
 /// What the controller reports every tick.
@@ -395,6 +406,16 @@ pub struct Output {
     pub telemetry: Telemetry,
 }
 
+/// The motion paused while the F/T is silent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SensorPause {
+    since: f64,
+    /// The tip when the pause began (held; tangentially only when pressing).
+    position: Vector3<f64>,
+    lambda_ref: f64,
+    force_active: bool,
+}
+
 /// The hybrid force/position task controller.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -436,6 +457,11 @@ pub struct Controller {
     /// The last wrench that passed validation (used while holding after a fault).
     last_wrench: Vector6<f64>,
     wrench_guard: WrenchGuard,
+    silence: SilenceWatch,
+    /// The last contact estimate from a fresh F/T sample and the tip position then.
+    last_contact: Option<(ContactEstimate, Vector3<f64>)>,
+    /// The motion paused while the F/T is silent.
+    pause: Option<SensorPause>,
     joints: JointMonitor,
     output: Output,
 }
@@ -480,6 +506,9 @@ impl Controller {
             recovery_since: None,
             last_wrench: Vector6::zeros(),
             wrench_guard: WrenchGuard::new(params.wrench_guard),
+            silence: SilenceWatch::new(params.ft_silence),
+            last_contact: None,
+            pause: None,
             joints: JointMonitor::new(params.joint_monitor),
             output: Output {
                 tau: JointVector::zeros(),
@@ -601,28 +630,19 @@ impl Controller {
         if self.state == TaskState::Failed {
             return;
         }
+        let pressing = self.pressing();
         let telemetry = &self.output.telemetry;
-        let pressing = match self.state {
-            TaskState::Ramp
-            | TaskState::Track
-            | TaskState::Done
-            | TaskState::Hold
-            | TaskState::Lost => true,
-            TaskState::Calibrate => self.pattern_on_surface,
-            TaskState::Tare | TaskState::Approach | TaskState::Failed => {
-                telemetry.lambda_est > self.params.touch_force
-            }
-        };
-        let trust_force = !matches!(
-            reason,
-            FailureReason::Input(ControlError::NonFinite {
-                signal: "wrench",
-                ..
-            }) | FailureReason::Input(ControlError::OutOfRange {
-                signal: "wrench",
-                ..
-            })
-        );
+        let trust_force = !matches!(reason, FailureReason::ForceSensorSilent { .. })
+            && !matches!(
+                reason,
+                FailureReason::Input(ControlError::NonFinite {
+                    signal: "wrench",
+                    ..
+                }) | FailureReason::Input(ControlError::OutOfRange {
+                    signal: "wrench",
+                    ..
+                })
+            );
         self.safe_stop = Some(SafeStop::new(SafeStopStart {
             t,
             anchor: self.last_tip,
@@ -633,6 +653,73 @@ impl Controller {
         }));
         self.enter(TaskState::Failed, t);
         self.failure = Some(reason);
+    }
+
+    /// Whether the tool is on (or being pressed towards) the surface.
+    fn pressing(&self) -> bool {
+        match self.state {
+            TaskState::Ramp
+            | TaskState::Track
+            | TaskState::Done
+            | TaskState::Hold
+            | TaskState::Lost => true,
+            TaskState::Calibrate => self.pattern_on_surface,
+            TaskState::Tare | TaskState::Approach | TaskState::Failed => {
+                self.output.telemetry.lambda_est > self.params.touch_force
+            }
+        }
+    }
+
+    /// The contact while the F/T is silent: the last estimate, its λ moved by the stiffness
+    /// estimate times the tip's travel into the surface since, `λ ≈ λ₀ + k̂ (−n̂·Δp)`.
+    fn ride_through_contact(&self, tip: &Vector3<f64>) -> ContactEstimate {
+        let Some((mut c, at)) = self.last_contact else {
+            return ContactEstimate {
+                force: Vector3::zeros(),
+                normal: -self.approach_dir,
+                normal_rate: Vector3::zeros(),
+                lambda: 0.0,
+                moment_residual: 0.0,
+            };
+        };
+        if let (Some(k), true) = (self.stiffness.estimate(), c.lambda > 0.0) {
+            let lambda = (c.lambda - k * c.normal.dot(&(tip - at))).max(0.0);
+            c.force = c.normal * lambda;
+            c.lambda = lambda;
+        }
+        c.normal_rate = Vector3::zeros();
+        c
+    }
+
+    /// The answer to a silent F/T (issue 7): ride through, pause the motion, stop; a fresh
+    /// sample resumes the paused task where it stopped.
+    fn answer_silence(&mut self, t: f64, availability: Availability, tip: &Vector3<f64>) {
+        match availability {
+            Availability::Fresh => {
+                if let Some(pause) = self.pause.take() {
+                    // Every timed reference continues from where it was paused.
+                    self.state_since += t - pause.since;
+                    self.vision_position = *tip;
+                    self.vision_velocity = Vector3::zeros();
+                    self.lost_since = None;
+                }
+            }
+            Availability::RideThrough => {}
+            Availability::Pause => {
+                if self.pause.is_none() && self.state != TaskState::Failed {
+                    self.pause = Some(SensorPause {
+                        since: t,
+                        position: *tip,
+                        lambda_ref: self.output.telemetry.lambda_ref,
+                        force_active: self.pressing() && self.state != TaskState::Lost,
+                    });
+                }
+            }
+            Availability::Silent(after_s) => {
+                self.pause = None;
+                self.fail(t, FailureReason::ForceSensorSilent { after_s });
+            }
+        }
     }
 
     fn enter(&mut self, state: TaskState, t: f64) {
@@ -671,7 +758,7 @@ impl Controller {
         }
         // The limits are checked on the screened reading (a one-tick glitch is no violation).
         Model::check_finite("q", &input.q)?;
-        for (index, value) in input.wrench.iter().enumerate() {
+        for (index, value) in input.wrench.iter().flatten().enumerate() {
             if !value.is_finite() {
                 return Err(ControlError::NonFinite {
                     signal: "wrench",
@@ -698,7 +785,9 @@ impl Controller {
 
     fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
         let dt = self.validate_input(input)?;
-        let wrench_ok = input.wrench.iter().enumerate().all(|(i, v)| {
+        let availability = self.silence.update(input.t, input.wrench.is_some());
+        let fresh = availability == Availability::Fresh;
+        let wrench_ok = input.wrench.iter().flatten().enumerate().all(|(i, v)| {
             let limit = if i < 3 {
                 self.params.ft_range_force
             } else {
@@ -707,13 +796,11 @@ impl Controller {
             v.is_finite() && v.abs() < limit
         });
         // A reading that jumped implausibly is held back for a tick (a spike is then dropped).
-        let wrench = if wrench_ok {
-            *self.wrench_guard.screen(&input.wrench).reading()
-        } else {
-            self.last_wrench
+        let wrench = match input.wrench {
+            Some(w) if wrench_ok => *self.wrench_guard.screen(&w).reading(),
+            _ => self.last_wrench,
         };
-        let input = &Measurement { wrench, ..*input };
-        self.last_wrench = input.wrench;
+        self.last_wrench = wrench;
         let t = input.t;
         // The first tick with a valid measurement (a fault may have rejected earlier ones).
         let first_tick = self.last_tip.is_none();
@@ -771,9 +858,8 @@ impl Controller {
 
         // Force sensing: tare in free space, then the contact estimate.
         let contact = if self.state == TaskState::Tare {
-            if t - self.state_since >= 0.5 * self.params.tare_s {
-                self.sensing
-                    .add_tare_sample(&input.wrench, &base_rot_flange);
+            if fresh && t - self.state_since >= 0.5 * self.params.tare_s {
+                self.sensing.add_tare_sample(&wrench, &base_rot_flange);
             }
             ContactEstimate {
                 force: Vector3::zeros(),
@@ -782,12 +868,20 @@ impl Controller {
                 lambda: 0.0,
                 moment_residual: 0.0,
             }
+        } else if fresh {
+            let c = self
+                .sensing
+                .update(&wrench, &base_rot_flange, &Vector3::zeros(), dt);
+            self.last_contact = Some((c, tip_state.position));
+            c
         } else {
-            self.sensing
-                .update(&input.wrench, &base_rot_flange, &Vector3::zeros(), dt)
+            self.ride_through_contact(&tip_state.position)
         };
+        self.answer_silence(t, availability, &tip_state.position);
 
-        self.transitions(t, dt, &tip_state, &contact);
+        if self.pause.is_none() {
+            self.transitions(t, dt, &tip_state, &contact);
+        }
 
         // Normal-direction quantities for the hybrid law: Mᵀ = J D⁻¹ J_vᵀ n, Φ = n·J_v D⁻¹ J_vᵀ n.
         let n = contact.normal;
@@ -855,7 +949,11 @@ impl Controller {
         self.output = Output {
             tau,
             telemetry: Telemetry {
-                state: self.state,
+                state: if self.pause.is_some() && self.state != TaskState::Failed {
+                    TaskState::Hold
+                } else {
+                    self.state
+                },
                 tip_position: tip_state.position,
                 tip_desired: reference.position,
                 lambda_est: contact.lambda,
@@ -905,7 +1003,8 @@ impl Controller {
     /// Normal-motion feed-forward of the smoothstep force ramp: `v_ref = −λ̇_ref/k̂`,
     /// `a_ref = −λ̈_ref/k̂` (none before a stiffness estimate exists or outside the ramp).
     fn ramp_feedforward(&self, t: f64) -> NormalFeedforward {
-        let (TaskState::Ramp, Some(k)) = (self.state, self.stiffness.estimate()) else {
+        let (TaskState::Ramp, Some(k), None) = (self.state, self.stiffness.estimate(), &self.pause)
+        else {
             return NormalFeedforward::default();
         };
         let duration = self.params.ramp_s;
@@ -1136,6 +1235,16 @@ impl Controller {
         let on_plane =
             |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy - shift, &tip.position, &n);
         let here = |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy, &tip.position, &n);
+        if let (Some(pause), false) = (&self.pause, self.state == TaskState::Failed) {
+            // The F/T is silent: everything stops where it is; on the surface the normal is
+            // left to the force loop (riding on the model), the force reference kept.
+            let position = if pause.force_active {
+                pause.position + n * n.dot(&(tip.position - pause.position))
+            } else {
+                pause.position
+            };
+            return (hold(position), pause.lambda_ref, pause.force_active);
+        }
         match self.state {
             TaskState::Tare => (hold(self.hold_position), 0.0, false),
             TaskState::Calibrate => match &self.pattern {

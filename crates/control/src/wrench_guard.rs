@@ -119,9 +119,101 @@ impl WrenchGuard {
     }
 }
 
+/// How long the F/T may stay silent (no new sample), and what then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SilenceParams {
+    /// Up to this long the controller rides through on the model, s (50 ms).
+    pub ride_through_s: f64,
+    /// After this long the task stops, s (0.5 s); in between, the motion is paused.
+    pub stop_after_s: f64,
+}
+
+impl Default for SilenceParams {
+    fn default() -> Self {
+        Self {
+            ride_through_s: 0.05,
+            stop_after_s: 0.5,
+        }
+    }
+}
+
+/// The F/T's availability this tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Availability {
+    /// A new sample arrived.
+    Fresh,
+    /// No sample for a short while: ride through on the model.
+    RideThrough,
+    /// No sample for longer than the ride-through: pause the motion.
+    Pause,
+    /// Silent for too long: stop the task. Holds the silent time, s.
+    Silent(f64),
+}
+
+/// Tracks how long the F/T has been silent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SilenceWatch {
+    params: SilenceParams,
+    missing_since: Option<f64>,
+    dropouts: u32,
+}
+
+impl SilenceWatch {
+    /// A watch that has seen every sample so far.
+    pub fn new(params: SilenceParams) -> Self {
+        Self {
+            params,
+            missing_since: None,
+            dropouts: 0,
+        }
+    }
+
+    /// Silent spells so far.
+    pub fn dropouts(&self) -> u32 {
+        self.dropouts
+    }
+
+    /// The availability at `t`, a sample having arrived (`fresh`) or not.
+    pub fn update(&mut self, t: f64, fresh: bool) -> Availability {
+        if fresh {
+            self.missing_since = None;
+            return Availability::Fresh;
+        }
+        let since = *self.missing_since.get_or_insert_with(|| {
+            self.dropouts += 1;
+            t
+        });
+        let silent = t - since;
+        if silent >= self.params.stop_after_s {
+            Availability::Silent(silent)
+        } else if silent >= self.params.ride_through_s {
+            Availability::Pause
+        } else {
+            Availability::RideThrough
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn silence_rides_through_then_pauses_then_stops_and_a_sample_resets_it() {
+        let mut w = SilenceWatch::new(SilenceParams::default());
+        assert_eq!(w.update(0.0, true), Availability::Fresh);
+        assert_eq!(w.update(0.001, false), Availability::RideThrough);
+        assert_eq!(w.update(0.050, false), Availability::RideThrough);
+        assert_eq!(w.update(0.052, false), Availability::Pause);
+        assert_eq!(w.update(0.500, false), Availability::Pause);
+        assert!(matches!(
+            w.update(0.502, false),
+            Availability::Silent(s) if (s - 0.501).abs() < 1e-9
+        ));
+        assert_eq!(w.update(0.503, true), Availability::Fresh);
+        assert_eq!(w.update(0.504, false), Availability::RideThrough);
+        assert_eq!(w.dropouts(), 2);
+    }
 
     fn w(fz: f64) -> Vector6<f64> {
         Vector6::new(0.1, -0.2, fz, 0.01, 0.0, 0.0)

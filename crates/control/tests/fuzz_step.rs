@@ -40,6 +40,8 @@ enum Tick {
     Wrench { axis: usize, value: f64 },
     /// The clock jumps by an arbitrary amount (zero, backwards, huge, NaN).
     Clock { dt: f64 },
+    /// No F/T sample this tick.
+    Missing,
 }
 
 fn tick() -> impl Strategy<Value = Tick> {
@@ -49,6 +51,7 @@ fn tick() -> impl Strategy<Value = Tick> {
         1 => (0..6usize, hostile(-4.0..4.0)).prop_map(|(joint, value)| Tick::Joint { joint, value }),
         1 => (0..6usize, hostile(-150.0..150.0)).prop_map(|(axis, value)| Tick::Wrench { axis, value }),
         1 => hostile(-0.02..0.02).prop_map(|dt| Tick::Clock { dt }),
+        2 => Just(Tick::Missing),
     ]
 }
 
@@ -66,14 +69,19 @@ proptest! {
         let nominal_wrench = Vector6::new(weight.x, weight.y, weight.z, 0.0, 0.0, 0.0);
         let mut t = 0.0;
         for tick in &ticks {
-            let mut m = Measurement { t: t + 1e-3, q: pose(), wrench: nominal_wrench };
+            let mut m = Measurement { t: t + 1e-3, q: pose(), wrench: Some(nominal_wrench) };
             match *tick {
                 Tick::Nominal { dq, df } => {
                     m.q += JointVector::from_column_slice(&dq);
-                    m.wrench += Vector6::new(df[0], df[1], df[2], 0.0, 0.0, 0.0);
+                    m.wrench = Some(nominal_wrench + Vector6::new(df[0], df[1], df[2], 0.0, 0.0, 0.0));
                 }
                 Tick::Joint { joint, value } => m.q[joint] = value,
-                Tick::Wrench { axis, value } => m.wrench[axis] = value,
+                Tick::Wrench { axis, value } => {
+                    let mut w = nominal_wrench;
+                    w[axis] = value;
+                    m.wrench = Some(w);
+                }
+                Tick::Missing => m.wrench = None,
                 Tick::Clock { dt } => m.t = t + dt,
             }
             if m.t.is_finite() && m.t > t {

@@ -132,7 +132,7 @@ fn controller_step_does_not_allocate() {
         let input = Measurement {
             t: f64::from(tick) * 1e-3,
             q,
-            wrench: if tick < 500 { free } else { pressed },
+            wrench: Some(if tick < 500 { free } else { pressed }),
         };
         let out = ctl.step(&input).expect("valid input");
         checksum += out.tau.sum();
@@ -159,7 +159,7 @@ fn after_bad_input(bad: impl Fn(&mut Measurement)) -> ControlError {
     let mut input = Measurement {
         t: 0.0,
         q,
-        wrench: free,
+        wrench: Some(free),
     };
     for tick in 0..50u32 {
         input.t = f64::from(tick) * 1e-3;
@@ -192,7 +192,11 @@ fn after_bad_input(bad: impl Fn(&mut Measurement)) -> ControlError {
 
 #[test]
 fn bad_inputs_give_typed_errors_and_a_finite_torque() {
-    let err = after_bad_input(|m| m.wrench[2] = f64::NAN);
+    let err = after_bad_input(|m| {
+        if let Some(w) = &mut m.wrench {
+            w[2] = f64::NAN;
+        }
+    });
     assert!(
         matches!(
             err,
@@ -223,7 +227,11 @@ fn bad_inputs_give_typed_errors_and_a_finite_torque() {
         "{err:?}"
     );
 
-    let err = after_bad_input(|m| m.wrench[0] = 100.0);
+    let err = after_bad_input(|m| {
+        if let Some(w) = &mut m.wrench {
+            w[0] = 100.0;
+        }
+    });
     assert!(
         matches!(
             err,
@@ -255,7 +263,7 @@ fn after_a_late_tick_the_controller_keeps_running_and_holds_from_fresh_input() {
         let input = Measurement {
             t: f64::from(tick) * 1e-3,
             q,
-            wrench: free,
+            wrench: Some(free),
         };
         ctl.step(&input).expect("valid input");
     }
@@ -263,7 +271,7 @@ fn after_a_late_tick_the_controller_keeps_running_and_holds_from_fresh_input() {
     let late = Measurement {
         t: 0.149,
         q,
-        wrench: free,
+        wrench: Some(free),
     };
     assert!(matches!(
         ctl.step(&late),
@@ -279,14 +287,14 @@ fn after_a_late_tick_the_controller_keeps_running_and_holds_from_fresh_input() {
         .step(&Measurement {
             t: 0.150,
             q: moved,
-            wrench: saturated,
+            wrench: Some(saturated),
         })
         .expect("accepted");
     let second = *ctl
         .step(&Measurement {
             t: 0.151,
             q: moved,
-            wrench: free,
+            wrench: Some(free),
         })
         .expect("accepted");
     assert!(first.tau.iter().all(|v| v.is_finite()) && second.tau.iter().all(|v| v.is_finite()));

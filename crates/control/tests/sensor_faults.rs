@@ -8,13 +8,13 @@ use visforce_control::{Controller, Measurement, TaskState};
 
 use common::{controller, flange_and_tip, model, pose, reading};
 
-/// Runs `ticks` ticks from `t0` with the contact force `contact(t)` (base frame) and returns
-/// the λ estimates.
-fn drive(
+/// Runs `ticks` ticks from `t0` with the F/T reading `wrench(t)` (`None`: no sample) and
+/// returns the λ estimates.
+fn drive_maybe(
     ctl: &mut Controller,
     t0: f64,
     ticks: usize,
-    wrench: &dyn Fn(f64) -> Vector6<f64>,
+    wrench: &dyn Fn(f64) -> Option<Vector6<f64>>,
 ) -> Vec<f64> {
     (0..ticks)
         .map(|k| {
@@ -30,6 +30,85 @@ fn drive(
                 .lambda_est
         })
         .collect()
+}
+
+/// As [`drive_maybe`], a sample every tick.
+fn drive(
+    ctl: &mut Controller,
+    t0: f64,
+    ticks: usize,
+    wrench: &dyn Fn(f64) -> Vector6<f64>,
+) -> Vec<f64> {
+    drive_maybe(ctl, t0, ticks, &|t| Some(wrench(t)))
+}
+
+/// A controller pressing with λ_d at the frozen pose, past its ramp (from 2.5 s).
+fn pressing() -> (Controller, Vector6<f64>) {
+    let model = model();
+    let mut ctl = controller(&model, &pose());
+    let (rotation, _) = flange_and_tip(&model, &pose());
+    let free = reading(&rotation, &Vector3::zeros());
+    let pressed = reading(&rotation, &Vector3::new(0.0, 0.0, common::FORCE));
+    drive(&mut ctl, 0.0, 500, &|_| free);
+    drive(&mut ctl, 0.5, 2000, &|_| pressed);
+    assert_eq!(ctl.state(), TaskState::Track);
+    (ctl, pressed)
+}
+
+#[test]
+fn a_dropout_up_to_50_ms_is_ridden_through_on_the_model() {
+    let (mut ctl, pressed) = pressing();
+    let lambdas = drive_maybe(&mut ctl, 2.5, 100, &|t| {
+        (!(2.52..2.57).contains(&t)).then_some(pressed)
+    });
+    assert!(
+        lambdas.iter().all(|l| (l - common::FORCE).abs() < 0.1),
+        "{lambdas:?}"
+    );
+    assert_eq!(ctl.state(), TaskState::Track);
+    assert_eq!(ctl.output().telemetry.state, TaskState::Track);
+}
+
+#[test]
+fn a_longer_dropout_pauses_in_hold_and_the_task_resumes_when_samples_return() {
+    let (mut ctl, pressed) = pressing();
+    let mut states = Vec::new();
+    for k in 0..400 {
+        let t = 2.5 + k as f64 * 1e-3;
+        let wrench = (!(2.52..2.72).contains(&t)).then_some(pressed);
+        let out = ctl
+            .step(&Measurement {
+                t,
+                q: pose(),
+                wrench,
+            })
+            .expect("valid");
+        states.push((t, out.telemetry.state));
+    }
+    let held: Vec<f64> = states
+        .iter()
+        .filter(|(_, s)| *s == TaskState::Hold)
+        .map(|(t, _)| *t)
+        .collect();
+    assert!(!held.is_empty(), "never paused");
+    assert!(held[0] > 2.565 && held[0] < 2.575, "paused at {}", held[0]);
+    assert!(
+        *held.last().unwrap() < 2.721,
+        "still held at {}",
+        held.last().unwrap()
+    );
+    assert_eq!(ctl.state(), TaskState::Track);
+    assert_eq!(ctl.output().telemetry.state, TaskState::Track);
+}
+
+#[test]
+fn a_silence_of_half_a_second_stops_the_task_with_a_named_reason() {
+    let (mut ctl, _) = pressing();
+    drive_maybe(&mut ctl, 2.5, 600, &|_| None);
+    assert_eq!(ctl.state(), TaskState::Failed);
+    let reason = ctl.failure().unwrap().to_string();
+    assert!(reason.contains("F/T sensor silent"), "{reason}");
+    assert!(ctl.output().tau.iter().all(|v| v.is_finite()));
 }
 
 #[test]

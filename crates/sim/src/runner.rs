@@ -493,7 +493,7 @@ impl Simulation {
             let measurement = Measurement {
                 t,
                 q: self.encoders.read(&self.plant.q),
-                wrench: self.read_wrench(),
+                wrench: Some(self.read_wrench()),
             };
             let started = Instant::now();
             let output = match self.controller.step(&measurement) {
