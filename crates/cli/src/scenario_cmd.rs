@@ -14,7 +14,7 @@ pub enum ScenarioCommand {
     Show {
         /// A built-in name or a TOML file.
         name: String,
-        /// Print every key with its value, not only the ones the scenario sets.
+        /// Print every key with its value and, as a comment, its unit and allowed range.
         #[arg(long)]
         full: bool,
     },
@@ -32,7 +32,12 @@ pub fn run(cmd: ScenarioCommand) -> Result<u8, Failure> {
             (false, Some(text)) => print!("{text}"),
             _ => {
                 let s = Scenario::load(&name).map_err(|e| Failure::input(e.into()))?;
-                print!("{}", s.to_toml_string());
+                let text = if full {
+                    s.to_toml_string_documented()
+                } else {
+                    s.to_toml_string()
+                };
+                print!("{text}");
             }
         },
     }

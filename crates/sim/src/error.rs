@@ -3,6 +3,7 @@
 use thiserror::Error;
 use visforce_control::ControlError;
 
+use crate::fmt::fmt_value;
 use crate::scenario::ScenarioError;
 
 /// Why a simulation could not be built (bad input: nothing is written) or did not finish.
@@ -11,10 +12,10 @@ pub enum SimError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     /// A marker is not above the surface (the vertical through it misses the surface).
-    #[error("task.markers[{index}] = ({x}, {y}): not above the surface")]
+    #[error("task.markers[{index}] = ({}, {}): not above the surface", fmt_value(*x), fmt_value(*y))]
     MarkerOffSurface { index: usize, x: f64, y: f64 },
     /// A marker cannot be reached with the tool pointing down inside the joint limits.
-    #[error("task.markers[{index}] = ({x}, {y}, z = {z:.4}): not reachable with the tool pointing down within the joint limits")]
+    #[error("task.markers[{index}] = ({}, {}, z = {}): not reachable with the tool pointing down within the joint limits", fmt_value(*x), fmt_value(*y), fmt_value(*z))]
     UnreachableMarker {
         index: usize,
         x: f64,
@@ -22,13 +23,13 @@ pub enum SimError {
         z: f64,
     },
     /// The start pose above the first marker is not reachable.
-    #[error("start pose {start:?} (task.start_height_m above task.markers[0]): not reachable within the joint limits")]
+    #[error("start pose {} (task.start_height_m above task.markers[0]): not reachable within the joint limits", show_point(start))]
     UnreachableStart { start: [f64; 3] },
     /// The approach ray from the start does not meet the surface near the first marker.
-    #[error("task.approach_dir = {dir:?}: the approach from the start does not meet the surface within {range_m} m")]
+    #[error("task.approach_dir = {}: the approach from the start does not meet the surface within {} m", show_point(dir), fmt_value(*range_m))]
     SurfaceNotReached { dir: [f64; 3], range_m: f64 },
     /// The start point (back from the first marker along the approach) is not above the surface.
-    #[error("task.start_height_m = {height} back along task.approach_dir = {dir:?}: the start is not above the surface")]
+    #[error("task.start_height_m = {} back along task.approach_dir = {}: the start is not above the surface", fmt_value(*height), show_point(dir))]
     StartInsideSurface { height: f64, dir: [f64; 3] },
     /// An option that exists in the scenario format but not yet in the simulator.
     #[error("{key} = {value}: {reason}")]
@@ -43,6 +44,16 @@ pub enum SimError {
     /// The record sink failed (disk full, closed pipe).
     #[error("writing the log: {0}")]
     Sink(#[from] std::io::Error),
+}
+
+/// `[0.6, 0.025, 0.22]` with at most 6 significant digits per number.
+fn show_point(p: &[f64; 3]) -> String {
+    format!(
+        "[{}, {}, {}]",
+        fmt_value(p[0]),
+        fmt_value(p[1]),
+        fmt_value(p[2])
+    )
 }
 
 impl SimError {

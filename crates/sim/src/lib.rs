@@ -6,6 +6,7 @@
 pub mod camera;
 pub mod contact;
 mod error;
+mod fmt;
 pub mod ik;
 pub mod metrics;
 pub mod noise;
@@ -18,6 +19,7 @@ pub mod sensors;
 pub mod surface;
 
 pub use error::SimError;
+pub use fmt::fmt_value;
 pub use record::{NullSink, Record, Sink, Summary, VecSink};
 pub use runner::Simulation;
 pub use scenario::Scenario;

@@ -23,6 +23,10 @@ const BOX_MARGIN_PX: f64 = 1.0;
 /// Points closer than this to the camera plane (`z_c`, m) count as behind it.
 const MIN_DEPTH_M: f64 = 1e-9;
 
+/// Diameter of a path marker, m (8 mm, SPEC §4 Path): the renderer's default, and the unit of
+/// the closest spacing of markers the scenario check allows with vision guidance.
+pub const MARKER_DIAMETER_M: f64 = 0.008;
+
 /// What the rendered frame looks like (SPEC §4 Images). Grey levels are 0–255.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -59,7 +63,7 @@ impl Default for RenderConfig {
             background: 150.0,
             background_noise: 2.0,
             marker_level: 40.0,
-            marker_diameter_m: 0.008,
+            marker_diameter_m: MARKER_DIAMETER_M,
             tool_marker_level: 250.0,
             tool_marker_diameter_m: 0.012,
             tool_level: 90.0,

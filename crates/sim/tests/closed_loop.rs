@@ -326,9 +326,9 @@ fn coarse_puma_encoders_still_complete() {
 
 #[test]
 fn bad_scenarios_are_rejected_before_running() {
-    // Out of reach (the plane extends there, the arm does not).
+    // Out of reach (the plane extends there, the arm does not), though inside the markers' range.
     let err =
-        Simulation::new(&scenario("flat", &["task.markers=[[1.5,0.0],[1.6,0.0]]"])).unwrap_err();
+        Simulation::new(&scenario("flat", &["task.markers=[[0.8,0.35],[0.8,0.3]]"])).unwrap_err();
     assert!(
         matches!(
             err,
@@ -348,14 +348,14 @@ fn bad_scenarios_are_rejected_before_running() {
         "{err:?}"
     );
 
-    // Beyond the cylinder's radius (axis at x = 0.60, r = 0.30): no surface under the marker.
+    // Beyond the cylinder's radius (axis at x = 0.60, r = 0.10): no surface under the marker.
     let err = Simulation::new(&scenario(
         "flat",
         &[
             "surface.kind=cylinder",
-            "surface.center_m=[0.60,0.0,-0.10]",
-            "surface.radius_m=0.30",
-            "task.markers=[[0.95,0.0],[0.95,0.05]]",
+            "surface.center_m=[0.60,0.0,0.10]",
+            "surface.radius_m=0.10",
+            "task.markers=[[0.75,0.0],[0.75,0.05]]",
         ],
     ))
     .unwrap_err();

@@ -6,7 +6,8 @@ use thiserror::Error;
 ///
 /// Every variant displays as one line that names where the input came from (`origin`: a file
 /// path, a built-in scenario, or `--set`), the dotted key and the reason, e.g.
-/// `my.toml: surface.stiffness_n_per_m: expected > 0, got -5`.
+/// `my.toml: surface.stiffness_n_per_m: expected in [100, 1e6] N/m (…), got -5`. Numbers in
+/// the messages have at most 6 significant digits ([`fmt_value`](crate::fmt_value)).
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum ScenarioError {
     /// The name is neither a built-in scenario nor a path to a `.toml` file.
@@ -73,7 +74,23 @@ pub enum ScenarioError {
         key: String,
         /// The offending value.
         value: String,
-        /// What is required, e.g. `> 0`.
+        /// What is required, e.g. `in (0, 50] N`.
+        requirement: String,
+    },
+    /// Two markers of `task.markers` too close together: consecutive ones make a segment of
+    /// no length, and with vision guidance any two closer than two marker diameters are one
+    /// blob in the image.
+    #[error("{origin}: task.markers[{first}] and task.markers[{second}] are {distance_mm} mm apart: expected {requirement}")]
+    MarkersTooClose {
+        /// Where the markers came from.
+        origin: String,
+        /// The index of the earlier marker.
+        first: usize,
+        /// The index of the later marker.
+        second: usize,
+        /// Their distance in the (x, y) plane, mm.
+        distance_mm: String,
+        /// The spacing required and why.
         requirement: String,
     },
 }

@@ -2,6 +2,7 @@
 //! types and non-finite numbers are named by their dotted path before serde sees the table.
 
 use super::ScenarioError;
+use crate::fmt::fmt_value;
 use toml::{Table, Value};
 
 /// The accepted strings of each enum-valued key, as serde spells them (`rename_all`).
@@ -79,7 +80,7 @@ impl Checker<'_> {
             (Value::Integer(_), Value::Integer(i)) => Err(ScenarioError::Invalid {
                 origin: self.origin.to_owned(),
                 key: key.to_owned(),
-                value: i.to_string(),
+                value: fmt_value(*i as f64),
                 requirement: "an integer ≥ 0".to_owned(),
             }),
             (Value::Boolean(_), Value::Boolean(_)) | (Value::Datetime(_), Value::Datetime(_)) => {
@@ -148,17 +149,52 @@ fn describe(reference: &Value, key: &str) -> String {
     }
 }
 
-/// A given value as short TOML text for an error message.
+/// Most characters of a value quoted in an error message.
+const MAX_SHOWN_CHARS: usize = 60;
+
+/// A given value as short TOML-like text for an error message, numbers with at most 6
+/// significant digits.
 fn show(value: &Value) -> String {
-    const MAX_CHARS: usize = 60;
     if value.is_table() {
         return "a table".to_owned();
     }
-    let text = value.to_string();
-    if text.chars().count() > MAX_CHARS {
-        format!("{}…", text.chars().take(MAX_CHARS).collect::<String>())
+    let mut text = String::new();
+    render(value, &mut text);
+    shorten(&text)
+}
+
+/// `text` cut to [`MAX_SHOWN_CHARS`] characters, with `…` when cut.
+pub(super) fn shorten(text: &str) -> String {
+    if text.chars().count() > MAX_SHOWN_CHARS {
+        format!(
+            "{}…",
+            text.chars().take(MAX_SHOWN_CHARS).collect::<String>()
+        )
     } else {
-        text
+        text.to_owned()
+    }
+}
+
+/// Writes `value` into `out`, stopping once `out` is longer than a message shows.
+fn render(value: &Value, out: &mut String) {
+    match value {
+        Value::Float(x) => out.push_str(&fmt_value(*x)),
+        Value::Integer(i) => out.push_str(&fmt_value(*i as f64)),
+        Value::Array(items) => {
+            out.push('[');
+            for (i, item) in items.iter().enumerate() {
+                if out.len() > 4 * MAX_SHOWN_CHARS {
+                    break;
+                }
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                render(item, out);
+            }
+            out.push(']');
+        }
+        Value::Table(_) => out.push_str("{…}"),
+        other => out.push_str(&other.to_string()),
     }
 }
 
@@ -225,7 +261,8 @@ pub(super) fn parse_value(key: &str, text: &str, origin: &str) -> Result<Value, 
         Ok(value) => Ok(value),
         Err(_) if !text.starts_with(['[', '{', '"', '\'']) => Ok(Value::String(text.to_owned())),
         Err(e) => Err(parse_error(format!(
-            "`{text}` is not a TOML value: {}",
+            "`{}` is not a TOML value: {}",
+            shorten(text),
             one_line(e.message())
         ))),
     }

@@ -5,16 +5,20 @@
 //! built-in scenarios (`flat`, `sloped`, `curved`, `camera-moved`) are TOML files embedded in
 //! the crate; `--set key=value` overrides any key. Loading checks keys, types and ranges and
 //! names the offending key; whether the markers are reachable is the simulator's check (it has
-//! the robot model).
+//! the robot model). Every numeric key has a documented range, both bounds included, in one
+//! table ([`RANGES`]); [`Scenario::to_toml_string_documented`] prints it beside the values.
 
+mod documented;
 mod error;
 mod keys;
+mod ranges;
 mod validate;
 
 #[cfg(test)]
 mod tests;
 
 pub use error::ScenarioError;
+pub use ranges::{range_of, KeyRange, RANGES};
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -126,7 +130,8 @@ pub struct SurfaceConfig {
     pub friction: f64,
     /// At this time (s) the whole surface drops by `drop_m` (0: never) — a lost-contact test.
     pub drop_at_s: f64,
-    /// How far the surface drops, m (downwards, −z).
+    /// How far the surface drops, m (downwards, −z); 0 or less: no drop. Validated as
+    /// `|drop_m| ≤ 0.05`, so that a signed drop (towards the tool) can come without a new key.
     pub drop_m: f64,
 }
 
@@ -181,7 +186,8 @@ pub struct CameraConfig {
     pub move_deg: f64,
     /// Axis of the camera move.
     pub move_axis: MoveAxis,
-    /// Radial lens distortion k1 on normalised image coordinates (0: ideal pinhole).
+    /// Radial lens distortion k1 on normalised image coordinates, `x̃_d = x̃ (1 + k₁ |x̃|²)`
+    /// (0: ideal pinhole; pincushion only, in [0, 2]).
     pub distortion_k1: f64,
     /// Gaussian blur σ of the frames, px (0: sharp).
     pub blur_px: f64,
@@ -544,7 +550,7 @@ impl Scenario {
             .split_once('=')
             .ok_or_else(|| ScenarioError::Parse {
                 origin: ORIGIN.to_owned(),
-                message: format!("expected key=value, got `{assignment}`"),
+                message: format!("expected key=value, got `{}`", keys::shorten(assignment)),
             })?;
         let (key, text) = (key.trim(), text.trim());
         let value = keys::parse_value(key, text, ORIGIN)?;
@@ -574,8 +580,12 @@ impl Scenario {
         out
     }
 
-    /// Checks every range SPEC and the simulator rely on (see the field docs); errors have the
-    /// origin `scenario NAME`. Whether the markers are reachable is checked by the simulator.
+    /// Checks every number finite and in its range of [`RANGES`], then the rules between keys
+    /// (`task.vmax_m_s ≥ task.vmin_m_s`, a non-zero `task.approach_dir`, 2 to 1000 markers (32
+    /// with vision), consecutive markers ≥ 1 mm apart and, with vision guidance, any two ≥ 16
+    /// mm (two marker diameters) apart, a plant rate that is a multiple of 1000 Hz); errors
+    /// have the origin `scenario NAME`. Whether the markers are reachable is checked by the
+    /// simulator.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         self.validate_in(&format!("scenario {}", self.name))
     }

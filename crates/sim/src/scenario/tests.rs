@@ -284,7 +284,7 @@ fn set_negative_stiffness_names_the_key() {
     };
     assert_eq!(
         err.to_string(),
-        "--set: surface.stiffness_n_per_m: expected > 0, got -5"
+        "--set: surface.stiffness_n_per_m: expected in [100, 1e6] N/m (soft foam to steel behind a stylus), got -5"
     );
 }
 
@@ -338,7 +338,7 @@ fn invalid_value_in_a_file_names_the_file_and_the_key() {
     };
     assert_eq!(
         err.to_string(),
-        "my.toml: surface.stiffness_n_per_m: expected > 0, got -5"
+        "my.toml: surface.stiffness_n_per_m: expected in [100, 1e6] N/m (soft foam to steel behind a stylus), got -5"
     );
 }
 
@@ -464,4 +464,302 @@ fn odd_values_give_errors_not_panics() {
         assert!(scenario.set(assignment).is_err(), "{assignment}");
     }
     assert_eq!(scenario, Scenario::default());
+}
+
+/// Puts the number `x` at a concrete path (`surface.center_m[1]`, `task.markers[0][0]`).
+fn put(table: &mut Table, path: &str, x: f64) {
+    let (base, selectors) = path.split_at(path.find('[').unwrap_or(path.len()));
+    let mut segments = base.split('.');
+    let Some(mut slot) = segments.next().and_then(|s| table.get_mut(s)) else {
+        panic!("{path}: no such section");
+    };
+    for segment in segments {
+        let Some(next) = slot.as_table_mut().and_then(|t| t.get_mut(segment)) else {
+            panic!("{path}: no such key");
+        };
+        slot = next;
+    }
+    for index in selectors
+        .split(['[', ']'])
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse::<usize>().unwrap_or(0))
+    {
+        let Some(next) = slot.as_array_mut().and_then(|a| a.get_mut(index)) else {
+            panic!("{path}: no element {index}");
+        };
+        slot = next;
+    }
+    *slot = Value::Float(x);
+}
+
+/// The scenario with the number at `path` replaced, validated as a file would be.
+fn with_number(path: &str, x: f64) -> Result<Scenario, ScenarioError> {
+    let Ok(mut table) = Scenario::default().to_table("test") else {
+        panic!("the defaults have no table");
+    };
+    put(&mut table, path, x);
+    Scenario::from_table(table, "test")
+}
+
+/// A concrete path of a range's key: the first marker for `task.markers[*][i]`.
+fn concrete(key: &str) -> String {
+    key.replace("[*]", "[0]")
+}
+
+#[test]
+fn every_numeric_key_has_a_range_and_every_range_a_key() {
+    let mut scenario = Scenario::default();
+    scenario.task.markers = vec![[0.5, 0.0], [0.6, 0.1], [0.7, 0.0]];
+    let Ok(table) = scenario.to_table("test") else {
+        panic!("no table");
+    };
+    let mut paths = Vec::new();
+    validate::numeric_paths(&table, "", &mut paths);
+    assert!(paths.len() > 50, "{paths:?}");
+    for path in &paths {
+        assert!(range_of(path).is_some(), "{path} has no range in RANGES");
+    }
+    for range in RANGES {
+        let found = validate::numbers_at(&table, range.key);
+        assert!(!found.is_empty(), "{} matches no key", range.key);
+        if range.key.contains("[*]") {
+            assert_eq!(found.len(), 3, "{}", range.key);
+        }
+    }
+}
+
+#[test]
+fn every_range_rejects_values_beyond_both_bounds_and_accepts_inclusive_bounds() {
+    for range in RANGES.iter().filter(|r| r.key != "seed") {
+        let path = concrete(range.key);
+        let step = |bound: f64| 1e-9 * (1.0 + bound.abs());
+        let outside = [
+            if range.min_inclusive {
+                range.min - step(range.min)
+            } else {
+                range.min
+            },
+            if range.max_inclusive {
+                range.max + step(range.max)
+            } else {
+                range.max
+            },
+            1e308,
+            -1e308,
+        ];
+        for x in outside {
+            match with_number(&path, x) {
+                Err(ScenarioError::Invalid {
+                    key,
+                    value,
+                    requirement,
+                    ..
+                }) => {
+                    assert_eq!(key, path, "{x:e}");
+                    assert!(value.len() <= 12, "{path}: value `{value}`");
+                    assert!(requirement.starts_with("in "), "{requirement}");
+                    assert!(requirement.contains(&range.interval()), "{requirement}");
+                }
+                other => panic!("{path} = {x:e}: expected Invalid, got {other:?}"),
+            }
+        }
+        for (x, inclusive) in [
+            (range.min, range.min_inclusive),
+            (range.max, range.max_inclusive),
+        ] {
+            if !inclusive {
+                continue;
+            }
+            // Another rule may object (vmin above vmax); this key's range must not.
+            if let Err(ScenarioError::Invalid { key, .. }) = with_number(&path, x) {
+                assert_ne!(key, path, "{path} = {x:e} is inside its range");
+            }
+        }
+    }
+}
+
+#[test]
+fn upper_bounds_reject_what_used_to_run_with_short_numbers_in_the_message() {
+    let mut scenario = builtin("flat");
+    for (assignment, message) in [
+        (
+            "sim.plant_rate_hz=1e9",
+            "--set: sim.plant_rate_hz: expected in [2000, 20000] Hz (a multiple of the 1000 Hz control rate), got 1e9",
+        ),
+        (
+            "surface.stiffness_n_per_m=1e308",
+            "--set: surface.stiffness_n_per_m: expected in [100, 1e6] N/m (soft foam to steel behind a stylus), got 1e308",
+        ),
+        (
+            "surface.drop_m=1e308",
+            "--set: surface.drop_m: expected in [-0.05, 0.05] m (downwards; 0 or less: no drop), got 1e308",
+        ),
+        (
+            "task.force_n=0.000123456789",
+            "",
+        ),
+        (
+            "camera.distortion_k1=-0.1",
+            "--set: camera.distortion_k1: expected in [0, 2] (pincushion; barrel distortion (k1 < 0) is not modelled), got -0.1",
+        ),
+        (
+            "log.rate_hz=0",
+            "--set: log.rate_hz: expected in (0, 1000] Hz (at most the 1000 Hz control rate), got 0",
+        ),
+    ] {
+        let result = scenario.set(assignment);
+        if message.is_empty() {
+            assert_eq!(result, Ok(()), "{assignment}");
+            continue;
+        }
+        let Err(err) = result else {
+            panic!("{assignment} was accepted");
+        };
+        assert_eq!(err.to_string(), message);
+    }
+    assert_eq!(scenario.task.force_n, 0.000123456789);
+    assert!(matches!(
+        scenario.set("sim.plant_rate_hz=2500"),
+        Err(ScenarioError::Invalid { key, requirement, .. })
+            if key == "sim.plant_rate_hz" && requirement == "a multiple of the 1000 Hz control rate"
+    ));
+    assert_eq!(scenario.set("surface.drop_m=-0.05"), Ok(()));
+    assert_eq!(scenario.set("sim.plant_rate_hz=20000"), Ok(()));
+}
+
+#[test]
+fn wrong_type_messages_show_short_numbers_and_short_arrays() {
+    let mut scenario = Scenario::default();
+    let Err(err) = scenario.set("task.guidance=1e308") else {
+        panic!("a number was taken for a guidance");
+    };
+    assert!(err.to_string().ends_with("got 1e308"), "{err}");
+    let huge = format!("[{}]", vec!["123456789.123"; 5000].join(", "));
+    let Err(err) = scenario.set(&format!("task.approach_dir={huge}")) else {
+        panic!("5000 numbers were taken for a direction");
+    };
+    let text = err.to_string();
+    assert!(text.contains("got [1.23457e8, 1.23457e8"), "{text}");
+    assert!(text.chars().count() < 200, "{text}");
+    let Err(err) = scenario.set("seed=-3") else {
+        panic!("a negative seed was accepted");
+    };
+    assert!(err.to_string().ends_with("got -3"), "{err}");
+    scenario.seed = u64::MAX;
+    assert_eq!(
+        scenario.validate().map_err(|e| e.to_string()),
+        Err(
+            "scenario custom: seed: expected ≤ 2^63 − 1 ≈ 9.22337e18 (a TOML integer), got 1.84467e19"
+                .to_owned()
+        )
+    );
+}
+
+#[test]
+fn identical_consecutive_markers_are_refused_naming_both() {
+    for guidance in ["known_path", "vision"] {
+        let mut scenario = builtin("flat");
+        assert_eq!(scenario.set(&format!("task.guidance={guidance}")), Ok(()));
+        let err = scenario.set("task.markers=[[0.5,0],[0.6,0.05],[0.6,0.0505],[0.7,0]]");
+        assert_eq!(
+            err,
+            Err(ScenarioError::MarkersTooClose {
+                origin: "--set".to_owned(),
+                first: 1,
+                second: 2,
+                distance_mm: "0.5".to_owned(),
+                requirement: "consecutive markers at least 1 mm apart (a segment of no length has no direction)".to_owned(),
+            }),
+            "{guidance}"
+        );
+        assert_eq!(scenario.task.markers, S_PATH.to_vec());
+    }
+}
+
+#[test]
+fn vision_refuses_markers_closer_than_two_diameters_in_either_order_of_set() {
+    let a_b_a = "task.markers=[[0.6,0],[0.6,0.05],[0.6,0]]";
+    // Markers first (refused with the default vision guidance), then with known_path.
+    let mut scenario = builtin("flat");
+    let Err(err) = scenario.set(a_b_a) else {
+        panic!("A, B, A accepted with vision");
+    };
+    assert!(
+        matches!(
+            &err,
+            ScenarioError::MarkersTooClose {
+                first: 0,
+                second: 2,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "--set: task.markers[0] and task.markers[2] are 0 mm apart: expected any two markers at least 16 mm (2 marker diameters) apart with task.guidance = \"vision\": one dark blob in the image cannot be two markers"
+    );
+    assert_eq!(scenario.set("task.guidance=known_path"), Ok(()));
+    assert_eq!(scenario.set(a_b_a), Ok(()));
+    // Guidance last: switching to vision is refused, and the scenario is unchanged.
+    let before = scenario.clone();
+    assert!(matches!(
+        scenario.set("task.guidance=vision"),
+        Err(ScenarioError::MarkersTooClose {
+            first: 0,
+            second: 2,
+            ..
+        })
+    ));
+    assert_eq!(scenario, before);
+
+    let spaced = |gap_mm: f64| format!("task.markers=[[0.6,0],[0.6,{}],[0.7,0]]", gap_mm / 1e3);
+    let mut vision = builtin("flat");
+    assert!(matches!(
+        vision.set(&spaced(15.9)),
+        Err(ScenarioError::MarkersTooClose {
+            first: 0,
+            second: 1,
+            ..
+        })
+    ));
+    assert_eq!(vision.set(&spaced(16.1)), Ok(()));
+    assert_eq!(vision.validate(), Ok(()));
+}
+
+#[test]
+fn the_marker_count_is_bounded_and_tighter_with_vision() {
+    let list = |n: usize| {
+        let items: Vec<String> = (0..n)
+            .map(|i| {
+                format!(
+                    "[{}, {}]",
+                    0.45 + 0.3 * i as f64 / n as f64,
+                    (i % 2) as f64 * 0.02
+                )
+            })
+            .collect();
+        format!("task.markers=[{}]", items.join(", "))
+    };
+    let mut scenario = builtin("flat");
+    assert_eq!(scenario.set("task.guidance=known_path"), Ok(()));
+    assert_eq!(scenario.set(&list(33)), Ok(()));
+    assert!(matches!(
+        scenario.set("task.guidance=vision"),
+        Err(ScenarioError::Invalid { key, value, .. }) if key == "task.markers" && value == "33 marker(s)"
+    ));
+    assert!(matches!(
+        scenario.set(&list(1001)),
+        Err(ScenarioError::Invalid { key, .. }) if key == "task.markers"
+    ));
+}
+
+#[test]
+fn documented_text_of_a_builtin_validates_with_every_key() {
+    let text = builtin("sloped").to_toml_string_documented();
+    assert!(
+        text.lines().filter(|l| l.contains("# ")).count() > 60,
+        "{text}"
+    );
+    assert_eq!(Scenario::from_toml(&text, "x.toml"), Ok(builtin("sloped")));
 }

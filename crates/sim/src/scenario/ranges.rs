@@ -1,0 +1,425 @@
+//! The documented range of every numeric scenario key, in one table ([`RANGES`]). The
+//! validator checks every number against it, `scenario show --full` prints it as comments,
+//! and the README's key list is written from it.
+//!
+//! Array keys have one entry per component: `surface.center_m[0]` is the x of the centre;
+//! `task.markers[*][1]` is the y of every marker. Checks that involve two keys or a whole
+//! list (`task.vmax_m_s ≥ task.vmin_m_s`, the marker spacing, the plant rate being a multiple
+//! of the control rate) are in `validate.rs`; their `note` here says so.
+
+use crate::fmt::fmt_value;
+
+/// The allowed interval of one numeric key (or one component of an array key).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeyRange {
+    /// The dotted key; `[i]` names a component of a fixed-size array, `[*]` every element of a
+    /// list (`task.markers[*][0]`: the x of each marker).
+    pub key: &'static str,
+    /// The lower bound.
+    pub min: f64,
+    /// Whether `min` itself is allowed.
+    pub min_inclusive: bool,
+    /// The upper bound.
+    pub max: f64,
+    /// Whether `max` itself is allowed.
+    pub max_inclusive: bool,
+    /// The unit, e.g. `N/m` (empty for a plain number).
+    pub unit: &'static str,
+    /// Why these bounds, or what else is required (empty when the range says it all).
+    pub note: &'static str,
+}
+
+impl KeyRange {
+    /// Whether `x` lies in the range (false for NaN).
+    pub fn contains(&self, x: f64) -> bool {
+        let above = if self.min_inclusive {
+            x >= self.min
+        } else {
+            x > self.min
+        };
+        let below = if self.max_inclusive {
+            x <= self.max
+        } else {
+            x < self.max
+        };
+        above && below
+    }
+
+    /// The interval in the usual notation with at most 6 significant digits: `[100, 1e6]`,
+    /// `(0, 50]`, `[0, 0.01)`.
+    pub fn interval(&self) -> String {
+        format!(
+            "{}{}, {}{}",
+            if self.min_inclusive { '[' } else { '(' },
+            fmt_value(self.min),
+            fmt_value(self.max),
+            if self.max_inclusive { ']' } else { ')' },
+        )
+    }
+
+    /// What an error message says is required: `in [100, 1e6] N/m`, followed by the note in
+    /// parentheses when there is one.
+    pub fn requirement(&self) -> String {
+        let mut text = format!("in {}", self.interval());
+        if !self.unit.is_empty() {
+            text.push(' ');
+            text.push_str(self.unit);
+        }
+        if !self.note.is_empty() {
+            text.push_str(&format!(" ({})", self.note));
+        }
+        text
+    }
+
+    /// The comment `scenario show --full` writes after the key: `N/m, in [100, 1e6]`, then the
+    /// note.
+    pub fn comment(&self) -> String {
+        let mut text = String::new();
+        if !self.unit.is_empty() {
+            text.push_str(self.unit);
+            text.push_str(", ");
+        }
+        text.push_str("in ");
+        text.push_str(&self.interval());
+        if !self.note.is_empty() {
+            text.push_str("; ");
+            text.push_str(self.note);
+        }
+        text
+    }
+}
+
+/// `[min, max]`.
+const fn closed(
+    key: &'static str,
+    min: f64,
+    max: f64,
+    unit: &'static str,
+    note: &'static str,
+) -> KeyRange {
+    KeyRange {
+        key,
+        min,
+        min_inclusive: true,
+        max,
+        max_inclusive: true,
+        unit,
+        note,
+    }
+}
+
+/// `(min, max]`.
+const fn left_open(
+    key: &'static str,
+    min: f64,
+    max: f64,
+    unit: &'static str,
+    note: &'static str,
+) -> KeyRange {
+    KeyRange {
+        min_inclusive: false,
+        ..closed(key, min, max, unit, note)
+    }
+}
+
+/// `[min, max)`.
+const fn right_open(
+    key: &'static str,
+    min: f64,
+    max: f64,
+    unit: &'static str,
+    note: &'static str,
+) -> KeyRange {
+    KeyRange {
+        max_inclusive: false,
+        ..closed(key, min, max, unit, note)
+    }
+}
+
+/// `(min, max)`.
+const fn open(
+    key: &'static str,
+    min: f64,
+    max: f64,
+    unit: &'static str,
+    note: &'static str,
+) -> KeyRange {
+    KeyRange {
+        min_inclusive: false,
+        max_inclusive: false,
+        ..closed(key, min, max, unit, note)
+    }
+}
+
+/// Controller gains: a stiff, fast loop is still below 1e4 (K_p = 1e4 s⁻² is 16 Hz).
+const GAIN_MAX: f64 = 1e4;
+/// The longest run, s, and the latest scripted event (an hour).
+const HOUR_S: f64 = 3600.0;
+
+/// Every numeric key with its range, in file order. Physically motivated: a table-top workcell
+/// in reach of a PUMA 560 (SPEC §1), a ceiling camera, a 6-axis F/T sensor, force-tracking
+/// speeds of centimetres per second.
+pub const RANGES: &[KeyRange] = &[
+    closed(
+        "seed",
+        0.0,
+        i64::MAX as f64,
+        "",
+        "an integer; TOML integers stop at 2^63 − 1",
+    ),
+    // [surface]
+    closed(
+        "surface.height_m",
+        -0.5,
+        1.0,
+        "m",
+        "base-frame z of the plane's pivot or the bump's base plane",
+    ),
+    closed("surface.center_m[0]", 0.2, 1.0, "m", "x"),
+    closed("surface.center_m[1]", -0.6, 0.6, "m", "y"),
+    closed(
+        "surface.center_m[2]",
+        -2.5,
+        1.0,
+        "m",
+        "z (the cylinder's axis may lie below the table)",
+    ),
+    closed(
+        "surface.tilt_deg",
+        -60.0,
+        60.0,
+        "deg",
+        "steeper planes are beyond a tool that points down",
+    ),
+    closed("surface.tilt_axis_deg", -360.0, 360.0, "deg", ""),
+    closed("surface.radius_m", 0.05, 2.0, "m", ""),
+    closed("surface.bump_height_m", -0.1, 0.1, "m", "negative: a dent"),
+    closed("surface.bump_width_m", 0.01, 0.5, "m", "the Gaussian's σ"),
+    closed(
+        "surface.stiffness_n_per_m",
+        1e2,
+        1e6,
+        "N/m",
+        "soft foam to steel behind a stylus",
+    ),
+    closed("surface.damping_ns_per_m", 0.0, 1e4, "N·s/m", ""),
+    closed("surface.friction", 0.0, 2.0, "", "Coulomb μ"),
+    closed("surface.drop_at_s", 0.0, HOUR_S, "s", ""),
+    closed(
+        "surface.drop_m",
+        -0.05,
+        0.05,
+        "m",
+        "downwards; 0 or less: no drop",
+    ),
+    // [camera]
+    closed("camera.target_m[0]", 0.0, 1.5, "m", "x"),
+    closed("camera.target_m[1]", -1.0, 1.0, "m", "y"),
+    closed("camera.target_m[2]", -0.5, 1.0, "m", "z"),
+    closed(
+        "camera.height_m",
+        0.5,
+        5.0,
+        "m",
+        "above camera.target_m, clear of the arm",
+    ),
+    open("camera.tilt_deg", -80.0, 80.0, "deg", ""),
+    closed("camera.yaw_deg", -360.0, 360.0, "deg", ""),
+    closed("camera.move_at_s", 0.0, HOUR_S, "s", ""),
+    closed("camera.move_deg", -90.0, 90.0, "deg", "0: no move"),
+    closed(
+        "camera.distortion_k1",
+        0.0,
+        2.0,
+        "",
+        "pincushion; barrel distortion (k1 < 0) is not modelled",
+    ),
+    closed("camera.blur_px", 0.0, 5.0, "px", "Gaussian σ"),
+    // [ft_sensor]
+    closed("ft_sensor.noise_n", 0.0, 10.0, "N", "σ per axis"),
+    closed("ft_sensor.torque_noise_nm", 0.0, 1.0, "N·m", "σ per axis"),
+    closed("ft_sensor.bias_n", 0.0, 100.0, "N", ""),
+    closed("ft_sensor.bias_nm", 0.0, 10.0, "N·m", ""),
+    closed("ft_sensor.resolution_n", 0.0, 1.0, "N", "0: not quantised"),
+    left_open("ft_sensor.saturation_n", 0.0, 2000.0, "N", ""),
+    left_open("ft_sensor.saturation_nm", 0.0, 200.0, "N·m", ""),
+    // [encoder]
+    right_open(
+        "encoder.resolution_rad",
+        0.0,
+        0.01,
+        "rad",
+        "per count; 0: exact",
+    ),
+    // [task]
+    left_open("task.force_n", 0.0, 50.0, "N", ""),
+    left_open("task.vmin_m_s", 0.0, 0.1, "m/s", ""),
+    left_open("task.vmax_m_s", 0.0, 0.1, "m/s", "at least task.vmin_m_s"),
+    closed(
+        "task.approach_dir[0]",
+        -1.0,
+        1.0,
+        "",
+        "x; the direction is normalised, not all components ≈ 0",
+    ),
+    closed("task.approach_dir[1]", -1.0, 1.0, "", "y"),
+    closed("task.approach_dir[2]", -1.0, 1.0, "", "z"),
+    left_open("task.approach_speed_m_s", 0.0, 0.05, "m/s", ""),
+    closed(
+        "task.start_height_m",
+        0.0,
+        1.0,
+        "m",
+        "reachability is checked by the simulator",
+    ),
+    left_open("task.ramp_s", 0.0, 60.0, "s", ""),
+    left_open("task.max_accel_m_s2", 0.0, 10.0, "m/s²", ""),
+    closed(
+        "task.markers[*][0]",
+        0.4,
+        0.8,
+        "m",
+        "x of each marker: SPEC §1's path box x ∈ [0.48, 0.72] widened by 8 cm",
+    ),
+    closed(
+        "task.markers[*][1]",
+        -0.3,
+        0.35,
+        "m",
+        "y of each marker: SPEC §1's y ∈ [−0.20, 0.25] widened by 10 cm",
+    ),
+    // [controller]
+    closed("controller.kp", 0.0, GAIN_MAX, "s⁻²", ""),
+    closed("controller.kv", 0.0, GAIN_MAX, "s⁻¹", ""),
+    closed("controller.kpo", 0.0, GAIN_MAX, "s⁻²", ""),
+    closed("controller.kvo", 0.0, GAIN_MAX, "s⁻¹", ""),
+    closed("controller.kf", 0.0, GAIN_MAX, "s⁻¹", ""),
+    closed("controller.kdn", 0.0, GAIN_MAX, "s⁻¹", "0: the paper's law"),
+    // [sim]
+    left_open("sim.max_duration_s", 0.0, HOUR_S, "s", ""),
+    closed(
+        "sim.plant_rate_hz",
+        2000.0,
+        20000.0,
+        "Hz",
+        "a multiple of the 1000 Hz control rate",
+    ),
+    // [log]
+    left_open(
+        "log.rate_hz",
+        0.0,
+        1000.0,
+        "Hz",
+        "at most the 1000 Hz control rate",
+    ),
+];
+
+/// The entry for one concrete numeric path (`surface.center_m[1]`, `task.markers[4][0]`), if
+/// any: list indices (an index followed by another) match `[*]`.
+pub fn range_of(path: &str) -> Option<&'static KeyRange> {
+    let pattern = list_pattern(path);
+    RANGES.iter().find(|r| r.key == pattern)
+}
+
+/// The entries of a key and its components: `surface.center_m` gives the three
+/// `surface.center_m[i]`, `task.markers` the two `task.markers[*][i]`.
+pub fn ranges_of_key(key: &str) -> impl Iterator<Item = &'static KeyRange> + '_ {
+    RANGES.iter().filter(move |r| {
+        r.key == key
+            || r.key
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.starts_with('['))
+    })
+}
+
+/// `task.markers[4][0]` → `task.markers[*][0]`: an index followed by another index is a list
+/// position.
+fn list_pattern(path: &str) -> String {
+    let mut out = String::with_capacity(path.len());
+    let mut rest = path;
+    while let Some(open) = rest.find('[') {
+        out.push_str(&rest[..open]);
+        let Some(close) = rest[open..].find(']') else {
+            out.push_str(&rest[open..]);
+            return out;
+        };
+        let index = &rest[open..=open + close];
+        let after = &rest[open + close + 1..];
+        if after.starts_with('[') {
+            out.push_str("[*]");
+        } else {
+            out.push_str(index);
+        }
+        rest = after;
+    }
+    out.push_str(rest);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_range_has_two_finite_ordered_bounds() {
+        for r in RANGES {
+            assert!(r.min.is_finite() && r.max.is_finite(), "{}", r.key);
+            assert!(r.min < r.max, "{}: {} ≥ {}", r.key, r.min, r.max);
+        }
+    }
+
+    #[test]
+    fn keys_are_unique() {
+        for (i, r) in RANGES.iter().enumerate() {
+            assert!(
+                RANGES[i + 1..].iter().all(|s| s.key != r.key),
+                "{} twice",
+                r.key
+            );
+        }
+    }
+
+    #[test]
+    fn contains_honours_the_inclusive_flags() {
+        let r = right_open("encoder.resolution_rad", 0.0, 0.01, "rad", "");
+        assert!(r.contains(0.0) && r.contains(0.009_999) && !r.contains(0.01));
+        assert!(!r.contains(-1e-300) && !r.contains(f64::NAN));
+        let r = left_open("task.force_n", 0.0, 50.0, "N", "");
+        assert!(!r.contains(0.0) && r.contains(1e-300) && r.contains(50.0));
+        assert!(!r.contains(50.000_001));
+        let r = open("camera.tilt_deg", -80.0, 80.0, "deg", "");
+        assert!(!r.contains(-80.0) && !r.contains(80.0) && r.contains(79.9));
+    }
+
+    #[test]
+    fn interval_and_comment_use_short_numbers() {
+        let Some(k) = range_of("surface.stiffness_n_per_m") else {
+            panic!("no stiffness range");
+        };
+        assert_eq!(k.interval(), "[100, 1e6]");
+        assert!(
+            k.comment().starts_with("N/m, in [100, 1e6]"),
+            "{}",
+            k.comment()
+        );
+        assert!(k.requirement().starts_with("in [100, 1e6] N/m"));
+        let Some(e) = range_of("encoder.resolution_rad") else {
+            panic!("no encoder range");
+        };
+        assert_eq!(e.interval(), "[0, 0.01)");
+    }
+
+    #[test]
+    fn list_positions_match_the_star_and_vector_components_match_themselves() {
+        assert_eq!(list_pattern("task.markers[12][1]"), "task.markers[*][1]");
+        assert_eq!(list_pattern("surface.center_m[2]"), "surface.center_m[2]");
+        assert_eq!(list_pattern("log.rate_hz"), "log.rate_hz");
+        assert_eq!(list_pattern("a[1"), "a[1");
+        assert!(range_of("task.markers[3][0]").is_some());
+        assert!(range_of("task.markers[0]").is_none());
+        assert_eq!(ranges_of_key("surface.center_m").count(), 3);
+        assert_eq!(ranges_of_key("task.markers").count(), 2);
+        assert_eq!(ranges_of_key("camera.height_m").count(), 1);
+        assert_eq!(ranges_of_key("camera.height").count(), 0);
+    }
+}
