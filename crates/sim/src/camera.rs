@@ -40,6 +40,34 @@ pub fn moved_pose(config: &CameraConfig, pose: &CameraPose) -> CameraPose {
     pose_from(&turned, &centre)
 }
 
+/// Most Newton steps of [`undistort_radius`]: from `r = r_d` each step removes at least a
+/// third of the excess while it is large, then converges quadratically, so even `k₁ = 1e6`
+/// needs fewer than 40.
+const MAX_NEWTON_STEPS: usize = 100;
+
+/// The ideal radius `r ≥ 0` with `r (1 + k₁ r²) = r_d`, for `k₁ ≥ 0` and `r_d ≥ 0`.
+///
+/// `f(r) = k₁ r³ + r − r_d` is increasing and convex on `r ≥ 0` and `f(r_d) = k₁ r_d³ ≥ 0`, so
+/// Newton's method `r ← r − f(r)/f′(r)`, `f′ = 3k₁r² + 1 ≥ 1`, started at `r_d` decreases
+/// monotonically onto the single root, for every `k₁ ≥ 0` (the fixed-point iteration
+/// `r ← r_d/(1 + k₁r²)` it replaces oscillates once `2k₁r²/(1 + k₁r²) > 1`). It stops when a
+/// step no longer decreases `r`. Negative or non-finite inputs return `r_d`.
+pub fn undistort_radius(k1: f64, r_d: f64) -> f64 {
+    if !(k1 > 0.0 && k1.is_finite() && r_d > 0.0 && r_d.is_finite()) {
+        return r_d;
+    }
+    let mut r = r_d;
+    for _ in 0..MAX_NEWTON_STEPS {
+        let f = r * (1.0 + k1 * r * r) - r_d;
+        let next = r - f / (1.0 + 3.0 * k1 * r * r);
+        match next.partial_cmp(&r) {
+            Some(std::cmp::Ordering::Less) => r = next.max(0.0),
+            _ => break,
+        }
+    }
+    r
+}
+
 /// The true camera over a run: its pose (which may change once) and its lens.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrueCamera {
@@ -151,6 +179,80 @@ mod tests {
         );
     }
 
+    /// The normalised coordinates of every pixel centre of the image.
+    fn pixel_grid(k: &CameraIntrinsics) -> impl Iterator<Item = Vector2<f64>> + '_ {
+        let scale = k.pixel_m / k.focal_m;
+        (0..k.height).flat_map(move |v| {
+            (0..k.width).map(move |u| Vector2::new(u as f64 - k.u0, v as f64 - k.v0) * scale)
+        })
+    }
+
+    #[test]
+    fn distort_undistort_round_trips_to_1e_9_px_over_the_image() {
+        let k = CameraIntrinsics::default();
+        let px = k.focal_m / k.pixel_m;
+        for k1 in [0.0, 0.5, 2.0] {
+            let lens = LensDistortion::new(k1);
+            let mut worst: f64 = 0.0;
+            for d in pixel_grid(&k) {
+                let back = lens.distort(&lens.undistort(&d));
+                worst = worst.max((back - d).norm() * px);
+                let ideal = d;
+                let again = lens.undistort(&lens.distort(&ideal));
+                worst = worst.max((again - ideal).norm() * px);
+            }
+            assert!(worst <= 1e-9, "k1 = {k1}: {worst:e} px");
+        }
+    }
+
+    #[test]
+    fn k1_of_2_moves_the_corner_pixel_by_the_cubic_root() {
+        // Corner (0, 0): 127.5 px from the principal point on each axis, r_d = 180.312 px.
+        // Cardano on r³ + r/k₁ − r_d/k₁ = 0 (one real root, well conditioned at k₁ = 2).
+        let k = CameraIntrinsics::default();
+        let scale = k.pixel_m / k.focal_m;
+        let k1 = 2.0;
+        let d = Vector2::new(-k.u0, -k.v0) * scale;
+        let r_d = d.norm();
+        let (p, q) = (1.0 / k1, -r_d / k1);
+        let root = (q * q / 4.0 + p * p * p / 27.0).sqrt();
+        let r = (-q / 2.0 + root).cbrt() + (-q / 2.0 - root).cbrt();
+        assert!((r * (1.0 + k1 * r * r) - r_d).abs() < 1e-15);
+        let lens = LensDistortion::new(k1);
+        let ideal = lens.undistort(&d);
+        assert!((ideal.norm() - r).abs() < 1e-15, "{} vs {r}", ideal.norm());
+        // The corner shows the ideal image 14.845 px nearer the centre (10.497 px per axis).
+        let shift_px = (d - ideal).norm() / scale;
+        assert!((shift_px - 14.845154).abs() < 1e-5, "{shift_px}");
+        let mut table_lens = LensDistortion::new(k1);
+        table_lens.build_table(&k, k.width, k.height);
+        let (u0, v0, fu, fv) = table_lens.table[0];
+        let source = Vector2::new(f64::from(u0) + f64::from(fu), f64::from(v0) + f64::from(fv));
+        let expected = Vector2::new(k.u0, k.v0) + ideal / scale;
+        assert!((source - expected).norm() < 1e-5, "{source} vs {expected}");
+        assert!((source.x - 10.497109).abs() < 1e-5, "{source}");
+    }
+
+    #[test]
+    fn large_k1_converges_where_the_fixed_point_iteration_oscillated() {
+        let k = CameraIntrinsics::default();
+        let scale = k.pixel_m / k.focal_m;
+        let lens = LensDistortion::new(1e6);
+        for d in pixel_grid(&k) {
+            let back = lens.distort(&lens.undistort(&d));
+            assert!((back - d).norm() <= 1e-12 * (1.0 + d.norm()), "{d}");
+        }
+        // The corner shows the ideal image 4.749748 px from the centre (bisection on the cubic).
+        let corner = lens.undistort(&(Vector2::new(-k.u0, -k.v0) * scale)).norm() / scale;
+        assert!((corner - 4.749748).abs() < 1e-5, "{corner}");
+        for k1 in [-0.5, f64::NAN, f64::INFINITY] {
+            let d = Vector2::new(0.1, -0.05);
+            assert_eq!(LensDistortion::new(k1).undistort(&d), d, "{k1}");
+        }
+        assert_eq!(undistort_radius(2.0, 0.0), 0.0);
+        assert_eq!(undistort_radius(2.0, f64::MAX), f64::MAX);
+    }
+
     #[test]
     fn optical_axis_move_turns_the_image_about_the_principal_point() {
         let config = CameraConfig {
@@ -174,10 +276,13 @@ mod tests {
 }
 
 /// Radial lens distortion applied to a rendered (ideal pinhole) frame: the pixel at distorted
-/// normalised coordinates `x̃_d` shows the ideal image at `x̃`, `x̃_d = x̃ (1 + k₁ |x̃|²)`
-/// (inverted by fixed-point iteration), bilinearly interpolated. The controller's model
-/// ignores it (SPEC §4 lets it); its cost is reported. The source positions are computed once
-/// (the first frame allocates the table and a scratch copy; later frames do not).
+/// normalised coordinates `x̃_d` shows the ideal image at `x̃`, `x̃_d = x̃ (1 + k₁ |x̃|²)`,
+/// bilinearly interpolated. The inverse solves the cubic `k₁ r³ + r − r_d = 0` for the ideal
+/// radius `r` by Newton's method ([`undistort_radius`]), which converges for every `k₁ ≥ 0`;
+/// `k₁ < 0` (barrel distortion, not modelled) and non-finite `k₁` leave the frame unchanged.
+/// The controller's model ignores the distortion (SPEC §4 lets it); its cost is reported. The
+/// source positions are computed once (the first frame allocates the table and a scratch copy;
+/// later frames do not).
 #[derive(Debug, Clone)]
 pub struct LensDistortion {
     k1: f64,
@@ -187,6 +292,7 @@ pub struct LensDistortion {
 }
 
 impl LensDistortion {
+    /// The lens `x̃_d = x̃ (1 + k₁ |x̃|²)`; no table is built before the first frame.
     pub fn new(k1: f64) -> Self {
         Self {
             k1,
@@ -195,16 +301,39 @@ impl LensDistortion {
         }
     }
 
+    /// Whether the lens changes frames: `k₁ > 0` and finite.
+    fn active(&self) -> bool {
+        self.k1 > 0.0 && self.k1.is_finite()
+    }
+
+    /// The distorted normalised coordinates of ideal ones: `x̃_d = x̃ (1 + k₁ |x̃|²)`.
+    pub fn distort(&self, ideal: &Vector2<f64>) -> Vector2<f64> {
+        if !self.active() {
+            return *ideal;
+        }
+        ideal * (1.0 + self.k1 * ideal.norm_squared())
+    }
+
+    /// The ideal normalised coordinates whose distorted image is `distorted`: the inverse of
+    /// [`distort`](Self::distort), along the same ray from the principal point.
+    pub fn undistort(&self, distorted: &Vector2<f64>) -> Vector2<f64> {
+        if !self.active() {
+            return *distorted;
+        }
+        let r_d = distorted.norm();
+        if r_d == 0.0 {
+            return *distorted;
+        }
+        distorted * (undistort_radius(self.k1, r_d) / r_d)
+    }
+
     fn build_table(&mut self, intrinsics: &CameraIntrinsics, w: usize, h: usize) {
         let scale = intrinsics.pixel_m / intrinsics.focal_m;
         self.table.clear();
         for v in 0..h {
             for u in 0..w {
                 let d = Vector2::new(u as f64 - intrinsics.u0, v as f64 - intrinsics.v0) * scale;
-                let mut x = d;
-                for _ in 0..8 {
-                    x = d / (1.0 + self.k1 * x.norm_squared());
-                }
+                let x = self.undistort(&d);
                 let su = (x.x / scale + intrinsics.u0).clamp(0.0, (w - 1) as f64);
                 let sv = (x.y / scale + intrinsics.v0).clamp(0.0, (h - 1) as f64);
                 let (u0, v0) = (su.floor(), sv.floor());
@@ -220,7 +349,7 @@ impl LensDistortion {
         intrinsics: &CameraIntrinsics,
         image: &mut visforce_control::vision::GreyImage,
     ) {
-        if self.k1 == 0.0 || !self.k1.is_finite() {
+        if !self.active() {
             return;
         }
         let (w, h) = (image.width(), image.height());

@@ -6,6 +6,7 @@ use std::cell::Cell;
 
 use nalgebra::{Matrix3, Vector3};
 use visforce_control::vision::{CameraIntrinsics, CameraPose, GreyImage};
+use visforce_sim::camera::LensDistortion;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 
@@ -78,4 +79,22 @@ fn rendering_a_frame_does_not_allocate() {
         }
         assert_eq!(allocations() - before, 0, "blur σ {}", config.blur_sigma_px);
     }
+}
+
+#[test]
+fn distorting_a_frame_does_not_allocate_after_the_first() {
+    let k = CameraIntrinsics::default();
+    let mut frame = GreyImage::new(k.width, k.height);
+    for (i, p) in frame.pixels_mut().iter_mut().enumerate() {
+        *p = (i % 251) as u8;
+    }
+    let original = frame.clone();
+    let mut lens = LensDistortion::new(2.0);
+    lens.apply(&k, &mut frame);
+    assert_ne!(frame, original, "k1 = 2 changed nothing");
+    let before = allocations();
+    for _ in 0..5 {
+        lens.apply(&k, &mut frame);
+    }
+    assert_eq!(allocations() - before, 0);
 }
