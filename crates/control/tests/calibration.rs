@@ -5,7 +5,8 @@ use nalgebra::{Rotation3, Vector2, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 use visforce_control::vision::calibration::{
-    estimate_camera, CalibrationError, Correspondence, Method,
+    estimate_camera, estimate_camera_from_layers, CalibrationError, Correspondence, Degeneracy,
+    Method, MIN_POINTS_DLT,
 };
 use visforce_control::vision::{CameraIntrinsics, CameraPose};
 
@@ -292,11 +293,14 @@ mod calibration {
                 target + Vector3::x() * (0.01 * (i % 5) as f64) + sight * (0.05 * (i / 5) as f64)
             })
             .collect();
-        assert_eq!(
-            estimate(&edge_on),
-            Err(CalibrationError::Degenerate {
-                reason: "the image points are collinear"
-            })
+        assert!(
+            matches!(
+                estimate(&edge_on),
+                Err(CalibrationError::Degenerate(Degeneracy::ImageCollinear { ratio, limit }))
+                    if ratio < limit
+            ),
+            "{:?}",
+            estimate(&edge_on)
         );
 
         let tiny: Vec<Vector3<f64>> = layers(&[0.30, 0.3005], 10)
@@ -309,6 +313,81 @@ mod calibration {
             matches!(estimate(&tiny), Err(CalibrationError::Degenerate { .. })),
             "{:?}",
             estimate(&tiny)
+        );
+    }
+
+    #[test]
+    fn each_degeneracy_is_named_with_its_measure() {
+        let k = CameraIntrinsics::default();
+        let truth = spec_camera(0.0, 15.0);
+        let estimate = |points: &[Vector3<f64>]| {
+            estimate_camera(&k, &observe(&truth, points, 0.0, &mut Noise(1)))
+        };
+        let centre = Vector3::new(0.60, 0.025, 0.30);
+
+        // 5 mm across: below the 1 cm the estimate needs.
+        let small: Vec<Vector3<f64>> = layers(&[0.30, 0.35], 10)
+            .iter()
+            .map(|p| centre + (p - centre) * 0.05)
+            .collect();
+        match estimate(&small) {
+            Err(CalibrationError::Degenerate(Degeneracy::TooSmall { extent_m, min_m })) => {
+                assert!(extent_m < min_m && extent_m > 0.004, "{extent_m}");
+                assert_eq!(min_m, 0.01);
+            }
+            other => panic!("small: {other:?}"),
+        }
+        let message = estimate(&small).map_err(|e| e.to_string());
+        assert!(
+            matches!(&message, Err(m) if m.contains("mm, required ≥ 10 mm")),
+            "{message:?}"
+        );
+
+        // 3 cm along the line of sight: 3 cm in space, under 3 px in the image.
+        let sight = (truth.centre() - centre).normalize();
+        let mut along_sight: Vec<Vector3<f64>> = (0..8)
+            .map(|i| centre + sight * (0.004 * i as f64))
+            .collect();
+        along_sight.extend(
+            (0..8).map(|i| centre + sight * (0.004 * i as f64) + Vector3::new(0.0, 0.0005, 0.0)),
+        );
+        match estimate(&along_sight) {
+            Err(CalibrationError::Degenerate(Degeneracy::ImageTooSmall { extent_px, min_px })) => {
+                assert!(extent_px < min_px, "{extent_px}");
+            }
+            other => panic!("along the line of sight: {other:?}"),
+        }
+
+        let line: Vec<Vector3<f64>> = (0..20)
+            .map(|i| Vector3::new(0.55 + 0.005 * i as f64, 0.0, 0.30 + 0.002 * i as f64))
+            .collect();
+        match estimate(&line) {
+            Err(CalibrationError::Degenerate(Degeneracy::Collinear { ratio, limit })) => {
+                assert!(ratio < limit, "{ratio}");
+            }
+            other => panic!("line: {other:?}"),
+        }
+
+        // One layer where two were required: the plane homography is not tried.
+        let one_layer = observe(&truth, &square(0.10, 0.30, 40), 0.0, &mut Noise(1));
+        assert!(estimate_camera(&k, &one_layer).is_ok());
+        match estimate_camera_from_layers(&k, &one_layer) {
+            Err(CalibrationError::Degenerate(Degeneracy::Coplanar { ratio, limit })) => {
+                assert!(ratio < 1e-9 && limit == 1e-3, "{ratio}");
+            }
+            other => panic!("one layer: {other:?}"),
+        }
+        let two_layers = observe(&truth, &layers(&[0.30, 0.35], 20), 0.0, &mut Noise(1));
+        assert_eq!(
+            estimate_camera_from_layers(&k, &two_layers).map(|e| e.method),
+            Ok(Method::Dlt)
+        );
+        assert_eq!(
+            estimate_camera_from_layers(&k, &two_layers[..3]),
+            Err(CalibrationError::TooFewPoints {
+                got: 3,
+                required: MIN_POINTS_DLT
+            })
         );
     }
 

@@ -6,7 +6,9 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::calibration::{estimate_camera, CalibrationError, Correspondence, Estimate};
+use super::calibration::{
+    estimate_camera, estimate_camera_from_layers, CalibrationError, Correspondence, Estimate,
+};
 use super::camera::CameraIntrinsics;
 use super::image::GreyImage;
 use super::perception::{
@@ -66,15 +68,96 @@ impl Default for VisionParams {
     }
 }
 
+/// The calibration pass whose points a camera estimate is made from (SPEC §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CalibrationPass {
+    /// Pass (1): the pattern traced in free space, in two layers.
+    FreeSpace,
+    /// Passes (1) and (2): the free-space points with the pattern traced on the surface.
+    OnSurface,
+    /// The camera-move recovery: the tool turned about its tip, with the static markers.
+    Recovery,
+}
+
+impl std::fmt::Display for CalibrationPass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CalibrationPass::FreeSpace => "free-space pass",
+            CalibrationPass::OnSurface => "on-surface pass",
+            CalibrationPass::Recovery => "camera-move recovery",
+        })
+    }
+}
+
+/// What the frames of a calibration pass showed, counted since its points were last cleared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PassFrames {
+    /// Frames processed while collecting.
+    pub frames: usize,
+    /// Frames showing exactly one tool-marker blob.
+    pub tool_seen: usize,
+    /// Of those, the frames where it touched no dark blob (a centroid fit to calibrate with).
+    pub clean: usize,
+    /// Of those, the frames paired with the kinematics of their capture time: the points.
+    pub points: usize,
+}
+
 /// Why the vision loop cannot go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum VisionError {
+    /// A frame could not be analysed.
     #[error("perception: {0}")]
     Perception(#[from] PerceptionError),
-    #[error("camera estimation: {0}")]
-    Calibration(#[from] CalibrationError),
+    /// No frame arrived while the pass collected points.
+    #[error("camera estimation after the {pass}: no frame arrived during the pass")]
+    NoFrames {
+        /// The pass.
+        pass: CalibrationPass,
+    },
+    /// Frames arrived, but none showed the tool marker.
+    #[error("camera estimation after the {pass}: the tool marker was never found in the frames (got 0 points of {frames} frames)")]
+    ToolMarkerNotFound {
+        /// The pass.
+        pass: CalibrationPass,
+        /// Frames of the pass.
+        frames: usize,
+    },
+    /// The tool marker was seen, but always touching a dark blob (over a path marker or
+    /// beside the stylus), so that its centroid is biased and no point was kept.
+    #[error("camera estimation after the {pass}: the tool marker was seen in {seen} of {frames} frames but always touching a dark blob (got 0 points)")]
+    ToolMarkerNeverClean {
+        /// The pass.
+        pass: CalibrationPass,
+        /// Frames of the pass.
+        frames: usize,
+        /// Frames in which the tool marker was seen.
+        seen: usize,
+    },
+    /// The tool marker was seen cleanly, but no kinematics were recorded within 2 ms of any
+    /// of those frames' capture times.
+    #[error("camera estimation after the {pass}: no kinematics recorded within 2 ms of the capture times of the {clean} frames with a clean tool marker (got 0 points of {frames} frames)")]
+    NoKinematics {
+        /// The pass.
+        pass: CalibrationPass,
+        /// Frames of the pass.
+        frames: usize,
+        /// Frames with a clean tool marker.
+        clean: usize,
+    },
+    /// The points were collected, but the camera estimate from them failed.
+    #[error("camera estimation after the {pass} ({} points from {} frames): {error}", .seen.points, .seen.frames)]
+    Calibration {
+        /// The pass.
+        pass: CalibrationPass,
+        /// What the pass's frames showed.
+        seen: PassFrames,
+        /// Why the estimate failed.
+        error: CalibrationError,
+    },
+    /// The reference image showed no path.
     #[error("no marker map: the reference image showed no path")]
     NoMap,
+    /// No marker's image lies near the image of the approach line.
     #[error("the path's first marker is not found near the approach line")]
     NoStart,
 }
@@ -113,6 +196,7 @@ pub struct VisionGuidance {
     history_len: usize,
     history_head: usize,
     points: Vec<Correspondence>,
+    pass_frames: PassFrames,
     collecting: bool,
     progress_px: f64,
     velocity: Vector3<f64>,
@@ -145,6 +229,7 @@ impl VisionGuidance {
             history_len: 0,
             history_head: 0,
             points: Vec::with_capacity(MAX_POINTS),
+            pass_frames: PassFrames::default(),
             collecting: false,
             progress_px: 0.0,
             velocity: Vector3::zeros(),
@@ -219,6 +304,58 @@ impl VisionGuidance {
         self.points.len()
     }
 
+    /// What the frames showed since the points were last cleared.
+    pub fn pass_frames(&self) -> PassFrames {
+        self.pass_frames
+    }
+
+    /// The camera estimate from the points of `pass`, or why there is none: when the pass
+    /// kept no point, what its frames lacked (no frames, no tool marker, …), otherwise the
+    /// estimate's error with the counts.
+    fn estimate_from(
+        &self,
+        pass: CalibrationPass,
+        points: &[Correspondence],
+    ) -> Result<Estimate, VisionError> {
+        let k = &self.params.intrinsics;
+        let estimate = match pass {
+            CalibrationPass::FreeSpace => estimate_camera_from_layers(k, points),
+            CalibrationPass::OnSurface | CalibrationPass::Recovery => estimate_camera(k, points),
+        };
+        estimate.map_err(|error| {
+            let seen = self.pass_frames;
+            match seen {
+                PassFrames { frames: 0, .. } => VisionError::NoFrames { pass },
+                PassFrames {
+                    frames,
+                    tool_seen: 0,
+                    ..
+                } => VisionError::ToolMarkerNotFound { pass, frames },
+                PassFrames {
+                    frames,
+                    tool_seen,
+                    clean: 0,
+                    ..
+                } => VisionError::ToolMarkerNeverClean {
+                    pass,
+                    frames,
+                    seen: tool_seen,
+                },
+                PassFrames {
+                    frames,
+                    clean,
+                    points: 0,
+                    ..
+                } => VisionError::NoKinematics {
+                    pass,
+                    frames,
+                    clean,
+                },
+                _ => VisionError::Calibration { pass, seen, error },
+            }
+        })
+    }
+
     /// Stores this tick's tip and marker positions (base frame) for pairing with frames.
     pub fn record_kinematics(&mut self, t: f64, tip: &Vector3<f64>, marker: &Vector3<f64>) {
         self.history[self.history_head] = (t, *tip, *marker);
@@ -257,6 +394,7 @@ impl VisionGuidance {
     pub fn set_collecting(&mut self, on: bool) {
         if on && !self.collecting {
             self.points.clear();
+            self.pass_frames = PassFrames::default();
         }
         self.collecting = on;
     }
@@ -270,7 +408,7 @@ impl VisionGuidance {
         approach_dir: &Vector3<f64>,
     ) -> Result<&Estimate, VisionError> {
         self.collecting = false;
-        let estimate = estimate_camera(&self.params.intrinsics, &self.points)?;
+        let estimate = self.estimate_from(CalibrationPass::FreeSpace, &self.points)?;
         self.estimate = Some(estimate);
         let map = self.reference.ok_or(VisionError::NoMap)?;
         let k = &self.params.intrinsics;
@@ -374,7 +512,7 @@ impl VisionGuidance {
                 });
             }
         }
-        let estimate = estimate_camera(&self.params.intrinsics, &points);
+        let estimate = self.estimate_from(CalibrationPass::Recovery, &points);
         points.clear();
         self.points = points;
         let estimate = estimate?;
@@ -414,7 +552,7 @@ impl VisionGuidance {
     /// the free-space estimate is kept and the error returned.
     pub fn refine_calibration(&mut self) -> Result<&Estimate, VisionError> {
         self.collecting = false;
-        let refined = estimate_camera(&self.params.intrinsics, &self.points)?;
+        let refined = self.estimate_from(CalibrationPass::OnSurface, &self.points)?;
         self.estimate = Some(refined);
         self.estimate.as_ref().ok_or(VisionError::NoMap)
     }
@@ -475,11 +613,18 @@ impl VisionGuidance {
         }
         outcome.marker_pixel = tool;
         let kinematics = self.kinematics_at(capture_t);
+        if self.collecting {
+            let seen = &mut self.pass_frames;
+            seen.frames += 1;
+            seen.tool_seen += usize::from(tool.is_some());
+            seen.clean += usize::from(tool.is_some() && clean);
+        }
         if let (true, true, Some(pixel), Some((_, mark))) =
             (self.collecting, clean, tool, kinematics)
         {
             if self.points.len() < MAX_POINTS {
                 self.points.push(Correspondence { point: mark, pixel });
+                self.pass_frames.points += 1;
             }
         }
         if let (Some(estimate), Some(path), Some(pixel), Some((tip, mark))) =
@@ -638,6 +783,124 @@ impl Similarity {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A mid-grey frame of the default camera's size with a bright tool marker (4.7 px across)
+    /// at `tool` and, if given, a dark path marker (3.1 px) at `dark`.
+    fn frame(tool: Option<Vector2<f64>>, dark: Option<Vector2<f64>>) -> GreyImage {
+        let k = CameraIntrinsics::default();
+        let mut image = GreyImage::new(k.width, k.height);
+        image.pixels_mut().fill(150);
+        for (centre, radius, level) in [(tool, 2.35, 250), (dark, 1.55, 40)] {
+            let Some(c) = centre else { continue };
+            for y in 0..k.height {
+                for x in 0..k.width {
+                    if (Vector2::new(x as f64, y as f64) - c).norm() <= radius {
+                        image.set(x, y, level);
+                    }
+                }
+            }
+        }
+        image
+    }
+
+    /// A guidance collecting the free-space pass over `frames` frames at 30 Hz, with the
+    /// kinematics recorded at each capture time when `kinematics`.
+    fn free_space_pass(frames: &[GreyImage], kinematics: bool) -> Result<(), VisionError> {
+        let mut guidance = VisionGuidance::new(VisionParams::default())?;
+        guidance.set_collecting(true);
+        let marker = Vector3::new(0.6, 0.025, 0.3);
+        for (i, image) in frames.iter().enumerate() {
+            let t = i as f64 / 30.0;
+            if kinematics {
+                guidance.record_kinematics(t, &(marker - Vector3::z() * 0.1), &marker);
+            }
+            guidance.on_frame(image, t, false, &Vector3::z(), &Vector3::zeros())?;
+        }
+        let start = Vector3::new(0.6, 0.025, 0.25);
+        guidance
+            .finish_calibration(&start, &-Vector3::z())
+            .map(|_| ())
+    }
+
+    #[test]
+    fn a_pass_without_frames_says_so() {
+        assert_eq!(
+            free_space_pass(&[], true),
+            Err(VisionError::NoFrames {
+                pass: CalibrationPass::FreeSpace
+            })
+        );
+    }
+
+    #[test]
+    fn a_pass_that_never_sees_the_tool_marker_counts_its_frames() {
+        let blank = vec![frame(None, Some(Vector2::new(60.0, 60.0))); 4];
+        let err = free_space_pass(&blank, true);
+        assert_eq!(
+            err,
+            Err(VisionError::ToolMarkerNotFound {
+                pass: CalibrationPass::FreeSpace,
+                frames: 4
+            })
+        );
+        assert_eq!(
+            err.map_err(|e| e.to_string()),
+            Err("camera estimation after the free-space pass: the tool marker was never found in the frames (got 0 points of 4 frames)".to_owned())
+        );
+    }
+
+    #[test]
+    fn a_tool_marker_always_over_a_dark_blob_gives_no_point() {
+        let tool = Vector2::new(100.0, 100.0);
+        let touching = vec![frame(Some(tool), Some(tool + Vector2::new(3.5, 0.0))); 3];
+        assert_eq!(
+            free_space_pass(&touching, true),
+            Err(VisionError::ToolMarkerNeverClean {
+                pass: CalibrationPass::FreeSpace,
+                frames: 3,
+                seen: 3
+            })
+        );
+    }
+
+    #[test]
+    fn clean_sightings_without_kinematics_give_no_point() {
+        let clean = vec![frame(Some(Vector2::new(100.0, 100.0)), None); 5];
+        assert_eq!(
+            free_space_pass(&clean, false),
+            Err(VisionError::NoKinematics {
+                pass: CalibrationPass::FreeSpace,
+                frames: 5,
+                clean: 5
+            })
+        );
+    }
+
+    #[test]
+    fn an_estimate_that_fails_on_the_points_reports_the_counts() {
+        let clean = vec![frame(Some(Vector2::new(100.0, 100.0)), None); 3];
+        let err = free_space_pass(&clean, true);
+        assert_eq!(
+            err,
+            Err(VisionError::Calibration {
+                pass: CalibrationPass::FreeSpace,
+                seen: PassFrames {
+                    frames: 3,
+                    tool_seen: 3,
+                    clean: 3,
+                    points: 3
+                },
+                error: CalibrationError::TooFewPoints {
+                    got: 3,
+                    required: 6
+                },
+            })
+        );
+        assert_eq!(
+            err.map_err(|e| e.to_string()),
+            Err("camera estimation after the free-space pass (3 points from 3 frames): too few points: got 3, required 6".to_owned())
+        );
+    }
 
     #[test]
     fn markers_are_matched_through_a_rotation_of_the_image_with_one_hidden() {

@@ -11,8 +11,15 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Matrix4, SymmetricEigen, Vector2, Vector3};
 
-use super::CalibrationError;
+use super::{CalibrationError, Degeneracy, Method};
 use crate::vision::camera::CameraPose;
+
+/// A stacked system whose second-smallest singular value is below this fraction of the
+/// largest has more than a one-dimensional null space.
+const RANK_RATIO: f64 = 1e-10;
+
+/// The DLT's 3×3 block is singular when `|det A| ≤ SINGULAR_RATIO · ‖A‖³`.
+const SINGULAR_RATIO: f64 = 1e-12;
 
 /// The best-fit plane of a point cloud: `origin` the centroid, `axes = E = [e₁ e₂ e₃]`
 /// (right-handed, `e₃` the normal), `spread` the singular values of the centred cloud in the
@@ -78,7 +85,7 @@ pub(super) fn dlt(
             system[(2 * k + 1, 8 + j)] = -q.y * xp[j];
         }
     }
-    let v = null_vector(system)?;
+    let v = null_vector(system, Method::Dlt)?;
     let projection_normalised = Matrix3x4::from_row_slice(v.as_slice());
     let mut normalising_3d = Matrix4::identity() * s3;
     normalising_3d
@@ -89,10 +96,11 @@ pub(super) fn dlt(
 
     let a = projection.fixed_view::<3, 3>(0, 0).into_owned();
     let det = a.determinant();
-    if !det.is_finite() || det.abs() <= f64::MIN_POSITIVE {
-        return Err(CalibrationError::Degenerate {
-            reason: "the DLT's 3×3 block is singular",
-        });
+    // Relative to the scale of A (a scaled rotation s·R has det s³ and ‖A‖³ = 3√3 s³).
+    if !det.is_finite() || det.abs() <= SINGULAR_RATIO * a.norm().powi(3) {
+        return Err(CalibrationError::Degenerate(
+            Degeneracy::SingularRotationBlock { determinant: det },
+        ));
     }
     let scale = det.signum() * a.singular_values().mean();
     Ok(CameraPose {
@@ -126,7 +134,7 @@ pub(super) fn planar(
             system[(2 * k + 1, 6 + j)] = -q.y * ap[j];
         }
     }
-    let v = null_vector(system)?;
+    let v = null_vector(system, Method::Planar)?;
     let homography_normalised = Matrix3::from_row_slice(v.as_slice());
     let homography = denormalising(c2, s2) * homography_normalised * normalising(ca, sa);
 
@@ -195,14 +203,16 @@ fn denormalising(c: Vector2<f64>, s: f64) -> Matrix3<f64> {
 
 /// The right singular vector of the smallest singular value of a stacked homogeneous system
 /// (at least as many rows as columns); an error when the null space is not one-dimensional.
-fn null_vector(system: DMatrix<f64>) -> Result<DVector<f64>, CalibrationError> {
+fn null_vector(system: DMatrix<f64>, method: Method) -> Result<DVector<f64>, CalibrationError> {
     let columns = system.ncols();
     let svd = system.svd(false, true);
     let largest = svd.singular_values[0];
-    if !largest.is_finite() || svd.singular_values[columns - 2] <= 1e-10 * largest {
-        return Err(CalibrationError::Degenerate {
-            reason: "the linear system is rank-deficient",
-        });
+    let ratio = svd.singular_values[columns - 2] / largest;
+    if !largest.is_finite() || ratio.is_nan() || ratio <= RANK_RATIO {
+        return Err(CalibrationError::Degenerate(Degeneracy::RankDeficient {
+            method,
+            ratio,
+        }));
     }
     Ok(svd.v_t.expect("requested Vᵀ").row(columns - 1).transpose())
 }
@@ -210,6 +220,48 @@ fn null_vector(system: DMatrix<f64>) -> Result<DVector<f64>, CalibrationError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_null_space_of_more_than_one_dimension_is_rank_deficient() {
+        assert!(matches!(
+            null_vector(DMatrix::zeros(12, 12), Method::Dlt),
+            Err(CalibrationError::Degenerate(Degeneracy::RankDeficient { method: Method::Dlt, ratio })) if ratio.is_nan()
+        ));
+        // Six points that are only three distinct ones: 6 independent rows for 12 unknowns.
+        let points: Vec<Vector3<f64>> = (0..6)
+            .map(|k| Vector3::new(0.5 + 0.1 * (k % 3) as f64, 0.1 * (k % 2) as f64, 0.3))
+            .map(|p| p + Vector3::new(0.0, 0.0, 0.05 * (p.x - 0.5)))
+            .collect();
+        let image: Vec<Vector2<f64>> = points.iter().map(|p| p.xy() * 0.1).collect();
+        match dlt(&image, &points) {
+            Err(CalibrationError::Degenerate(Degeneracy::RankDeficient {
+                method: Method::Dlt,
+                ratio,
+            })) => assert!(ratio <= RANK_RATIO, "{ratio:e}"),
+            other => panic!("expected a rank-deficient DLT, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn an_image_that_ignores_two_axes_gives_a_singular_dlt_block() {
+        // x̃ = p_x, ỹ = 0: the one solution is P = [e_x 0; 0 0; 0 1], whose 3×3 block has rank 1.
+        let points: Vec<Vector3<f64>> = (0..12)
+            .map(|k| {
+                Vector3::new(
+                    0.5 + 0.03 * k as f64,
+                    0.1 * ((k * 7) % 5) as f64,
+                    0.2 + 0.05 * ((k * 3) % 4) as f64,
+                )
+            })
+            .collect();
+        let image: Vec<Vector2<f64>> = points.iter().map(|p| Vector2::new(p.x, 0.0)).collect();
+        match dlt(&image, &points) {
+            Err(CalibrationError::Degenerate(Degeneracy::SingularRotationBlock {
+                determinant,
+            })) => assert!(determinant.abs() < 1e-9, "{determinant:e}"),
+            other => panic!("expected a singular block, got {other:?}"),
+        }
+    }
 
     #[test]
     fn proj_so3_returns_a_rotation_even_from_a_reflection() {

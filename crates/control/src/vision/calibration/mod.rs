@@ -71,21 +71,115 @@ pub struct Estimate {
 /// error, and so is an estimate with a near-equal false minimum).
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum CalibrationError {
+    /// Fewer points than the linear estimate needs: [`MIN_POINTS_PLANAR`] for coplanar
+    /// points, [`MIN_POINTS_DLT`] for non-coplanar ones.
     #[error("too few points: got {got}, required {required}")]
-    TooFewPoints { got: usize, required: usize },
+    TooFewPoints {
+        /// Points given.
+        got: usize,
+        /// Points the method needs.
+        required: usize,
+    },
+    /// A point or pixel with a NaN or infinite coordinate.
     #[error("non-finite point or pixel at index {index}")]
-    NonFinite { index: usize },
-    #[error("degenerate point set: {reason}")]
-    Degenerate { reason: &'static str },
+    NonFinite {
+        /// Index of the first such correspondence.
+        index: usize,
+    },
+    /// The points cannot determine a camera: too small, collinear, coplanar where two layers
+    /// were required, or a rank-deficient linear system; the measure says by how much.
+    #[error("degenerate point set: {0}")]
+    Degenerate(Degeneracy),
     /// A distinct second minimum within 2× of the best: the data cannot tell them apart.
     #[error("false minimum: a distinct minimum at {runner_up_px:.3} px is within 2x of the best at {best_px:.3} px")]
-    FalseMinimum { best_px: f64, runner_up_px: f64 },
+    FalseMinimum {
+        /// RMS reprojection error of the best minimum, px.
+        best_px: f64,
+        /// RMS of the distinct runner-up, px.
+        runner_up_px: f64,
+    },
     /// No start reached a stationary point; `rms_px` is the lowest residual reached (∞ if none).
     #[error("refinement did not converge (lowest residual {rms_px:.3} px)")]
-    NotConverged { rms_px: f64 },
+    NotConverged {
+        /// The lowest RMS reprojection error reached, px.
+        rms_px: f64,
+    },
     /// The linear estimate puts points behind the camera: no camera sees them all.
     #[error("points lie behind the camera")]
     BehindCamera,
+}
+
+/// How a point set is degenerate, with the measure that decided it.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum Degeneracy {
+    /// The points span less than [`MIN_EXTENT_M`] (largest distance between two points).
+    #[error("the points span {:.2} mm, required ≥ {:.0} mm", extent_m * 1e3, min_m * 1e3)]
+    TooSmall {
+        /// Largest distance between two points, m.
+        extent_m: f64,
+        /// The least extent accepted, m.
+        min_m: f64,
+    },
+    /// The image points span less than [`MIN_IMAGE_EXTENT_PX`].
+    #[error("the image points span {extent_px:.2} px, required ≥ {min_px:.0} px")]
+    ImageTooSmall {
+        /// Largest distance between two pixels, px.
+        extent_px: f64,
+        /// The least extent accepted, px.
+        min_px: f64,
+    },
+    /// The points lie on a line: `σ₂/σ₁` of the centred cloud below `limit`.
+    #[error("the points are collinear: σ₂/σ₁ = {ratio:.2e} < {limit:.0e}")]
+    Collinear {
+        /// `σ₂/σ₁` of the centred 3-D cloud.
+        ratio: f64,
+        /// The ratio below which the set is collinear.
+        limit: f64,
+    },
+    /// The image points lie on a line (a plane seen edge-on): `σ₂/σ₁` of the pixels below
+    /// `limit`.
+    #[error("the image points are collinear: σ₂/σ₁ = {ratio:.2e} < {limit:.0e}")]
+    ImageCollinear {
+        /// `σ₂/σ₁` of the centred pixels.
+        ratio: f64,
+        /// The ratio below which the image is collinear.
+        limit: f64,
+    },
+    /// The points are coplanar (`σ₃/σ₁` below `limit`) where a non-coplanar set (two layers)
+    /// was required ([`estimate_camera_from_layers`]).
+    #[error(
+        "the points are coplanar where two layers were required: σ₃/σ₁ = {ratio:.2e} < {limit:.0e}"
+    )]
+    Coplanar {
+        /// `σ₃/σ₁` of the centred 3-D cloud.
+        ratio: f64,
+        /// The ratio below which the set is coplanar.
+        limit: f64,
+    },
+    /// The stacked linear system has a null space of more than one dimension: its
+    /// second-smallest singular value is `ratio` of the largest.
+    #[error("the {method} system is rank-deficient: σ_(n−1)/σ₁ = {ratio:.2e}")]
+    RankDeficient {
+        /// The linear estimate whose system it is.
+        method: Method,
+        /// Second-smallest over largest singular value (NaN when not finite).
+        ratio: f64,
+    },
+    /// The DLT's 3×3 block (`R` up to scale) is singular.
+    #[error("the DLT's 3×3 block is singular (det = {determinant:.2e})")]
+    SingularRotationBlock {
+        /// Its determinant.
+        determinant: f64,
+    },
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Method::Dlt => "DLT",
+            Method::Planar => "plane homography",
+        })
+    }
 }
 
 /// Estimates the camera pose from ≥ 6 non-coplanar (or ≥ 4 coplanar) correspondences
@@ -106,8 +200,27 @@ pub fn estimate_camera(
     intrinsics: &CameraIntrinsics,
     points: &[Correspondence],
 ) -> Result<Estimate, CalibrationError> {
+    estimate(intrinsics, points, false)
+}
+
+/// [`estimate_camera`] for a set collected in two or more layers (SPEC §4 pass (1): the
+/// pattern at the start height and 50 mm higher): coplanar points are rejected with
+/// [`Degeneracy::Coplanar`] instead of falling back on the plane homography, whose two-fold
+/// ambiguity such a pass exists to avoid.
+pub fn estimate_camera_from_layers(
+    intrinsics: &CameraIntrinsics,
+    points: &[Correspondence],
+) -> Result<Estimate, CalibrationError> {
+    estimate(intrinsics, points, true)
+}
+
+fn estimate(
+    intrinsics: &CameraIntrinsics,
+    points: &[Correspondence],
+    layered: bool,
+) -> Result<Estimate, CalibrationError> {
     let base: Vec<Vector3<f64>> = points.iter().map(|c| c.point).collect();
-    let (method, plane) = classify(points, &base)?;
+    let (method, plane) = classify(points, &base, layered)?;
     let normalised: Vec<Vector2<f64>> = points
         .iter()
         .map(|c| intrinsics.pixel_to_normalised(&c.pixel))
@@ -173,10 +286,11 @@ fn starts(linear: &CameraPose, plane: &linear::Plane) -> impl Iterator<Item = Ma
 }
 
 /// Validates the set and chooses the linear method; returns the fitted plane (its origin is the
-/// centroid the starts turn about).
+/// centroid the starts turn about). `layered`: coplanar points are an error.
 fn classify(
     points: &[Correspondence],
     base: &[Vector3<f64>],
+    layered: bool,
 ) -> Result<(Method, linear::Plane), CalibrationError> {
     if let Some(index) = points
         .iter()
@@ -187,31 +301,50 @@ fn classify(
     if points.len() < MIN_POINTS_PLANAR {
         return Err(CalibrationError::TooFewPoints {
             got: points.len(),
-            required: MIN_POINTS_PLANAR,
+            required: if layered {
+                MIN_POINTS_DLT
+            } else {
+                MIN_POINTS_PLANAR
+            },
         });
     }
-    if diameter(base.iter().copied()) < MIN_EXTENT_M {
-        return Err(CalibrationError::Degenerate {
-            reason: "the points span less than 1 cm",
+    let degenerate = |d| Err(CalibrationError::Degenerate(d));
+    let extent_m = diameter(base.iter().copied());
+    if extent_m < MIN_EXTENT_M {
+        return degenerate(Degeneracy::TooSmall {
+            extent_m,
+            min_m: MIN_EXTENT_M,
         });
     }
-    if diameter(points.iter().map(|c| c.pixel)) < MIN_IMAGE_EXTENT_PX {
-        return Err(CalibrationError::Degenerate {
-            reason: "the image points span less than 3 px",
+    let extent_px = diameter(points.iter().map(|c| c.pixel));
+    if extent_px < MIN_IMAGE_EXTENT_PX {
+        return degenerate(Degeneracy::ImageTooSmall {
+            extent_px,
+            min_px: MIN_IMAGE_EXTENT_PX,
         });
     }
     let plane = linear::fit_plane(base);
-    if plane.spread[1] < FLAT_RATIO * plane.spread[0] {
-        return Err(CalibrationError::Degenerate {
-            reason: "the points are collinear",
+    let ratio = |i: usize| plane.spread[i] / plane.spread[0];
+    if ratio(1).is_nan() || ratio(1) < FLAT_RATIO {
+        return degenerate(Degeneracy::Collinear {
+            ratio: ratio(1),
+            limit: FLAT_RATIO,
         });
     }
-    if image_is_collinear(points) {
-        return Err(CalibrationError::Degenerate {
-            reason: "the image points are collinear",
+    let image_ratio = image_spread_ratio(points);
+    if image_ratio.is_nan() || image_ratio < FLAT_RATIO {
+        return degenerate(Degeneracy::ImageCollinear {
+            ratio: image_ratio,
+            limit: FLAT_RATIO,
         });
     }
-    if plane.spread[2] < FLAT_RATIO * plane.spread[0] {
+    if ratio(2) < FLAT_RATIO {
+        if layered {
+            return degenerate(Degeneracy::Coplanar {
+                ratio: ratio(2),
+                limit: FLAT_RATIO,
+            });
+        }
         return Ok((Method::Planar, plane));
     }
     if points.len() < MIN_POINTS_DLT {
@@ -231,9 +364,8 @@ fn diameter<const D: usize>(points: impl Iterator<Item = SVector<f64, D>> + Clon
         .fold(0.0, f64::max)
 }
 
-/// Collinear images (a plane seen edge-on): the scatter of the pixels has a near-zero second
-/// singular value.
-fn image_is_collinear(points: &[Correspondence]) -> bool {
+/// `σ₂/σ₁` of the centred pixels: near zero for collinear images (a plane seen edge-on).
+fn image_spread_ratio(points: &[Correspondence]) -> f64 {
     let mean = points.iter().map(|c| c.pixel).sum::<Vector2<f64>>() / points.len() as f64;
     let scatter = points.iter().fold(Matrix2::zeros(), |acc, c| {
         let d = c.pixel - mean;
@@ -241,7 +373,7 @@ fn image_is_collinear(points: &[Correspondence]) -> bool {
     });
     let eigenvalues = scatter.symmetric_eigenvalues();
     let (small, large) = (eigenvalues.min().max(0.0), eigenvalues.max());
-    small.sqrt() < FLAT_RATIO * large.sqrt()
+    small.sqrt() / large.sqrt()
 }
 
 #[cfg(test)]
@@ -280,7 +412,7 @@ mod tests {
             })
             .collect();
         let base: Vec<Vector3<f64>> = points.iter().map(|c| c.point).collect();
-        let (method, plane) = classify(&points, &base).unwrap();
+        let (method, plane) = classify(&points, &base, false).unwrap();
         assert_eq!(method, Method::Planar);
         let normalised: Vec<Vector2<f64>> = points
             .iter()
