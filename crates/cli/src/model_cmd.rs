@@ -2,13 +2,14 @@
 
 use std::io::{self, BufRead, BufWriter, Write};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Subcommand;
 use serde::{Deserialize, Serialize};
 use visforce_model::{
     coriolis_torque, crba, forward_kinematics, gravity_torque, point_bias_acceleration,
     point_jacobian, puma560, AttachedPoint, Data, JointVector, Model, NJ,
 };
+use visforce_sim::fmt_value;
 
 #[derive(Debug, Subcommand)]
 pub enum ModelCommand {
@@ -63,26 +64,139 @@ struct EvalLine {
     jacobian_dot_qd: [f64; NJ],
 }
 
-fn joint_vector(field: &str, values: &[f64]) -> Result<JointVector> {
-    if values.len() != NJ {
-        bail!(
-            "field `{field}`: expected {NJ} numbers, got {}",
-            values.len()
-        );
+/// The largest `|q|` accepted, rad (16 turns: beyond it the angle carries no information).
+pub const MAX_ABS_Q_RAD: f64 = 100.0;
+/// The largest `|q̇|` accepted, rad/s (a PUMA joint moves at ≈ 4 rad/s at most).
+pub const MAX_ABS_QD_RAD_S: f64 = 1e3;
+/// The largest `|q̈|` accepted, rad/s².
+pub const MAX_ABS_QDD_RAD_S2: f64 = 1e5;
+
+/// Why one input line of `model eval` gives no output line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LineError {
+    /// Not a JSON object with exactly the fields `q`, `qd`, `qdd` of numbers.
+    Json(String),
+    /// A field with the wrong number of values.
+    Length {
+        /// `q`, `qd` or `qdd`.
+        field: &'static str,
+        /// Values given.
+        got: usize,
+    },
+    /// A value beyond the documented bound of its field.
+    OutOfRange {
+        /// `q`, `qd` or `qdd`.
+        field: &'static str,
+        /// Joint index, from 0.
+        index: usize,
+        /// The value given.
+        value: f64,
+        /// The bound on its magnitude.
+        limit: f64,
+        /// The field's unit.
+        unit: &'static str,
+    },
+    /// An output that is not a finite number (a model fault: inputs within bounds give finite
+    /// outputs).
+    NonFiniteOutput {
+        /// The output field, e.g. `tau`.
+        field: &'static str,
+    },
+}
+
+impl std::fmt::Display for LineError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LineError::Json(message) => write!(f, "not a valid state object: {message}"),
+            LineError::Length { field, got } => {
+                write!(f, "field `{field}`: expected {NJ} numbers, got {got}")
+            }
+            LineError::OutOfRange {
+                field,
+                index,
+                value,
+                limit,
+                unit,
+            } => write!(
+                f,
+                "field `{field}`[{index}] = {}: expected |{field}| ≤ {} {unit}",
+                fmt_value(*value),
+                fmt_value(*limit)
+            ),
+            LineError::NonFiniteOutput { field } => {
+                write!(f, "output `{field}` is not finite")
+            }
+        }
     }
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        bail!("field `{field}`[{i}]: not a finite number ({})", values[i]);
+}
+
+impl std::error::Error for LineError {}
+
+fn joint_vector(
+    field: &'static str,
+    values: &[f64],
+    limit: f64,
+    unit: &'static str,
+) -> Result<JointVector, LineError> {
+    if values.len() != NJ {
+        return Err(LineError::Length {
+            field,
+            got: values.len(),
+        });
+    }
+    // `!(|v| ≤ limit)` also catches NaN, which JSON cannot spell but a caller might pass.
+    if let Some(index) = values.iter().position(|v| v.is_nan() || v.abs() > limit) {
+        return Err(LineError::OutOfRange {
+            field,
+            index,
+            value: values[index],
+            limit,
+            unit,
+        });
     }
     Ok(JointVector::from_column_slice(values))
 }
 
-fn parse_state(text: &str) -> Result<(JointVector, JointVector, JointVector)> {
-    let state: StateLine = serde_json::from_str(text).context("not a valid state object")?;
+fn parse_state(text: &str) -> Result<(JointVector, JointVector, JointVector), LineError> {
+    let state: StateLine =
+        serde_json::from_str(text).map_err(|e| LineError::Json(e.to_string()))?;
     Ok((
-        joint_vector("q", &state.q)?,
-        joint_vector("qd", &state.qd)?,
-        joint_vector("qdd", &state.qdd)?,
+        joint_vector("q", &state.q, MAX_ABS_Q_RAD, "rad")?,
+        joint_vector("qd", &state.qd, MAX_ABS_QD_RAD_S, "rad/s")?,
+        joint_vector("qdd", &state.qdd, MAX_ABS_QDD_RAD_S2, "rad/s²")?,
     ))
+}
+
+/// One line of `model eval`: the state parsed and checked (`|q| ≤ 100 rad`,
+/// `|q̇| ≤ 1e3 rad/s`, `|q̈| ≤ 1e5 rad/s²`), evaluated, and every output checked finite, so
+/// that no `null` is ever written.
+fn eval_line(model: &Model, data: &mut Data, text: &str) -> Result<EvalLine, LineError> {
+    let (q, qd, qdd) = parse_state(text)?;
+    let record = evaluate(model, data, &q, &qd, &qdd);
+    record.check_finite()?;
+    Ok(record)
+}
+
+impl EvalLine {
+    /// The first output field holding a non-finite number, as an error.
+    fn check_finite(&self) -> Result<(), LineError> {
+        fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
+            values.into_iter().all(|v| v.is_finite())
+        }
+        let fields: [(&'static str, bool); 7] = [
+            ("tau", all_finite(&self.tau)),
+            ("M", all_finite(self.mass_matrix.iter().flatten())),
+            ("g", all_finite(&self.g)),
+            ("c", all_finite(&self.c)),
+            ("T", all_finite(self.base_from_flange.iter().flatten())),
+            ("J", all_finite(self.jacobian.iter().flatten())),
+            ("Jdot_qd", all_finite(&self.jacobian_dot_qd)),
+        ];
+        match fields.iter().find(|(_, finite)| !finite) {
+            Some((field, _)) => Err(LineError::NonFiniteOutput { field }),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Evaluates every state: `g = RNEA(q,0,0)`, `c = RNEA(q,q̇,0) − g`, `τ = M q̈ + c + g`.
@@ -116,7 +230,8 @@ fn rows(m: &nalgebra::Matrix6<f64>) -> [[f64; NJ]; NJ] {
 }
 
 /// Reads JSON lines from `input`, writes one result line per state to `output`. Blank lines are
-/// skipped; the first bad line stops the stream with an error naming it.
+/// skipped; the first bad line stops the stream with an error naming it and the field (lines
+/// before it are written).
 fn eval_stream(model: &Model, input: impl BufRead, mut output: impl Write) -> Result<()> {
     let mut data = Data::new(model);
     for (index, line) in input.lines().enumerate() {
@@ -125,8 +240,8 @@ fn eval_stream(model: &Model, input: impl BufRead, mut output: impl Write) -> Re
         if line.trim().is_empty() {
             continue;
         }
-        let (q, qd, qdd) = parse_state(&line).with_context(|| format!("stdin line {number}"))?;
-        let record = evaluate(model, &mut data, &q, &qd, &qdd);
+        let record =
+            eval_line(model, &mut data, &line).with_context(|| format!("stdin line {number}"))?;
         serde_json::to_writer(&mut output, &record)?;
         output.write_all(b"\n")?;
     }
@@ -202,6 +317,9 @@ fn info_table(model: &Model) -> String {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+    use proptest::test_runner::{RngSeed, TestRunner};
+
     use super::*;
 
     fn run_eval(input: &str) -> Result<String> {
@@ -252,6 +370,214 @@ mod tests {
                 .expect_err("must fail")
         );
         assert!(err.contains("line 1"), "{err}");
+    }
+
+    #[test]
+    fn eval_rejects_speeds_and_accelerations_beyond_their_bounds_naming_the_field() {
+        let line = |qd: &str, qdd: &str| {
+            format!(r#"{{"q":[0,0,0,0,0,0],"qd":[{qd},0,0,0,0,0],"qdd":[0,0,{qdd},0,0,0]}}"#)
+        };
+        let err = format!(
+            "{:#}",
+            run_eval(&format!("{}\n{}\n", line("0", "0"), line("1e308", "0")))
+                .expect_err("1e308 rad/s")
+        );
+        assert_eq!(
+            err,
+            "stdin line 2: field `qd`[0] = 1e308: expected |qd| ≤ 1000 rad/s"
+        );
+        let err = format!("{:#}", run_eval(&line("0", "-1.5e5")).expect_err("qdd"));
+        assert_eq!(
+            err,
+            "stdin line 1: field `qdd`[2] = -150000: expected |qdd| ≤ 100000 rad/s²"
+        );
+        let err = format!(
+            "{:#}",
+            run_eval(r#"{"q":[0,0,0,1e5,0,0],"qd":[0,0,0,0,0,0],"qdd":[0,0,0,0,0,0]}"#)
+                .expect_err("q")
+        );
+        assert!(err.contains("`q`[3]"), "{err}");
+        let at_bounds = run_eval(&line("-1000", "100000")).expect("at the bounds");
+        assert!(!at_bounds.contains("null"), "{at_bounds}");
+    }
+
+    #[test]
+    fn non_finite_outputs_are_refused_naming_the_field() {
+        let mut record = evaluate(
+            &puma560(),
+            &mut Data::new(&puma560()),
+            &JointVector::zeros(),
+            &JointVector::zeros(),
+            &JointVector::zeros(),
+        );
+        assert_eq!(record.check_finite(), Ok(()));
+        record.jacobian[2][4] = f64::INFINITY;
+        assert_eq!(
+            record.check_finite(),
+            Err(LineError::NonFiniteOutput { field: "J" })
+        );
+        record.tau[0] = f64::NAN;
+        assert_eq!(
+            record.check_finite().map_err(|e| e.to_string()),
+            Err("output `tau` is not finite".to_owned())
+        );
+    }
+
+    /// A JSON number as text: ordinary, at and beyond the bounds, subnormal or huge.
+    fn numeric() -> impl Strategy<Value = String> {
+        prop_oneof![
+            any::<f64>()
+                .prop_filter("finite", |x| x.is_finite())
+                .prop_map(|x| format!("{x:e}")),
+            (-2e5..2e5f64).prop_map(|x| x.to_string()),
+            (-10i64..10).prop_map(|i| i.to_string()),
+            prop::sample::select(vec![
+                "1e308",
+                "-1e308",
+                "-0",
+                "1000",
+                "1000.0000001",
+                "5e-324"
+            ])
+            .prop_map(str::to_owned),
+        ]
+    }
+
+    /// Mostly a number, sometimes a token JSON or the state does not accept.
+    fn number() -> impl Strategy<Value = String> {
+        let junk = prop::sample::select(vec!["1e999", "NaN", "Infinity", "null", "[]", "\"1\""])
+            .prop_map(str::to_owned);
+        prop_oneof![20 => numeric(), 1 => junk]
+    }
+
+    /// A line of `model eval` input: arbitrary text, or a state object with fields of any
+    /// length, missing, repeated or unknown.
+    fn line() -> impl Strategy<Value = String> {
+        let array =
+            prop::collection::vec(number(), 0..9).prop_map(|v| format!("[{}]", v.join(",")));
+        let field = (
+            prop::sample::select(vec!["q", "qd", "qdd", "Q", "tau", ""]),
+            array,
+        )
+            .prop_map(|(name, value)| format!("\"{name}\":{value}"));
+        let object =
+            prop::collection::vec(field, 0..5).prop_map(|f| format!("{{{}}}", f.join(",")));
+        let joints = || {
+            prop_oneof![8 => Just(NJ), 1 => 0..9usize]
+                .prop_flat_map(|n| prop::collection::vec(number(), n))
+        };
+        let state = (joints(), joints(), joints()).prop_map(|(q, qd, qdd)| {
+            format!(
+                r#"{{"q":[{}],"qd":[{}],"qdd":[{}]}}"#,
+                q.join(","),
+                qd.join(","),
+                qdd.join(",")
+            )
+        });
+        prop_oneof![
+            1 => any::<String>(),
+            1 => "[{}\\[\\]\":,0-9eE.+-]{0,80}",
+            1 => object,
+            4 => state,
+        ]
+    }
+
+    /// Every output number of a written line, for the finiteness check.
+    fn numbers(value: &serde_json::Value, out: &mut Vec<Option<f64>>) {
+        match value {
+            serde_json::Value::Array(items) => items.iter().for_each(|v| numbers(v, out)),
+            serde_json::Value::Object(map) => map.values().for_each(|v| numbers(v, out)),
+            other => out.push(other.as_f64()),
+        }
+    }
+
+    /// A state within every bound: it must evaluate.
+    fn valid_state() -> impl Strategy<Value = String> {
+        let joints = |limit: f64| prop::collection::vec(-limit..=limit, NJ);
+        (
+            joints(MAX_ABS_Q_RAD),
+            joints(MAX_ABS_QD_RAD_S),
+            joints(MAX_ABS_QDD_RAD_S2),
+        )
+            .prop_map(|(q, qd, qdd)| {
+                serde_json::json!({ "q": q, "qd": qd, "qdd": qdd }).to_string()
+            })
+    }
+
+    /// Cases of the line fuzz test: 5000 lines, well under a second in release.
+    const LINE_CASES: u32 = 5000;
+
+    #[test]
+    fn any_line_gives_finite_numbers_or_a_typed_error() {
+        let config = ProptestConfig {
+            rng_seed: RngSeed::Fixed(0x5eed_0e7a),
+            failure_persistence: None,
+            ..ProptestConfig::with_cases(LINE_CASES)
+        };
+        let mut runner = TestRunner::new(config);
+        let model = puma560().with_armature(false);
+        // Outcomes seen: evaluated, out of range, wrong length, not a state object.
+        let counts = std::cell::Cell::new([0usize; 4]);
+        let count = |i: usize| {
+            let mut c = counts.get();
+            c[i] += 1;
+            counts.set(c);
+        };
+        let lines = prop_oneof![3 => line(), 1 => valid_state()];
+        let result = runner.run(&lines, |text| {
+            let mut data = Data::new(&model);
+            match eval_line(&model, &mut data, &text) {
+                Ok(record) => {
+                    count(0);
+                    let written = serde_json::to_string(&record).expect("serialisable");
+                    prop_assert!(!written.contains("null"), "{}", written);
+                    let value: serde_json::Value = serde_json::from_str(&written).expect("json");
+                    let mut found = Vec::new();
+                    numbers(&value, &mut found);
+                    prop_assert_eq!(found.len(), 6 + 36 + 6 + 6 + 16 + 36 + 6);
+                    prop_assert!(found.iter().all(|x| x.is_some_and(f64::is_finite)));
+                }
+                Err(LineError::OutOfRange {
+                    field,
+                    index,
+                    value,
+                    limit,
+                    ..
+                }) => {
+                    count(1);
+                    prop_assert!(["q", "qd", "qdd"].contains(&field) && index < NJ);
+                    prop_assert!(value.is_nan() || value.abs() > limit);
+                }
+                Err(LineError::Length { got, .. }) => {
+                    count(2);
+                    prop_assert_ne!(got, NJ);
+                }
+                Err(LineError::Json(message)) => {
+                    count(3);
+                    prop_assert!(!message.is_empty());
+                }
+                Err(e @ LineError::NonFiniteOutput { .. }) => {
+                    prop_assert!(false, "inputs within bounds gave {}", e);
+                }
+            }
+            Ok(())
+        });
+        if let Err(e) = result {
+            panic!("{e}");
+        }
+        let [evaluated, out_of_range, length, json] = counts.get();
+        eprintln!(
+            "model eval fuzz, {LINE_CASES} lines: {evaluated} evaluated, {out_of_range} out of range, {length} of a wrong length, {json} not a state object"
+        );
+        assert_eq!(
+            evaluated + out_of_range + length + json,
+            LINE_CASES as usize
+        );
+        assert!(
+            evaluated > 500 && out_of_range > 300 && length > 50 && json > 500,
+            "{:?}",
+            counts.get()
+        );
     }
 
     #[test]

@@ -72,3 +72,42 @@ fn info_prints_the_table() {
         "{text}"
     );
 }
+
+#[test]
+fn eval_never_prints_null_and_exits_2_for_a_speed_beyond_its_bound() {
+    let good = r#"{"q":[0,0,0,0,0,0],"qd":[0,0,0,0,0,0],"qdd":[0,0,0,0,0,0]}"#;
+    let huge = r#"{"q":[0,0,0,0,0,0],"qd":[1e308,0,0,0,0,0],"qdd":[0,0,0,0,0,0]}"#;
+    let out = visforce(&["model", "eval"], &format!("{good}\n\n{huge}\n"));
+    assert_eq!(out.status.code(), Some(2));
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(!stdout.contains("null"), "{stdout}");
+    assert_eq!(stdout.lines().count(), 1, "the good line is written");
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(
+        err.trim(),
+        "error: stdin line 3: field `qd`[0] = 1e308: expected |qd| ≤ 1000 rad/s"
+    );
+
+    let fast = r#"{"q":[0,0,0,0,0,0],"qd":[0,0,0,0,0,0],"qdd":[0,0,0,0,-2e5,0]}"#;
+    let out = visforce(&["model", "eval"], fast);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("line 1") && err.contains("`qdd`[4]"), "{err}");
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn eval_at_the_bounds_prints_finite_numbers() {
+    let state = r#"{"q":[100,-100,3,0,0,0],"qd":[1000,-1000,1000,-1000,1000,-1000],"qdd":[1e5,-1e5,1e5,-1e5,1e5,-1e5]}"#;
+    let out = visforce(&["model", "eval", "--armature"], state);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(!text.contains("null"), "{text}");
+    let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let tau: Vec<f64> = serde_json::from_value(v["tau"].clone()).unwrap();
+    assert!(tau.iter().all(|t| t.is_finite()), "{tau:?}");
+}

@@ -29,9 +29,10 @@ impl Scenario {
             "description = {}\n",
             Value::String(self.description.clone())
         ));
-        let seed = format!("seed = {}", self.seed);
-        out.push_str(&annotated(&seed, "seed"));
-        out.push('\n');
+        out.push_str(&format!(
+            "seed = {}  # an integer in [0, 2^63 − 1]; the same seed gives a bit-identical log\n",
+            self.seed
+        ));
         let sections = match toml::to_string(&Sections::of(self)) {
             Ok(text) => text,
             // As in `to_toml_string`: reading the text back fails rather than taking defaults.
@@ -44,6 +45,9 @@ impl Scenario {
                 out.push('\n');
                 out.push_str(line);
                 out.push('\n');
+                continue;
+            }
+            if line.is_empty() {
                 continue;
             }
             match line.split_once(" = ") {
@@ -155,7 +159,12 @@ mod tests {
         };
         let mut paths = Vec::new();
         numeric_paths(&table, "", &mut paths);
-        for path in paths {
+        // The seed's bound is printed exactly (2^63 − 1 has no 6-digit form).
+        assert!(
+            text.contains("\nseed = 1  # an integer in [0, 2^63 − 1]"),
+            "{text}"
+        );
+        for path in paths.into_iter().filter(|p| p != "seed") {
             let Some(range) = range_of(&path) else {
                 panic!("{path} has no range");
             };
@@ -175,6 +184,9 @@ mod tests {
         assert!(text.contains("kind = \"plane\"  # one of \"plane\", \"cylinder\", \"bump\""));
         assert!(text.contains("gain_schedule = true  # true or false"));
         assert!(text.contains("# markers: 2 to 1000 markers"));
-        assert!(RANGES.iter().all(|r| text.contains(&r.comment())));
+        assert!(RANGES
+            .iter()
+            .filter(|r| r.key != "seed")
+            .all(|r| text.contains(&r.comment())));
     }
 }
