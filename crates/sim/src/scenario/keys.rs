@@ -55,7 +55,7 @@ impl Checker<'_> {
                 return Err(ScenarioError::UnknownKey {
                     origin: self.origin.to_owned(),
                     suggestion: suggest(&key, self.root),
-                    key,
+                    key: shorten(&key),
                 });
             };
             self.value(value, expected, &key)?;
@@ -163,16 +163,22 @@ fn show(value: &Value) -> String {
     shorten(&text)
 }
 
-/// `text` cut to [`MAX_SHOWN_CHARS`] characters, with `…` when cut.
+/// User text for a one-line message: cut to [`MAX_SHOWN_CHARS`] characters (with `…` when
+/// cut) and control characters escaped (`\n`, `\u{7}`).
 pub(super) fn shorten(text: &str) -> String {
-    if text.chars().count() > MAX_SHOWN_CHARS {
-        format!(
-            "{}…",
-            text.chars().take(MAX_SHOWN_CHARS).collect::<String>()
-        )
-    } else {
-        text.to_owned()
+    let mut out = String::new();
+    for (i, c) in text.chars().enumerate() {
+        if i == MAX_SHOWN_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
     }
+    out
 }
 
 /// Writes `value` into `out`, stopping once `out` is longer than a message shows.
@@ -252,7 +258,7 @@ fn edit_distance(a: &str, b: &str) -> usize {
 pub(super) fn parse_value(key: &str, text: &str, origin: &str) -> Result<Value, ScenarioError> {
     let parse_error = |message: String| ScenarioError::Parse {
         origin: origin.to_owned(),
-        message: format!("{key}: {message}"),
+        message: format!("{}: {message}", shorten(key)),
     };
     if text.is_empty() {
         return Err(parse_error("empty value".to_owned()));
@@ -278,7 +284,7 @@ pub(super) fn replace(
     let Some(slot) = lookup_mut(table, key) else {
         return Err(ScenarioError::UnknownKey {
             origin: origin.to_owned(),
-            key: key.to_owned(),
+            key: shorten(key),
             suggestion: suggest(key, table),
         });
     };

@@ -763,3 +763,30 @@ fn documented_text_of_a_builtin_validates_with_every_key() {
     );
     assert_eq!(Scenario::from_toml(&text, "x.toml"), Ok(builtin("sloped")));
 }
+
+#[test]
+fn messages_stay_on_one_line_whatever_the_key_or_value() {
+    let mut scenario = Scenario::default();
+    let Err(err) = scenario.set("surf\nace.kind=plane") else {
+        panic!("a key with a newline was accepted");
+    };
+    assert_eq!(
+        err.to_string(),
+        "--set: surf\\nace.kind: unknown key (did you mean `surface.kind`?)"
+    );
+    for assignment in ["surface.kind=\"a\nb\"", "x\u{7}=1", "no equals sign\n"] {
+        let Err(err) = scenario.set(assignment) else {
+            panic!("{assignment:?} was accepted");
+        };
+        assert!(!err.to_string().contains(['\n', '\u{7}']), "{err}");
+    }
+    let Err(err) = Scenario::from_toml("[surface]\n\"a\\nb\" = 1\n", "f.toml") else {
+        panic!("a quoted key with a newline was accepted");
+    };
+    assert_eq!(err.to_string(), "f.toml: surface.a\\nb: unknown key");
+    let long = "k".repeat(500);
+    let Err(err) = scenario.set(&format!("{long}=1")) else {
+        panic!("a long key was accepted");
+    };
+    assert!(err.to_string().chars().count() < 100, "{err}");
+}
