@@ -323,7 +323,7 @@ pub fn range_of(path: &str) -> Option<&'static KeyRange> {
 
 /// The entries of a key and its components: `surface.center_m` gives the three
 /// `surface.center_m[i]`, `task.markers` the two `task.markers[*][i]`.
-pub fn ranges_of_key(key: &str) -> impl Iterator<Item = &'static KeyRange> + '_ {
+pub(super) fn ranges_of_key(key: &str) -> impl Iterator<Item = &'static KeyRange> + '_ {
     RANGES.iter().filter(move |r| {
         r.key == key
             || r.key

@@ -112,7 +112,7 @@ pub enum CalibrationError {
 /// How a point set is degenerate, with the measure that decided it.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum Degeneracy {
-    /// The points span less than [`MIN_EXTENT_M`] (largest distance between two points).
+    /// The points span less than 1 cm (largest distance between two points).
     #[error("the points span {:.2} mm, required ≥ {:.0} mm", extent_m * 1e3, min_m * 1e3)]
     TooSmall {
         /// Largest distance between two points, m.
@@ -120,7 +120,7 @@ pub enum Degeneracy {
         /// The least extent accepted, m.
         min_m: f64,
     },
-    /// The image points span less than [`MIN_IMAGE_EXTENT_PX`].
+    /// The image points span less than 3 px.
     #[error("the image points span {extent_px:.2} px, required ≥ {min_px:.0} px")]
     ImageTooSmall {
         /// Largest distance between two pixels, px.
