@@ -104,6 +104,14 @@ impl TrueCamera {
         self.moved.map(|(at, _)| at)
     }
 
+    /// Moves the camera's scripted move to time `at` (a move counted from a task phase, known
+    /// only once the phase begins; `f64::INFINITY` until then). No-op without a move.
+    pub fn set_move_time(&mut self, at: f64) {
+        if let Some((time, _)) = &mut self.moved {
+            *time = at;
+        }
+    }
+
     /// The pixel of a base-frame point at time `t`, with the lens distortion
     /// `x̃_d = x̃ (1 + k₁ r²)`.
     pub fn project(&self, t: f64, p: &Vector3<f64>) -> Option<Vector2<f64>> {

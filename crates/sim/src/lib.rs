@@ -4,8 +4,10 @@
 //! metrics (SPEC §6).
 
 pub mod camera;
+pub mod camera_rig;
 pub mod contact;
 mod error;
+pub mod faults;
 mod fmt;
 pub mod ik;
 pub mod metrics;

@@ -8,7 +8,6 @@ use nalgebra::{Matrix3, Vector3};
 use visforce_control::vision::guidance::{
     ToolPoint as VisionToolPoint, VisionGuidance, VisionParams,
 };
-use visforce_control::vision::GreyImage;
 use visforce_control::{
     Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath, Measurement,
     NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation, TaskState,
@@ -19,14 +18,14 @@ use visforce_model::{
     RigidBody, Tool,
 };
 
-use crate::camera::{LensDistortion, TrueCamera};
+use crate::camera_rig::CameraRig;
 use crate::contact::KelvinVoigt;
+use crate::faults::FaultClock;
 use crate::ik;
 use crate::metrics::{Stat, TruePath};
-use crate::noise::Gaussian;
 use crate::plant::Plant;
 use crate::record::{GainReport, Record, Sink, Summary};
-use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
+use crate::render::{RenderConfig, ToolGeometry};
 use crate::scenario::{
     Guidance, NormalLaw, OrientationMode, Scenario, SurfaceKind, ToolPoint, VelocityEstimator,
 };
@@ -114,19 +113,9 @@ pub struct Simulation {
     controller: Controller,
     true_path: TruePath,
     substeps: usize,
-    vision: Option<VisionWorld>,
+    vision: Option<CameraRig>,
     /// Test hook: the plant's state is made NaN after this tick's integration.
     poison_at_tick: Option<u64>,
-}
-
-/// What the camera needs: the true camera, the renderer, the markers and the frame buffer.
-struct VisionWorld {
-    camera: TrueCamera,
-    renderer: Renderer,
-    noise: Gaussian,
-    markers: Vec<MarkerDisk>,
-    frame: GreyImage,
-    lens: LensDistortion,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -303,30 +292,8 @@ impl Simulation {
             controller,
             true_path,
             substeps: (scenario.sim.plant_rate_hz * CONTROL_DT).round() as usize,
-            vision: (task.guidance == Guidance::Vision).then(|| {
-                let camera = TrueCamera::new(&scenario.camera);
-                let markers = lifted
-                    .iter()
-                    .map(|p| MarkerDisk {
-                        center: *p,
-                        normal: surface.normal(p),
-                    })
-                    .collect();
-                VisionWorld {
-                    renderer: Renderer::new(
-                        RenderConfig {
-                            blur_sigma_px: scenario.camera.blur_px,
-                            ..render_config()
-                        },
-                        camera.intrinsics,
-                    ),
-                    frame: GreyImage::new(camera.intrinsics.width, camera.intrinsics.height),
-                    camera,
-                    noise: Gaussian::new(scenario.seed, 23),
-                    markers,
-                    lens: LensDistortion::new(scenario.camera.distortion_k1),
-                }
-            }),
+            vision: (task.guidance == Guidance::Vision)
+                .then(|| CameraRig::new(scenario, &surface, &lifted)),
             poison_at_tick: None,
         })
     }
@@ -362,7 +329,7 @@ impl Simulation {
     /// The angle between the controller's camera estimate and the true camera at `t`, deg.
     fn camera_error_deg(&self, t: f64) -> Option<f64> {
         let estimate = self.controller.vision()?.estimate()?;
-        let truth = self.vision.as_ref()?.camera.pose_at(t);
+        let truth = self.vision.as_ref()?.camera().pose_at(t);
         Some(estimate.pose.rotation_error_deg(&truth))
     }
 
@@ -435,34 +402,37 @@ impl Simulation {
         let mut max_residual = [0.0_f64; 6];
         let mut tick: u64 = 0;
         let mut t;
-        let mut next_capture = 0.0;
-        let mut pending_capture: Option<f64> = None;
-        if let Some(v) = &mut self.vision {
-            // The image taken before the arm covers the markers (the arm parked out of view).
-            let pose = v.camera.pose_at(0.0);
-            v.renderer
-                .render(&pose, &v.markers, None, &mut v.noise, &mut v.frame);
-            v.lens.apply(&v.camera.intrinsics, &mut v.frame);
-            let _ = self.controller.set_reference_image(&v.frame);
-            sink.frame(-1.0, &v.frame)?;
+        if let Some(rig) = &mut self.vision {
+            let reference = rig.reference_frame();
+            let _ = self.controller.set_reference_image(reference);
+            sink.frame(-1.0, reference)?;
         }
-        let drop = &self.scenario.surface;
-        let (drop_at, drop_m) = (drop.drop_at_s, drop.drop_m);
-        let mut dropped = drop_m <= 0.0;
+        let faults = self.scenario.faults.clone();
+        let mut clock = FaultClock::new(faults.phase);
+        let camera_move_at = self.scenario.camera.move_at_s;
+        if let (Some(rig), None) = (&mut self.vision, clock.origin()) {
+            rig.camera_mut().set_move_time(f64::INFINITY);
+        }
+        let surface_config = &self.scenario.surface;
+        let (drop_at, drop_m) = (surface_config.drop_at_s, surface_config.drop_m);
+        let mut dropped = drop_m == 0.0;
         loop {
             t = tick as f64 * CONTROL_DT;
-            if !dropped && t >= drop_at {
+            if !dropped && clock.reached(t, drop_at) {
+                // The surface jumps along its normal at the first marker: + away from the tool.
                 dropped = true;
-                self.surface = self.surface.shifted_z(-drop_m);
+                let first = self.true_path.points()[0];
+                let n = self.surface.normal(&first);
+                self.surface = self.surface.translated(&(-n * drop_m));
                 if let Some(path) = TruePath::new(&self.scenario.task.markers, &self.surface) {
                     self.true_path = path;
                 }
             }
-            if self.vision.is_some() && t >= next_capture - 1e-9 {
+            if let Some(rig) = self.vision.as_mut().filter(|rig| rig.due(t)) {
                 // Deliver the frame captured one period ago, then capture the next.
-                if let (Some(tc), Some(v)) = (pending_capture, &self.vision) {
-                    let _ = self.controller.on_frame(&v.frame, tc);
-                    sink.frame(tc, &v.frame)?;
+                if let Some((capture_t, frame)) = rig.delivery() {
+                    let _ = self.controller.on_frame(frame, capture_t);
+                    sink.frame(capture_t, frame)?;
                 }
                 let (tip_pose, _) = self.plant.tip();
                 let rot = *tip_pose.rotation.matrix();
@@ -471,24 +441,14 @@ impl Simulation {
                 let marker = flange + rot * MARKER_IN_FLANGE;
                 // The stylus is drawn from the tip up to the marker, which crowns it: seen from
                 // the ceiling the marker is the tool's top (the arm above it is not drawn).
-                let geometry = ToolGeometry {
-                    tip,
-                    top: marker,
-                    marker,
-                };
-                if let Some(v) = &mut self.vision {
-                    let pose = v.camera.pose_at(t);
-                    v.renderer.render(
-                        &pose,
-                        &v.markers,
-                        Some(&geometry),
-                        &mut v.noise,
-                        &mut v.frame,
-                    );
-                    v.lens.apply(&v.camera.intrinsics, &mut v.frame);
-                }
-                pending_capture = Some(t);
-                next_capture += FRAME_DT;
+                rig.capture(
+                    t,
+                    &ToolGeometry {
+                        tip,
+                        top: marker,
+                        marker,
+                    },
+                );
             }
             let measurement = Measurement {
                 t,
@@ -503,6 +463,12 @@ impl Simulation {
             tick_ns += started.elapsed().as_nanos() as f64;
             let telemetry = output.telemetry;
             let state = telemetry.state;
+            if clock.origin().is_none() {
+                clock.observe(t, state);
+                if let (Some(at), Some(rig)) = (clock.time_of(camera_move_at), &mut self.vision) {
+                    rig.camera_mut().set_move_time(at);
+                }
+            }
             sigma_min = sigma_min.min(telemetry.sigma_min);
             if t >= 0.1 && state != TaskState::Failed {
                 for (m, r) in max_residual.iter_mut().zip(telemetry.joint_residual.iter()) {

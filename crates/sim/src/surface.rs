@@ -146,19 +146,21 @@ pub enum SurfaceShape {
 }
 
 impl SurfaceShape {
-    /// The same surface moved by `dz` m along `z`.
-    pub fn shifted_z(&self, dz: f64) -> SurfaceShape {
+    /// The same surface moved rigidly by `d` (base frame, m).
+    pub fn translated(&self, d: &Vector3<f64>) -> SurfaceShape {
         match *self {
             SurfaceShape::Plane(mut s) => {
-                s.point.z += dz;
+                s.point += d;
                 SurfaceShape::Plane(s)
             }
             SurfaceShape::Cylinder(mut s) => {
-                s.axis_point.z += dz;
+                s.axis_point += d;
                 SurfaceShape::Cylinder(s)
             }
             SurfaceShape::Bump(mut s) => {
-                s.base += dz;
+                s.center_xy[0] += d.x;
+                s.center_xy[1] += d.y;
+                s.base += d.z;
                 SurfaceShape::Bump(s)
             }
         }
@@ -192,6 +194,43 @@ impl Surface for SurfaceShape {
             SurfaceShape::Plane(s) => s.height_at(x, y),
             SurfaceShape::Cylinder(s) => s.height_at(x, y),
             SurfaceShape::Bump(s) => s.height_at(x, y),
+        }
+    }
+}
+
+#[cfg(test)]
+mod translation_tests {
+    use super::*;
+
+    #[test]
+    fn a_translated_surface_moves_every_point_by_the_offset() {
+        let shapes = [
+            SurfaceShape::Plane(Plane::tilted(Vector3::new(0.6, 0.0, 0.2), 0.35, 0.5)),
+            SurfaceShape::Cylinder(Cylinder {
+                axis_point: Vector3::new(0.6, 0.0, -0.1),
+                radius: 0.3,
+            }),
+            SurfaceShape::Bump(Bump {
+                center_xy: [0.6, 0.0],
+                base: 0.2,
+                height: 0.02,
+                width: 0.05,
+            }),
+        ];
+        let d = Vector3::new(0.003, -0.002, 0.004);
+        for shape in shapes {
+            let moved = shape.translated(&d);
+            for p in [
+                Vector3::new(0.6, 0.01, 0.25),
+                Vector3::new(0.55, -0.03, 0.21),
+            ] {
+                let before = shape.signed_distance(&p);
+                let after = moved.signed_distance(&(p + d));
+                assert!(
+                    (before - after).abs() < 1e-12,
+                    "{shape:?}: {before} vs {after}"
+                );
+            }
         }
     }
 }

@@ -15,6 +15,17 @@ pub(super) fn enum_choices(key: &str) -> Option<&'static [&'static str]> {
         "controller.normal_law" => &["projected", "paper_w"],
         "controller.velocity_estimator" => &["observer", "filtered_difference"],
         "controller.orientation" => &["constant", "normal"],
+        "faults.phase" => &[
+            "run",
+            "tare",
+            "calibrate",
+            "approach",
+            "ramp",
+            "track",
+            "hold",
+            "lost",
+            "done",
+        ],
         _ => return None,
     })
 }

@@ -50,6 +50,8 @@ pub struct Scenario {
     pub sim: SimConfig,
     /// Log settings.
     pub log: LogConfig,
+    /// Injected faults (issue 7's catalogue); all off by default.
+    pub faults: FaultsConfig,
 }
 
 impl Default for Scenario {
@@ -66,6 +68,7 @@ impl Default for Scenario {
             controller: ControllerConfig::default(),
             sim: SimConfig::default(),
             log: LogConfig::default(),
+            faults: FaultsConfig::default(),
         }
     }
 }
@@ -445,6 +448,107 @@ impl Default for LogConfig {
     }
 }
 
+/// The task state a fault's time counts from (`faults.phase`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultPhase {
+    /// From the start of the run (`"run"`).
+    Run,
+    /// From the first entry into that state.
+    Tare,
+    Calibrate,
+    Approach,
+    Ramp,
+    Track,
+    Hold,
+    Lost,
+    Done,
+}
+
+/// Faults injected into the workcell (issue 7's catalogue). Every one is off by default.
+///
+/// Every `*_at_s` here, and `surface.drop_at_s` and `camera.move_at_s`, is measured from the
+/// start of the run, or, when `phase` names a task state, from the controller's first entry into
+/// that state, so that a fault lands in the same phase whatever the arm, plant or seed (a fault
+/// whose phase is never reached never happens).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FaultsConfig {
+    /// What the fault times count from.
+    pub phase: FaultPhase,
+    /// The F/T delivers no new sample from this time, s, for `ft_dropout_s` s (0: never).
+    pub ft_dropout_at_s: f64,
+    pub ft_dropout_s: f64,
+    /// One F/T sample at this time, s, has `ft_spike_n` N added on every force axis (0: none).
+    pub ft_spike_at_s: f64,
+    pub ft_spike_n: f64,
+    /// The F/T's Fz bias drifts at this rate from the start of the run, N/s.
+    pub ft_drift_n_per_s: f64,
+    /// One tick's reading of joint `encoder_glitch_joint` (1–6; 0: none) jumps by
+    /// `encoder_glitch_rad` at this time, s.
+    pub encoder_glitch_at_s: f64,
+    pub encoder_glitch_joint: u64,
+    pub encoder_glitch_rad: f64,
+    /// The reading of joint `encoder_stuck_joint` (1–6; 0: none) freezes at this time, s.
+    pub encoder_stuck_at_s: f64,
+    pub encoder_stuck_joint: u64,
+    /// The fraction of camera frames that never arrives (seeded).
+    pub frame_drop_rate: f64,
+    /// Extra capture-to-delivery delay of every frame, s.
+    pub frame_latency_s: f64,
+    /// The view is blocked (a uniform frame) from this time, s, for `occlusion_s` s (0: never).
+    pub occlusion_at_s: f64,
+    pub occlusion_s: f64,
+    /// From this time, s, the image brightness is multiplied by `lighting_gain` (1: unchanged).
+    pub lighting_at_s: f64,
+    pub lighting_gain: f64,
+    /// That many extra dark specks at random places in every frame.
+    pub spurious_blobs: u64,
+    /// The controller runs up to this late each tick (uniform, seeded), s.
+    pub tick_jitter_s: f64,
+    /// The fraction of control ticks that never run (seeded; the last torque is held).
+    pub missed_tick_rate: f64,
+    /// The plant's actuators saturate at this multiple of the controller's safety torque
+    /// limits (0: they do not saturate).
+    pub torque_limit_scale: f64,
+    /// From this time, s, the surface stiffness (and damping) changes by `stiffness_factor`
+    /// (1: unchanged), ramped over `stiffness_ramp_s` s.
+    pub stiffness_step_at_s: f64,
+    pub stiffness_factor: f64,
+    pub stiffness_ramp_s: f64,
+}
+
+impl Default for FaultsConfig {
+    fn default() -> Self {
+        Self {
+            phase: FaultPhase::Run,
+            ft_dropout_at_s: 0.0,
+            ft_dropout_s: 0.0,
+            ft_spike_at_s: 0.0,
+            ft_spike_n: 0.0,
+            ft_drift_n_per_s: 0.0,
+            encoder_glitch_at_s: 0.0,
+            encoder_glitch_joint: 0,
+            encoder_glitch_rad: 0.0,
+            encoder_stuck_at_s: 0.0,
+            encoder_stuck_joint: 0,
+            frame_drop_rate: 0.0,
+            frame_latency_s: 0.0,
+            occlusion_at_s: 0.0,
+            occlusion_s: 0.0,
+            lighting_at_s: 0.0,
+            lighting_gain: 1.0,
+            spurious_blobs: 0,
+            tick_jitter_s: 0.0,
+            missed_tick_rate: 0.0,
+            torque_limit_scale: 0.0,
+            stiffness_step_at_s: 0.0,
+            stiffness_factor: 1.0,
+            stiffness_ramp_s: 0.5,
+        }
+    }
+}
+
 /// The built-in scenarios, in the order of SPEC §5.
 const BUILTINS: [(&str, &str); 4] = [
     ("flat", include_str!("../../scenarios/flat.toml")),
@@ -470,6 +574,7 @@ struct Sections<'a> {
     controller: &'a ControllerConfig,
     sim: &'a SimConfig,
     log: &'a LogConfig,
+    faults: &'a FaultsConfig,
 }
 
 impl<'a> Sections<'a> {
@@ -483,6 +588,7 @@ impl<'a> Sections<'a> {
             controller: &scenario.controller,
             sim: &scenario.sim,
             log: &scenario.log,
+            faults: &scenario.faults,
         }
     }
 }

@@ -489,7 +489,23 @@ fn put(table: &mut Table, path: &str, x: f64) {
         };
         slot = next;
     }
-    *slot = Value::Float(x);
+    // An integer key takes an integer where the number is one (TOML would write it so).
+    *slot = match slot {
+        Value::Integer(_) if x.fract() == 0.0 && x.abs() < 9e15 => Value::Integer(x as i64),
+        _ => Value::Float(x),
+    };
+}
+
+/// Whether the default scenario holds an integer at `path`.
+fn integer_at(path: &str) -> bool {
+    let Ok(table) = Scenario::default().to_table("test") else {
+        return false;
+    };
+    let (section, key) = path.split_once('.').unwrap_or((path, ""));
+    matches!(
+        table.get(section).and_then(|t| t.get(key)),
+        Some(Value::Integer(_))
+    )
 }
 
 /// The scenario with the number at `path` replaced, validated as a file would be.
@@ -533,7 +549,8 @@ fn every_range_rejects_values_beyond_both_bounds_and_accepts_inclusive_bounds() 
     for range in RANGES.iter().filter(|r| r.key != "seed") {
         let path = concrete(range.key);
         let step = |bound: f64| 1e-9 * (1.0 + bound.abs());
-        let outside = [
+        let integer_outside = [range.min - 1.0, range.max + 1.0];
+        let float_outside = [
             if range.min_inclusive {
                 range.min - step(range.min)
             } else {
@@ -547,7 +564,12 @@ fn every_range_rejects_values_beyond_both_bounds_and_accepts_inclusive_bounds() 
             1e308,
             -1e308,
         ];
-        for x in outside {
+        let outside: &[f64] = if integer_at(&path) {
+            &integer_outside
+        } else {
+            &float_outside
+        };
+        for &x in outside {
             match with_number(&path, x) {
                 Err(ScenarioError::Invalid {
                     key,
@@ -557,8 +579,11 @@ fn every_range_rejects_values_beyond_both_bounds_and_accepts_inclusive_bounds() 
                 }) => {
                     assert_eq!(key, path, "{x:e}");
                     assert!(value.len() <= 12, "{path}: value `{value}`");
-                    assert!(requirement.starts_with("in "), "{requirement}");
-                    assert!(requirement.contains(&range.interval()), "{requirement}");
+                    // A negative integer is refused by the type check ("an integer ≥ 0").
+                    if !(integer_at(&path) && x < 0.0) {
+                        assert!(requirement.starts_with("in "), "{requirement}");
+                        assert!(requirement.contains(&range.interval()), "{requirement}");
+                    }
                 }
                 other => panic!("{path} = {x:e}: expected Invalid, got {other:?}"),
             }
@@ -570,9 +595,16 @@ fn every_range_rejects_values_beyond_both_bounds_and_accepts_inclusive_bounds() 
             if !inclusive {
                 continue;
             }
-            // Another rule may object (vmin above vmax); this key's range must not.
-            if let Err(ScenarioError::Invalid { key, .. }) = with_number(&path, x) {
-                assert_ne!(key, path, "{path} = {x:e} is inside its range");
+            // Another rule may object (vmin above vmax, a spike above 0.8 × the sensor's
+            // saturation); this key's range must not.
+            if let Err(ScenarioError::Invalid {
+                key, requirement, ..
+            }) = with_number(&path, x)
+            {
+                assert!(
+                    key != path || !requirement.starts_with("in "),
+                    "{path} = {x:e} is inside its range"
+                );
             }
         }
     }
@@ -592,7 +624,7 @@ fn upper_bounds_reject_what_used_to_run_with_short_numbers_in_the_message() {
         ),
         (
             "surface.drop_m=1e308",
-            "--set: surface.drop_m: expected in [-0.05, 0.05] m (downwards; 0 or less: no drop), got 1e308",
+            "--set: surface.drop_m: expected in [-0.005, 0.05] m (along the surface normal: + away from the tool, − towards it; 0: none), got 1e308",
         ),
         (
             "task.force_n=0.000123456789",
@@ -623,7 +655,7 @@ fn upper_bounds_reject_what_used_to_run_with_short_numbers_in_the_message() {
         Err(ScenarioError::Invalid { key, requirement, .. })
             if key == "sim.plant_rate_hz" && requirement == "a multiple of the 1000 Hz control rate"
     ));
-    assert_eq!(scenario.set("surface.drop_m=-0.05"), Ok(()));
+    assert_eq!(scenario.set("surface.drop_m=-0.005"), Ok(()));
     assert_eq!(scenario.set("sim.plant_rate_hz=20000"), Ok(()));
 }
 

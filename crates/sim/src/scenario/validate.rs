@@ -52,6 +52,20 @@ pub(super) fn check(scenario: &Scenario, origin: &str) -> Result<(), ScenarioErr
         }
     }
 
+    let faults = &scenario.faults;
+    let spike_max = 0.8 * scenario.ft_sensor.saturation_n;
+    if faults.ft_spike_n > spike_max {
+        return Err(invalid(
+            "faults.ft_spike_n",
+            fmt_value(faults.ft_spike_n),
+            format!(
+                "≤ 0.8 × ft_sensor.saturation_n = {} N (a larger spike saturates the sensor: that is \
+                 a saturation fault, not a spike)",
+                fmt_value(spike_max)
+            ),
+        ));
+    }
+
     let task = &scenario.task;
     if task.vmax_m_s < task.vmin_m_s {
         return Err(invalid(
