@@ -251,6 +251,8 @@ pub struct ControllerParams {
     pub wrench_guard: WrenchGuardParams,
     /// How long the F/T may stay silent: ride-through, pause, stop.
     pub ft_silence: SilenceParams,
+    /// Rate of the F/T bias observer (Fz, from the model residual), 1/s; 0 keeps the tare.
+    pub bias_observer_rate: f64,
     /// Encoder screening and the model-residual fault detection.
     pub joint_monitor: JointMonitorParams,
 }
@@ -289,6 +291,7 @@ impl ControllerParams {
             safety: SafetyLimits::default(),
             wrench_guard: WrenchGuardParams::default(),
             ft_silence: SilenceParams::default(),
+            bias_observer_rate: 0.5,
             joint_monitor: JointMonitorParams::default(),
             sensing: ForceSensingParams {
                 tool_mass,
@@ -397,6 +400,8 @@ pub struct Telemetry {
     pub encoder_glitches: u32,
     /// The model residual: unexplained joint torque, low-passed, N·m.
     pub joint_residual: JointVector,
+    /// The bias observer's correction of the tared Fz so far, N.
+    pub ft_bias_correction: f64,
 }
 
 /// Torques and telemetry of one tick.
@@ -463,6 +468,8 @@ pub struct Controller {
     /// The motion paused while the F/T is silent.
     pause: Option<SensorPause>,
     joints: JointMonitor,
+    /// The bias observer's total correction of the tared Fz so far, N.
+    bias_correction: f64,
     output: Output,
 }
 
@@ -510,6 +517,7 @@ impl Controller {
             last_contact: None,
             pause: None,
             joints: JointMonitor::new(params.joint_monitor),
+            bias_correction: 0.0,
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -534,6 +542,7 @@ impl Controller {
                     ft_spikes_rejected: 0,
                     encoder_glitches: 0,
                     joint_residual: JointVector::zeros(),
+                    ft_bias_correction: 0.0,
                 },
             },
             params,
@@ -653,6 +662,34 @@ impl Controller {
         }));
         self.enter(TaskState::Failed, t);
         self.failure = Some(reason);
+    }
+
+    /// The bias observer: an error `ε` in the tared Fz (a drifting sensor) puts `−g ε` into
+    /// the model residual, `g = J_vᵀ R z` the joint torques of a unit force along the tool axis,
+    /// so `ε̂ = −g·τ_r / |g|²`; the tare follows it with time constant `1/bias_observer_rate`.
+    fn observe_force_bias(
+        &mut self,
+        jacobian: &nalgebra::Matrix6<f64>,
+        base_rot_flange: &Matrix3<f64>,
+        dt: f64,
+    ) {
+        let rate = self.params.bias_observer_rate;
+        if rate <= 0.0 || matches!(self.state, TaskState::Tare | TaskState::Failed) {
+            return;
+        }
+        let axis = base_rot_flange.column(2).into_owned();
+        let g = jacobian.fixed_rows::<3>(0).transpose() * axis;
+        let g2 = g.norm_squared();
+        if g2 < 1e-6 {
+            return;
+        }
+        // A drift is slow and small; larger residuals are transients or faults, which the
+        // joint monitor judges.
+        let error = (-g.dot(self.joints.residual()) / g2).clamp(-0.5, 0.5);
+        let step = error * (rate * dt).min(1.0);
+        self.sensing
+            .adjust_force_bias(&Vector3::new(0.0, 0.0, step));
+        self.bias_correction += step;
     }
 
     /// Whether the tool is on (or being pressed towards) the surface.
@@ -833,6 +870,9 @@ impl Controller {
             {
                 self.fail(t, FailureReason::Joint(fault));
             }
+            if fresh && self.joints.warmed_up(t) && self.sensing.bias().is_some() {
+                self.observe_force_bias(&jacobian, &base_rot_flange, dt);
+            }
         }
         let twist = jacobian * qd;
         let tip_state = TipState {
@@ -944,6 +984,8 @@ impl Controller {
         let qdd_pred = chol.solve(&(tau + contact_torque - bias));
         if qdd_pred.iter().all(|v| v.is_finite()) {
             self.velocity.predict(&qdd_pred, dt);
+            self.joints
+                .reckon(&qd, &qdd_pred, self.velocity.bandwidth(), dt);
         }
 
         self.output = Output {
@@ -974,6 +1016,7 @@ impl Controller {
                 ft_spikes_rejected: self.wrench_guard.rejected(),
                 encoder_glitches: self.joints.glitches(),
                 joint_residual: *self.joints.residual(),
+                ft_bias_correction: self.bias_correction,
             },
         };
         if let Guidance::KnownPath(path) = &self.guidance {

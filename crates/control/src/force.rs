@@ -97,6 +97,16 @@ impl ForceSensing {
         self.bias.as_ref()
     }
 
+    /// Moves the tared force bias by `delta` (flange frame, N): the bias observer's correction
+    /// of a drifting sensor. A no-op before the tare.
+    pub fn adjust_force_bias(&mut self, delta: &Vector3<f64>) {
+        if let Some(bias) = &mut self.bias {
+            for i in 0..3 {
+                bias[i] += delta[i];
+            }
+        }
+    }
+
     /// Restarts the normal filter at `normal` (used at first contact).
     pub fn reset_normal(&mut self, normal: Vector3<f64>) {
         self.normal_filter.reset(normal);
@@ -156,6 +166,41 @@ impl ForceSensing {
             lambda: normal.dot(&force),
             moment_residual,
         }
+    }
+}
+
+#[cfg(test)]
+mod bias_tests {
+    use super::*;
+
+    #[test]
+    fn an_adjusted_bias_moves_the_contact_force_by_the_adjustment() {
+        let params = ForceSensingParams {
+            tool_mass: 0.2,
+            tool_com: Vector3::new(0.0, 0.0, 0.07),
+            tip: Vector3::new(0.0, 0.0, 0.15),
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            force_time_constant: 0.0,
+            normal_bandwidth: 20.0,
+            normal_lead: 0.0,
+            normal_min_force: 0.5,
+        };
+        let mut sensing = ForceSensing::new(params, Vector3::z());
+        let rotation = Matrix3::identity();
+        let reading = Vector6::new(0.0, 0.0, -1.962, 0.0, 0.0, 0.0);
+        // Before the tare there is no bias to adjust.
+        sensing.adjust_force_bias(&Vector3::repeat(1.0));
+        assert_eq!(sensing.bias(), None);
+        sensing.add_tare_sample(&reading, &rotation);
+        sensing.finish_tare();
+        let before = sensing
+            .update(&reading, &rotation, &Vector3::zeros(), 1e-3)
+            .force;
+        sensing.adjust_force_bias(&Vector3::new(0.0, 0.0, 0.3));
+        let after = sensing
+            .update(&reading, &rotation, &Vector3::zeros(), 1e-3)
+            .force;
+        assert!(((before - after).z - 0.3).abs() < 1e-12, "{before} {after}");
     }
 }
 

@@ -10,6 +10,12 @@
 //! did not deliver shows in full. A residual on a joint whose reading has not changed by a
 //! single count is a frozen encoder (the joint moved; its reading did not); elsewhere it is
 //! named an actuator that did not deliver (saturated or blocked).
+//!
+//! A frozen reading is also caught without waiting for the closed loop to react: from each
+//! change of a joint's reading, the joint's displacement is dead-reckoned from its estimated
+//! rate then and the model's accelerations since (`Δq = ∫(q̇₀ + ∫q̈_model)`); a reading that
+//! has not moved while the model says the joint has moved `stuck_counts` counts (plus the
+//! reckoning's own error, `2 ω · count` per second frozen) is stuck.
 
 use nalgebra::Matrix6;
 use visforce_model::{JointVector, NJ};
@@ -28,6 +34,11 @@ pub struct JointMonitorParams {
     pub actuator_limit: JointVector,
     /// Residual torque on a joint whose reading is frozen beyond which its encoder is stuck, N·m.
     pub stuck_limit: f64,
+    /// The encoder's count, rad (the controller's own encoder).
+    pub count_rad: f64,
+    /// Dead-reckoned displacement, in counts, of a joint whose reading has not changed,
+    /// beyond which its encoder is stuck.
+    pub stuck_counts: f64,
     /// How long a residual must persist, s.
     pub persist_s: f64,
     /// The residual is not judged for this long after the first reading (observer warm-up), s.
@@ -42,6 +53,8 @@ impl Default for JointMonitorParams {
             residual_time_constant: 0.01,
             actuator_limit: JointVector::new(7.5, 12.5, 6.0, 2.0, 2.0, 2.0),
             stuck_limit: 0.5,
+            count_rad: 6e-6,
+            stuck_counts: 25.0,
             persist_s: 0.02,
             warmup_s: 0.1,
         }
@@ -92,6 +105,11 @@ pub struct JointMonitor {
     residual: JointVector,
     actuator_since: [Option<f64>; NJ],
     stuck_since: [Option<f64>; NJ],
+    /// Since each joint's last reading change: its dead-reckoned rate and displacement.
+    reckoned_rate: JointVector,
+    reckoned_travel: JointVector,
+    /// A reading changed this tick (the dead reckoning restarts in `update`).
+    changed: [bool; NJ],
 }
 
 impl JointMonitor {
@@ -107,12 +125,21 @@ impl JointMonitor {
             residual: JointVector::zeros(),
             actuator_since: [None; NJ],
             stuck_since: [None; NJ],
+            reckoned_rate: JointVector::zeros(),
+            reckoned_travel: JointVector::zeros(),
+            changed: [true; NJ],
         }
     }
 
     /// Readings replaced as glitches so far (a glitch of several ticks counts once).
     pub fn glitches(&self) -> u32 {
         self.glitches
+    }
+
+    /// Whether the warm-up after the first reading is over (the residual is meaningful).
+    pub fn warmed_up(&self, t: f64) -> bool {
+        self.start
+            .is_some_and(|start| t - start >= self.params.warmup_s)
     }
 
     /// The low-passed unexplained joint torque, N·m.
@@ -133,8 +160,10 @@ impl JointMonitor {
             None => self.changed_at = [t; NJ],
             Some(last) => {
                 for j in 0..NJ {
-                    if raw[j] != last[j] {
+                    self.changed[j] = raw[j] != last[j];
+                    if self.changed[j] {
                         self.changed_at[j] = t;
+                        self.reckoned_travel[j] = 0.0;
                     }
                 }
             }
@@ -157,6 +186,22 @@ impl JointMonitor {
             }
         }
         used
+    }
+
+    /// Advances the dead reckoning by the model's joint accelerations `qdd` over `dt`, with
+    /// `qd` the estimated rates this tick (the rate a joint's reckoning starts from when its
+    /// reading has just changed; below the estimate's noise, `2 ω count`, it starts at rest).
+    pub fn reckon(&mut self, qd: &JointVector, qdd: &JointVector, omega: f64, dt: f64) {
+        let noise = 2.0 * omega * self.params.count_rad;
+        for j in 0..NJ {
+            if self.changed[j] {
+                self.reckoned_rate[j] = if qd[j].abs() > noise { qd[j] } else { 0.0 };
+                self.reckoned_travel[j] = 0.0;
+                self.changed[j] = false;
+            }
+            self.reckoned_rate[j] += qdd[j] * dt;
+            self.reckoned_travel[j] += self.reckoned_rate[j] * dt;
+        }
     }
 
     /// Updates the residual from the observer's `innovation` (reading minus prediction, of the
@@ -197,7 +242,13 @@ impl JointMonitor {
             if fault.is_some() {
                 continue;
             }
-            if self.stuck_since[j].is_some_and(|since| t - since >= persist) {
+            // The reckoning's own error grows with the uncertainty of the rate it started from
+            // (the estimate's noise and lag, ≈ 2 ω count): that much travel is allowed too.
+            let reckoned = self.reckoned_travel[j].abs();
+            let count = self.params.count_rad.max(1e-9);
+            let allowed = count * (self.params.stuck_counts + 2.0 * omega * frozen_s);
+            let residual_on_frozen = self.stuck_since[j].is_some_and(|since| t - since >= persist);
+            if reckoned > allowed || residual_on_frozen {
                 fault = Some(JointFault::EncoderStuck {
                     joint: j + 1,
                     residual_nm: r,
@@ -317,6 +368,63 @@ mod tests {
             "{fault}"
         );
         assert!(t < 0.3, "found at {t}");
+    }
+
+    #[test]
+    fn a_reading_that_stops_while_the_joint_moves_on_is_stuck_by_dead_reckoning() {
+        let mut m = monitor();
+        let mass = Matrix6::identity();
+        let (omega, dt, rate) = (100.0, 1e-3, 0.02);
+        let count = JointMonitorParams::default().count_rad;
+        let mut found = None;
+        for k in 0..1000 {
+            let t = k as f64 * dt;
+            let true_q = rate * t;
+            // Joint 5's encoder freezes at 0.5 s; the others read the truth.
+            let frozen = if t < 0.5 { true_q } else { rate * 0.5 };
+            let mut raw = JointVector::repeat((true_q / count).round() * count);
+            raw[4] = (frozen / count).round() * count;
+            m.screen(t, &raw, None);
+            m.reckon(&JointVector::repeat(rate), &JointVector::zeros(), omega, dt);
+            if let Some(f) = m.update(t, dt, &JointVector::zeros(), &mass, omega) {
+                found = Some((t, f));
+                break;
+            }
+        }
+        let (t, fault) = found.expect("not detected");
+        assert!(
+            matches!(fault, JointFault::EncoderStuck { joint: 5, .. }),
+            "{fault}"
+        );
+        // 25 counts at 0.02 rad/s: 7.5 ms after the freeze.
+        assert!((0.505..0.52).contains(&t), "at {t}");
+    }
+
+    #[test]
+    fn a_joint_at_rest_or_turning_back_is_not_stuck() {
+        let mut m = monitor();
+        let mass = Matrix6::identity();
+        let count = JointMonitorParams::default().count_rad;
+        for k in 0..3000 {
+            let t = k as f64 * 1e-3;
+            // Joint 1 swings slowly through its turning points; the rest are still.
+            let q = 2e-4 * (2.0 * t).sin();
+            let qd = 4e-4 * (2.0 * t).cos();
+            let qdd = -8e-4 * (2.0 * t).sin();
+            let mut raw = JointVector::zeros();
+            raw[0] = (q / count).round() * count;
+            m.screen(t, &raw, None);
+            let mut rates = JointVector::zeros();
+            rates[0] = qd;
+            let mut accels = JointVector::zeros();
+            accels[0] = qdd;
+            m.reckon(&rates, &accels, 100.0, 1e-3);
+            assert_eq!(
+                m.update(t, 1e-3, &JointVector::zeros(), &mass, 100.0),
+                None,
+                "t = {t}"
+            );
+        }
     }
 
     #[test]

@@ -89,6 +89,7 @@ fn controller(model: &Model, q: &JointVector) -> Controller {
     // These tests hold the joint readings still while the controller drives the arm: to the
     // model residual that is a stuck encoder. Its detection is tested in the closed loop.
     params.joint_monitor.stuck_limit = f64::INFINITY;
+    params.joint_monitor.stuck_counts = f64::INFINITY;
     params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
     Controller::new(model.clone(), params, Guidance::KnownPath(path)).expect("controller")
 }

@@ -193,6 +193,14 @@ pub struct Summary {
     /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
     /// far the run stayed from the controller's joint-fault limits.
     pub max_joint_residual_nm: [f64; 6],
+    /// When the task entered `failed`, s.
+    pub failed_at_s: Option<f64>,
+    /// Injected stuck encoder (`faults.encoder_stuck_*`): when the true joint had moved 50
+    /// counts from its frozen reading, s.
+    pub encoder_stuck_moved_s: Option<f64>,
+    /// Injected actuator limit (`faults.torque_limit_scale`): when an actuator first
+    /// saturated, s.
+    pub actuator_saturated_s: Option<f64>,
     pub mean_speed_mm_s: Option<f64>,
     pub tracking_s: Option<f64>,
     pub control_tick_ns: f64,

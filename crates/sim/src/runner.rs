@@ -20,7 +20,7 @@ use visforce_model::{
 
 use crate::camera_rig::CameraRig;
 use crate::contact::KelvinVoigt;
-use crate::faults::FaultClock;
+use crate::faults::{FaultClock, FaultInjector};
 use crate::ik;
 use crate::metrics::{Stat, TruePath};
 use crate::plant::Plant;
@@ -250,6 +250,7 @@ impl Simulation {
             OrientationMode::Normal => ControlOrientation::AlignNormal,
         };
         params.ft_range_force = scenario.ft_sensor.saturation_n;
+        params.joint_monitor.count_rad = scenario.encoder.resolution_rad;
         params.vision_max_accel = task.max_accel_m_s2;
         params.ft_range_torque = scenario.ft_sensor.saturation_nm;
         let controller = Controller::new(model.clone(), params, guidance)?;
@@ -333,8 +334,9 @@ impl Simulation {
         Some(estimate.pose.rotation_error_deg(&truth))
     }
 
-    /// The F/T reading of the current plant state.
-    fn read_wrench(&mut self) -> nalgebra::Vector6<f64> {
+    /// The F/T reading of the current plant state, with `offset` (an injected drift or spike)
+    /// added inside the sensor.
+    fn read_wrench(&mut self, offset: &nalgebra::Vector6<f64>) -> nalgebra::Vector6<f64> {
         let model = &self.sensor_model;
         let data = &mut self.sensor_data;
         let (q, qd, qdd) = (self.plant.q, self.plant.qd, self.plant.qdd);
@@ -360,7 +362,7 @@ impl Simulation {
         };
         let contact = self.law.evaluate(&self.surface, &tip_jv.0, &tip_jv.1);
         let wrench = FtSensor::true_wrench(&self.tool, &motion, model.gravity(), &contact.force);
-        self.ft.read(&wrench)
+        self.ft.read_offset(&wrench, offset)
     }
 
     /// Runs to completion, failure, `sim.max_duration_s` or `interrupt`. `progress` is called
@@ -376,7 +378,6 @@ impl Simulation {
         let log_every = ((1.0 / self.scenario.log.rate_hz) / CONTROL_DT)
             .round()
             .max(1.0) as u64;
-        let plant_dt = CONTROL_DT / self.substeps as f64;
         let max_ticks = (self.scenario.sim.max_duration_s / CONTROL_DT).ceil() as u64;
         let mut force = Stat::default();
         let mut path = Stat::default();
@@ -416,8 +417,17 @@ impl Simulation {
         let surface_config = &self.scenario.surface;
         let (drop_at, drop_m) = (surface_config.drop_at_s, surface_config.drop_m);
         let mut dropped = drop_m == 0.0;
+        let mut injector = FaultInjector::new(&faults, self.scenario.seed);
+        let base_stiffness = self.law.stiffness;
+        let torque_limits = self.controller.params().safety.torque;
+        let count = self.scenario.encoder.resolution_rad.max(1e-9);
+        let mut stuck_moved: Option<f64> = None;
+        let mut saturated_at: Option<f64> = None;
+        // This tick's timing: how late the controller runs, and whether it runs at all.
+        let (mut late, mut runs) = (0.0, true);
         loop {
             t = tick as f64 * CONTROL_DT;
+            self.law.stiffness = base_stiffness * injector.stiffness_factor(&clock, t);
             if !dropped && clock.reached(t, drop_at) {
                 // The surface jumps along its normal at the first marker: + away from the tool.
                 dropped = true;
@@ -450,17 +460,36 @@ impl Simulation {
                     },
                 );
             }
+            let reading = self.encoders.read(&self.plant.q);
+            let offset = injector.ft_offset(&clock, t, CONTROL_DT);
+            // Read every tick, delivered or not, so that the noise stream does not depend on
+            // the faults.
+            let wrench = self.read_wrench(&offset);
             let measurement = Measurement {
-                t,
-                q: self.encoders.read(&self.plant.q),
-                wrench: Some(self.read_wrench()),
+                t: t + late,
+                q: injector.encoders(&clock, t, CONTROL_DT, &reading),
+                wrench: injector.ft_delivers(&clock, t).then_some(wrench),
             };
+            if let (Some((joint, frozen)), None) = (injector.stuck(), stuck_moved) {
+                if (self.plant.q[joint] - frozen).abs() >= 50.0 * count {
+                    stuck_moved = Some(t);
+                }
+            }
             let started = Instant::now();
-            let output = match self.controller.step(&measurement) {
-                Ok(out) => *out,
-                Err(_) => *self.controller.output(),
+            let output = if runs {
+                match self.controller.step(&measurement) {
+                    Ok(out) => *out,
+                    Err(_) => *self.controller.output(),
+                }
+            } else {
+                // A missed tick: the drive holds the last torque.
+                *self.controller.output()
             };
             tick_ns += started.elapsed().as_nanos() as f64;
+            let applied = injector.actuators(&output.tau, &torque_limits);
+            if applied != output.tau {
+                saturated_at.get_or_insert(t);
+            }
             let telemetry = output.telemetry;
             let state = telemetry.state;
             if clock.origin().is_none() {
@@ -568,9 +597,13 @@ impl Simulation {
             if stop {
                 break;
             }
+            // The next tick runs `late_next` late: the plant runs on to it with this torque.
+            let (late_next, runs_next) = injector.next_tick();
+            let plant_dt = (CONTROL_DT + late_next - late) / self.substeps as f64;
+            (late, runs) = (late_next, runs_next);
             for _ in 0..self.substeps {
                 self.plant
-                    .step(&output.tau, &self.surface, &self.law, plant_dt);
+                    .step(&applied, &self.surface, &self.law, plant_dt);
                 if self.poison_at_tick == Some(tick) {
                     self.plant.qd[0] = f64::NAN;
                 }
@@ -652,6 +685,9 @@ impl Simulation {
             ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
             encoder_glitches: self.controller.output().telemetry.encoder_glitches,
             max_joint_residual_nm: max_residual,
+            failed_at_s: failed_since,
+            encoder_stuck_moved_s: stuck_moved,
+            actuator_saturated_s: saturated_at,
             mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
                 .then(|| path_length / track_time * 1e3),
             tracking_s: (track_time > 0.0).then_some(track_time),

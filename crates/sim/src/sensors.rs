@@ -114,6 +114,16 @@ impl FtSensor {
 
     /// A reading: true wrench + bias + noise, quantised and saturated.
     pub fn read(&mut self, true_wrench: &Vector6<f64>) -> Vector6<f64> {
+        self.read_offset(true_wrench, &Vector6::zeros())
+    }
+
+    /// As [`Self::read`] with `offset` added to the true wrench inside the sensor (an injected
+    /// drift or spike: quantised and saturated like the rest).
+    pub fn read_offset(
+        &mut self,
+        true_wrench: &Vector6<f64>,
+        offset: &Vector6<f64>,
+    ) -> Vector6<f64> {
         let s = self.spec;
         let mut out = Vector6::zeros();
         for i in 0..6 {
@@ -126,7 +136,7 @@ impl FtSensor {
                     s.saturation_torque,
                 )
             };
-            let mut v = true_wrench[i] + self.bias[i] + sigma * self.noise.sample();
+            let mut v = true_wrench[i] + offset[i] + self.bias[i] + sigma * self.noise.sample();
             if step > 0.0 {
                 v = (v / step).round() * step;
             }
