@@ -51,12 +51,14 @@ impl Default for JointMonitorParams {
             glitch_rad: 1e-3,
             glitch_max_ticks: 3,
             residual_time_constant: 0.01,
-            actuator_limit: JointVector::new(7.5, 12.5, 6.0, 2.0, 2.0, 2.0),
+            // Three times the largest residual of a healthy run with the PUMA's own 1e-4 rad
+            // encoders (1.3 N·m on joints 1–2, 0.33 on 3, 0.05 on the wrist).
+            actuator_limit: JointVector::new(4.0, 4.0, 2.0, 0.5, 0.5, 0.5),
             stuck_limit: 0.5,
             count_rad: 6e-6,
             stuck_counts: 25.0,
             persist_s: 0.02,
-            warmup_s: 0.1,
+            warmup_s: 0.02,
         }
     }
 }

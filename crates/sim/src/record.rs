@@ -193,6 +193,9 @@ pub struct Summary {
     /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
     /// far the run stayed from the controller's joint-fault limits.
     pub max_joint_residual_nm: [f64; 6],
+    /// The largest true contact force of the whole run, N (the force metric's window aside:
+    /// what a fault or a safe stop pressed with).
+    pub peak_force_n: f64,
     /// When the task entered `failed`, s.
     pub failed_at_s: Option<f64>,
     /// Injected stuck encoder (`faults.encoder_stuck_*`): when the true joint had moved 50

@@ -401,6 +401,7 @@ impl Simulation {
         let mut interrupted = false;
         let mut diverged: Option<String> = None;
         let mut max_residual = [0.0_f64; 6];
+        let mut peak_force = 0.0_f64;
         let mut tick: u64 = 0;
         let mut t;
         if let Some(rig) = &mut self.vision {
@@ -516,6 +517,7 @@ impl Simulation {
             let tip = tip_pose.translation.vector;
             let contact = self.law.evaluate(&self.surface, &tip, &tip_v);
             let lambda_true = contact.normal_force;
+            peak_force = peak_force.max(lambda_true);
             if state == TaskState::Ramp && ramp_end.is_none() {
                 ramp_peak = Some(ramp_peak.unwrap_or(0.0).max(lambda_true));
             }
@@ -685,6 +687,7 @@ impl Simulation {
             ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
             encoder_glitches: self.controller.output().telemetry.encoder_glitches,
             max_joint_residual_nm: max_residual,
+            peak_force_n: peak_force,
             failed_at_s: failed_since,
             encoder_stuck_moved_s: stuck_moved,
             actuator_saturated_s: saturated_at,
