@@ -232,6 +232,8 @@ pub struct ControllerParams {
     pub sigma_threshold: f64,
     /// Anti-windup: `|K_f ∫(λ_d − λ)| ≤ integral_limit·λ_d`.
     pub integral_limit: f64,
+    /// The integrand `λ_d − λ` is clamped to `±integral_error_band·λ_d`.
+    pub integral_error_band: f64,
     /// `|p_d − p|` is clamped to this, m.
     pub max_position_error: f64,
     /// F/T sensor range: readings at or beyond it are rejected as saturated.
@@ -281,6 +283,7 @@ impl ControllerParams {
             velocity_bandwidth: 100.0,
             sigma_threshold: 0.03,
             integral_limit: 1.0,
+            integral_error_band: 0.15,
             max_position_error: 0.005,
             ft_range_force: 100.0,
             ft_range_torque: 10.0,
@@ -935,11 +938,15 @@ impl Controller {
         let normal_velocity = n.dot(&tip_state.velocity);
         let mut lambda_cmd = 0.0;
         let u = if force_active {
-            // λ_cmd = λ_d + K_f ∫(λ_d − λ) dt with anti-windup — paper (3.19).
+            // λ_cmd = λ_d + K_f ∫(λ_d − λ) dt with anti-windup — paper (3.19). The integrand is
+            // clamped too: the integral trims small steady errors; a large one (a surface that
+            // jumped towards the tool) is undone by the contact itself through the dynamics, and
+            // integrating it would wind the loop up into an undershoot.
             let limit = self.params.integral_limit * self.params.force;
+            let band = self.params.integral_error_band * self.params.force;
             if kf > 0.0 {
-                self.integral = (self.integral + (lambda_ref - contact.lambda) * dt)
-                    .clamp(-limit / kf, limit / kf);
+                let error = (lambda_ref - contact.lambda).clamp(-band, band);
+                self.integral = (self.integral + error * dt).clamp(-limit / kf, limit / kf);
             }
             lambda_cmd = lambda_ref + kf * self.integral;
             hybrid_motion(
@@ -1132,6 +1139,10 @@ impl Controller {
             TaskState::Ramp | TaskState::Track | TaskState::Done => {
                 if self.contact_lost(t, tip, contact) {
                     return;
+                }
+                if self.state != TaskState::Ramp {
+                    self.stiffness
+                        .track(contact.lambda, &tip.velocity, &contact.normal, dt);
                 }
                 if self.state == TaskState::Ramp {
                     self.stiffness

@@ -5,6 +5,7 @@
 
 pub mod camera;
 pub mod camera_rig;
+pub mod catalogue;
 pub mod contact;
 mod error;
 pub mod faults;

@@ -196,6 +196,9 @@ pub struct Summary {
     /// The largest true contact force of the whole run, N (the force metric's window aside:
     /// what a fault or a safe stop pressed with).
     pub peak_force_n: f64,
+    /// The origin of the fault times (`faults.phase`: the first entry into that state, or 0),
+    /// once reached, s.
+    pub faults_origin_s: Option<f64>,
     /// When the task entered `failed`, s.
     pub failed_at_s: Option<f64>,
     /// Injected stuck encoder (`faults.encoder_stuck_*`): when the true joint had moved 50

@@ -688,6 +688,7 @@ impl Simulation {
             encoder_glitches: self.controller.output().telemetry.encoder_glitches,
             max_joint_residual_nm: max_residual,
             peak_force_n: peak_force,
+            faults_origin_s: clock.origin(),
             failed_at_s: failed_since,
             encoder_stuck_moved_s: stuck_moved,
             actuator_saturated_s: saturated_at,
