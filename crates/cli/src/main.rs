@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod faults_cmd;
 mod frame_plot;
 mod model_cmd;
 mod outdir;
@@ -28,6 +29,8 @@ enum Command {
     Model(model_cmd::ModelCommand),
     /// The paper's experiments: flat, sloped, curved, camera-moved → out/paper/ with report.md.
     Paper(paper_cmd::PaperArgs),
+    /// The fault catalogue: every injected fault and its required reaction → out/faults/report.md.
+    Faults(faults_cmd::FaultsArgs),
     /// Run one scenario: log.csv, summary.json, force and path figures in out/NAME/.
     Run(run_cmd::RunArgs),
     /// List or print the built-in scenarios.
@@ -151,6 +154,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Model(cmd) => model_cmd::run(cmd).map(|()| 0).map_err(model_failure),
         Command::Paper(args) => paper_cmd::run(args),
+        Command::Faults(args) => faults_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Scenario(cmd) => scenario_cmd::run(cmd),
     };

@@ -67,7 +67,7 @@ impl Kind {
                     | "path.png"
                     | "frame.png"
             ),
-            Kind::Suite => name == "report.md",
+            Kind::Suite => name == "report.md" || name == "summaries.jsonl",
             Kind::Frames => {
                 name == "reference.png" || (name.starts_with("frame-") && name.ends_with(".png"))
             }

@@ -1,0 +1,246 @@
+//! `visforce faults`: the fault catalogue of issue 7 (`visforce_sim::catalogue`) on both cores,
+//! with `out/faults/report.md` — fault, expected reaction, observed reaction, force max %, path
+//! max, final state, pass/fail. Exit 0 only when every case passes.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{anyhow, Context};
+use clap::Args;
+use visforce_sim::catalogue::{run_case, FaultCase, Outcome, Verdict, CATALOGUE};
+
+use crate::outdir::{self, Kind, OutputLock};
+use crate::signals::{self, Interrupt};
+use crate::Failure;
+
+/// Arguments of `visforce faults`.
+#[derive(Debug, Args)]
+pub struct FaultsArgs {
+    /// Output directory.
+    #[arg(long, default_value = "out/faults")]
+    pub out: PathBuf,
+    /// Seed of every run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Run only these cases (comma separated names; `visforce faults --list` shows them).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// List the cases and exit.
+    #[arg(long)]
+    pub list: bool,
+}
+
+/// One finished case.
+struct Done {
+    case: &'static FaultCase,
+    outcome: Outcome,
+    verdict: Verdict,
+}
+
+/// `visforce faults`.
+pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
+    if args.list {
+        for case in CATALOGUE {
+            crate::outln!("{:<28} {}", case.name, case.fault)?;
+        }
+        return Ok(0);
+    }
+    let cases: Vec<&'static FaultCase> = if args.only.is_empty() {
+        CATALOGUE.iter().collect()
+    } else {
+        args.only
+            .iter()
+            .map(|name| {
+                CATALOGUE.iter().find(|c| c.name == name).ok_or_else(|| {
+                    Failure::input(anyhow!(
+                        "--only {name}: no such case (`visforce faults --list` shows them)"
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    if i64::try_from(args.seed).is_err() {
+        return Err(Failure::input(anyhow!(
+            "--seed {}: expected ≤ {} (a TOML integer)",
+            args.seed,
+            i64::MAX
+        )));
+    }
+    for case in &cases {
+        visforce_sim::catalogue::scenario_of(case, args.seed)
+            .map_err(|e| Failure::input(anyhow::Error::new(e).context(case.name)))?;
+    }
+    let out = &args.out;
+    outdir::check_output_path(out, "--out")?;
+    let _lock = OutputLock::acquire(out, "--out")?;
+    outdir::check_replaceable(out, Kind::Suite, "--out")?;
+    let partial = outdir::sibling(out, ".partial");
+    let interrupted_dir = outdir::sibling(out, ".interrupted");
+    outdir::check_replaceable(&partial, Kind::Suite, "the unfinished output")?;
+    outdir::check_replaceable(&interrupted_dir, Kind::Suite, "the interrupted output")?;
+
+    let started = Instant::now();
+    let interrupt = signals::install();
+    let done = run_all(&cases, args.seed, &interrupt)?;
+    let interrupted = interrupt.is_set() || done.iter().any(|d| d.outcome.summary.interrupted);
+    let wall = started.elapsed().as_secs_f64();
+    let table = report_table(&done);
+    let passed = done.iter().filter(|d| d.verdict.pass).count();
+    let mut report = String::new();
+    let _ = writeln!(report, "# visforce — the fault catalogue (issue 7)\n");
+    if interrupted {
+        let _ = writeln!(
+            report,
+            "**Interrupted**: {} of {} cases ran.\n",
+            done.len(),
+            cases.len()
+        );
+    }
+    let _ = writeln!(
+        report,
+        "Seed {}; {passed} of {} cases pass; {wall:.1} s wall on both cores. Each case is a built-in \
+         scenario with the fault injected (`visforce faults --list`; the scenario keys are in \
+         the README). Force max is the true contact force's largest error from the end of the \
+         first ramp, in % of λ_d.\n",
+        args.seed,
+        done.len()
+    );
+    report.push_str(&table);
+    let shortfalls: Vec<&Done> = done.iter().filter(|d| d.case.shortfall.is_some()).collect();
+    if !shortfalls.is_empty() {
+        let _ = writeln!(report, "\n## Not met yet\n");
+        for d in shortfalls {
+            let _ = writeln!(
+                report,
+                "- `{}`: {}.",
+                d.case.name,
+                d.case.shortfall.unwrap_or_default()
+            );
+        }
+    }
+
+    let env = Failure::environment;
+    outdir::remove_marked(&partial).map_err(env)?;
+    if let Some(parent) = partial.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))
+            .map_err(env)?;
+    }
+    outdir::create_marked(&partial, Kind::Suite, &outdir::new_run_id()).map_err(env)?;
+    fs::write(partial.join("report.md"), &report)
+        .context("writing report.md")
+        .map_err(env)?;
+    let mut lines = String::new();
+    for d in &done {
+        let json = serde_json::json!({
+            "case": d.case.name,
+            "pass": d.verdict.pass,
+            "observed": d.verdict.observed,
+            "summary": d.outcome.summary,
+        });
+        let _ = writeln!(lines, "{json}");
+    }
+    fs::write(partial.join("summaries.jsonl"), lines)
+        .context("writing summaries.jsonl")
+        .map_err(env)?;
+    let final_dir = if interrupted { &interrupted_dir } else { out };
+    outdir::remove_marked(final_dir).map_err(env)?;
+    fs::rename(&partial, final_dir)
+        .with_context(|| format!("renaming {} to {}", partial.display(), final_dir.display()))
+        .map_err(env)?;
+
+    crate::out!("{table}")?;
+    crate::outln!(
+        "\n{passed} of {} cases pass in {wall:.1} s; report: {}",
+        done.len(),
+        final_dir.join("report.md").display()
+    )?;
+    Ok(if interrupted {
+        interrupt.exit_code()
+    } else if passed == done.len() && done.len() == cases.len() {
+        0
+    } else {
+        1
+    })
+}
+
+/// Runs the cases on all cores; after a signal no worker takes another case.
+fn run_all(
+    cases: &[&'static FaultCase],
+    seed: u64,
+    interrupt: &Interrupt,
+) -> Result<Vec<Done>, Failure> {
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<Result<Done, Failure>>>> =
+        Mutex::new((0..cases.len()).map(|_| None).collect());
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(cases.len())
+        .max(1);
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                if interrupt.is_set() {
+                    break;
+                }
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&case) = cases.get(i) else { break };
+                let result = run_case(case, seed, interrupt.flag())
+                    .map(|(outcome, verdict)| {
+                        eprintln!(
+                            "{} {}: {}",
+                            if verdict.pass { "pass" } else { "FAIL" },
+                            case.name,
+                            verdict.observed
+                        );
+                        Done {
+                            case,
+                            outcome,
+                            verdict,
+                        }
+                    })
+                    .map_err(|e| Failure::environment(anyhow::Error::new(e).context(case.name)));
+                if let Ok(mut slots) = slots.lock() {
+                    slots[i] = Some(result);
+                }
+            });
+        }
+    });
+    let slots = slots
+        .into_inner()
+        .map_err(|_| Failure::environment(anyhow!("a worker thread panicked")))?;
+    slots.into_iter().flatten().collect()
+}
+
+/// The report's table: one row per case.
+fn report_table(done: &[Done]) -> String {
+    let mut out = String::from(
+        "| case | fault | expected reaction | observed reaction | force max % | path max mm | final state | result |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for d in done {
+        let s = &d.outcome.summary;
+        let _ = writeln!(
+            out,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            d.case.name,
+            d.case.fault,
+            d.case.expected,
+            d.verdict.observed.replace('|', "/"),
+            s.force_max_pct.map_or("—".into(), |v| format!("{v:.2}")),
+            s.path_max_mm.map_or("—".into(), |v| format!("{v:.3}")),
+            s.final_state,
+            if d.verdict.pass {
+                "pass"
+            } else if d.case.shortfall.is_some() {
+                "**FAIL** (not met yet)"
+            } else {
+                "**FAIL**"
+            }
+        );
+    }
+    out
+}
