@@ -74,3 +74,39 @@ fn markers_one_blob_apart_are_refused_before_the_run() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 7 defect 5: a surface dropped by 1e308 m hung the path plot, deaf to Ctrl-C. The key's
+/// range refuses it now, before anything runs (and the plot drops points beyond 100 m).
+#[test]
+fn an_absurd_surface_drop_is_refused_at_once() {
+    let started = std::time::Instant::now();
+    let o = visforce(&[
+        "run",
+        "flat",
+        "--set",
+        "task.guidance=known_path",
+        "--set",
+        "surface.drop_at_s=15",
+        "--set",
+        "surface.drop_m=1e308",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("surface.drop_m") && err.contains("1e308"), "{err}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+}
+
+/// Issue 7 defect 12: a seed error names `--seed`, not `--set`; an upper bound names its range.
+#[test]
+fn errors_blame_the_flag_that_caused_them() {
+    let o = visforce(&["run", "flat", "--seed", "18446744073709551615"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.starts_with("error: --seed 18446744073709551615:"), "{err}");
+    let o = visforce(&["run", "flat", "--set", "sim.plant_rate_hz=1e9"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("in [2000, 20000] Hz") && err.contains("got 1e9"), "{err}");
+    // One line, each cause said once.
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+}
