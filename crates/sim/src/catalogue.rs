@@ -661,9 +661,11 @@ pub const CATALOGUE: &[FaultCase] = &[
         ],
         at_s: 3.0,
         shortfall: Some(
-            "the stiffness estimate follows (the tracking fit), but the force loop, placed for \
-             the new stiffness only once the estimate has moved, needs 0.6–0.9 s after the ramp \
-             to come back within 5 % (0.5 s required)",
+            "the force comes back within 5 % 0.69 s after the ramp (0.5 s required): the \
+             tracking stiffness fit refuses the data while the stiffness is still changing, and \
+             on the metal cylinder that is when most of the travel happens, so k̂ stays at the \
+             old 4e4 N/m and the force loop keeps gains placed for it (on the foam plane the fit \
+             follows, k̂ 957 N/m for 1000, and the force is back in 0.89 s)",
         ),
         check: check_stiffness,
     },
