@@ -15,6 +15,7 @@ use crate::law::{
     sigma_min_estimate, Gains, MotionReference, NormalFeedforward, NormalLaw, TipState,
 };
 use crate::path::KnownPath;
+use crate::recovery::{RecoveryTurns, RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
 use crate::safe_stop::{SafeStop, SafeStopStart};
 use crate::stiffness::StiffnessEstimator;
 use crate::trajectory::WaypointMove;
@@ -452,8 +453,12 @@ pub struct Controller {
     vision_velocity: Vector3<f64>,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     surface_offset: Vector3<f64>,
-    /// When the camera-move recovery's tool turns began.
+    /// When the camera-move recovery's tool turns began, and the turns planned.
     recovery_since: Option<f64>,
+    recovery_turns: RecoveryTurns,
+    /// The joint angles of the last tick, and scratch for planning motions on the model.
+    q: JointVector,
+    plan_data: Data,
     /// The last wrench that passed validation (used while holding after a fault).
     last_wrench: Vector6<f64>,
     wrench_guard: WrenchGuard,
@@ -476,6 +481,7 @@ impl Controller {
         params.validate()?;
         let approach_dir = params.approach_dir.normalize();
         let data = Data::new(&model);
+        let plan_data = Data::new(&model);
         Ok(Self {
             sensing: ForceSensing::new(params.sensing, -approach_dir),
             velocity: VelocityEstimator::new(params.velocity_method, params.velocity_bandwidth),
@@ -504,6 +510,9 @@ impl Controller {
             vision_velocity: Vector3::zeros(),
             surface_offset: Vector3::zeros(),
             recovery_since: None,
+            recovery_turns: RecoveryTurns::FULL,
+            q: JointVector::zeros(),
+            plan_data,
             last_wrench: Vector6::zeros(),
             wrench_guard: WrenchGuard::new(params.wrench_guard),
             silence: SilenceWatch::new(params.ft_silence),
@@ -592,10 +601,13 @@ impl Controller {
         let Guidance::Vision(vision) = &mut self.guidance else {
             return Ok(());
         };
-        let outcome = *vision.on_frame(image, capture_t, tracking, &normal, &offset)?;
+        let result = vision
+            .on_frame(image, capture_t, tracking, &normal, &offset)
+            .map(|_| ());
+        let outcome = vision.last();
         self.output.telemetry.tool_pixel = outcome.tool_pixel.map(|p| [p.x, p.y]);
         self.output.telemetry.target_pixel = outcome.target_pixel.map(|p| [p.x, p.y]);
-        Ok(())
+        result
     }
 
     /// One control tick. On a rejected input the controller moves to `Failed`, keeps the last
@@ -809,6 +821,7 @@ impl Controller {
         // A joint reading that jumped for a tick takes the observer's prediction instead.
         let predicted = self.velocity.predicted(dt);
         let q = self.joints.screen(t, &input.q, predicted.as_ref());
+        self.q = q;
         if self.state != TaskState::Failed {
             self.model.check_joint_limits(&q)?;
         }
@@ -949,7 +962,8 @@ impl Controller {
         self.output = Output {
             tau,
             telemetry: Telemetry {
-                state: if self.pause.is_some() && self.state != TaskState::Failed {
+                state: if (self.pause.is_some() && self.state != TaskState::Failed) || self.blind(t)
+                {
                     TaskState::Hold
                 } else {
                     self.state
@@ -1027,14 +1041,8 @@ impl Controller {
                 if elapsed >= self.params.tare_s {
                     self.sensing.finish_tare();
                     self.hold_position = tip.position;
-                    if let Guidance::Vision(vision) = &mut self.guidance {
-                        self.pattern = Some(calibration_pattern(
-                            &tip.position,
-                            &self.approach_dir,
-                            vision.params(),
-                        ));
-                        vision.set_collecting(true);
-                        self.enter(TaskState::Calibrate, t);
+                    if let Guidance::Vision(_) = &self.guidance {
+                        self.start_free_space_pass(t, &tip.position);
                     } else {
                         self.enter(TaskState::Approach, t);
                     }
@@ -1048,11 +1056,25 @@ impl Controller {
                     }
                     return;
                 }
+                if self.take_camera_move() {
+                    if !self.pattern_on_surface {
+                        self.start_free_space_pass(t, &tip.position);
+                        return;
+                    }
+                    // The surface points are void; the pattern is traced on to its end, back
+                    // at its start, where the recovery re-estimates the camera.
+                    if let Guidance::Vision(vision) = &mut self.guidance {
+                        vision.set_collecting(false);
+                    }
+                }
                 let done = self
                     .pattern
                     .as_ref()
                     .is_none_or(|m| elapsed >= m.duration() + 0.1);
-                if done {
+                let moved = self.vision().is_some_and(VisionGuidance::camera_moved);
+                if done && self.pattern_on_surface && moved {
+                    self.enter_recovery(t, &tip.position);
+                } else if done {
                     if let Guidance::Vision(vision) = &mut self.guidance {
                         if self.pattern_on_surface {
                             // A failed refinement keeps the free-space estimate.
@@ -1071,6 +1093,11 @@ impl Controller {
                 }
             }
             TaskState::Approach | TaskState::Lost => {
+                if self.state == TaskState::Approach && self.take_camera_move() {
+                    // Back up to the start and calibrate again (moving away is always safe).
+                    self.start_free_space_pass(t, &tip.position);
+                    return;
+                }
                 if self.state == TaskState::Approach && contact.lambda > self.params.touch_force {
                     self.stiffness
                         .add(contact.lambda, &tip.velocity, &contact.normal, dt);
@@ -1100,14 +1127,20 @@ impl Controller {
                         match &mut self.guidance {
                             // The on-surface camera pass, once, before the first tracking.
                             Guidance::Vision(vision) if !self.pattern_on_surface => {
-                                self.pattern = Some(surface_pattern(
-                                    &tip.position,
-                                    &contact.normal,
-                                    vision.params(),
-                                ));
                                 self.pattern_on_surface = true;
-                                vision.resume_collecting();
-                                self.enter(TaskState::Calibrate, t);
+                                if vision.camera_moved() {
+                                    // The free-space points are void: the pass is left out,
+                                    // and tracking's move check recovers here at once.
+                                    self.enter(TaskState::Track, t);
+                                } else {
+                                    self.pattern = Some(surface_pattern(
+                                        &tip.position,
+                                        &contact.normal,
+                                        vision.params(),
+                                    ));
+                                    vision.resume_collecting();
+                                    self.enter(TaskState::Calibrate, t);
+                                }
                             }
                             _ => self.enter(TaskState::Track, t),
                         }
@@ -1129,8 +1162,7 @@ impl Controller {
                             self.hold_position = tip.position;
                             self.enter(TaskState::Done, t);
                         } else if vision.camera_moved() {
-                            self.hold_position = tip.position;
-                            self.enter(TaskState::Hold, t);
+                            self.enter_recovery(t, &tip.position);
                         }
                     } else {
                         self.enter(TaskState::Done, t);
@@ -1169,6 +1201,45 @@ impl Controller {
         true
     }
 
+    /// Starts the free-space calibration pass (SPEC §4 (1)) from `from`, by way of its start
+    /// `hold_position`: after the tare, and again after a camera move before contact (the
+    /// points collected so far are void).
+    fn start_free_space_pass(&mut self, t: f64, from: &Vector3<f64>) {
+        if let Guidance::Vision(vision) = &mut self.guidance {
+            self.pattern = Some(calibration_pattern(
+                from,
+                &self.hold_position,
+                &self.approach_dir,
+                vision.params(),
+            ));
+            vision.set_collecting(true);
+            self.enter(TaskState::Calibrate, t);
+        }
+    }
+
+    /// Whether the camera moved since this was last asked (the move is then answered).
+    fn take_camera_move(&mut self) -> bool {
+        match &mut self.guidance {
+            Guidance::Vision(vision) => vision.take_move(),
+            _ => false,
+        }
+    }
+
+    /// Stops on the surface at `tip` to recover from a camera move (SPEC §4).
+    fn enter_recovery(&mut self, t: f64, tip: &Vector3<f64>) {
+        self.take_camera_move();
+        self.hold_position = *tip;
+        self.recovery_since = None;
+        self.enter(TaskState::Hold, t);
+    }
+
+    /// Whether tracking stands still because no frame has shown the markers for longer than a
+    /// plan may age (SPEC §3 `Hold`, vision lost: the view blocked, frames missing): the plan
+    /// has gone stale, the tool presses where it stopped, and the state is reported as `Hold`.
+    fn blind(&self, t: f64) -> bool {
+        self.state == TaskState::Track && self.vision().is_some_and(|v| v.blind(t))
+    }
+
     /// Hold after a camera move (SPEC §4): settle, then turn the tool about its tip while the
     /// tool marker's images are collected, re-estimate the camera and re-measure the markers,
     /// and resume tracking from where the tool stopped — on the surface throughout.
@@ -1184,14 +1255,34 @@ impl Controller {
         };
         match self.recovery_since {
             None if elapsed >= RECOVERY_SETTLE_S => {
+                // A move while settling is answered by this (re)start.
+                vision.take_move();
                 let surface_point = tip.position + self.surface_offset;
-                match vision.begin_recovery(&surface_point, &contact.normal) {
-                    Ok(()) => self.recovery_since = Some(t),
+                // The turns are planned on the model first: near the wrist singularity they
+                // are made smaller, or refused before any joint limit trips.
+                let joint_speed = self.params.safety.joint_speed;
+                let planned =
+                    RecoveryTurns::plan(&self.model, &mut self.plan_data, &self.q, joint_speed)
+                        .and_then(|turns| {
+                            vision.begin_recovery(&surface_point, &contact.normal)?;
+                            Ok(turns)
+                        });
+                match planned {
+                    Ok(turns) => {
+                        self.recovery_turns = turns;
+                        self.recovery_since = Some(t);
+                    }
                     Err(err) => self.fail(t, FailureReason::Vision(err)),
                 }
             }
             Some(since) if t - since >= RECOVERY_TURNS_S + 0.2 => {
                 self.recovery_since = None;
+                if vision.take_move() {
+                    // The camera moved again during the turns: their points are void; settle
+                    // and turn again.
+                    self.state_since = t;
+                    return;
+                }
                 match vision.finish_recovery() {
                     Ok(_) => {
                         self.vision_position = tip.position;
@@ -1347,7 +1438,7 @@ impl Controller {
             TaskState::Hold => {
                 let mut r = hold(here(self.hold_position.xy()));
                 if let Some(since) = self.recovery_since {
-                    r.rotation = recovery_turn(t - since) * r.rotation;
+                    r.rotation = self.recovery_turns.rotation(t - since) * r.rotation;
                 }
                 (r, lambda_d, true)
             }
@@ -1467,12 +1558,14 @@ fn lift_vector(v: nalgebra::Vector2<f64>, n: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.x, v.y, -(n.x * v.x + n.y * v.y) / nz)
 }
 
-/// The free-space calibration pattern (SPEC §4 (1)): from `start`, away from the surface
+/// The free-space calibration pattern (SPEC §4 (1)): from `from` to `start` (when they
+/// differ: a pass started again after a camera move), then from `start` away from the surface
 /// (against the approach direction) by `pattern_lift_m`, a square of half size
 /// `pattern_half_size_m` in the plane across the approach, again `layer_gap_m` further away,
 /// and back to `start`. Moving away from the surface is always safe; the first layer is lifted
 /// because a 10 cm square at the start height would meet a 20° slope.
 fn calibration_pattern(
+    from: &Vector3<f64>,
     start: &Vector3<f64>,
     approach_dir: &Vector3<f64>,
     params: &crate::vision::guidance::VisionParams,
@@ -1495,7 +1588,10 @@ fn calibration_pattern(
         e1 * h - e2 * h,
         e1 * h + e2 * h,
     ];
-    let mut points = vec![*start];
+    let mut points = vec![*from];
+    if (from - start).norm() > 1e-6 {
+        points.push(*start);
+    }
     for lift in [
         params.pattern_lift_m,
         params.pattern_lift_m + params.layer_gap_m,
@@ -1507,31 +1603,6 @@ fn calibration_pattern(
     }
     points.push(*start);
     WaypointMove::new(&points, params.pattern_speed_m_s, 0.3)
-}
-
-/// Settling time before the recovery from a camera move starts, s.
-const RECOVERY_SETTLE_S: f64 = 0.3;
-/// Duration of the recovery's tool turns, s.
-const RECOVERY_TURNS_S: f64 = 8.0;
-
-/// The tool turns of the camera-move recovery, `τ` s in: 10° about `+x_B`, `+y_B`, `−x_B`,
-/// `−y_B` in turn, each out and back over 2 s as `θ = A sin²(πτ/2)` — the tool marker
-/// (0.1 m above the tip) sweeps ±17 mm about the tip, a layer 0.1 m off the surface.
-fn recovery_turn(tau: f64) -> Matrix3<f64> {
-    const LEG: f64 = RECOVERY_TURNS_S / 4.0;
-    let leg = (tau / LEG).floor();
-    if !(0.0..4.0).contains(&leg) {
-        return Matrix3::identity();
-    }
-    let phase = (tau - leg * LEG) / LEG;
-    let amplitude = 10f64.to_radians() * if leg < 2.0 { 1.0 } else { -1.0 };
-    let angle = amplitude * (std::f64::consts::PI * phase).sin().powi(2);
-    let axis = if (leg as usize).is_multiple_of(2) {
-        Vector3::x_axis()
-    } else {
-        Vector3::y_axis()
-    };
-    *nalgebra::Rotation3::from_axis_angle(&axis, angle).matrix()
 }
 
 /// The on-surface calibration pattern (SPEC §4 (2), the paper's procedure): a square of half

@@ -1,28 +1,75 @@
 //! The ceiling camera as the controller meets it (SPEC §1, §4): frames captured at 30 Hz from
 //! the true (possibly moving) camera, rendered with the markers and the tool, distorted by the
-//! lens, and delivered one frame period after their capture.
+//! lens, and delivered one frame period after their capture — plus the camera faults of
+//! `[faults]` (issue 7): frames that never arrive, extra latency, a blocked view, a lighting
+//! change and spurious dark specks.
+//!
+//! Every image buffer is allocated by [`CameraRig::new`]: capturing and delivering frames
+//! allocates nothing.
 
 use nalgebra::Vector3;
+use serde::Serialize;
+use visforce_control::vision::guidance::VisionError;
 use visforce_control::vision::GreyImage;
 
 use crate::camera::{LensDistortion, TrueCamera};
+use crate::faults::FaultClock;
 use crate::noise::Gaussian;
 use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 use crate::runner::{render_config, FRAME_DT};
-use crate::scenario::Scenario;
+use crate::scenario::{FaultsConfig, Scenario};
 use crate::surface::{Surface, SurfaceShape};
 
-/// The camera, its renderer and the frame in flight.
+/// Random streams of the camera faults (distinct from the image noise's 23 and the F/T's 11).
+const DROP_STREAM: u64 = 29;
+const SPECK_STREAM: u64 = 31;
+
+/// Frames the controller refused, by the reason it gave (`Controller::on_frame`'s errors).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct FramesRejected {
+    /// No marker of the map and no marker-like blob anywhere: the view is blocked.
+    pub view_blocked: u32,
+    /// Perception could not analyse the frame (too many blobs, wrong size).
+    pub perception: u32,
+    /// Any other reason.
+    pub other: u32,
+}
+
+impl FramesRejected {
+    /// Counts one refusal.
+    fn count(&mut self, error: &VisionError) {
+        match error {
+            VisionError::ViewBlocked { .. } => self.view_blocked += 1,
+            VisionError::Perception(_) => self.perception += 1,
+            _ => self.other += 1,
+        }
+    }
+}
+
+/// A frame in flight: its image, capture time and the time it arrives.
+struct InFlight {
+    image: GreyImage,
+    capture_t: f64,
+    arrives_at: f64,
+}
+
+/// The camera, its renderer, the camera faults and the frames in flight.
 pub struct CameraRig {
     camera: TrueCamera,
     renderer: Renderer,
     noise: Gaussian,
     markers: Vec<MarkerDisk>,
-    frame: GreyImage,
     lens: LensDistortion,
+    faults: FaultsConfig,
+    drops: Gaussian,
+    specks: Gaussian,
+    /// A ring of frames: `in_flight` of them from `oldest` on, in capture order.
+    frames: Vec<InFlight>,
+    oldest: usize,
+    in_flight: usize,
     next_capture: f64,
-    /// The capture time of the frame in `frame`, not yet delivered.
-    pending: Option<f64>,
+    dropped: u32,
+    rejected: FramesRejected,
 }
 
 impl CameraRig {
@@ -36,6 +83,11 @@ impl CameraRig {
                 normal: surface.normal(p),
             })
             .collect();
+        let faults = scenario.faults.clone();
+        // A frame is delivered `FRAME_DT + latency` after its capture, and one is captured
+        // every `FRAME_DT`: at most ⌈1 + latency/FRAME_DT⌉ + 1 are in flight at once.
+        let capacity = (1.0 + faults.frame_latency_s / FRAME_DT).ceil() as usize + 1;
+        let (width, height) = (camera.intrinsics.width, camera.intrinsics.height);
         Self {
             renderer: Renderer::new(
                 RenderConfig {
@@ -44,13 +96,25 @@ impl CameraRig {
                 },
                 camera.intrinsics,
             ),
-            frame: GreyImage::new(camera.intrinsics.width, camera.intrinsics.height),
+            frames: (0..capacity)
+                .map(|_| InFlight {
+                    image: GreyImage::new(width, height),
+                    capture_t: 0.0,
+                    arrives_at: 0.0,
+                })
+                .collect(),
+            oldest: 0,
+            in_flight: 0,
             camera,
             noise: Gaussian::new(scenario.seed, 23),
+            drops: Gaussian::new(scenario.seed, DROP_STREAM),
+            specks: Gaussian::new(scenario.seed, SPECK_STREAM),
+            faults,
             markers,
             lens: LensDistortion::new(scenario.camera.distortion_k1),
             next_capture: 0.0,
-            pending: None,
+            dropped: 0,
+            rejected: FramesRejected::default(),
         }
     }
 
@@ -64,37 +128,223 @@ impl CameraRig {
         &mut self.camera
     }
 
-    /// The image taken before the arm covers the markers (the arm parked out of view).
-    pub fn reference_frame(&mut self) -> &GreyImage {
-        let pose = self.camera.pose_at(0.0);
-        self.renderer
-            .render(&pose, &self.markers, None, &mut self.noise, &mut self.frame);
-        self.lens.apply(&self.camera.intrinsics, &mut self.frame);
-        &self.frame
+    /// Frames that never arrived (`faults.frame_drop_rate`).
+    pub fn dropped(&self) -> u32 {
+        self.dropped
     }
 
-    /// Whether a frame is due at `t` (30 Hz from t = 0).
+    /// Frames the controller refused, by reason.
+    pub fn rejected(&self) -> FramesRejected {
+        self.rejected
+    }
+
+    /// The image taken before the arm covers the markers (the arm parked out of view), with
+    /// the spurious specks every frame has. Call it before the first capture.
+    pub fn reference_frame(&mut self) -> &GreyImage {
+        let pose = self.camera.pose_at(0.0);
+        let frame = &mut self.frames[0].image;
+        self.renderer
+            .render(&pose, &self.markers, None, &mut self.noise, frame);
+        self.lens.apply(&self.camera.intrinsics, frame);
+        add_specks(
+            frame,
+            self.faults.spurious_blobs,
+            self.renderer.config(),
+            &mut self.specks,
+        );
+        &self.frames[0].image
+    }
+
+    /// Whether a frame is due for capture at `t` (30 Hz from t = 0).
     pub fn due(&self, t: f64) -> bool {
         t >= self.next_capture - 1e-9
     }
 
-    /// At a due time: the frame captured one period ago and its capture time, for delivery.
-    pub fn delivery(&self) -> Option<(f64, &GreyImage)> {
-        self.pending.map(|t| (t, &self.frame))
+    /// The oldest frame in flight and its capture time, once it has arrived by `t`; hand it to
+    /// the controller, then call [`Self::delivered`].
+    pub fn arrived(&self, t: f64) -> Option<(f64, &GreyImage)> {
+        let frame = &self.frames[self.oldest];
+        (self.in_flight > 0 && t >= frame.arrives_at - 1e-9)
+            .then_some((frame.capture_t, &frame.image))
     }
 
-    /// Captures the frame of time `t` with the tool at `tool`.
-    pub fn capture(&mut self, t: f64, tool: &ToolGeometry) {
-        let pose = self.camera.pose_at(t);
-        self.renderer.render(
-            &pose,
-            &self.markers,
-            Some(tool),
-            &mut self.noise,
-            &mut self.frame,
-        );
-        self.lens.apply(&self.camera.intrinsics, &mut self.frame);
-        self.pending = Some(t);
+    /// The frame of [`Self::arrived`] is delivered; `refused` is the controller's reason if it
+    /// could not use it.
+    pub fn delivered(&mut self, refused: Option<&VisionError>) {
+        if let Some(error) = refused {
+            self.rejected.count(error);
+        }
+        self.oldest = (self.oldest + 1) % self.frames.len();
+        self.in_flight -= 1;
+    }
+
+    /// Captures the frame of time `t` with the tool at `tool`: it arrives one frame period
+    /// plus `faults.frame_latency_s` after its scheduled capture, unless it is dropped. The
+    /// fault times are read on `clock`.
+    pub fn capture(&mut self, t: f64, tool: &ToolGeometry, clock: &FaultClock) {
+        let scheduled = self.next_capture;
         self.next_capture += FRAME_DT;
+        let faults = &self.faults;
+        if faults.frame_drop_rate > 0.0 && self.drops.uniform(0.0, 1.0) < faults.frame_drop_rate {
+            self.dropped += 1;
+            return;
+        }
+        let slot = (self.oldest + self.in_flight) % self.frames.len();
+        self.in_flight += 1;
+        let frame = &mut self.frames[slot];
+        frame.capture_t = t;
+        frame.arrives_at = scheduled + FRAME_DT + faults.frame_latency_s;
+        let image = &mut frame.image;
+        let config = self.renderer.config();
+        if clock.within(t, faults.occlusion_at_s, faults.occlusion_s) {
+            block_view(image, config);
+            return;
+        }
+        let pose = self.camera.pose_at(t);
+        self.renderer
+            .render(&pose, &self.markers, Some(tool), &mut self.noise, image);
+        self.lens.apply(&self.camera.intrinsics, image);
+        let config = self.renderer.config();
+        add_specks(image, faults.spurious_blobs, config, &mut self.specks);
+        if faults.lighting_gain != 1.0 && clock.reached(t, faults.lighting_at_s) {
+            scale_brightness(image, faults.lighting_gain);
+        }
+    }
+}
+
+/// The view blocked (`faults.occlusion_*`): every pixel at the background grey.
+fn block_view(image: &mut GreyImage, config: &RenderConfig) {
+    image
+        .pixels_mut()
+        .fill(config.background.round().clamp(0.0, 255.0) as u8);
+}
+
+/// A lighting change (`faults.lighting_gain`): `I ← min(255, round(g·I))`.
+fn scale_brightness(image: &mut GreyImage, gain: f64) {
+    for p in image.pixels_mut() {
+        *p = (f64::from(*p) * gain).round().min(255.0) as u8;
+    }
+}
+
+/// `count` dark specks (`faults.spurious_blobs`) at uniform random places: each one pixel, or
+/// two side by side (horizontally or vertically, at random), at the path markers' grey — dust
+/// on the table, smaller than the smallest blob perception takes for a marker (0.3 of a
+/// marker's ≈ 7.5 px).
+fn add_specks(image: &mut GreyImage, count: u64, config: &RenderConfig, rng: &mut Gaussian) {
+    let level = config.marker_level.round().clamp(0.0, 255.0) as u8;
+    let (w, h) = (image.width() as f64, image.height() as f64);
+    for _ in 0..count {
+        let x = rng.uniform(0.0, w) as usize;
+        let y = rng.uniform(0.0, h) as usize;
+        image.set(x, y, level);
+        match rng.uniform(0.0, 3.0) as u8 {
+            0 => image.set(x + 1, y, level),
+            1 => image.set(x, y + 1, level),
+            _ => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::FaultPhase;
+
+    fn grey(level: u8) -> GreyImage {
+        let mut image = GreyImage::new(8, 8);
+        image.pixels_mut().fill(level);
+        image
+    }
+
+    #[test]
+    fn brightness_saturates_at_255_and_halves_with_rounding() {
+        let mut image = grey(150);
+        image.set(0, 0, 40);
+        image.set(1, 0, 101);
+        scale_brightness(&mut image, 2.0);
+        assert_eq!(image.get(0, 0), Some(80));
+        assert_eq!(image.get(2, 2), Some(255));
+        let mut image = grey(150);
+        image.set(1, 0, 101);
+        scale_brightness(&mut image, 0.5);
+        assert_eq!(image.get(1, 0), Some(51));
+        assert_eq!(image.get(3, 3), Some(75));
+    }
+
+    #[test]
+    fn specks_are_one_or_two_marker_dark_pixels_each() {
+        let config = render_config();
+        let mut image = GreyImage::new(256, 256);
+        image.pixels_mut().fill(150);
+        add_specks(&mut image, 40, &config, &mut Gaussian::new(5, SPECK_STREAM));
+        let dark = image.pixels().iter().filter(|&&p| p == 40).count();
+        assert!((40..=80).contains(&dark), "{dark} dark pixels");
+        assert!(image.pixels().iter().all(|&p| p == 40 || p == 150));
+    }
+
+    #[test]
+    fn a_blocked_view_is_uniform_background() {
+        let mut image = grey(7);
+        block_view(&mut image, &render_config());
+        assert!(image.pixels().iter().all(|&p| p == 150));
+    }
+
+    /// Capture at every due tick of `seconds` s (1 kHz), delivering what has arrived first;
+    /// the capture and arrival times of the delivered frames.
+    fn delivered(scenario: &Scenario, seconds: f64) -> (Vec<(f64, f64)>, CameraRig) {
+        let surface = crate::runner::surface_of(scenario);
+        let lifted = [Vector3::new(0.6, 0.0, 0.2), Vector3::new(0.62, 0.02, 0.2)];
+        let mut rig = CameraRig::new(scenario, &surface, &lifted);
+        let clock = FaultClock::new(FaultPhase::Run);
+        let tip = Vector3::new(0.6, 0.0, 0.25);
+        let tool = ToolGeometry {
+            tip,
+            top: tip + Vector3::z() * 0.1,
+            marker: tip + Vector3::z() * 0.1,
+        };
+        let mut out = Vec::new();
+        for tick in 0..(seconds * 1e3) as usize {
+            let t = tick as f64 * 1e-3;
+            while let Some((capture_t, _)) = rig.arrived(t) {
+                out.push((capture_t, t));
+                rig.delivered(None);
+            }
+            if rig.due(t) {
+                rig.capture(t, &tool, &clock);
+            }
+        }
+        (out, rig)
+    }
+
+    #[test]
+    fn frames_arrive_one_period_plus_the_latency_after_capture_in_order() {
+        for latency in [0.0, 0.1, 0.5] {
+            let mut scenario = Scenario::default();
+            scenario.faults.frame_latency_s = latency;
+            let (frames, _) = delivered(&scenario, 3.0);
+            assert!(frames.len() >= 70, "{latency}: {} frames", frames.len());
+            for w in frames.windows(2) {
+                assert!(w[1].0 > w[0].0, "{latency}: out of order");
+            }
+            for (capture, arrival) in &frames {
+                let delay = arrival - capture;
+                assert!(
+                    (delay - FRAME_DT - latency).abs() <= 1.5e-3,
+                    "{latency}: delay {delay}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_drop_rate_is_seeded_and_about_what_was_asked() {
+        let mut scenario = Scenario::default();
+        scenario.faults.frame_drop_rate = 0.5;
+        let (a, rig) = delivered(&scenario, 20.0);
+        let (b, _) = delivered(&scenario, 20.0);
+        assert_eq!(a, b, "same seed, same frames");
+        let total = a.len() as f64 + f64::from(rig.dropped());
+        let rate = f64::from(rig.dropped()) / total;
+        assert!((rate - 0.5).abs() < 0.06, "drop rate {rate} of {total}");
     }
 }

@@ -6,6 +6,8 @@ use serde::Serialize;
 use visforce_control::TaskState;
 use visforce_model::JointVector;
 
+use crate::camera_rig::FramesRejected;
+
 /// One row of `log.csv` (SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Record {
@@ -190,6 +192,10 @@ pub struct Summary {
     pub ft_spikes_rejected: u32,
     /// Encoder readings the controller replaced as glitches.
     pub encoder_glitches: u32,
+    /// Camera frames that never arrived (`faults.frame_drop_rate`).
+    pub frames_dropped: u32,
+    /// Camera frames the controller refused, by reason (a blocked view, perception).
+    pub frames_rejected: FramesRejected,
     /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
     /// far the run stayed from the controller's joint-fault limits.
     pub max_joint_residual_nm: [f64; 6],

@@ -428,12 +428,15 @@ impl Simulation {
                     self.true_path = path;
                 }
             }
-            if let Some(rig) = self.vision.as_mut().filter(|rig| rig.due(t)) {
-                // Deliver the frame captured one period ago, then capture the next.
-                if let Some((capture_t, frame)) = rig.delivery() {
-                    let _ = self.controller.on_frame(frame, capture_t);
+            if let Some(rig) = self.vision.as_mut() {
+                // Deliver the frames that have arrived, then capture the next when it is due.
+                while let Some((capture_t, frame)) = rig.arrived(t) {
+                    let refused = self.controller.on_frame(frame, capture_t).err();
                     sink.frame(capture_t, frame)?;
+                    rig.delivered(refused.as_ref());
                 }
+            }
+            if let Some(rig) = self.vision.as_mut().filter(|rig| rig.due(t)) {
                 let (tip_pose, _) = self.plant.tip();
                 let rot = *tip_pose.rotation.matrix();
                 let tip = tip_pose.translation.vector;
@@ -448,6 +451,7 @@ impl Simulation {
                         top: marker,
                         marker,
                     },
+                    &clock,
                 );
             }
             let measurement = Measurement {
@@ -651,6 +655,12 @@ impl Simulation {
             max_moment_residual_nm: moment_residual,
             ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
             encoder_glitches: self.controller.output().telemetry.encoder_glitches,
+            frames_dropped: self.vision.as_ref().map_or(0, |rig| rig.dropped()),
+            frames_rejected: self
+                .vision
+                .as_ref()
+                .map(|rig| rig.rejected())
+                .unwrap_or_default(),
             max_joint_residual_nm: max_residual,
             mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
                 .then(|| path_length / track_time * 1e3),

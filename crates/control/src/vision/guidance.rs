@@ -12,7 +12,8 @@ use super::calibration::{
 use super::camera::CameraIntrinsics;
 use super::image::GreyImage;
 use super::perception::{
-    BlobClass, MarkerMap, Perception, PerceptionConfig, PerceptionError, ToolObservation, Tracker,
+    Blob, BlobClass, MarkerMap, Perception, PerceptionConfig, PerceptionError, ToolObservation,
+    Tracker,
 };
 use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerParams};
 
@@ -160,10 +161,47 @@ pub enum VisionError {
     /// No marker's image lies near the image of the approach line.
     #[error("the path's first marker is not found near the approach line")]
     NoStart,
+    /// The frame showed none of the map's markers and nothing like a marker elsewhere: the
+    /// view is blocked (the frame is not used; the plan of the last good frame ages).
+    #[error("view blocked: none of the {markers} markers seen")]
+    ViewBlocked {
+        /// Markers in the map.
+        markers: usize,
+    },
+    /// The estimate fits its own points too badly to come from one camera pose (a camera that
+    /// moved while the points were collected): refused.
+    #[error("camera estimation after the {pass}: reprojection RMS {rms_px:.3} px exceeds {limit_px} px, the points do not come from one camera pose")]
+    Inconsistent {
+        /// The pass.
+        pass: CalibrationPass,
+        /// The estimate's RMS reprojection error, px.
+        rms_px: f64,
+        /// The most accepted, px.
+        limit_px: f64,
+    },
+    /// The camera-move recovery's tool turns would drive the wrist into its singularity:
+    /// refused before any joint limit is reached.
+    #[error("camera-move recovery refused: the tool turns would drive the wrist near its singularity (predicted σ_min(J) {sigma_min:.3}, joint {joint} at {speed:.2} rad/s; limits σ_min ≥ {sigma_floor}, {speed_limit:.2} rad/s)")]
+    RecoveryNearSingularity {
+        /// Smallest σ_min(J) predicted over the turns.
+        sigma_min: f64,
+        /// The fastest joint (from 1) and its predicted speed, rad/s.
+        joint: usize,
+        speed: f64,
+        /// The least σ_min(J) and the highest joint speed a turn may reach.
+        sigma_floor: f64,
+        speed_limit: f64,
+    },
 }
 
-/// A plan older than this (three frames at 30 Hz plus the latency) is not used, s.
+/// A plan older than this (four frame periods at 30 Hz), counted from the delivery of its
+/// frame, is not used, s.
 pub const PLAN_MAX_AGE_S: f64 = 0.15;
+
+/// The largest RMS reprojection error of an accepted camera estimate, px: a static camera
+/// gives ≈ 0.02 px, 0.3 px with the strongest lens distortion modelled (k₁ = 2); points mixed
+/// from two camera poses a few px.
+pub const MAX_REPROJECTION_RMS_PX: f64 = 1.0;
 
 /// Kinematics kept for pairing frames with their capture time (1 s at 1 kHz).
 const HISTORY: usize = 1024;
@@ -202,11 +240,20 @@ pub struct VisionGuidance {
     velocity: Vector3<f64>,
     finished: bool,
     over_threshold: usize,
+    /// The camera estimate no longer describes the camera: it moved since the estimate.
     moved: bool,
+    /// A move was detected that the controller has not yet answered ([`Self::take_move`]).
+    move_pending: bool,
+    /// The tracker's map still shows the markers where they were before the last move.
+    map_stale: bool,
+    /// The markers' images when the current estimate was made (they go with it).
+    map_of_estimate: Option<MarkerMap>,
     last: FrameOutcome,
     frames: u64,
-    /// Capture time of the frame the current plan came from.
+    /// When the frame the current plan came from was delivered (the latest kinematics then).
     plan_time: f64,
+    /// When the last frame that showed the markers was delivered.
+    view_time: f64,
     /// Camera-move recovery: the markers' base-frame positions, back-projected with the old
     /// estimate onto the surface's tangent plane at the contact.
     marker_points: [Vector3<f64>; MarkerMap::CAPACITY],
@@ -236,9 +283,13 @@ impl VisionGuidance {
             finished: false,
             over_threshold: 0,
             moved: false,
+            move_pending: false,
+            map_stale: false,
+            map_of_estimate: None,
             last: FrameOutcome::default(),
             frames: 0,
             plan_time: f64::NEG_INFINITY,
+            view_time: f64::NEG_INFINITY,
             marker_points: [Vector3::zeros(); MarkerMap::CAPACITY],
             recovering: false,
             recalibrations: 0,
@@ -284,12 +335,25 @@ impl VisionGuidance {
         self.finished
     }
 
+    /// Whether the view has been blocked at `t` for longer than [`PLAN_MAX_AGE_S`]: no frame
+    /// delivered since showed the markers.
+    pub fn blind(&self, t: f64) -> bool {
+        t - self.view_time > PLAN_MAX_AGE_S
+    }
+
     /// Whether a camera move has been detected (and not yet recovered).
     pub fn camera_moved(&self) -> bool {
         self.moved
     }
 
-    /// Completed camera-move recoveries.
+    /// Whether a camera move was detected since the last call: the points collected since
+    /// then are void, and the pass collecting them must start again.
+    pub fn take_move(&mut self) -> bool {
+        std::mem::take(&mut self.move_pending)
+    }
+
+    /// Camera estimates made again after a detected move: free-space passes redone and
+    /// completed recoveries.
     pub fn recalibrations(&self) -> u32 {
         self.recalibrations
     }
@@ -322,6 +386,15 @@ impl VisionGuidance {
             CalibrationPass::FreeSpace => estimate_camera_from_layers(k, points),
             CalibrationPass::OnSurface | CalibrationPass::Recovery => estimate_camera(k, points),
         };
+        if let Ok(e) = &estimate {
+            if e.reprojection_rms_px.is_nan() || e.reprojection_rms_px > MAX_REPROJECTION_RMS_PX {
+                return Err(VisionError::Inconsistent {
+                    pass,
+                    rms_px: e.reprojection_rms_px,
+                    limit_px: MAX_REPROJECTION_RMS_PX,
+                });
+            }
+        }
         estimate.map_err(|error| {
             let seen = self.pass_frames;
             match seen {
@@ -363,6 +436,11 @@ impl VisionGuidance {
         self.history_len = (self.history_len + 1).min(HISTORY);
     }
 
+    /// The latest kinematics recorded: time, tip, marker.
+    fn latest_kinematics(&self) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
+        (self.history_len > 0).then(|| self.history[(self.history_head + HISTORY - 1) % HISTORY])
+    }
+
     /// The kinematics recorded nearest `t`.
     fn kinematics_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
         let mut best: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
@@ -380,19 +458,22 @@ impl VisionGuidance {
             .map(|(_, tip, mark)| (tip, mark))
     }
 
-    /// The image taken before the arm covers the markers (SPEC §4 Path): the marker map.
+    /// The image taken before the arm covers the markers (SPEC §4 Path): the marker map, which
+    /// the frames are checked against for a camera move from now on.
     pub fn set_reference_image(&mut self, image: &GreyImage) -> Result<usize, VisionError> {
         let blobs = self.perception.detect(image)?;
         let centre = Vector2::new(self.params.intrinsics.u0, self.params.intrinsics.v0);
         let map = MarkerMap::from_blobs(blobs, centre)?;
         let n = map.len();
         self.reference = Some(map);
+        self.tracker = Some(Tracker::new(map, Tracker::DEFAULT_GATE_PX));
         Ok(n)
     }
 
-    /// Starts or stops collecting calibration correspondences (clearing them on start).
+    /// Starts (clearing the points collected so far) or stops collecting calibration
+    /// correspondences.
     pub fn set_collecting(&mut self, on: bool) {
-        if on && !self.collecting {
+        if on {
             self.points.clear();
             self.pass_frames = PassFrames::default();
         }
@@ -442,6 +523,10 @@ impl VisionGuidance {
             return Err(VisionError::NoMap);
         }
         self.tracker = Some(Tracker::new(ordered, Tracker::DEFAULT_GATE_PX));
+        self.map_of_estimate = Some(ordered);
+        // A pass made again after a camera move is a recalibration.
+        self.recalibrations += u32::from(self.moved);
+        self.moved = false;
         self.progress_px = 0.0;
         self.finished = false;
         self.estimate.as_ref().ok_or(VisionError::NoMap)
@@ -457,12 +542,12 @@ impl VisionGuidance {
         contact: &Vector3<f64>,
         normal: &Vector3<f64>,
     ) -> Result<(), VisionError> {
-        let (Some(estimate), Some(tracker)) = (self.estimate, &self.tracker) else {
+        let (Some(estimate), Some(map)) = (self.estimate, &self.map_of_estimate) else {
             return Err(VisionError::NoMap);
         };
         let k = &self.params.intrinsics;
         let centre = estimate.pose.centre();
-        for (slot, pixel) in self.marker_points.iter_mut().zip(tracker.map().positions()) {
+        for (slot, pixel) in self.marker_points.iter_mut().zip(map.positions()) {
             let x = k.pixel_to_normalised(pixel);
             let ray = estimate.pose.rotation.transpose() * Vector3::new(x.x, x.y, 1.0);
             let along = ray.dot(normal);
@@ -502,7 +587,7 @@ impl VisionGuidance {
                 m += 1;
             }
         }
-        let matched = match_markers(old.positions(), &fresh[..m], 3.0);
+        let (matched, _) = match_markers(old.positions(), &fresh[..m], 3.0);
         let mut points = std::mem::take(&mut self.points);
         for (i, found) in matched.iter().take(n).enumerate() {
             if let Some(pixel) = found {
@@ -534,6 +619,8 @@ impl VisionGuidance {
         if let Some(tracker) = &mut self.tracker {
             tracker.set_map(map);
         }
+        self.map_of_estimate = Some(map);
+        self.map_stale = false;
         self.estimate = Some(estimate);
         self.moved = false;
         self.over_threshold = 0;
@@ -570,6 +657,7 @@ impl VisionGuidance {
         tip_offset: &Vector3<f64>,
     ) -> Result<&FrameOutcome, VisionError> {
         self.frames += 1;
+        self.last = FrameOutcome::default();
         let blobs = self.perception.detect(image)?;
         let mut outcome = FrameOutcome::default();
         // The tool marker: the single bright blob of the right size. One touching a dark blob
@@ -587,6 +675,11 @@ impl VisionGuidance {
         if count != 1 {
             tool = None;
         }
+        // What the static markers say about the camera: they moved (a residual jump, or most
+        // of them gone from their places while as many marker blobs appear elsewhere), the
+        // view is blocked (none seen and nothing like them anywhere: no evidence either way),
+        // or they confirm the camera is where the map says.
+        let (mut blocked, mut confirmed, mut markers) = (false, false, 0);
         if let Some(tracker) = &mut self.tracker {
             let report = tracker.update(blobs);
             outcome.static_residual_px = report.static_residual_px;
@@ -598,21 +691,50 @@ impl VisionGuidance {
                 tool = Some(centroid);
                 clean = !touches_opposite;
             }
+            markers = tracker.map().len();
+            let elsewhere = blobs
+                .iter()
+                .filter(|b| b.class == BlobClass::PathMarker)
+                .count()
+                .saturating_sub(report.seen);
             let jumped = report
                 .static_residual_px
                 .is_some_and(|r| r > self.params.move_threshold_px)
-                || report.seen * 2 < tracker.map().len();
-            self.over_threshold = if jumped && !self.recovering {
-                self.over_threshold + 1
-            } else {
-                0
-            };
+                || (report.seen * 2 < markers && elsewhere * 2 >= markers);
+            blocked = report.seen == 0 && !jumped;
+            confirmed = !jumped && report.seen * 2 >= markers;
+            if self.map_stale {
+                // Re-measured from the first frame that matches the old map.
+                if let Some(map) = remeasured(tracker.map(), blobs) {
+                    tracker.set_map(map);
+                    self.reference = Some(map);
+                    self.map_stale = false;
+                }
+            } else if jumped {
+                self.over_threshold += 1;
+            } else if !blocked {
+                self.over_threshold = 0;
+            }
             if self.over_threshold >= self.params.move_frames {
+                self.over_threshold = 0;
                 self.moved = true;
+                self.move_pending = true;
+                self.map_stale = true;
+                if let Some(map) = remeasured(tracker.map(), blobs) {
+                    tracker.set_map(map);
+                    self.reference = Some(map);
+                    self.map_stale = false;
+                }
             }
         }
         outcome.marker_pixel = tool;
         let kinematics = self.kinematics_at(capture_t);
+        // The frame is delivered now: the latest kinematics are this tick's (or the last).
+        let latest = self.latest_kinematics();
+        let delivered = latest.map_or(capture_t, |(t, _, _)| t);
+        if !blocked {
+            self.view_time = delivered;
+        }
         if self.collecting {
             let seen = &mut self.pass_frames;
             seen.frames += 1;
@@ -627,16 +749,27 @@ impl VisionGuidance {
                 self.pass_frames.points += 1;
             }
         }
-        if let (Some(estimate), Some(path), Some(pixel), Some((tip, mark))) =
-            (self.estimate, self.path, tool, kinematics)
+        if let (Some(estimate), Some(path), Some((_, mark)), Some((_, tip_now, mark_now))) =
+            (self.estimate, self.path, kinematics, latest)
         {
             let k = &self.params.intrinsics;
-            let tool_pixel = match self.params.tool_point {
-                ToolPoint::Tip => {
-                    predict_tip_pixel(k, &estimate.pose, &pixel, &(tip + tip_offset), &mark)
-                }
-                ToolPoint::Marker => Some(pixel),
+            // The tool marker's image; when it cannot be seen (lost against a saturated
+            // background) but the static markers confirm the camera, its projection through the
+            // estimate (SPEC (4.30)–(4.31) with R̂, Ŝ).
+            let marker_pixel = tool.or_else(|| {
+                (confirmed && !self.moved)
+                    .then(|| estimate.pose.project(k, &mark))
+                    .flatten()
+            });
+            // The tool point's image now, from the marker's at capture and the kinematics
+            // since: m ≈ m_mark(t_c) + π(R̂ p(now) + Ŝ) − π(R̂ p_mark(t_c) + Ŝ) (SPEC §4 Tool
+            // point, with the frame's latency compensated through its capture time stamp).
+            let point_now = match self.params.tool_point {
+                ToolPoint::Tip => tip_now + tip_offset,
+                ToolPoint::Marker => mark_now,
             };
+            let tool_pixel = marker_pixel
+                .and_then(|pixel| predict_tip_pixel(k, &estimate.pose, &pixel, &point_now, &mark));
             outcome.tool_pixel = tool_pixel;
             if let (true, Some(tp)) = (tracking && !self.moved, tool_pixel) {
                 let projection = path.project(&tp, self.progress_px);
@@ -658,15 +791,47 @@ impl VisionGuidance {
                 } else {
                     planned_velocity(k, &estimate.pose, normal, &tp, &target, p, final_approach)
                 };
-                self.plan_time = capture_t;
+                // A plan's age counts from its frame's delivery, not its capture.
+                self.plan_time = delivered;
             }
         }
         if !tracking || self.moved {
             self.velocity = Vector3::zeros();
         }
         self.last = outcome;
+        if blocked {
+            return Err(VisionError::ViewBlocked { markers });
+        }
         Ok(&self.last)
     }
+}
+
+/// The map re-measured in a frame taken after a camera move (SPEC §4): each marker at the path
+/// marker of `blobs` it matches under the best image similarity (see [`match_markers`]), a
+/// hidden one carried over by that similarity — SPEC's homography restricted to a turn, scale
+/// and shift, exact for a turn about the optical axis. `None` unless at least half the markers
+/// (and two) are matched.
+fn remeasured(map: &MarkerMap, blobs: &[Blob]) -> Option<MarkerMap> {
+    let mut fresh = [Vector2::zeros(); 2 * MarkerMap::CAPACITY];
+    let mut m = 0;
+    for blob in blobs
+        .iter()
+        .filter(|b| b.class == BlobClass::PathMarker && !b.touches_opposite)
+    {
+        if let Some(slot) = fresh.get_mut(m) {
+            *slot = blob.centroid;
+            m += 1;
+        }
+    }
+    let old = map.positions();
+    let (matched, similarity) = match_markers(old, &fresh[..m], 3.0);
+    let found = matched.iter().flatten().count();
+    let similarity = similarity.filter(|_| found >= 2 && found * 2 >= old.len())?;
+    let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
+    for ((slot, p), found) in positions.iter_mut().zip(old).zip(&matched) {
+        *slot = found.unwrap_or_else(|| similarity.apply(p));
+    }
+    MarkerMap::from_positions(&positions[..old.len()]).ok()
 }
 
 /// The map's markers re-chained by nearest neighbour from `first`.
@@ -697,7 +862,10 @@ fn match_markers(
     old: &[Vector2<f64>],
     fresh: &[Vector2<f64>],
     tolerance: f64,
-) -> [Option<Vector2<f64>>; MarkerMap::CAPACITY] {
+) -> (
+    [Option<Vector2<f64>>; MarkerMap::CAPACITY],
+    Option<Similarity>,
+) {
     let mut best: Option<(usize, f64, Similarity)> = None;
     let nearest = |p: &Vector2<f64>| {
         fresh
@@ -739,7 +907,7 @@ fn match_markers(
                 .min_by(|x, y| (x - predicted).norm().total_cmp(&(y - predicted).norm()));
         }
     }
-    out
+    (out, best.map(|(_, _, t)| t))
 }
 
 /// `q = s R p + t` in the image.
@@ -927,7 +1095,7 @@ mod tests {
             .collect();
         fresh.push(Vector2::new(30.0, 40.0));
         fresh.reverse();
-        let matched = match_markers(&old, &fresh, 3.0);
+        let (matched, _) = match_markers(&old, &fresh, 3.0);
         for (k, p) in old.iter().enumerate() {
             match matched[k] {
                 Some(q) => assert!((q - turn(p)).norm() < 1e-9, "marker {k}"),
