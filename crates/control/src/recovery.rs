@@ -165,6 +165,73 @@ fn predict_leg(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use visforce_model::{puma560, RigidBody, Tool};
+
+    /// The PUMA with the stylus of SPEC §1 (0.2 kg at 7 cm, tip at 15 cm).
+    fn model() -> Model {
+        puma560()
+            .with_tool(Tool::new(
+                RigidBody::point_mass(0.2, Vector3::new(0.0, 0.0, 0.07)),
+                Vector3::new(0.0, 0.0, 0.15),
+            ))
+            .unwrap()
+    }
+
+    /// The arm on `flat`'s first marker (0.52, −0.10) after the on-surface pass, from the log
+    /// of defect 13's run: the wrist 14.4° from its singularity (q₅ = −0.252 rad).
+    fn first_marker() -> JointVector {
+        JointVector::new(0.0973, 0.2356, -3.1253, 0.0001, -0.2520, -3.0444)
+    }
+
+    #[test]
+    fn on_the_first_marker_the_legs_towards_the_singularity_are_made_smaller() {
+        let model = model();
+        let mut data = Data::new(&model);
+        // The full −y_B turn is predicted to take σ_min(J) to ≈ 0.008 and joint 6 to
+        // ≈ 2.8 rad/s (the run tripped joint 4 at 2.003 rad/s with σ_min 0.010).
+        let p = predict_leg(&model, &mut data, &first_marker(), 3, 10f64.to_radians());
+        assert!(p.sigma_min < 0.02 && p.speed > 2.0, "{p:?}");
+        let turns = RecoveryTurns::plan(&model, &mut data, &first_marker(), 2.0).unwrap();
+        let degrees = turns.amplitudes().map(f64::to_degrees);
+        assert!((degrees[1] - 10.0).abs() < 1e-9, "{degrees:?}");
+        assert!(degrees[3] > 0.0 && degrees[3] < 10.0, "{degrees:?}");
+        for leg in 0..4 {
+            let p = predict_leg(
+                &model,
+                &mut data,
+                &first_marker(),
+                leg,
+                turns.amplitudes()[leg],
+            );
+            assert!(
+                p.sigma_min >= SIGMA_FLOOR && p.speed <= 1.0,
+                "leg {leg}: {p:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_wrist_at_its_singularity_refuses_the_recovery() {
+        let model = model();
+        let mut data = Data::new(&model);
+        let mut q = first_marker();
+        q[4] = -0.01;
+        match RecoveryTurns::plan(&model, &mut data, &q, 2.0) {
+            Err(VisionError::RecoveryNearSingularity {
+                sigma_min, speed, ..
+            }) => assert!(sigma_min < SIGMA_FLOOR || speed > 1.0),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn away_from_the_singularity_the_turns_are_full() {
+        let model = model();
+        let mut data = Data::new(&model);
+        let q = JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0);
+        let turns = RecoveryTurns::plan(&model, &mut data, &q, 2.0).unwrap();
+        assert_eq!(turns, RecoveryTurns::FULL);
+    }
 
     #[test]
     fn each_leg_goes_out_and_back_about_its_axis() {

@@ -656,3 +656,64 @@ fn detect_and_update_do_not_allocate() {
     assert!(checksum.is_finite());
     assert_eq!(after - before, 0, "heap allocations in detect() + update()");
 }
+
+#[test]
+fn the_vision_loop_allocates_nothing_per_frame_through_the_camera_faults() {
+    use nalgebra::Vector3;
+    use visforce_control::vision::guidance::{VisionError, VisionGuidance, VisionParams};
+
+    let path = s_path_pixels();
+    let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();
+    guidance
+        .set_reference_image(&frame(&markers(&path), 1))
+        .unwrap();
+    let with_tool = |points: &[Vector2<f64>], seed| {
+        let mut disks = markers(points);
+        let tool = points[2] + Vector2::new(6.0, 2.0);
+        disks.insert(0, Disk::new(tool.x, tool.y, TOOL_RADIUS, BRIGHT));
+        frame(&disks, seed)
+    };
+    let plain = with_tool(&path, 2);
+    let mut blocked = GreyImage::new(IMAGE_SIZE, IMAGE_SIZE);
+    blocked.pixels_mut().fill(BACKGROUND as u8);
+    let mut bright = plain.clone();
+    for p in bright.pixels_mut() {
+        *p = (f64::from(*p) * 2.0).min(255.0) as u8;
+    }
+    // The camera turned 10° about the image centre: a move, then the map measured again.
+    let (c, s) = (10f64.to_radians().cos(), 10f64.to_radians().sin());
+    let centre = Vector2::new(127.5, 127.5);
+    let turned_path: Vec<Vector2<f64>> = path
+        .iter()
+        .map(|p| centre + nalgebra::Matrix2::new(c, -s, s, c) * (p - centre))
+        .collect();
+    let turned = with_tool(&turned_path, 3);
+    let sequence = [&plain, &plain, &blocked, &bright, &plain]
+        .into_iter()
+        .chain([&turned; 8]);
+    let marker = Vector3::new(0.6, 0.0, 0.3);
+    guidance.set_collecting(true);
+    let mut frames = 0;
+    let mut before = allocations();
+    for (k, image) in sequence.enumerate() {
+        let t = k as f64 / 30.0;
+        guidance.record_kinematics(t, &(marker - Vector3::z() * 0.1), &marker);
+        let result = guidance.on_frame(image, t, false, &Vector3::z(), &Vector3::zeros());
+        if k == 0 {
+            before = allocations();
+        }
+        match result {
+            Ok(_) | Err(VisionError::ViewBlocked { .. }) => frames += 1,
+            Err(e) => panic!("frame {k}: {e}"),
+        }
+    }
+    let after = allocations();
+    assert_eq!(frames, 13);
+    assert!(guidance.camera_moved(), "the turn was not seen");
+    assert!(guidance.point_count() > 5, "no calibration points kept");
+    assert_eq!(
+        after - before,
+        0,
+        "heap allocations in VisionGuidance::on_frame"
+    );
+}

@@ -74,6 +74,8 @@ pub struct TrueCamera {
     pub intrinsics: CameraIntrinsics,
     pub pose: CameraPose,
     moved: Option<(f64, CameraPose)>,
+    /// A second move, this long after the first, and the pose after it.
+    again: Option<(f64, CameraPose)>,
     /// Radial distortion `k₁` on normalised coordinates (0: ideal pinhole).
     pub distortion_k1: f64,
 }
@@ -87,15 +89,25 @@ impl TrueCamera {
             intrinsics: CameraIntrinsics::default(),
             pose,
             moved,
+            again: None,
             distortion_k1: config.distortion_k1,
         }
     }
 
     /// The pose at time `t`.
     pub fn pose_at(&self, t: f64) -> CameraPose {
-        match self.moved {
-            Some((at, moved)) if t >= at => moved,
+        match (self.moved, self.again) {
+            (Some((at, _)), Some((delay, again))) if t >= at + delay => again,
+            (Some((at, moved)), _) if t >= at => moved,
             _ => self.pose,
+        }
+    }
+
+    /// A second knock (tests): `delay_s` after the scripted move, the camera turns by the
+    /// scenario's `move_deg` about `move_axis` again. No-op without a scripted move.
+    pub fn move_again(&mut self, delay_s: f64, config: &CameraConfig) {
+        if let Some((_, moved)) = self.moved {
+            self.again = Some((delay_s, moved_pose(config, &moved)));
         }
     }
 

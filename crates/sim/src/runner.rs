@@ -306,6 +306,15 @@ impl Simulation {
         self.poison_at_tick = Some(tick);
     }
 
+    /// Test hook (fault injection): the camera is knocked again `delay_s` after its scripted
+    /// move (`camera.move_*`), by the same turn — e.g. during the recovery from the first.
+    #[doc(hidden)]
+    pub fn move_camera_again(&mut self, delay_s: f64) {
+        if let Some(rig) = &mut self.vision {
+            rig.camera_mut().move_again(delay_s, &self.scenario.camera);
+        }
+    }
+
     /// The controller, to change what a scenario cannot set (tests, tools scripting a run).
     pub fn controller_mut(&mut self) -> &mut Controller {
         &mut self.controller

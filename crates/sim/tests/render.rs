@@ -98,3 +98,55 @@ fn distorting_a_frame_does_not_allocate_after_the_first() {
     }
     assert_eq!(allocations() - before, 0);
 }
+
+#[test]
+fn the_camera_rig_captures_and_delivers_without_allocating_after_the_first_frame() {
+    use visforce_sim::camera_rig::CameraRig;
+    use visforce_sim::faults::FaultClock;
+    use visforce_sim::scenario::{FaultPhase, Scenario};
+
+    // Every camera fault on: drops, latency (several frames in flight), specks, a lighting
+    // change from 0.2 s, a blocked view from 0.5 s to 0.7 s, and lens distortion.
+    let mut scenario = Scenario::builtin("sloped").unwrap();
+    for key in [
+        "faults.frame_drop_rate=0.3",
+        "faults.frame_latency_s=0.2",
+        "faults.spurious_blobs=20",
+        "faults.lighting_at_s=0.2",
+        "faults.lighting_gain=1.5",
+        "faults.occlusion_at_s=0.5",
+        "faults.occlusion_s=0.2",
+        "camera.distortion_k1=0.5",
+    ] {
+        scenario.set(key).unwrap();
+    }
+    let surface = visforce_sim::runner::surface_of(&scenario);
+    let lifted = [Vector3::new(0.55, -0.07, 0.2), Vector3::new(0.6, 0.0, 0.2)];
+    let mut rig = CameraRig::new(&scenario, &surface, &lifted);
+    let clock = FaultClock::new(FaultPhase::Run);
+    let tip = Vector3::new(0.6, 0.02, 0.21);
+    let tool = ToolGeometry {
+        tip,
+        top: tip + Vector3::new(0.0, 0.0, 0.10),
+        marker: tip + Vector3::new(0.0, 0.0, 0.10),
+    };
+    rig.reference_frame();
+    let mut before = None;
+    let (mut delivered, mut checksum) = (0, 0u64);
+    for tick in 0..1000 {
+        let t = f64::from(tick) * 1e-3;
+        while let Some((_, image)) = rig.arrived(t) {
+            checksum += u64::from(image.pixels()[1000]);
+            delivered += 1;
+            rig.delivered(None);
+        }
+        if rig.due(t) {
+            rig.capture(t, &tool, &clock);
+            before.get_or_insert_with(allocations);
+        }
+    }
+    let after = allocations();
+    assert!(delivered > 10 && rig.dropped() > 0, "{delivered} delivered");
+    assert!(checksum > 0);
+    assert_eq!(after - before.unwrap(), 0, "heap allocations per frame");
+}

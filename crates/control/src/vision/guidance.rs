@@ -194,7 +194,7 @@ pub enum VisionError {
     },
 }
 
-/// A plan older than this (four frame periods at 30 Hz), counted from the delivery of its
+/// A plan older than this (4.5 frame periods at 30 Hz), counted from the delivery of its
 /// frame, is not used, s.
 pub const PLAN_MAX_AGE_S: f64 = 0.15;
 
@@ -612,10 +612,13 @@ impl VisionGuidance {
             };
         }
         let map = MarkerMap::from_positions(&positions[..n])?;
-        self.path = ImagePath::new(map.positions());
-        if self.path.is_none() {
-            return Err(VisionError::NoMap);
+        let path = ImagePath::new(map.positions()).ok_or(VisionError::NoMap)?;
+        // The progress is kept as the same place between the same two markers: a move other
+        // than a turn about the optical axis changes the image path's lengths.
+        if let Some(old_path) = &self.path {
+            self.progress_px = path.same_place(old_path, self.progress_px);
         }
+        self.path = Some(path);
         if let Some(tracker) = &mut self.tracker {
             tracker.set_map(map);
         }
@@ -679,7 +682,7 @@ impl VisionGuidance {
         // of them gone from their places while as many marker blobs appear elsewhere), the
         // view is blocked (none seen and nothing like them anywhere: no evidence either way),
         // or they confirm the camera is where the map says.
-        let (mut blocked, mut confirmed, mut markers) = (false, false, 0);
+        let (mut blocked, mut jumped, mut confirmed, mut markers) = (false, false, false, 0);
         if let Some(tracker) = &mut self.tracker {
             let report = tracker.update(blobs);
             outcome.static_residual_px = report.static_residual_px;
@@ -697,7 +700,7 @@ impl VisionGuidance {
                 .filter(|b| b.class == BlobClass::PathMarker)
                 .count()
                 .saturating_sub(report.seen);
-            let jumped = report
+            jumped = report
                 .static_residual_px
                 .is_some_and(|r| r > self.params.move_threshold_px)
                 || (report.seen * 2 < markers && elsewhere * 2 >= markers);
@@ -771,7 +774,9 @@ impl VisionGuidance {
             let tool_pixel = marker_pixel
                 .and_then(|pixel| predict_tip_pixel(k, &estimate.pose, &pixel, &point_now, &mark));
             outcome.tool_pixel = tool_pixel;
-            if let (true, Some(tp)) = (tracking && !self.moved, tool_pixel) {
+            // A frame that disagrees with the map (a move not yet confirmed) is not steered by:
+            // its tool image would be read against the old path.
+            if let (true, Some(tp)) = (tracking && !self.moved && !jumped, tool_pixel) {
                 let projection = path.project(&tp, self.progress_px);
                 self.progress_px = self.progress_px.max(projection.arc_length);
                 let p = &self.params.planner;
@@ -1068,6 +1073,123 @@ mod tests {
             err.map_err(|e| e.to_string()),
             Err("camera estimation after the free-space pass (3 points from 3 frames): too few points: got 3, required 6".to_owned())
         );
+    }
+
+    /// An S of six path markers about the image centre, turned by `deg` about it.
+    fn s_markers(deg: f64) -> Vec<Vector2<f64>> {
+        let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+        [
+            (-40.0, 30.0),
+            (-25.0, 18.0),
+            (-10.0, 12.0),
+            (5.0, 0.0),
+            (18.0, -14.0),
+            (35.0, -22.0),
+        ]
+        .iter()
+        .map(|&(x, y)| Vector2::new(127.5 + c * x - s * y, 127.5 + s * x + c * y))
+        .collect()
+    }
+
+    /// A frame with dark markers (3.1 px, level 40) at `markers` and the bright tool marker
+    /// (4.7 px, 250) at `tool` on a 150 background, every level then × `gain` (saturating).
+    fn scene(markers: &[Vector2<f64>], tool: Option<Vector2<f64>>, gain: f64) -> GreyImage {
+        let k = CameraIntrinsics::default();
+        let mut image = GreyImage::new(k.width, k.height);
+        for y in 0..k.height {
+            for x in 0..k.width {
+                let p = Vector2::new(x as f64, y as f64);
+                let mut level = 150.0;
+                if markers.iter().any(|m| (p - m).norm() <= 1.55) {
+                    level = 40.0;
+                }
+                if tool.is_some_and(|t| (p - t).norm() <= 2.35) {
+                    level = 250.0;
+                }
+                image.set(x, y, (level * gain).min(255.0) as u8);
+            }
+        }
+        image
+    }
+
+    /// A guidance with the map of `s_markers(0)` from a reference image.
+    fn watching() -> VisionGuidance {
+        let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();
+        assert_eq!(
+            guidance.set_reference_image(&scene(&s_markers(0.0), None, 1.0)),
+            Ok(6)
+        );
+        guidance
+    }
+
+    fn feed(guidance: &mut VisionGuidance, image: &GreyImage, k: usize) -> Result<(), VisionError> {
+        let t = k as f64 / 30.0;
+        guidance
+            .on_frame(image, t, false, &Vector3::z(), &Vector3::zeros())
+            .map(|_| ())
+    }
+
+    #[test]
+    fn a_blocked_view_is_refused_and_is_no_camera_move() {
+        let mut guidance = watching();
+        let tool = Some(Vector2::new(100.0, 100.0));
+        assert_eq!(
+            feed(&mut guidance, &scene(&s_markers(0.0), tool, 1.0), 0),
+            Ok(())
+        );
+        let blocked = scene(&[], None, 1.0);
+        for k in 1..=30 {
+            assert_eq!(
+                feed(&mut guidance, &blocked, k),
+                Err(VisionError::ViewBlocked { markers: 6 }),
+                "frame {k}"
+            );
+        }
+        assert!(!guidance.camera_moved() && !guidance.take_move());
+        assert!(guidance.blind(1.0) && !guidance.blind(0.1));
+        assert_eq!(
+            feed(&mut guidance, &scene(&s_markers(0.0), tool, 1.0), 31),
+            Ok(())
+        );
+        assert!(!guidance.blind(31.0 / 30.0) && !guidance.camera_moved());
+    }
+
+    #[test]
+    fn a_brighter_or_darker_image_is_no_camera_move() {
+        for gain in [0.5, 2.0] {
+            let mut guidance = watching();
+            let image = scene(&s_markers(0.0), Some(Vector2::new(100.0, 100.0)), gain);
+            for k in 0..20 {
+                assert_eq!(feed(&mut guidance, &image, k), Ok(()), "gain {gain}");
+            }
+            assert!(!guidance.camera_moved(), "gain {gain}");
+            let residual = guidance.last().static_residual_px.unwrap();
+            assert!(residual < 0.2, "gain {gain}: residual {residual} px");
+        }
+    }
+
+    #[test]
+    fn turned_markers_are_a_move_and_the_map_is_measured_again() {
+        let mut guidance = watching();
+        let turned = scene(&s_markers(10.0), None, 1.0);
+        for k in 0..4 {
+            feed(&mut guidance, &turned, k).unwrap();
+            assert!(!guidance.camera_moved(), "frame {k}: not yet persistent");
+        }
+        feed(&mut guidance, &turned, 4).unwrap();
+        assert!(guidance.camera_moved());
+        assert!(
+            guidance.take_move() && !guidance.take_move(),
+            "one pending move"
+        );
+        // The map now shows the markers where they are: the next frame is no new move.
+        feed(&mut guidance, &turned, 5).unwrap();
+        let residual = guidance.last().static_residual_px.unwrap();
+        assert!(residual < 0.1, "residual {residual} px against the new map");
+        for k in 6..12 {
+            feed(&mut guidance, &turned, k).unwrap();
+        }
+        assert!(!guidance.take_move(), "the same move counted twice");
     }
 
     #[test]

@@ -83,6 +83,20 @@ impl ImagePath {
         a + (b - a) * u
     }
 
+    /// The arc length on this path of the place at arc length `s` on `other`, a path through
+    /// the same markers seen differently (re-measured after a camera move): the same fraction
+    /// `u` of the same segment `i`, `s' = arc'ᵢ₋₁ + u (arc'ᵢ − arc'ᵢ₋₁)`. Clamped to the path.
+    pub fn same_place(&self, other: &ImagePath, s: f64) -> f64 {
+        let s = s.clamp(0.0, other.length());
+        let last = self.len.min(other.len) - 1;
+        let mut i = 1;
+        while i < last && other.arc[i] < s {
+            i += 1;
+        }
+        let u = ((s - other.arc[i - 1]) / (other.arc[i] - other.arc[i - 1])).clamp(0.0, 1.0);
+        self.arc[i - 1] + u * (self.arc[i] - self.arc[i - 1])
+    }
+
     /// The projection of `p` onto the path, searching segments from the one containing
     /// `from_arc` onwards (so the tool's progress only moves forward and the path may cross
     /// itself in the image), and one segment back.
@@ -238,6 +252,19 @@ mod tests {
             rotation,
             translation: -(rotation * centre),
         }
+    }
+
+    #[test]
+    fn the_same_place_is_the_same_fraction_of_the_same_segment() {
+        let a = [[0.0, 0.0], [10.0, 0.0], [10.0, 20.0]].map(|p| Vector2::new(p[0], p[1]));
+        let b = [[0.0, 0.0], [0.0, 30.0], [-5.0, 30.0]].map(|p| Vector2::new(p[0], p[1]));
+        let (a, b) = (ImagePath::new(&a).unwrap(), ImagePath::new(&b).unwrap());
+        // 4 px along a's first 10 px segment: 12 px along b's first 30 px one.
+        assert!((b.same_place(&a, 4.0) - 12.0).abs() < 1e-12);
+        // Half way along a's second segment: half way along b's second, 30 + 2.5.
+        assert!((b.same_place(&a, 20.0) - 32.5).abs() < 1e-12);
+        assert_eq!(b.same_place(&a, -1.0), 0.0);
+        assert!((b.same_place(&a, 99.0) - b.length()).abs() < 1e-12);
     }
 
     #[test]
