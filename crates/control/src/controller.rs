@@ -46,6 +46,8 @@ pub enum TaskState {
     /// Contact lost: tangential motion frozen, pushing along the last normal.
     Lost,
     /// Motion paused on the surface: the camera moved and is being re-estimated (SPEC §4).
+    /// Also what the telemetry reports while a motion is paused in another state: tracking
+    /// without a view of the markers, a silent F/T.
     Hold,
     /// A safety limit or a fault stopped the task: force ramped down, position held.
     Failed,

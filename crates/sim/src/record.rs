@@ -179,8 +179,13 @@ pub struct Summary {
     pub camera_angle_error_deg: Option<f64>,
     pub reprojection_rms_px: Option<f64>,
     pub recalibrations: u32,
-    /// Time spent in `Hold` (the camera-move recovery: excluded from the path metric), s.
+    /// Time spent in `Hold` (the camera-move recovery, and tracking paused without a view of
+    /// the markers: excluded from the path metric), s.
     pub recalibration_s: f64,
+    /// Camera frames that never arrived (`faults.frame_drop_rate`).
+    pub frames_dropped: u32,
+    /// Camera frames the controller refused, by reason (a blocked view, perception).
+    pub frames_rejected: FramesRejected,
     pub penetration_mm: Option<f64>,
     pub min_jacobian_sigma: f64,
     /// Time the inner loop spent in damped least squares (σ_min(J) below its threshold), s.
@@ -192,10 +197,6 @@ pub struct Summary {
     pub ft_spikes_rejected: u32,
     /// Encoder readings the controller replaced as glitches.
     pub encoder_glitches: u32,
-    /// Camera frames that never arrived (`faults.frame_drop_rate`).
-    pub frames_dropped: u32,
-    /// Camera frames the controller refused, by reason (a blocked view, perception).
-    pub frames_rejected: FramesRejected,
     /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
     /// far the run stayed from the controller's joint-fault limits.
     pub max_joint_residual_nm: [f64; 6],

@@ -658,18 +658,18 @@ impl Simulation {
                 .map(|e| e.reprojection_rms_px),
             recalibrations: self.controller.vision().map_or(0, |v| v.recalibrations()),
             recalibration_s: hold_time,
-            penetration_mm: penetration.mean().map(|v| v * 1e3),
-            min_jacobian_sigma: sigma_min,
-            damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,
-            max_moment_residual_nm: moment_residual,
-            ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
-            encoder_glitches: self.controller.output().telemetry.encoder_glitches,
             frames_dropped: self.vision.as_ref().map_or(0, |rig| rig.dropped()),
             frames_rejected: self
                 .vision
                 .as_ref()
                 .map(|rig| rig.rejected())
                 .unwrap_or_default(),
+            penetration_mm: penetration.mean().map(|v| v * 1e3),
+            min_jacobian_sigma: sigma_min,
+            damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,
+            max_moment_residual_nm: moment_residual,
+            ft_spikes_rejected: self.controller.output().telemetry.ft_spikes_rejected,
+            encoder_glitches: self.controller.output().telemetry.encoder_glitches,
             max_joint_residual_nm: max_residual,
             mean_speed_mm_s: (final_state == TaskState::Done && track_time > 0.0)
                 .then(|| path_length / track_time * 1e3),
