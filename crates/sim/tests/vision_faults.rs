@@ -137,7 +137,11 @@ fn extra_latency_is_compensated_through_the_capture_time_stamps() {
     assert_meets_targets("latency 0.1 s", &late);
     assert_eq!(late.recalibrations, 0, "a false camera move");
     // A plan ages from its frame's delivery: 0.13 s after capture it is still fresh, so the
-    // tool never stops for want of a plan.
+    // tool never slows for want of a plan (aged from the capture, every plan went stale before
+    // the next frame and the path took 17.2 s instead of 14.7 s).
+    let (a, b) = (plain.tracking_s.unwrap(), late.tracking_s.unwrap());
+    eprintln!("tracking {a:.3} s without, {b:.3} s with 0.1 s latency");
+    assert!((b - a).abs() <= 0.03 * a, "tracking {a:.3} s → {b:.3} s");
     let track = first(&records, TaskState::Track);
     let done = first(&records, TaskState::Done);
     if let Some(r) = records

@@ -956,6 +956,7 @@ impl Similarity {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vision::CameraPose;
 
     /// A mid-grey frame of the default camera's size with a bright tool marker (4.7 px across)
     /// at `tool` and, if given, a dark path marker (3.1 px) at `dark`.
@@ -1190,6 +1191,53 @@ mod tests {
             feed(&mut guidance, &turned, k).unwrap();
         }
         assert!(!guidance.take_move(), "the same move counted twice");
+    }
+
+    #[test]
+    fn points_from_two_camera_poses_are_refused_as_inconsistent() {
+        // Looking down from 2 m above (0.6, 0, 0.2); every other point seen after a 10° turn
+        // about the optical axis (defect 13's knock in the middle of a pass).
+        let rotation = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let pose = |deg: f64| {
+            let turned =
+                *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), deg.to_radians())
+                    .matrix()
+                    * rotation;
+            CameraPose {
+                rotation: turned,
+                translation: -(turned * Vector3::new(0.6, 0.0, 2.2)),
+            }
+        };
+        let k = CameraIntrinsics::default();
+        let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();
+        let mut points = Vec::new();
+        for (i, z) in [0.25, 0.3].iter().enumerate() {
+            for j in 0..25 {
+                let p = Vector3::new(
+                    0.55 + 0.025 * (j % 5) as f64,
+                    -0.05 + 0.025 * (j / 5) as f64,
+                    *z,
+                );
+                let camera = pose(if (j + i) % 2 == 0 { 0.0 } else { 10.0 });
+                points.push(Correspondence {
+                    point: p,
+                    pixel: camera.project(&k, &p).unwrap(),
+                });
+            }
+        }
+        guidance.pass_frames.frames = points.len();
+        match guidance.estimate_from(CalibrationPass::FreeSpace, &points) {
+            Err(VisionError::Inconsistent { rms_px, .. }) => assert!(rms_px > 1.0, "{rms_px}"),
+            other => panic!("{:?}", other.map(|e| e.reprojection_rms_px)),
+        }
+        // One pose: accepted.
+        for c in &mut points {
+            c.pixel = pose(0.0).project(&k, &c.point).unwrap();
+        }
+        let estimate = guidance
+            .estimate_from(CalibrationPass::FreeSpace, &points)
+            .unwrap();
+        assert!(estimate.reprojection_rms_px < 1e-6);
     }
 
     #[test]
