@@ -307,6 +307,15 @@ impl Simulation {
         self.poison_at_tick = Some(tick);
     }
 
+    /// Test hook (fault injection): the camera is knocked again `delay_s` after its scripted
+    /// move (`camera.move_*`), by the same turn — e.g. during the recovery from the first.
+    #[doc(hidden)]
+    pub fn move_camera_again(&mut self, delay_s: f64) {
+        if let Some(rig) = &mut self.vision {
+            rig.camera_mut().move_again(delay_s, &self.scenario.camera);
+        }
+    }
+
     /// The controller, to change what a scenario cannot set (tests, tools scripting a run).
     pub fn controller_mut(&mut self) -> &mut Controller {
         &mut self.controller
@@ -439,12 +448,15 @@ impl Simulation {
                     self.true_path = path;
                 }
             }
-            if let Some(rig) = self.vision.as_mut().filter(|rig| rig.due(t)) {
-                // Deliver the frame captured one period ago, then capture the next.
-                if let Some((capture_t, frame)) = rig.delivery() {
-                    let _ = self.controller.on_frame(frame, capture_t);
+            if let Some(rig) = self.vision.as_mut() {
+                // Deliver the frames that have arrived, then capture the next when it is due.
+                while let Some((capture_t, frame)) = rig.arrived(t) {
+                    let refused = self.controller.on_frame(frame, capture_t).err();
                     sink.frame(capture_t, frame)?;
+                    rig.delivered(refused.as_ref());
                 }
+            }
+            if let Some(rig) = self.vision.as_mut().filter(|rig| rig.due(t)) {
                 let (tip_pose, _) = self.plant.tip();
                 let rot = *tip_pose.rotation.matrix();
                 let tip = tip_pose.translation.vector;
@@ -459,6 +471,7 @@ impl Simulation {
                         top: marker,
                         marker,
                     },
+                    &clock,
                 );
             }
             let reading = self.encoders.read(&self.plant.q);
@@ -680,6 +693,12 @@ impl Simulation {
                 .map(|e| e.reprojection_rms_px),
             recalibrations: self.controller.vision().map_or(0, |v| v.recalibrations()),
             recalibration_s: hold_time,
+            frames_dropped: self.vision.as_ref().map_or(0, |rig| rig.dropped()),
+            frames_rejected: self
+                .vision
+                .as_ref()
+                .map(|rig| rig.rejected())
+                .unwrap_or_default(),
             penetration_mm: penetration.mean().map(|v| v * 1e3),
             min_jacobian_sigma: sigma_min,
             damped_least_squares_s: damped_ticks as f64 * CONTROL_DT,
