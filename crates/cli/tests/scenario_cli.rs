@@ -92,7 +92,10 @@ fn an_absurd_surface_drop_is_refused_at_once() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("surface.drop_m") && err.contains("1e308"), "{err}");
+    assert!(
+        err.contains("surface.drop_m") && err.contains("1e308"),
+        "{err}"
+    );
     assert!(started.elapsed() < std::time::Duration::from_secs(5));
 }
 
@@ -102,11 +105,17 @@ fn errors_blame_the_flag_that_caused_them() {
     let o = visforce(&["run", "flat", "--seed", "18446744073709551615"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.starts_with("error: --seed 18446744073709551615:"), "{err}");
+    assert!(
+        err.starts_with("error: --seed 18446744073709551615:"),
+        "{err}"
+    );
     let o = visforce(&["run", "flat", "--set", "sim.plant_rate_hz=1e9"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("in [2000, 20000] Hz") && err.contains("got 1e9"), "{err}");
+    assert!(
+        err.contains("in [2000, 20000] Hz") && err.contains("got 1e9"),
+        "{err}"
+    );
     // One line, each cause said once.
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
 }
