@@ -340,8 +340,12 @@ mod tests {
             matches!(fault, JointFault::ActuatorFault { joint: 4, .. }),
             "{fault}"
         );
-        // Warm-up, the filter's rise and the persistence: well inside 0.2 s.
-        assert!((0.1..0.2).contains(&t), "found at {t}");
+        // After the warm-up and the persistence, within the filter's rise: inside 0.1 s.
+        let p = JointMonitorParams::default();
+        assert!(
+            t >= p.warmup_s + p.persist_s - 1e-9 && t < 0.1,
+            "found at {t}"
+        );
         assert!(fault.to_string().contains("actuator saturated"));
     }
 
@@ -434,7 +438,8 @@ mod tests {
         let mut m = monitor();
         let mass = Matrix6::identity();
         let e = JointVector::repeat(1.0);
-        for k in 0..90 {
+        let warmup_ticks = (JointMonitorParams::default().warmup_s / 1e-3).round() as usize;
+        for k in 0..warmup_ticks {
             let t = k as f64 * 1e-3;
             m.screen(t, &JointVector::repeat(t), None);
             assert_eq!(m.update(t, 1e-3, &e, &mass, 100.0), None);
