@@ -25,8 +25,9 @@ const RANGE: (f64, f64) = (1e2, 1e7);
 pub const TRACKING_MEMORY_S: f64 = 0.15;
 /// Spread (standard deviation) of the travel in the tracking window needed to use it, m.
 pub const TRACKING_MIN_SPREAD: f64 = 2e-5;
-/// Squared correlation of force and travel needed to use the tracking window.
-pub const TRACKING_MIN_R2: f64 = 0.9;
+/// Squared correlation of force and travel needed to use the tracking window (the damping
+/// force, a quarter period out of phase in a ringing settle, keeps it below 0.8 on metal).
+pub const TRACKING_MIN_R2: f64 = 0.7;
 
 /// Running least-squares fit `λ ≈ k·d + c`.
 #[derive(Debug, Clone, Copy, PartialEq)]

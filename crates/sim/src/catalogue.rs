@@ -877,12 +877,26 @@ pub const CATALOGUE: &[FaultCase] = &[
             "faults.stiffness_factor=0.2",
         ],
         at_s: 3.0,
+        shortfall: None,
+        check: check_stiffness,
+    },
+    FaultCase {
+        name: "stiffness-step-down-foam",
+        fault: "the foam softens to 0.2× (1000 N/m) over 0.5 s while tracking (flat, known path)",
+        expected: "force within 5 % 0.5 s after the ramp; no loss, no Failed",
+        scenario: "flat",
+        sets: &[
+            "task.guidance=known_path",
+            "faults.phase=track",
+            "faults.stiffness_step_at_s=3",
+            "faults.stiffness_factor=0.2",
+        ],
+        at_s: 3.0,
         shortfall: Some(
-            "the force comes back within 5 % 0.69 s after the ramp (0.5 s required): the \
-             tracking stiffness fit refuses the data while the stiffness is still changing, and \
-             on the metal cylinder that is when most of the travel happens, so k̂ stays at the \
-             old 4e4 N/m and the force loop keeps gains placed for it (on the foam plane the fit \
-             follows, k̂ 957 N/m for 1000, and the force is back in 0.89 s)",
+            "the estimate follows (k̂ ≈ 1040 N/m for 1000) but the force, 40 % low when the \
+             ramp ends, takes ≈ 1 s to come back within 5 %: on 1000 N/m the contact's own \
+             bandwidth with the tool's effective mass (√(Φk) ≈ 10 rad/s) leaves no room for \
+             0.5 s with gains placed only once the estimate has moved",
         ),
         check: check_stiffness,
     },
