@@ -5,16 +5,14 @@
 use std::fmt::Write as _;
 use std::fs;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{anyhow, Context};
 use clap::Args;
 use visforce_sim::catalogue::{run_case, FaultCase, Outcome, Verdict, CATALOGUE};
 
-use crate::outdir::{self, Kind, OutputLock};
 use crate::signals::{self, Interrupt};
+use crate::suite::{on_all_cores, SuiteOutput};
 use crate::Failure;
 
 /// Arguments of `visforce faults`.
@@ -74,14 +72,8 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
         visforce_sim::catalogue::scenario_of(case, args.seed)
             .map_err(|e| Failure::input(anyhow::Error::new(e).context(case.name)))?;
     }
-    let out = &args.out;
-    outdir::check_output_path(out, "--out")?;
-    let _lock = OutputLock::acquire(out, "--out")?;
-    outdir::check_replaceable(out, Kind::Suite, "--out")?;
-    let partial = outdir::sibling(out, ".partial");
-    let interrupted_dir = outdir::sibling(out, ".interrupted");
-    outdir::check_replaceable(&partial, Kind::Suite, "the unfinished output")?;
-    outdir::check_replaceable(&interrupted_dir, Kind::Suite, "the interrupted output")?;
+    let suite = SuiteOutput::prepare(&args.out)?;
+    let partial = suite.partial().to_owned();
 
     let started = Instant::now();
     let interrupt = signals::install();
@@ -124,13 +116,7 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
     }
 
     let env = Failure::environment;
-    outdir::remove_marked(&partial).map_err(env)?;
-    if let Some(parent) = partial.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent)
-            .with_context(|| format!("creating {}", parent.display()))
-            .map_err(env)?;
-    }
-    outdir::create_marked(&partial, Kind::Suite, &outdir::new_run_id()).map_err(env)?;
+    suite.begin()?;
     fs::write(partial.join("report.md"), &report)
         .context("writing report.md")
         .map_err(env)?;
@@ -147,11 +133,7 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
     fs::write(partial.join("summaries.jsonl"), lines)
         .context("writing summaries.jsonl")
         .map_err(env)?;
-    let final_dir = if interrupted { &interrupted_dir } else { out };
-    outdir::remove_marked(final_dir).map_err(env)?;
-    fs::rename(&partial, final_dir)
-        .with_context(|| format!("renaming {} to {}", partial.display(), final_dir.display()))
-        .map_err(env)?;
+    let final_dir = suite.finish(interrupted)?;
 
     crate::out!("{table}")?;
     crate::outln!(
@@ -174,45 +156,22 @@ fn run_all(
     seed: u64,
     interrupt: &Interrupt,
 ) -> Result<Vec<Done>, Failure> {
-    let next = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<Result<Done, Failure>>>> =
-        Mutex::new((0..cases.len()).map(|_| None).collect());
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(cases.len())
-        .max(1);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                if interrupt.is_set() {
-                    break;
-                }
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&case) = cases.get(i) else { break };
-                let result = run_case(case, seed, interrupt.flag())
-                    .map(|(outcome, verdict)| {
-                        eprintln!(
-                            "{} {}: {}",
-                            if verdict.pass { "pass" } else { "FAIL" },
-                            case.name,
-                            verdict.observed
-                        );
-                        Done {
-                            case,
-                            outcome,
-                            verdict,
-                        }
-                    })
-                    .map_err(|e| Failure::environment(anyhow::Error::new(e).context(case.name)));
-                if let Ok(mut slots) = slots.lock() {
-                    slots[i] = Some(result);
-                }
-            });
-        }
-    });
-    let slots = slots
-        .into_inner()
-        .map_err(|_| Failure::environment(anyhow!("a worker thread panicked")))?;
+    let slots = on_all_cores(cases.len(), interrupt, |i| {
+        let case = cases[i];
+        let (outcome, verdict) = run_case(case, seed, interrupt.flag())
+            .map_err(|e| Failure::environment(anyhow::Error::new(e).context(case.name)))?;
+        eprintln!(
+            "{} {}: {}",
+            if verdict.pass { "pass" } else { "FAIL" },
+            case.name,
+            verdict.observed
+        );
+        Ok(Done {
+            case,
+            outcome,
+            verdict,
+        })
+    })?;
     slots.into_iter().flatten().collect()
 }
 

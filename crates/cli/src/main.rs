@@ -13,6 +13,7 @@ mod plot;
 mod run_cmd;
 mod scenario_cmd;
 mod signals;
+mod suite;
 
 /// Sensor-fusion hybrid position/force control of a PUMA 560 (Xiao, Ghosh, Xi, Tarn 2000).
 #[derive(Debug, Parser)]

@@ -4,17 +4,15 @@
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{anyhow, Context};
 use clap::Args;
 use visforce_sim::{Scenario, Summary};
 
-use crate::outdir::{self, Kind, OutputLock};
 use crate::run_cmd::{prepare_output, resolve_scenario, run_scenario, PreparedOutput, RunOutput};
 use crate::signals::{self, Interrupt};
+use crate::suite::{on_all_cores, SuiteOutput};
 use crate::Failure;
 
 /// The scenarios of the paper's Section V, in report order.
@@ -223,13 +221,8 @@ pub fn run(args: PaperArgs) -> Result<u8, Failure> {
     }
     let many = args.seeds.len() > 1;
     let out = &args.out;
-    outdir::check_output_path(out, "--out")?;
-    let _lock = OutputLock::acquire(out, "--out")?;
-    outdir::check_replaceable(out, Kind::Suite, "--out")?;
-    let partial = outdir::sibling(out, ".partial");
-    let interrupted_dir = outdir::sibling(out, ".interrupted");
-    outdir::check_replaceable(&partial, Kind::Suite, "the unfinished output")?;
-    outdir::check_replaceable(&interrupted_dir, Kind::Suite, "the interrupted output")?;
+    let suite = SuiteOutput::prepare(out)?;
+    let partial = suite.partial().to_owned();
     let mut jobs: Vec<Job> = Vec::new();
     for name in PAPER_SCENARIOS {
         for &seed in &args.seeds {
@@ -245,13 +238,7 @@ pub fn run(args: PaperArgs) -> Result<u8, Failure> {
     }
 
     let env = Failure::environment;
-    outdir::remove_marked(&partial).map_err(env)?;
-    if let Some(parent) = partial.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent)
-            .with_context(|| format!("creating {}", parent.display()))
-            .map_err(env)?;
-    }
-    outdir::create_marked(&partial, Kind::Suite, &outdir::new_run_id()).map_err(env)?;
+    suite.begin()?;
     let interrupt = signals::install();
     let results = run_parallel(&jobs, &interrupt)?;
 
@@ -306,18 +293,7 @@ pub fn run(args: PaperArgs) -> Result<u8, Failure> {
     fs::write(partial.join("report.md"), report)
         .context("writing report.md")
         .map_err(env)?;
-    let final_dir = if interrupted { &interrupted_dir } else { out };
-    outdir::remove_marked(final_dir).map_err(env)?;
-    fs::rename(&partial, final_dir)
-        .with_context(|| format!("renaming {} to {}", partial.display(), final_dir.display()))
-        .map_err(env)?;
-    if interrupted {
-        eprintln!(
-            "interrupted: the runs that finished are in {}; {} was left as it was",
-            final_dir.display(),
-            out.display()
-        );
-    }
+    let final_dir = suite.finish(interrupted)?;
     if args.json {
         for s in &all {
             let json = serde_json::to_string(s).map_err(|e| env(e.into()))?;
@@ -340,53 +316,29 @@ pub fn run(args: PaperArgs) -> Result<u8, Failure> {
     })
 }
 
-/// Runs the jobs on all cores (a shared queue, one worker per core). After a signal no worker
-/// takes another job: those jobs' slots stay `None`. The first run that failed to write ends
-/// the suite with its error.
+/// Runs the jobs on all cores. After a signal no worker takes another job: those jobs' slots
+/// stay `None`. The first run that failed to write ends the suite with its error.
 fn run_parallel(jobs: &[Job], interrupt: &Interrupt) -> Result<Vec<Option<Summary>>, Failure> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Summary, Failure>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(jobs.len())
-        .max(1);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                if interrupt.is_set() {
-                    break;
-                }
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = jobs.get(i) else {
-                    break;
-                };
-                let scenario = &job.scenario;
-                let label = format!("{} seed {}", scenario.name, scenario.seed);
-                let outcome = run_scenario(scenario, &job.output, false, &label, interrupt)
-                    .map(|o| o.summary);
-                if let Ok(s) = &outcome {
-                    eprintln!(
-                        "{label}: {} in {:.2} s",
-                        if s.interrupted {
-                            "interrupted"
-                        } else if s.completed {
-                            "completed"
-                        } else {
-                            "not completed"
-                        },
-                        s.wall_s
-                    );
-                }
-                if let Ok(mut slots) = results.lock() {
-                    slots[i] = Some(outcome);
-                }
-            });
+    let slots = on_all_cores(jobs.len(), interrupt, |i| {
+        let scenario = &jobs[i].scenario;
+        let label = format!("{} seed {}", scenario.name, scenario.seed);
+        let outcome =
+            run_scenario(scenario, &jobs[i].output, false, &label, interrupt).map(|o| o.summary);
+        if let Ok(s) = &outcome {
+            eprintln!(
+                "{label}: {} in {:.2} s",
+                if s.interrupted {
+                    "interrupted"
+                } else if s.completed {
+                    "completed"
+                } else {
+                    "not completed"
+                },
+                s.wall_s
+            );
         }
-    });
-    let slots = results
-        .into_inner()
-        .map_err(|_| Failure::environment(anyhow!("a worker thread panicked")))?;
+        outcome
+    })?;
     slots.into_iter().map(|slot| slot.transpose()).collect()
 }
 

@@ -4,14 +4,13 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use nalgebra::{Matrix3, Vector3, Vector6};
-use visforce_control::{
-    ControlError, Controller, ControllerParams, FailureReason, Guidance, KnownPath, Measurement,
-    TaskState,
-};
-use visforce_model::{
-    forward_kinematics, puma560, Data, JointVector, Model, ModelError, RigidBody, Tool,
-};
+mod common;
+
+use nalgebra::Vector3;
+use visforce_control::{ControlError, FailureReason, Measurement, TaskState};
+use visforce_model::ModelError;
+
+use common::{controller, flange_and_tip, model, pose, reading, FORCE};
 
 struct Counting;
 
@@ -43,66 +42,6 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-const TOOL_MASS: f64 = 0.2;
-const FORCE: f64 = 2.942;
-
-fn tool_com() -> Vector3<f64> {
-    Vector3::new(0.0, 0.0, 0.07)
-}
-
-fn tool_tip() -> Vector3<f64> {
-    Vector3::new(0.0, 0.0, 0.15)
-}
-
-fn model() -> Model {
-    puma560()
-        .with_tool(Tool::new(
-            RigidBody::point_mass(TOOL_MASS, tool_com()),
-            tool_tip(),
-        ))
-        .expect("tool")
-}
-
-/// A pose inside the joint limits, away from singularities, the tool pointing down.
-fn pose() -> JointVector {
-    JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0)
-}
-
-/// The flange rotation and the tip position at `q`.
-fn flange_and_tip(model: &Model, q: &JointVector) -> (Matrix3<f64>, Vector3<f64>) {
-    let mut data = Data::new(model);
-    let tip = forward_kinematics(model, &mut data, q).translation.vector;
-    (*data.base_from_flange().rotation.matrix(), tip)
-}
-
-/// A controller on a known path that starts under the tip at `q`.
-fn controller(model: &Model, q: &JointVector) -> Controller {
-    let (_, tip) = flange_and_tip(model, q);
-    let markers = [
-        [tip.x, tip.y],
-        [tip.x + 0.03, tip.y + 0.01],
-        [tip.x + 0.06, tip.y + 0.03],
-    ];
-    let path = KnownPath::new(&markers, 1e-3, 0.02, 0.2).expect("path");
-    let mut params = ControllerParams::new(FORCE, TOOL_MASS, tool_com(), tool_tip());
-    // These tests hold the joint readings still while the controller drives the arm: to the
-    // model residual that is a stuck encoder. Its detection is tested in the closed loop.
-    params.joint_monitor.stuck_limit = f64::INFINITY;
-    params.joint_monitor.stuck_counts = f64::INFINITY;
-    params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
-    Controller::new(model.clone(), params, Guidance::KnownPath(path)).expect("controller")
-}
-
-/// The raw F/T reading (flange frame) for the tool's weight plus a contact force `f_base` at
-/// the tip: `(Rᵀ(m g + f); c × Rᵀ m g + t × Rᵀ f)`.
-fn reading(rotation: &Matrix3<f64>, f_base: &Vector3<f64>) -> Vector6<f64> {
-    let weight = rotation.transpose() * (Vector3::new(0.0, 0.0, -9.81) * TOOL_MASS);
-    let contact = rotation.transpose() * f_base;
-    let force = weight + contact;
-    let moment = tool_com().cross(&weight) + tool_tip().cross(&contact);
-    Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
-}
 
 #[test]
 fn controller_step_does_not_allocate() {
