@@ -141,13 +141,31 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
         done.len(),
         final_dir.join("report.md").display()
     )?;
-    Ok(if interrupted {
-        interrupt.exit_code()
-    } else if passed == done.len() && done.len() == cases.len() {
-        0
-    } else {
-        1
-    })
+    Ok(exit_code(
+        interrupted.then(|| interrupt.exit_code()),
+        passed,
+        done.len(),
+        cases.len(),
+    ))
+}
+
+/// The exit code: the signal's after an interrupt, 0 when every case asked for ran and
+/// passed, 1 otherwise.
+fn exit_code(interrupted: Option<u8>, passed: usize, ran: usize, asked: usize) -> u8 {
+    match interrupted {
+        Some(code) => code,
+        None if passed == ran && ran == asked => 0,
+        None => 1,
+    }
+}
+
+/// The report's result cell of a case.
+fn result_cell(pass: bool, shortfall: bool) -> &'static str {
+    match (pass, shortfall) {
+        (true, _) => "pass",
+        (false, true) => "**FAIL** (not met yet)",
+        (false, false) => "**FAIL**",
+    }
 }
 
 /// Runs the cases on all cores; after a signal no worker takes another case.
@@ -192,14 +210,29 @@ fn report_table(done: &[Done]) -> String {
             s.force_max_pct.map_or("—".into(), |v| format!("{v:.2}")),
             s.path_max_mm.map_or("—".into(), |v| format!("{v:.3}")),
             s.final_state,
-            if d.verdict.pass {
-                "pass"
-            } else if d.case.shortfall.is_some() {
-                "**FAIL** (not met yet)"
-            } else {
-                "**FAIL**"
-            }
+            result_cell(d.verdict.pass, d.case.shortfall.is_some())
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_complete_all_pass_run_exits_zero() {
+        assert_eq!(exit_code(None, 3, 3, 3), 0);
+        assert_eq!(exit_code(None, 2, 3, 3), 1);
+        // A case that never ran is not a pass.
+        assert_eq!(exit_code(None, 2, 2, 3), 1);
+        assert_eq!(exit_code(Some(130), 3, 3, 3), 130);
+    }
+
+    #[test]
+    fn a_failing_case_is_marked_and_a_known_shortfall_says_so() {
+        assert_eq!(result_cell(true, true), "pass");
+        assert_eq!(result_cell(false, false), "**FAIL**");
+        assert_eq!(result_cell(false, true), "**FAIL** (not met yet)");
+    }
 }

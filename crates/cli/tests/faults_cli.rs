@@ -41,17 +41,6 @@ fn passing_cases_exit_zero_with_a_report_row_each() {
 }
 
 #[test]
-fn a_case_not_met_makes_the_exit_code_one_and_the_report_says_so() {
-    let dir = temp_dir("fail");
-    let o = faults(&dir, "stiffness-step-down-foam");
-    assert_eq!(o.status.code(), Some(1));
-    let report = std::fs::read_to_string(dir.join("f/report.md")).unwrap();
-    assert!(report.contains("**FAIL** (not met yet)"), "{report}");
-    assert!(report.contains("## Not met yet"), "{report}");
-    std::fs::remove_dir_all(dir).unwrap();
-}
-
-#[test]
 fn an_unknown_case_is_bad_input() {
     let dir = temp_dir("unknown");
     let o = faults(&dir, "no-such-case");

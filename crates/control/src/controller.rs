@@ -12,9 +12,11 @@ use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
 use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
 use crate::law::{
     feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
-    sigma_min_estimate, Gains, MotionReference, NormalFeedforward, NormalLaw, TipState,
+    sigma_min_estimate, ForceGains, ForceSchedule, Gains, MotionReference, NormalFeedforward,
+    NormalLaw, TipState,
 };
 use crate::path::KnownPath;
+use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
 use crate::recovery::{RecoveryTurns, RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
 use crate::safe_stop::{SafeStop, SafeStopStart};
 use crate::stiffness::StiffnessEstimator;
@@ -221,6 +223,12 @@ pub struct ControllerParams {
     /// Normal damping used from contact until the stiffness estimate exists (gain schedule on):
     /// high enough to meet a 1e5 N/m surface at the approach speed without a bounce.
     pub kdn_contact: f64,
+    /// Lowest force-loop bandwidth the schedule places with the proportional force term on a
+    /// soft contact, rad/s (0: the paper's integral loop alone), and the cap on that term.
+    pub force_bandwidth_min: f64,
+    pub kpf_max: f64,
+    /// The stiffness probe after a change of the contact while tracking.
+    pub probe: ProbeParams,
     pub lost_fraction: f64,
     pub lost_delay_s: f64,
     /// Give up re-approaching after this long, s.
@@ -237,6 +245,8 @@ pub struct ControllerParams {
     pub integral_limit: f64,
     /// The integrand `λ_d − λ` is clamped to `±integral_error_band·λ_d`.
     pub integral_error_band: f64,
+    /// The error of the proportional force term is clamped to `±proportional_error_band·λ_d`.
+    pub proportional_error_band: f64,
     /// `|p_d − p|` is clamped to this, m.
     pub max_position_error: f64,
     /// F/T sensor range: readings at or beyond it are rejected as saturated.
@@ -276,6 +286,9 @@ impl ControllerParams {
             contact_fraction: 0.1,
             touch_force: 0.25,
             kdn_contact: 200.0,
+            force_bandwidth_min: 30.0,
+            kpf_max: 8.0,
+            probe: ProbeParams::default(),
             lost_fraction: 0.1,
             lost_delay_s: 0.02,
             lost_timeout_s: 5.0,
@@ -287,6 +300,7 @@ impl ControllerParams {
             sigma_threshold: 0.03,
             integral_limit: 1.0,
             integral_error_band: 0.15,
+            proportional_error_band: 0.5,
             max_position_error: 0.005,
             ft_range_force: 100.0,
             ft_range_torque: 10.0,
@@ -392,6 +406,7 @@ pub struct Telemetry {
     /// Force-loop gains in use.
     pub kf: f64,
     pub kdn: f64,
+    pub kpf: f64,
     /// Surface stiffness estimated since the first touch (final after the first ramp), N/m.
     pub stiffness_estimate: Option<f64>,
     pub qd_est: JointVector,
@@ -408,6 +423,8 @@ pub struct Telemetry {
     pub joint_residual: JointVector,
     /// The bias observer's correction of the tared Fz so far, N.
     pub ft_bias_correction: f64,
+    /// Stiffness probes started so far (after changes of the contact).
+    pub stiffness_probes: u32,
 }
 
 /// Torques and telemetry of one tick.
@@ -438,6 +455,7 @@ pub struct Controller {
     sensing: ForceSensing,
     velocity: VelocityEstimator,
     stiffness: StiffnessEstimator,
+    probe: StiffnessProbe,
     state: TaskState,
     state_since: f64,
     last_t: Option<f64>,
@@ -498,6 +516,7 @@ impl Controller {
             sensing: ForceSensing::new(params.sensing, -approach_dir),
             velocity: VelocityEstimator::new(params.velocity_method, params.velocity_bandwidth),
             stiffness: StiffnessEstimator::new(),
+            probe: StiffnessProbe::new(params.probe),
             model,
             data,
             approach_dir,
@@ -547,6 +566,7 @@ impl Controller {
                     phi: 0.0,
                     moment_residual: 0.0,
                     kf: params.gains.kf,
+                    kpf: params.gains.kpf,
                     kdn: params.gains.kdn,
                     stiffness_estimate: None,
                     qd_est: JointVector::zeros(),
@@ -557,6 +577,7 @@ impl Controller {
                     encoder_glitches: 0,
                     joint_residual: JointVector::zeros(),
                     ft_bias_correction: 0.0,
+                    stiffness_probes: 0,
                 },
             },
             params,
@@ -777,6 +798,9 @@ impl Controller {
     }
 
     fn enter(&mut self, state: TaskState, t: f64) {
+        if state != self.state {
+            self.end_probe();
+        }
         self.state = state;
         self.state_since = t;
         self.lost_since = None;
@@ -947,9 +971,15 @@ impl Controller {
         let w = chol.solve(&jv_t_n);
         let m_t = jacobian * w;
         let phi = jv_t_n.dot(&w).max(1e-9);
-        let (kf, kdn) = self.force_gains(phi);
+        let ForceGains { kf, kdn, kpf } = self.force_gains(phi);
 
-        let (reference, lambda_ref, force_active) = self.reference(t, dt, &tip_state, &contact);
+        if self.pause.is_some() {
+            self.end_probe();
+        }
+        let (reference, mut lambda_ref, force_active) = self.reference(t, dt, &tip_state, &contact);
+        if force_active {
+            lambda_ref += self.params.force * self.probe.offset(t).0;
+        }
         let normal_velocity = n.dot(&tip_state.velocity);
         let mut lambda_cmd = 0.0;
         let u = if force_active {
@@ -963,7 +993,11 @@ impl Controller {
                 let error = (lambda_ref - contact.lambda).clamp(-band, band);
                 self.integral = (self.integral + error * dt).clamp(-limit / kf, limit / kf);
             }
-            lambda_cmd = lambda_ref + kf * self.integral;
+            // λ_cmd gains K_pf(λ_d − λ), an addition to the paper like K_dn: on a soft contact
+            // the integral alone is too slow to follow a change of the surface.
+            let band = self.params.proportional_error_band * self.params.force;
+            let error = (lambda_ref - contact.lambda).clamp(-band, band);
+            lambda_cmd = lambda_ref + kpf * error + kf * self.integral;
             hybrid_motion(
                 self.params.normal_law,
                 &self.params.gains,
@@ -1031,6 +1065,7 @@ impl Controller {
                 moment_residual: contact.moment_residual,
                 kf,
                 kdn,
+                kpf,
                 stiffness_estimate: self.stiffness.estimate(),
                 qd_est: qd,
                 path_progress: self.output.telemetry.path_progress,
@@ -1040,6 +1075,7 @@ impl Controller {
                 encoder_glitches: self.joints.glitches(),
                 joint_residual: *self.joints.residual(),
                 ft_bias_correction: self.bias_correction,
+                stiffness_probes: self.probe.probes(),
             },
         };
         if let Guidance::KnownPath(path) = &self.guidance {
@@ -1050,7 +1086,7 @@ impl Controller {
         Ok(())
     }
 
-    fn force_gains(&self, phi: f64) -> (f64, f64) {
+    fn force_gains(&self, phi: f64) -> ForceGains {
         let g = &self.params.gains;
         // Making contact may use the damping a stiff surface needs to be met without a bounce;
         // while tracking, the cap keeps encoder noise through K_dn in bounds.
@@ -1059,16 +1095,53 @@ impl Controller {
         } else {
             100.0
         };
+        let fixed = |kdn| ForceGains {
+            kf: g.kf,
+            kdn,
+            kpf: g.kpf,
+        };
+        let doubt = if self.probe.softer_in_doubt() {
+            self.params.probe.doubt_factor
+        } else {
+            1.0
+        };
         match (self.params.gain_schedule, self.stiffness.estimate()) {
-            (true, Some(k)) => scheduled_force_gains(phi, k, 0.0, kdn_max),
-            (true, None) if self.state == TaskState::Ramp => (g.kf, self.params.kdn_contact),
-            _ => (g.kf, g.kdn),
+            (true, Some(k)) => scheduled_force_gains(
+                phi,
+                k * doubt,
+                0.0,
+                ForceSchedule {
+                    kdn_max,
+                    omega_min: self.params.force_bandwidth_min,
+                    kpf_max: self.params.kpf_max,
+                },
+            ),
+            (true, None) if self.state == TaskState::Ramp => fixed(self.params.kdn_contact),
+            _ => fixed(g.kdn),
         }
     }
 
-    /// Normal-motion feed-forward of the smoothstep force ramp: `v_ref = −λ̇_ref/k̂`,
-    /// `a_ref = −λ̈_ref/k̂` (none before a stiffness estimate exists or outside the ramp).
+    /// A stiffness probe under way stops (a state change, a pause); the estimate stays.
+    fn end_probe(&mut self) {
+        if self.probe.probing() {
+            self.stiffness.abandon();
+        }
+        self.probe.reset();
+    }
+
+    /// Normal-motion feed-forward of the smoothstep force ramp and of a stiffness probe's
+    /// bump: `v_ref = −λ̇_ref/k̂`, `a_ref = −λ̈_ref/k̂` (none before a stiffness estimate exists
+    /// or outside both).
     fn ramp_feedforward(&self, t: f64) -> NormalFeedforward {
+        if let (true, Some(k), None) =
+            (self.probe.probing(), self.stiffness.estimate(), &self.pause)
+        {
+            let (_, rate, accel) = self.probe.offset(t);
+            return NormalFeedforward {
+                velocity: -self.params.force * rate / k,
+                acceleration: -self.params.force * accel / k,
+            };
+        }
         let (TaskState::Ramp, Some(k), None) = (self.state, self.stiffness.estimate(), &self.pause)
         else {
             return NormalFeedforward::default();
@@ -1170,8 +1243,15 @@ impl Controller {
                     return;
                 }
                 if self.state != TaskState::Ramp {
-                    self.stiffness
-                        .track(contact.lambda, &tip.velocity, &contact.normal, dt);
+                    match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
+                        ProbeEvent::Start => self.stiffness.restart(),
+                        ProbeEvent::Finish => self.stiffness.finish(),
+                        ProbeEvent::None => {}
+                    }
+                    if self.probe.probing() {
+                        self.stiffness
+                            .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+                    }
                 }
                 if self.state == TaskState::Ramp {
                     self.stiffness

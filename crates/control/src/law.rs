@@ -24,6 +24,8 @@ pub struct Gains {
     pub kvo: f64,
     pub kf: f64,
     pub kdn: f64,
+    /// Proportional force gain (an addition to the paper; 0 recovers (3.19)).
+    pub kpf: f64,
 }
 
 impl Default for Gains {
@@ -36,6 +38,7 @@ impl Default for Gains {
             kvo: 20.0,
             kf: 10.0,
             kdn: 15.0,
+            kpf: 0.0,
         }
     }
 }
@@ -178,23 +181,56 @@ pub struct NormalFeedforward {
     pub acceleration: f64,
 }
 
-/// Force-loop gains by pole placement for the loop `s³ + (K_dn + Φb)s² + Φ(k + bK_f)s + ΦkK_f`
-/// (SPEC §3): a real pole at `−ω` and a pair at `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.7`. Returns
-/// `(K_f, K_dn)`, clamped to `[0.5, 60] s⁻¹` and `[2, kdn_max] s⁻¹` (the cap bounds the encoder
-/// noise fed through the normal damping on stiff surfaces, where ζ then drops below 0.7 but the
-/// loop stays stable).
-pub fn scheduled_force_gains(phi: f64, stiffness: f64, damping: f64, kdn_max: f64) -> (f64, f64) {
+/// Force-loop gains: `K_f`, `K_dn` and the proportional force gain `K_pf` of
+/// `λ_cmd = λ_d + K_pf(λ_d − λ) + K_f∫(λ_d − λ)` (SPEC (3.19) with a proportional term, an
+/// addition like `K_dn`; `K_pf = 0` recovers the paper).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceGains {
+    pub kf: f64,
+    pub kdn: f64,
+    pub kpf: f64,
+}
+
+/// Limits of the force-loop pole placement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceSchedule {
+    /// Cap on `K_dn` (s⁻¹): bounds the encoder noise fed through the normal damping.
+    pub kdn_max: f64,
+    /// Lowest loop bandwidth ω (rad/s) reached with the proportional term on soft contacts.
+    pub omega_min: f64,
+    /// Cap on `K_pf` (dimensionless): bounds the F/T noise fed through it.
+    pub kpf_max: f64,
+}
+
+/// Force-loop gains by pole placement for the loop (SPEC §3, with `P = 1 + K_pf`)
+/// `s³ + (K_dn + ΦbP)s² + Φ(kP + bK_f)s + ΦkK_f`: a real pole at `−ω` and a pair at
+/// `ω(−ζ ± j√(1−ζ²))`, `ζ = 0.7`. Where the contact alone (`P = 1`) gives ω below
+/// `omega_min`, `K_pf` raises it, up to `kpf_max`. `K_f` is clamped to `[0.5, 60] s⁻¹`, `K_dn`
+/// to `[2, kdn_max] s⁻¹` (on stiff surfaces ζ then drops below 0.7 but the loop stays stable).
+pub fn scheduled_force_gains(
+    phi: f64,
+    stiffness: f64,
+    damping: f64,
+    limits: ForceSchedule,
+) -> ForceGains {
     const ZETA: f64 = 0.7;
-    // Match the s¹ and s⁰ coefficients: ω²(1 + 2ζ) = Φ(k + bK_f), ω³ = ΦkK_f.
     let phik = phi * stiffness;
-    let mut omega = (phik / (1.0 + 2.0 * ZETA)).sqrt();
+    // P that puts ω at omega_min (neglecting b, which only lowers it).
+    let p = ((1.0 + 2.0 * ZETA) * limits.omega_min.powi(2) / phik)
+        .clamp(1.0, 1.0 + limits.kpf_max.max(0.0));
+    // Match the s¹ and s⁰ coefficients: ω²(1 + 2ζ) = Φ(kP + bK_f), ω³ = ΦkK_f.
+    let mut omega = (phik * p / (1.0 + 2.0 * ZETA)).sqrt();
     for _ in 0..20 {
         let kf = omega.powi(3) / phik;
-        omega = (phi * (stiffness + damping * kf) / (1.0 + 2.0 * ZETA)).sqrt();
+        omega = (phi * (stiffness * p + damping * kf) / (1.0 + 2.0 * ZETA)).sqrt();
     }
     let kf = omega.powi(3) / phik;
-    let kdn = (1.0 + 2.0 * ZETA) * omega - phi * damping;
-    (kf.clamp(0.5, 60.0), kdn.clamp(2.0, kdn_max.max(2.0)))
+    let kdn = (1.0 + 2.0 * ZETA) * omega - phi * damping * p;
+    ForceGains {
+        kf: kf.clamp(0.5, 60.0),
+        kdn: kdn.clamp(2.0, limits.kdn_max.max(2.0)),
+        kpf: p - 1.0,
+    }
 }
 
 /// Result of the inner loop (S.1).
@@ -382,33 +418,103 @@ mod tests {
         assert!((g.dot(&u) - (-phi * 2.942 + 15.0 * 0.001)).abs() < 1e-12);
     }
 
+    /// `(a2, a1, a0)` of `s³ + a2 s² + a1 s + a0`, the force loop on a contact of stiffness `k`
+    /// and damping `b` (SPEC §3 with `P = 1 + K_pf`).
+    fn force_loop(phi: f64, k: f64, b: f64, g: ForceGains) -> (f64, f64, f64) {
+        let p = 1.0 + g.kpf;
+        (
+            g.kdn + phi * b * p,
+            phi * (k * p + b * g.kf),
+            phi * k * g.kf,
+        )
+    }
+
+    fn hurwitz((a2, a1, a0): (f64, f64, f64)) -> bool {
+        a2 > 0.0 && a1 > 0.0 && a0 > 0.0 && a2 * a1 > a0
+    }
+
+    const PAPER_LOOP: ForceSchedule = ForceSchedule {
+        kdn_max: 80.0,
+        omega_min: 0.0,
+        kpf_max: 0.0,
+    };
+
     #[test]
     fn scheduled_gains_place_a_well_damped_loop() {
-        // (Φ, k, b, whether K_dn stays below its cap).
-        for (phi, k, b, free) in [
-            (0.05, 5e3, 30.0, true),
-            (0.28, 5e3, 30.0, true),
-            (0.05, 5e4, 100.0, true),
-            (0.1, 1e3, 0.0, true),
-            (0.28, 5e4, 100.0, false),
-            (0.28, 1e5, 100.0, false),
+        let mut placed = 0;
+        for (phi, k, b) in [
+            (0.05, 5e3, 30.0),
+            (0.28, 5e3, 30.0),
+            (0.05, 5e4, 100.0),
+            (0.1, 1e3, 0.0),
+            (0.28, 5e4, 100.0),
+            (0.28, 1e5, 100.0),
         ] {
-            let (kf, kdn) = scheduled_force_gains(phi, k, b, 80.0);
-            // Routh–Hurwitz of s³ + a2 s² + a1 s + a0.
-            let (a2, a1, a0) = (kdn + phi * b, phi * (k + b * kf), phi * k * kf);
-            assert!(
-                a2 > 0.0 && a1 > 0.0 && a0 > 0.0 && a2 * a1 > a0,
-                "unstable at {phi} {k}"
-            );
-            if free {
-                // With the real pole at −ω, the quadratic factor is s² + (a2 − ω)s + a0/ω.
-                let omega = a0.cbrt();
-                let zeta = (a2 - omega) / (2.0 * (a0 / omega).sqrt());
-                assert!(
-                    (zeta - 0.7).abs() < 0.02,
-                    "ζ = {zeta} at Φ = {phi}, k = {k}"
-                );
+            for limits in [
+                PAPER_LOOP,
+                ForceSchedule {
+                    kdn_max: 100.0,
+                    omega_min: 30.0,
+                    kpf_max: 8.0,
+                },
+            ] {
+                let g = scheduled_force_gains(phi, k, b, limits);
+                let (a2, a1, a0) = force_loop(phi, k, b, g);
+                assert!(hurwitz((a2, a1, a0)), "unstable at {phi} {k}");
+                // ζ = 0.7 where no clamp binds.
+                if g.kf < 60.0 && g.kdn < limits.kdn_max {
+                    placed += 1;
+                    // With the real pole at −ω, the quadratic factor is s² + (a2 − ω)s + a0/ω.
+                    let omega = a0.cbrt();
+                    let zeta = (a2 - omega) / (2.0 * (a0 / omega).sqrt());
+                    assert!(
+                        (zeta - 0.7).abs() < 0.02,
+                        "ζ = {zeta} at Φ = {phi}, k = {k}"
+                    );
+                }
             }
+        }
+        assert!(placed >= 6, "only {placed} placements checked");
+    }
+
+    #[test]
+    fn the_proportional_term_raises_a_soft_contact_to_the_bandwidth_floor() {
+        let limits = ForceSchedule {
+            kdn_max: 100.0,
+            omega_min: 30.0,
+            kpf_max: 8.0,
+        };
+        // Foam at 1000 N/m, Φ = 0.28: the contact alone gives ω = √(Φk/2.4) ≈ 10.8 rad/s.
+        let paper = scheduled_force_gains(0.28, 1e3, 0.0, PAPER_LOOP);
+        assert_eq!(paper.kpf, 0.0);
+        assert!((paper.kdn / 2.4 - (280.0f64 / 2.4).sqrt()).abs() < 1e-9);
+        let g = scheduled_force_gains(0.28, 1e3, 0.0, limits);
+        // ω = 30 needs P = 2.4·900/280 = 7.71 (under the cap): K_dn = 2.4ω, K_f = ω³/(Φk).
+        assert!((g.kpf - (2.4 * 900.0 / 280.0 - 1.0)).abs() < 1e-9);
+        assert!((g.kdn - 72.0).abs() < 1e-9);
+        assert!((g.kf - 27_000.0 / 280.0).min(60.0) - g.kf < 1e-9);
+        // Where the cap binds, ω is what P = 1 + kpf_max gives.
+        let capped = scheduled_force_gains(0.05, 1e3, 0.0, limits);
+        assert_eq!(capped.kpf, 8.0);
+        assert!((capped.kdn / 2.4 - (50.0f64 * 9.0 / 2.4).sqrt()).abs() < 1e-9);
+        // A stiff contact is fast on its own: no proportional term.
+        assert_eq!(scheduled_force_gains(0.28, 5e4, 100.0, limits).kpf, 0.0);
+    }
+
+    proptest::proptest! {
+        /// The gains placed for the estimate k̂ keep the loop stable on any true stiffness
+        /// (without damping, `a2·a1 > a0` reads `K_dn·P > K_f`, free of k): a surface that
+        /// changes under a stale estimate cannot destabilise the force loop.
+        #[test]
+        fn scheduled_gains_are_stable_on_any_true_stiffness(
+            phi in 0.05f64..0.3,
+            k_hat in 1e3f64..1e5,
+            ratio in 0.1f64..10.0,
+            b in 0.0f64..100.0,
+        ) {
+            let limits = ForceSchedule { kdn_max: 100.0, omega_min: 30.0, kpf_max: 8.0 };
+            let g = scheduled_force_gains(phi, k_hat, 0.0, limits);
+            proptest::prop_assert!(hurwitz(force_loop(phi, k_hat * ratio, b, g)));
         }
     }
 

@@ -11,6 +11,7 @@ pub mod force;
 pub mod joint_monitor;
 pub mod law;
 pub mod path;
+pub mod probe;
 pub mod recovery;
 pub mod safe_stop;
 mod stiffness;

@@ -4,16 +4,17 @@
 //! is smoother than differencing encoder positions, so a usable estimate exists within a few
 //! milliseconds of touching even a stiff surface — early enough to set the force-loop gains
 //! before the contact can bounce. The intercept absorbs the unknown onset and the damping
-//! force at touch. The estimate is frozen at the end of the first force ramp.
+//! force at touch. The estimate is taken at the end of the first force ramp.
 //!
-//! While tracking, a second fit of the same line with exponential forgetting (time constant
-//! [`TRACKING_MEMORY_S`]) follows a surface whose stiffness changes: it replaces the estimate
-//! when the window's travel spreads enough ([`TRACKING_MIN_SPREAD`]) and force and travel are
-//! well correlated ([`TRACKING_MIN_R2`]) — during the change itself the force loop holds λ
-//! while the tip moves, the correlation is poor, and nothing is taken; as the loop settles on
-//! the new surface, force and travel move together along its stiffness.
+//! While tracking the force is held, and a held force carries no information on the stiffness
+//! (a surface that softens and one that recedes look the same); after a change of the contact
+//! the controller probes it with a small force bump ([`crate::probe`]), and the same fit,
+//! restarted for the bump, replaces the estimate when the bump ends. The bump's fit has a third
+//! regressor, time, `λ ≈ k·d + c + m·τ`: the loop may still be settling, or the surface still
+//! creeping, and a drift of the travel at constant force would otherwise read as a softer
+//! surface (the bump is even about its middle, a drift odd, so the two separate).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 /// Samples needed before the running estimate is used.
 const MIN_SAMPLES: f64 = 5.0;
@@ -21,44 +22,45 @@ const MIN_SAMPLES: f64 = 5.0;
 const MIN_SPAN: f64 = 2e-6;
 /// Bounds of a plausible estimate, N/m.
 const RANGE: (f64, f64) = (1e2, 1e7);
-/// Memory of the tracking fit, s.
-pub const TRACKING_MEMORY_S: f64 = 0.15;
-/// Spread (standard deviation) of the travel in the tracking window needed to use it, m.
-pub const TRACKING_MIN_SPREAD: f64 = 2e-5;
-/// Squared correlation of force and travel needed to use the tracking window (the damping
-/// force, a quarter period out of phase in a ringing settle, keeps it below 0.8 on metal).
-pub const TRACKING_MIN_R2: f64 = 0.7;
 
 /// Running least-squares fit `λ ≈ k·d + c`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StiffnessEstimator {
     depth: f64,
     sums: [f64; 5],
-    frozen: Option<f64>,
-    /// The tracking fit's forgetting sums `(w, Σd, Σλ, Σd², Σdλ, Σλ²)` and its latest estimate.
-    tracking: [f64; 6],
-    tracked: Option<f64>,
+    /// The estimate taken at the end of the first ramp or of the latest probe.
+    taken: Option<f64>,
+    collecting: bool,
+    /// A probe's fit: time since its start and `Σ z zᵀ` with `z = (d, τ, 1, λ)`.
+    probe: Option<(f64, Matrix4<f64>)>,
 }
 
 impl StiffnessEstimator {
-    /// An empty estimator.
+    /// An empty estimator, collecting.
     pub fn new() -> Self {
         Self {
             depth: 0.0,
             sums: [0.0; 5],
-            frozen: None,
-            tracking: [0.0; 6],
-            tracked: None,
+            taken: None,
+            collecting: true,
+            probe: None,
         }
     }
 
-    /// Adds one tick of contact: the force magnitude λ, the tip velocity and the normal.
+    /// Adds one tick of contact: the force magnitude λ, the tip velocity and the normal
+    /// (ignored unless a fit is being collected).
     pub fn add(&mut self, lambda: f64, velocity: &Vector3<f64>, normal: &Vector3<f64>, dt: f64) {
-        if self.frozen.is_some() {
+        if !self.collecting {
             return;
         }
         self.depth += -normal.dot(velocity) * dt;
         let d = self.depth;
+        if let Some((tau, sums)) = &mut self.probe {
+            *tau += dt;
+            let z = Vector4::new(d, *tau, 1.0, lambda);
+            *sums += z * z.transpose();
+            return;
+        }
         let s = &mut self.sums;
         s[0] += 1.0;
         s[1] += d;
@@ -68,6 +70,9 @@ impl StiffnessEstimator {
     }
 
     fn fit(&self) -> Option<f64> {
+        if let Some((_, sums)) = &self.probe {
+            return Self::probe_fit(sums);
+        }
         let [n, sx, sy, sxx, sxy] = self.sums;
         if n < MIN_SAMPLES {
             return None;
@@ -81,52 +86,65 @@ impl StiffnessEstimator {
         (slope.is_finite() && slope > 0.0).then(|| slope.clamp(RANGE.0, RANGE.1))
     }
 
-    /// Adds one tick of tracking (after the first ramp): the forgetting fit, which replaces the
-    /// estimate when its window is informative.
-    pub fn track(&mut self, lambda: f64, velocity: &Vector3<f64>, normal: &Vector3<f64>, dt: f64) {
-        if self.frozen.is_none() {
-            return;
+    /// `k` of the least-squares `λ ≈ k·d + m·τ + c` from `Σ z zᵀ`, `z = (d, τ, 1, λ)`.
+    fn probe_fit(sums: &Matrix4<f64>) -> Option<f64> {
+        let n = sums[(2, 2)];
+        if n < MIN_SAMPLES {
+            return None;
         }
-        self.depth += -normal.dot(velocity) * dt;
-        let forget = (-dt / TRACKING_MEMORY_S).exp();
-        let d = self.depth;
-        let s = &mut self.tracking;
-        for (sum, x) in s
-            .iter_mut()
-            .zip([1.0, d, lambda, d * d, d * lambda, lambda * lambda])
-        {
-            *sum = *sum * forget + x;
+        let a: Matrix3<f64> = sums.fixed_view::<3, 3>(0, 0).into_owned();
+        let b = sums.fixed_view::<3, 1>(0, 3).into_owned();
+        // The travel's spread left once time and the mean explain what they can: the Schur
+        // complement of the (τ, 1) block, per sample.
+        let tt = a.fixed_view::<2, 2>(1, 1).into_owned();
+        let dt = a.fixed_view::<1, 2>(0, 1).into_owned();
+        let residual = a[(0, 0)] - (dt * tt.try_inverse()? * dt.transpose())[(0, 0)];
+        if residual <= MIN_SPAN * MIN_SPAN * n {
+            return None;
         }
-        let [w, sx, sy, sxx, sxy, syy] = *s;
-        let var_d = sxx / w - (sx / w).powi(2);
-        let var_l = syy / w - (sy / w).powi(2);
-        let cov = sxy / w - (sx / w) * (sy / w);
-        if var_d <= TRACKING_MIN_SPREAD * TRACKING_MIN_SPREAD || var_l <= 0.0 {
-            return;
-        }
-        let r2 = cov * cov / (var_d * var_l);
-        let slope = cov / var_d;
-        if r2 >= TRACKING_MIN_R2 && slope.is_finite() && slope > 0.0 {
-            self.tracked = Some(slope.clamp(RANGE.0, RANGE.1));
-        }
+        let slope = a.lu().solve(&b)?[0];
+        (slope.is_finite() && slope > 0.0).then(|| slope.clamp(RANGE.0, RANGE.1))
     }
 
-    /// Freezes the estimate (end of the first ramp).
+    /// Takes the fit (end of the first ramp, end of a probe). Without an informative fit the
+    /// previous estimate stays; before any estimate exists the fit goes on collecting.
     pub fn finish(&mut self) {
-        if self.frozen.is_none() {
-            self.frozen = self.fit();
+        match self.fit() {
+            Some(k) => {
+                self.taken = Some(k);
+                self.collecting = false;
+            }
+            None if self.taken.is_none() => {}
+            None => self.collecting = false,
+        }
+        if !self.collecting {
+            self.probe = None;
         }
     }
 
-    /// The estimate: the running fit before the end of the first ramp, then the frozen one
-    /// until the tracking fit has found a newer one.
-    pub fn estimate(&self) -> Option<f64> {
-        self.tracked.or(self.frozen).or_else(|| self.fit())
+    /// Starts a new fit (a probe); the estimate in use stays until [`Self::finish`].
+    pub fn restart(&mut self) {
+        self.depth = 0.0;
+        self.probe = Some((0.0, Matrix4::zeros()));
+        self.collecting = true;
     }
 
-    /// Whether the estimate is final.
+    /// Drops a fit under way (a probe cut short); the estimate in use stays.
+    pub fn abandon(&mut self) {
+        if self.taken.is_some() {
+            self.collecting = false;
+            self.probe = None;
+        }
+    }
+
+    /// The estimate: the running fit until the first one is taken, then the one taken last.
+    pub fn estimate(&self) -> Option<f64> {
+        self.taken.or_else(|| self.fit())
+    }
+
+    /// Whether an estimate has been taken.
     pub fn is_final(&self) -> bool {
-        self.frozen.is_some()
+        self.taken.is_some()
     }
 }
 
@@ -161,7 +179,7 @@ mod tests {
     }
 
     #[test]
-    fn the_tracking_fit_follows_a_stiffness_change_once_force_and_travel_move_together() {
+    fn a_probe_replaces_the_estimate_and_an_abandoned_or_flat_one_keeps_it() {
         let n = Vector3::z();
         let dt = 1e-3;
         let mut est = StiffnessEstimator::new();
@@ -171,26 +189,40 @@ mod tests {
         }
         est.finish();
         let first = est.estimate().unwrap();
-        // Steady tracking: no travel, nothing learnt.
-        for _ in 0..500 {
-            est.track(3.0, &Vector3::zeros(), &n, dt);
-        }
+        assert!((first - 5e3).abs() < 1.0);
+        // Steady tracking adds nothing.
+        est.add(3.0, &(-n * 1e-3), &n, dt);
         assert_eq!(est.estimate(), Some(first));
-        // The loop holds λ while the tip moves (the surface softening): poor correlation.
-        for _ in 0..300 {
-            est.track(3.0, &(-n * 1e-3), &n, dt);
+        // A bump on the softened surface (k = 1e3): out 60 µm and back, the damping force
+        // (b = 30) odd in time. The old estimate holds until the bump ends.
+        est.restart();
+        let period = 0.3;
+        let mut t = 0.0;
+        while t < period {
+            let w = std::f64::consts::TAU / period;
+            // The loop still settling: the tip creeps in at 0.2 mm/s at constant force.
+            let bump = 30e-6 * (1.0 - (w * t).cos());
+            let bump_speed = 30e-6 * w * (w * t).sin();
+            let force = 3.0 + 1e3 * bump + 30.0 * bump_speed;
+            est.add(force, &(-n * (bump_speed + 2e-4)), &n, dt);
+            assert_eq!(est.estimate(), Some(first));
+            t += dt;
         }
-        assert_eq!(est.estimate(), Some(first));
-        // Settling on the new surface: the tip presses on at 1 mm/s and the force follows
-        // k = 1e3.
-        let mut depth = 0.0;
-        for _ in 0..600 {
-            depth += 1e-3 * dt;
-            est.track(3.0 + 1e3 * depth, &(-n * 1e-3), &n, dt);
+        est.finish();
+        let probed = est.estimate().unwrap();
+        assert!((probed - 1e3).abs() < 30.0, "{probed}");
+        // An abandoned probe and an uninformative one keep the estimate.
+        est.restart();
+        est.add(9.0, &(-n * 1.0), &n, dt);
+        est.abandon();
+        est.add(9.0, &(-n * 1.0), &n, dt);
+        assert_eq!(est.estimate(), Some(probed));
+        est.restart();
+        for _ in 0..100 {
+            est.add(3.0, &Vector3::zeros(), &n, dt);
         }
-        let k = est.estimate().unwrap();
-        // The forgotten phase still weighs a little (e^−4): within 10 %.
-        assert!((k - 1e3).abs() < 100.0, "{k}");
+        est.finish();
+        assert_eq!(est.estimate(), Some(probed));
     }
 
     #[test]

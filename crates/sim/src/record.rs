@@ -29,11 +29,15 @@ pub struct Record {
     pub penetration_mm: f64,
     /// Distance of the tip from the true path while tracking, mm.
     pub path_error_mm: Option<f64>,
+    /// The controller's surface stiffness estimate (none before the first touch) and the
+    /// surface's true stiffness, N/m.
+    pub k_est: Option<f64>,
+    pub k_true: f64,
 }
 
 impl Record {
     /// Column names, in the order of [`Record::fields`].
-    pub const COLUMNS: [&'static str; 36] = [
+    pub const COLUMNS: [&'static str; 38] = [
         "t",
         "state",
         "q1",
@@ -70,15 +74,17 @@ impl Record {
         "sigma_min",
         "penetration_mm",
         "path_error_mm",
+        "k_est",
+        "k_true",
     ];
 
     /// The row as text fields in [`Record::COLUMNS`] order (empty for absent values). Floats
     /// use the shortest representation that round-trips.
-    pub fn fields(&self) -> [String; 36] {
+    pub fn fields(&self) -> [String; 38] {
         let f = |x: f64| format!("{x}");
         let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
         let v3 = |v: &Vector3<f64>| [f(v.x), f(v.y), f(v.z)];
-        let mut out: Vec<String> = Vec::with_capacity(36);
+        let mut out: Vec<String> = Vec::with_capacity(38);
         out.push(f(self.t));
         out.push(self.state.as_str().to_owned());
         out.extend(self.q.iter().map(|x| f(*x)));
@@ -100,9 +106,11 @@ impl Record {
             f(self.sigma_min),
             f(self.penetration_mm),
             opt(self.path_error_mm),
+            opt(self.k_est),
+            f(self.k_true),
         ]);
         out.try_into()
-            .unwrap_or_else(|_| unreachable!("36 columns"))
+            .unwrap_or_else(|_| unreachable!("38 columns"))
     }
 }
 
@@ -149,11 +157,12 @@ pub struct GainReport {
     pub kv: f64,
     pub kpo: f64,
     pub kvo: f64,
-    /// `K_f` and `K_dn` in use at the end of the ramp (scheduled or fixed).
+    /// `K_f`, `K_dn` and `K_pf` in use at the end of the ramp (scheduled or fixed).
     pub kf: f64,
     pub kdn: f64,
+    pub kpf: f64,
     pub scheduled: bool,
-    /// Stiffness estimated during the approach, N/m.
+    /// Stiffness estimate at the end of the run, N/m.
     pub stiffness_estimate_n_per_m: Option<f64>,
 }
 
@@ -184,6 +193,8 @@ pub struct Summary {
     pub recalibration_s: f64,
     /// Camera frames that never arrived (`faults.frame_drop_rate`).
     pub frames_dropped: u32,
+    /// Force bumps that re-measured the surface stiffness after a change of the contact.
+    pub stiffness_probes: u32,
     /// Camera frames the controller refused, by reason (a blocked view, perception).
     pub frames_rejected: FramesRejected,
     pub penetration_mm: Option<f64>,

@@ -232,8 +232,11 @@ impl Simulation {
             kvo: c.kvo,
             kf: c.kf,
             kdn: c.kdn,
+            kpf: c.kpf,
         };
         params.gain_schedule = c.gain_schedule;
+        params.force_bandwidth_min = c.force_bandwidth_min;
+        params.kpf_max = c.kpf_max;
         params.approach_dir = dir;
         params.approach_speed = task.approach_speed_m_s;
         params.ramp_s = task.ramp_s;
@@ -406,7 +409,7 @@ impl Simulation {
         let mut done_since: Option<f64> = None;
         let mut failed_since: Option<f64> = None;
         let mut tick_ns = 0.0;
-        let mut gains_at_ramp_end: Option<(f64, f64)> = None;
+        let mut gains_at_ramp_end: Option<(f64, f64, f64)> = None;
         let mut interrupted = false;
         let mut diverged: Option<String> = None;
         let mut max_residual = [0.0_f64; 6];
@@ -541,7 +544,7 @@ impl Simulation {
                 && !matches!(state, TaskState::Ramp | TaskState::Lost)
             {
                 ramp_end = Some(t);
-                gains_at_ramp_end = Some((telemetry.kf, telemetry.kdn));
+                gains_at_ramp_end = Some((telemetry.kf, telemetry.kdn, telemetry.kpf));
             }
             ramp_seen |= state == TaskState::Ramp;
             if let Some(end) = ramp_end {
@@ -586,6 +589,8 @@ impl Simulation {
                 sigma_min: telemetry.sigma_min,
                 penetration_mm: contact.penetration.max(0.0) * 1e3,
                 path_error_mm: path_error,
+                k_est: telemetry.stiffness_estimate,
+                k_true: self.law.stiffness,
             };
             if tick.is_multiple_of(log_every) {
                 sink.record(&record)?;
@@ -654,8 +659,11 @@ impl Simulation {
         let wall_s = wall.elapsed().as_secs_f64();
         let pct = |x: Option<f64>| x.map(|v| 100.0 * v / lambda_d);
         let final_state = self.controller.state();
-        let (kf, kdn) = gains_at_ramp_end
-            .unwrap_or((self.scenario.controller.kf, self.scenario.controller.kdn));
+        let (kf, kdn, kpf) = gains_at_ramp_end.unwrap_or((
+            self.scenario.controller.kf,
+            self.scenario.controller.kdn,
+            self.scenario.controller.kpf,
+        ));
         let c = &self.scenario.controller;
         let path_length: f64 = self
             .true_path
@@ -694,6 +702,7 @@ impl Simulation {
             recalibrations: self.controller.vision().map_or(0, |v| v.recalibrations()),
             recalibration_s: hold_time,
             frames_dropped: self.vision.as_ref().map_or(0, |rig| rig.dropped()),
+            stiffness_probes: self.controller.output().telemetry.stiffness_probes,
             frames_rejected: self
                 .vision
                 .as_ref()
@@ -738,6 +747,7 @@ impl Simulation {
                 kvo: c.kvo,
                 kf,
                 kdn,
+                kpf,
                 scheduled: c.gain_schedule,
                 stiffness_estimate_n_per_m: self.controller.output().telemetry.stiffness_estimate,
             },

@@ -435,7 +435,7 @@ pub const CATALOGUE: &[FaultCase] = &[
     FaultCase {
         name: "stiffness-step-up",
         fault: "the surface stiffens 5× over 0.5 s while tracking (flat, known path)",
-        expected: "force within 5 % 0.5 s after the ramp; no loss, no Failed",
+        expected: "the estimate follows (within 25 %, where the probe moves the tip ≥ 10 µm); force within 5 % 0.5 s after the ramp; no loss, no Failed",
         scenario: "flat",
         sets: &[
             "task.guidance=known_path",
@@ -450,7 +450,7 @@ pub const CATALOGUE: &[FaultCase] = &[
     FaultCase {
         name: "stiffness-step-down",
         fault: "the surface softens to 0.2× over 0.5 s while tracking (curved, known path)",
-        expected: "force within 5 % 0.5 s after the ramp; no loss, no Failed",
+        expected: "the estimate follows (within 25 %, where the probe moves the tip ≥ 10 µm); force within 5 % 0.5 s after the ramp; no loss, no Failed",
         scenario: "curved",
         sets: &[
             "task.guidance=known_path",
@@ -465,7 +465,7 @@ pub const CATALOGUE: &[FaultCase] = &[
     FaultCase {
         name: "stiffness-step-down-foam",
         fault: "the foam softens to 0.2× (1000 N/m) over 0.5 s while tracking (flat, known path)",
-        expected: "force within 5 % 0.5 s after the ramp; no loss, no Failed",
+        expected: "the estimate follows (within 25 %, where the probe moves the tip ≥ 10 µm); force within 5 % 0.5 s after the ramp; no loss, no Failed",
         scenario: "flat",
         sets: &[
             "task.guidance=known_path",
@@ -474,12 +474,7 @@ pub const CATALOGUE: &[FaultCase] = &[
             "faults.stiffness_factor=0.2",
         ],
         at_s: 3.0,
-        shortfall: Some(
-            "the estimate follows (k̂ ≈ 1040 N/m for 1000) but the force, 40 % low when the \
-             ramp ends, takes ≈ 1 s to come back within 5 %: on 1000 N/m the contact's own \
-             bandwidth with the tool's effective mass (√(Φk) ≈ 10 rad/s) leaves no room for \
-             0.5 s with gains placed only once the estimate has moved",
-        ),
+        shortfall: None,
         check: check_stiffness,
     },
 ];

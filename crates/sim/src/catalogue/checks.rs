@@ -1,8 +1,9 @@
 //! The checks of the catalogue's required reactions, on a run's summary and 1 kHz records.
 
+use visforce_control::probe::ProbeParams;
 use visforce_control::TaskState;
 
-use super::{FaultCase, Outcome, Verdict};
+use super::{scenario_of, FaultCase, Outcome, Verdict};
 use crate::record::Summary;
 
 /// λ_d of a run, N.
@@ -276,14 +277,27 @@ pub(super) fn check_stiffness(case: &FaultCase, o: &Outcome) -> Verdict {
     // The ramp of the step lasts 0.5 s (the default `faults.stiffness_ramp_s`).
     let settle = settle_time(o, at + 0.5, 3.0, 0.05);
     let s = &o.summary;
+    let (k_true, force) = scenario_of(case, s.seed).map_or((f64::NAN, f64::NAN), |c| {
+        (
+            c.surface.stiffness_n_per_m * c.faults.stiffness_factor,
+            c.task.force_n,
+        )
+    });
+    // The estimate must follow where the probe's bump moves the tip enough to measure: its
+    // travel `a·λ_d/k` at least 10 µm (a few encoder counts at the tip).
+    let k_hat = s.gains.stiffness_estimate_n_per_m.unwrap_or(f64::NAN);
+    let travel = ProbeParams::default().amplitude * force / k_true;
+    let follows = travel < 10e-6 || ((k_hat - k_true) / k_true).abs() <= 0.25;
     Verdict {
-        pass: s.completed && s.contact_losses == 0 && settle <= 0.5,
+        pass: s.completed && s.contact_losses == 0 && settle <= 0.5 && follows,
         observed: format!(
-            "{}; force within 5 % {settle:.3} s after the ramp; k̂ {} N/m",
+            "{}; force within 5 % {settle:.3} s after the ramp; k̂ {} N/m (true {k_true:.0}, \
+             {} probe(s))",
             summary_line(s),
             s.gains
                 .stiffness_estimate_n_per_m
-                .map_or("—".into(), |k| format!("{k:.0}"))
+                .map_or("—".into(), |k| format!("{k:.0}")),
+            s.stiffness_probes
         ),
     }
 }

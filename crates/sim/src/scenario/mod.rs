@@ -385,6 +385,8 @@ pub struct ControllerConfig {
     pub kf: f64,
     /// Normal damping K_dn, s⁻¹ (0: the paper's law).
     pub kdn: f64,
+    /// Proportional force gain K_pf (0: the paper's law).
+    pub kpf: f64,
     /// The point the camera guidance servoes.
     pub tool_point: ToolPoint,
     /// The form of the motion law's normal handling.
@@ -393,8 +395,13 @@ pub struct ControllerConfig {
     pub velocity_estimator: VelocityEstimator,
     /// The desired orientation.
     pub orientation: OrientationMode,
-    /// Schedule K_dn and K_f by pole placement from Φ and the estimated stiffness.
+    /// Schedule K_dn, K_f and K_pf by pole placement from Φ and the estimated stiffness.
     pub gain_schedule: bool,
+    /// Lowest force-loop bandwidth the schedule places, rad/s (reached with K_pf on soft
+    /// contacts; 0: the contact's own).
+    pub force_bandwidth_min: f64,
+    /// Cap on the scheduled K_pf.
+    pub kpf_max: f64,
 }
 
 impl Default for ControllerConfig {
@@ -406,11 +413,14 @@ impl Default for ControllerConfig {
             kvo: 20.0,
             kf: 10.0,
             kdn: 15.0,
+            kpf: 0.0,
             tool_point: ToolPoint::Tip,
             normal_law: NormalLaw::Projected,
             velocity_estimator: VelocityEstimator::Observer,
             orientation: OrientationMode::Constant,
             gain_schedule: true,
+            force_bandwidth_min: 30.0,
+            kpf_max: 8.0,
         }
     }
 }

@@ -295,6 +295,15 @@ pub const RANGES: &[KeyRange] = &[
     closed("controller.kvo", 0.0, GAIN_MAX, "s⁻¹", ""),
     closed("controller.kf", 0.0, GAIN_MAX, "s⁻¹", ""),
     closed("controller.kdn", 0.0, GAIN_MAX, "s⁻¹", "0: the paper's law"),
+    closed("controller.kpf", 0.0, 20.0, "", "0: the paper's law"),
+    closed(
+        "controller.force_bandwidth_min",
+        0.0,
+        40.0,
+        "rad/s",
+        "0: the contact's own",
+    ),
+    closed("controller.kpf_max", 0.0, 20.0, "", ""),
     // [sim]
     left_open("sim.max_duration_s", 0.0, HOUR_S, "s", ""),
     closed(
