@@ -107,17 +107,6 @@ impl ForceSensing {
         }
     }
 
-    /// Restarts the normal filter at `normal` (used at first contact).
-    pub fn reset_normal(&mut self, normal: Vector3<f64>) {
-        self.normal_filter.reset(normal);
-        self.last_raw_normal = normal;
-    }
-
-    /// Whether a normal has been measured since the start (|f̂| above the acceptance level).
-    pub fn normal_measured(&self) -> bool {
-        self.normal_accepted
-    }
-
     /// Processes one reading: `f̂_c = R(reading − b̂) − m g_B` (the inertial term `m·a` of the
     /// tool is passed in `tool_inertial_base`, base frame, and added back), filtered; the
     /// normal and its rate; `λ = n̂·f̂_c`; the moment residual. SPEC §3.

@@ -305,19 +305,9 @@ impl VisionGuidance {
         self.estimate.as_ref()
     }
 
-    /// The ordered path in the image, once known.
-    pub fn path(&self) -> Option<&ImagePath> {
-        self.path.as_ref()
-    }
-
     /// The latest frame's outcome.
     pub fn last(&self) -> &FrameOutcome {
         &self.last
-    }
-
-    /// The planned tangential velocity from the latest frame (zero before tracking).
-    pub fn velocity(&self) -> Vector3<f64> {
-        self.velocity
     }
 
     /// The plan at time `t`: zero when its frame is older than [`PLAN_MAX_AGE_S`] (the tool
@@ -356,11 +346,6 @@ impl VisionGuidance {
     /// completed recoveries.
     pub fn recalibrations(&self) -> u32 {
         self.recalibrations
-    }
-
-    /// Whether a camera-move recovery is under way.
-    pub fn recovering(&self) -> bool {
-        self.recovering
     }
 
     /// Correspondences collected so far.
