@@ -1,0 +1,280 @@
+//! The task controller that would run on the PUMA: one [`Controller::step`] per 1 ms tick,
+//! encoder angles and the raw F/T wrench in, joint torques and telemetry out. It sees no
+//! simulator truth.
+
+use nalgebra::{Cholesky, Matrix3, Vector3, Vector6, U6};
+use visforce_model::{
+    crba, nonlinear_effects, point_bias_acceleration, tip_jacobian, AttachedPoint, Data,
+    JointVector, Model,
+};
+
+use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
+use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
+use crate::law::{
+    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
+    sigma_min_estimate, ForceGains, ForceSchedule, Gains, MotionReference, NormalFeedforward,
+    NormalLaw, TipState,
+};
+use crate::path::KnownPath;
+use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
+use crate::recovery::{RecoveryTurns, RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
+use crate::safe_stop::{SafeStop, SafeStopStart};
+use crate::stiffness::StiffnessEstimator;
+use crate::trajectory::WaypointMove;
+use crate::velocity::{VelocityEstimator, VelocityMethod};
+use crate::vision::guidance::{VisionError, VisionGuidance};
+use crate::vision::GreyImage;
+use crate::wrench_guard::{
+    Availability, SilenceParams, SilenceWatch, WrenchGuard, WrenchGuardParams,
+};
+use crate::ControlError;
+
+mod faults;
+mod io;
+mod params;
+mod patterns;
+mod reference;
+mod tick;
+mod transitions;
+mod types;
+
+pub use io::{Measurement, Output, Telemetry};
+pub use params::ControllerParams;
+pub use types::{FailureReason, Guidance, OrientationMode, SafetyLimits, TaskState};
+
+/// The motion paused while the F/T is silent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SensorPause {
+    since: f64,
+    /// The tip when the pause began (held; tangentially only when pressing).
+    position: Vector3<f64>,
+    lambda_ref: f64,
+    force_active: bool,
+}
+
+/// The hybrid force/position task controller.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    model: Model,
+    data: Data,
+    params: ControllerParams,
+    approach_dir: Vector3<f64>,
+    guidance: Guidance,
+    sensing: ForceSensing,
+    velocity: VelocityEstimator,
+    stiffness: StiffnessEstimator,
+    probe: StiffnessProbe,
+    state: TaskState,
+    state_since: f64,
+    last_t: Option<f64>,
+    failure: Option<FailureReason>,
+    hold_position: Vector3<f64>,
+    start_rotation: Matrix3<f64>,
+    ramp_from: f64,
+    integral: f64,
+    track_elapsed: f64,
+    path_cursor: usize,
+    lost_since: Option<f64>,
+    /// The reaction to a fault, once the task has failed.
+    safe_stop: Option<SafeStop>,
+    /// The tip position of the last tick whose measurement was valid.
+    last_tip: Option<Vector3<f64>>,
+    sigma_vector: Vector6<f64>,
+    /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
+    /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
+    pattern: Option<WaypointMove>,
+    pattern_on_surface: bool,
+    /// Vision tracking reference: position and velocity, rate-limited towards the plan.
+    vision_position: Vector3<f64>,
+    vision_velocity: Vector3<f64>,
+    /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
+    surface_offset: Vector3<f64>,
+    /// When the camera-move recovery's tool turns began, and the turns planned.
+    recovery_since: Option<f64>,
+    recovery_turns: RecoveryTurns,
+    /// The joint angles of the last tick, and scratch for planning motions on the model.
+    q: JointVector,
+    plan_data: Data,
+    /// The last wrench that passed validation (used while holding after a fault).
+    last_wrench: Vector6<f64>,
+    wrench_guard: WrenchGuard,
+    silence: SilenceWatch,
+    /// The last contact estimate from a fresh F/T sample and the tip position then.
+    last_contact: Option<(ContactEstimate, Vector3<f64>)>,
+    /// The motion paused while the F/T is silent.
+    pause: Option<SensorPause>,
+    joints: JointMonitor,
+    /// The bias observer's total correction of the tared Fz so far, N.
+    bias_correction: f64,
+    output: Output,
+}
+
+impl Controller {
+    /// A controller for `model` (with its tool attached: the tool's inertia is in the model).
+    pub fn new(
+        model: Model,
+        params: ControllerParams,
+        guidance: Guidance,
+    ) -> Result<Self, ControlError> {
+        params.validate()?;
+        let approach_dir = params.approach_dir.normalize();
+        let data = Data::new(&model);
+        let plan_data = Data::new(&model);
+        Ok(Self {
+            sensing: ForceSensing::new(params.sensing, -approach_dir),
+            velocity: VelocityEstimator::new(params.velocity_method, params.velocity_bandwidth),
+            stiffness: StiffnessEstimator::new(),
+            probe: StiffnessProbe::new(params.probe),
+            model,
+            data,
+            approach_dir,
+            guidance,
+            state: TaskState::Tare,
+            state_since: 0.0,
+            last_t: None,
+            failure: None,
+            hold_position: Vector3::zeros(),
+            start_rotation: Matrix3::identity(),
+            ramp_from: 0.0,
+            integral: 0.0,
+            track_elapsed: 0.0,
+            path_cursor: 0,
+            lost_since: None,
+            safe_stop: None,
+            last_tip: None,
+            sigma_vector: Vector6::zeros(),
+            pattern: None,
+            pattern_on_surface: false,
+            vision_position: Vector3::zeros(),
+            vision_velocity: Vector3::zeros(),
+            surface_offset: Vector3::zeros(),
+            recovery_since: None,
+            recovery_turns: RecoveryTurns::FULL,
+            q: JointVector::zeros(),
+            plan_data,
+            last_wrench: Vector6::zeros(),
+            wrench_guard: WrenchGuard::new(params.wrench_guard),
+            silence: SilenceWatch::new(params.ft_silence),
+            last_contact: None,
+            pause: None,
+            joints: JointMonitor::new(params.joint_monitor),
+            bias_correction: 0.0,
+            output: Output {
+                tau: JointVector::zeros(),
+                telemetry: Telemetry {
+                    state: TaskState::Tare,
+                    tip_position: Vector3::zeros(),
+                    tip_desired: Vector3::zeros(),
+                    lambda_est: 0.0,
+                    lambda_ref: 0.0,
+                    lambda_cmd: 0.0,
+                    normal_est: -approach_dir,
+                    sigma_min: 0.0,
+                    damped: false,
+                    phi: 0.0,
+                    moment_residual: 0.0,
+                    kf: params.gains.kf,
+                    kpf: params.gains.kpf,
+                    kdn: params.gains.kdn,
+                    stiffness_estimate: None,
+                    qd_est: JointVector::zeros(),
+                    path_progress: 0.0,
+                    tool_pixel: None,
+                    target_pixel: None,
+                    ft_spikes_rejected: 0,
+                    encoder_glitches: 0,
+                    joint_residual: JointVector::zeros(),
+                    ft_bias_correction: 0.0,
+                    stiffness_probes: 0,
+                },
+            },
+            params,
+        })
+    }
+
+    /// The current task state.
+    pub fn state(&self) -> TaskState {
+        self.state
+    }
+
+    /// Why the task failed, once it has.
+    pub fn failure(&self) -> Option<&FailureReason> {
+        self.failure.as_ref()
+    }
+
+    /// The last output (its torque is the last safe command).
+    pub fn output(&self) -> &Output {
+        &self.output
+    }
+
+    /// The configuration.
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// Replaces the safety limits (e.g. tighter ones near people); they apply from the next tick.
+    pub fn set_safety_limits(&mut self, limits: SafetyLimits) {
+        self.params.safety = limits;
+    }
+
+    /// The vision loop, when the guidance is visual.
+    pub fn vision(&self) -> Option<&VisionGuidance> {
+        match &self.guidance {
+            Guidance::Vision(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// The image taken before the arm covers the markers (SPEC §4 Path): builds the marker
+    /// map. Returns the number of markers found. A no-op without vision guidance.
+    pub fn set_reference_image(&mut self, image: &GreyImage) -> Result<usize, VisionError> {
+        match &mut self.guidance {
+            Guidance::Vision(v) => v.set_reference_image(image),
+            _ => Ok(0),
+        }
+    }
+
+    /// A camera frame captured at `capture_t` (it arrives a frame later): perception, the
+    /// calibration points, the camera-move watch and the visual plan. A frame perception cannot
+    /// use is skipped (the plan of the last good frame stays) and its error returned.
+    pub fn on_frame(&mut self, image: &GreyImage, capture_t: f64) -> Result<(), VisionError> {
+        let tracking = self.state == TaskState::Track;
+        let normal = self.output.telemetry.normal_est;
+        let offset = self.surface_offset;
+        let Guidance::Vision(vision) = &mut self.guidance else {
+            return Ok(());
+        };
+        let result = vision
+            .on_frame(image, capture_t, tracking, &normal, &offset)
+            .map(|_| ());
+        let outcome = vision.last();
+        self.output.telemetry.tool_pixel = outcome.tool_pixel.map(|p| [p.x, p.y]);
+        self.output.telemetry.target_pixel = outcome.target_pixel.map(|p| [p.x, p.y]);
+        result
+    }
+
+    /// One control tick. On a rejected input the controller moves to `Failed`, keeps the last
+    /// safe torque in [`Self::output`] and returns the error.
+    pub fn step(&mut self, input: &Measurement) -> Result<&Output, ControlError> {
+        match self.try_step(input) {
+            Ok(()) => Ok(&self.output),
+            Err(err) => {
+                let first_failure = self.state != TaskState::Failed;
+                self.fail(input.t, FailureReason::Input(err.clone()));
+                // Answer in this very tick: `Failed` accepts any finite joint angles (and the
+                // last good wrench), so the hold torque comes from this input where it can.
+                if first_failure && self.try_step(input).is_ok() {
+                    return Err(err);
+                }
+                // Otherwise the last safe torque stays; the telemetry says the task has failed.
+                self.output.telemetry.state = self.state;
+                // Keep the clock moving, so that one late or bad tick does not make every
+                // later one look late: `Failed` then computes its hold torque from fresh input.
+                if input.t.is_finite() && self.last_t.is_none_or(|prev| input.t > prev) {
+                    self.last_t = Some(input.t);
+                }
+                Err(err)
+            }
+        }
+    }
+}

@@ -1,0 +1,178 @@
+//! The controller's configuration (SPEC §3 defaults) and its validation.
+
+use super::*;
+
+/// Everything the controller is configured with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerParams {
+    pub gains: Gains,
+    /// Schedule `K_f`, `K_dn` by pole placement from Φ and the stiffness estimated since the
+    /// first touch (the fixed `gains` apply until an estimate exists).
+    pub gain_schedule: bool,
+    /// Desired contact force λ_d, N.
+    pub force: f64,
+    /// Approach direction (base frame, normalised internally) and speed, m/s.
+    pub approach_dir: Vector3<f64>,
+    pub approach_speed: f64,
+    /// Duration of the smoothstep force ramp, s.
+    pub ramp_s: f64,
+    /// Contact detection and loss thresholds as fractions of λ_d, and the loss delay, s. The
+    /// loss level is `min(lost_fraction·λ_d, ½·entry)` with the entry level below — with the
+    /// defaults 0.05 λ_d, under SPEC's 0.1 λ_d because force control starts as low as 0.1 λ_d.
+    /// Force control takes over at `max(contact_fraction·λ_d, touch_force)` — earlier than the
+    /// paper's hand-made contact, so that a stiff surface cannot bounce the tool off.
+    pub contact_fraction: f64,
+    /// Force at which the surface counts as touched: the stiffness fit starts, N.
+    pub touch_force: f64,
+    /// Normal damping used from contact until the stiffness estimate exists (gain schedule on):
+    /// high enough to meet a 1e5 N/m surface at the approach speed without a bounce.
+    pub kdn_contact: f64,
+    /// Lowest force-loop bandwidth the schedule places with the proportional force term on a
+    /// soft contact, rad/s (0: the paper's integral loop alone), and the cap on that term.
+    pub force_bandwidth_min: f64,
+    pub kpf_max: f64,
+    /// The stiffness probe after a change of the contact while tracking.
+    pub probe: ProbeParams,
+    pub lost_fraction: f64,
+    pub lost_delay_s: f64,
+    /// Give up re-approaching after this long, s.
+    pub lost_timeout_s: f64,
+    /// Free-space hold before the approach; the tare averages its second half, s.
+    pub tare_s: f64,
+    pub normal_law: NormalLaw,
+    pub orientation: OrientationMode,
+    pub velocity_method: VelocityMethod,
+    pub velocity_bandwidth: f64,
+    /// Below this `σ_min(J)` the inner loop uses damped least squares.
+    pub sigma_threshold: f64,
+    /// Anti-windup: `|K_f ∫(λ_d − λ)| ≤ integral_limit·λ_d`.
+    pub integral_limit: f64,
+    /// The integrand `λ_d − λ` is clamped to `±integral_error_band·λ_d`.
+    pub integral_error_band: f64,
+    /// The error of the proportional force term is clamped to `±proportional_error_band·λ_d`.
+    pub proportional_error_band: f64,
+    /// `|p_d − p|` is clamped to this, m.
+    pub max_position_error: f64,
+    /// F/T sensor range: readings at or beyond it are rejected as saturated.
+    pub ft_range_force: f64,
+    pub ft_range_torque: f64,
+    /// Largest accepted control period, s.
+    pub max_dt: f64,
+    /// Rate limit of the vision tracking reference, m/s² (SPEC §4: ≈ 0.2).
+    pub vision_max_accel: f64,
+    /// Done when the path is finished and the tip is within this of the last marker (x, y), m,
+    /// or `done_settle_s` after the end of the path.
+    pub done_tolerance: f64,
+    pub done_settle_s: f64,
+    pub safety: SafetyLimits,
+    pub sensing: ForceSensingParams,
+    /// The screen of the raw F/T readings for implausible jumps (spikes).
+    pub wrench_guard: WrenchGuardParams,
+    /// How long the F/T may stay silent: ride-through, pause, stop.
+    pub ft_silence: SilenceParams,
+    /// Rate of the F/T bias observer (Fz, from the model residual), 1/s; 0 keeps the tare.
+    pub bias_observer_rate: f64,
+    /// Encoder screening and the model-residual fault detection.
+    pub joint_monitor: JointMonitorParams,
+}
+
+impl ControllerParams {
+    /// SPEC §3 defaults for a tool of `tool_mass` kg at `tool_com`, tip at `tip` (flange
+    /// frame), pressing with `force` N.
+    pub fn new(force: f64, tool_mass: f64, tool_com: Vector3<f64>, tip: Vector3<f64>) -> Self {
+        Self {
+            gains: Gains::default(),
+            gain_schedule: true,
+            force,
+            approach_dir: -Vector3::z(),
+            approach_speed: 0.002,
+            ramp_s: 1.0,
+            contact_fraction: 0.1,
+            touch_force: 0.25,
+            kdn_contact: 200.0,
+            force_bandwidth_min: 30.0,
+            kpf_max: 8.0,
+            probe: ProbeParams::default(),
+            lost_fraction: 0.1,
+            lost_delay_s: 0.02,
+            lost_timeout_s: 5.0,
+            tare_s: 0.3,
+            normal_law: NormalLaw::Projected,
+            orientation: OrientationMode::Constant,
+            velocity_method: VelocityMethod::Observer,
+            velocity_bandwidth: 100.0,
+            sigma_threshold: 0.03,
+            integral_limit: 1.0,
+            integral_error_band: 0.15,
+            proportional_error_band: 0.5,
+            max_position_error: 0.005,
+            ft_range_force: 100.0,
+            ft_range_torque: 10.0,
+            max_dt: 0.01,
+            vision_max_accel: 0.2,
+            done_tolerance: 3e-4,
+            done_settle_s: 1.0,
+            safety: SafetyLimits::default(),
+            wrench_guard: WrenchGuardParams::default(),
+            ft_silence: SilenceParams::default(),
+            bias_observer_rate: 0.5,
+            joint_monitor: JointMonitorParams::default(),
+            sensing: ForceSensingParams {
+                tool_mass,
+                tool_com,
+                tip,
+                gravity: Vector3::new(0.0, 0.0, -9.81),
+                force_time_constant: 0.005,
+                normal_bandwidth: 20.0,
+                normal_lead: 0.0,
+                normal_min_force: 0.5,
+            },
+        }
+    }
+
+    pub(super) fn validate(&self) -> Result<(), ControlError> {
+        let positive = [
+            ("force", self.force),
+            ("approach_speed", self.approach_speed),
+            ("ramp_s", self.ramp_s),
+            ("velocity_bandwidth", self.velocity_bandwidth),
+            ("max_dt", self.max_dt),
+            ("tare_s", self.tare_s),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ControlError::InvalidParameter {
+                    name,
+                    value,
+                    requirement: "must be finite and > 0",
+                });
+            }
+        }
+        let g = &self.gains;
+        for (name, value) in [
+            ("kp", g.kp),
+            ("kv", g.kv),
+            ("kpo", g.kpo),
+            ("kvo", g.kvo),
+            ("kf", g.kf),
+            ("kdn", g.kdn),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ControlError::InvalidParameter {
+                    name,
+                    value,
+                    requirement: "must be finite and >= 0",
+                });
+            }
+        }
+        let norm = self.approach_dir.norm();
+        if !norm.is_finite() || norm <= 1e-9 {
+            return Err(ControlError::InvalidParameter {
+                name: "approach_dir",
+                value: norm,
+                requirement: "must be a non-zero vector",
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,302 @@
+//! One control tick (SPEC §3): sensing, the task transitions, the hybrid law (S.1)–(S.3), the
+//! safety checks and the observers.
+
+use super::*;
+
+impl Controller {
+    pub(super) fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
+        let dt = self.validate_input(input)?;
+        let availability = self.silence.update(input.t, input.wrench.is_some());
+        let fresh = availability == Availability::Fresh;
+        let wrench_ok = input.wrench.iter().flatten().enumerate().all(|(i, v)| {
+            let limit = if i < 3 {
+                self.params.ft_range_force
+            } else {
+                self.params.ft_range_torque
+            };
+            v.is_finite() && v.abs() < limit
+        });
+        // A reading that jumped implausibly is held back for a tick (a spike is then dropped).
+        let wrench = match input.wrench {
+            Some(w) if wrench_ok => *self.wrench_guard.screen(&w).reading(),
+            _ => self.last_wrench,
+        };
+        self.last_wrench = wrench;
+        let t = input.t;
+        // The first tick with a valid measurement (a fault may have rejected earlier ones).
+        let first_tick = self.last_tip.is_none();
+        self.last_t = Some(t);
+
+        // A joint reading that jumped for a tick takes the observer's prediction instead.
+        let predicted = self.velocity.predicted(dt);
+        let q = self.joints.screen(t, &input.q, predicted.as_ref());
+        self.q = q;
+        if self.state != TaskState::Failed {
+            self.model.check_joint_limits(&q)?;
+        }
+        let (_, qd) = self.velocity.correct(&q, dt);
+        let model = &self.model;
+        let data = &mut self.data;
+        let jacobian = *tip_jacobian(model, data, &q);
+        let tip_pose = data.base_from_tip;
+        let base_rot_flange = *data.base_from_flange().rotation.matrix();
+        let tip = AttachedPoint::tip(model);
+        let jdot_qd = point_bias_acceleration(model, data, &q, &qd, &tip);
+        let mass = *crba(model, data, &q);
+        let bias = nonlinear_effects(model, data, &q, &qd);
+        let chol = Cholesky::<f64, U6>::new(mass)
+            .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
+        // The model residual: a joint that does not move as its torque says stops the task.
+        if self.velocity.method() == VelocityMethod::Observer {
+            let omega = self.velocity.bandwidth();
+            if let Some(fault) = self
+                .joints
+                .update(t, dt, self.velocity.innovation(), &mass, omega)
+            {
+                self.fail(t, FailureReason::Joint(fault));
+            }
+            if fresh && self.joints.warmed_up(t) && self.sensing.bias().is_some() {
+                self.observe_force_bias(&jacobian, &base_rot_flange, dt);
+            }
+        }
+        let twist = jacobian * qd;
+        let tip_state = TipState {
+            position: tip_pose.translation.vector,
+            rotation: *tip_pose.rotation.matrix(),
+            velocity: Vector3::new(twist[0], twist[1], twist[2]),
+            angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
+        };
+        let sigma_min = sigma_min_estimate(&jacobian, &mut self.sigma_vector, 2);
+        if let Guidance::Vision(vision) = &mut self.guidance {
+            let flange = self.data.base_from_frame[visforce_model::NJ];
+            let marker =
+                flange.translation.vector + base_rot_flange * vision.params().marker_in_flange;
+            vision.record_kinematics(t, &tip_state.position, &marker);
+        }
+
+        self.last_tip = Some(tip_state.position);
+        if first_tick {
+            self.hold_position = tip_state.position;
+            self.start_rotation = tip_state.rotation;
+            self.state_since = t;
+        }
+
+        // Force sensing: tare in free space, then the contact estimate.
+        let contact = if self.state == TaskState::Tare {
+            if fresh && t - self.state_since >= 0.5 * self.params.tare_s {
+                self.sensing.add_tare_sample(&wrench, &base_rot_flange);
+            }
+            ContactEstimate {
+                force: Vector3::zeros(),
+                normal: -self.approach_dir,
+                normal_rate: Vector3::zeros(),
+                lambda: 0.0,
+                moment_residual: 0.0,
+            }
+        } else if fresh {
+            let c = self
+                .sensing
+                .update(&wrench, &base_rot_flange, &Vector3::zeros(), dt);
+            self.last_contact = Some((c, tip_state.position));
+            c
+        } else {
+            self.ride_through_contact(&tip_state.position)
+        };
+        self.answer_silence(t, availability, &tip_state.position);
+
+        if self.pause.is_none() {
+            self.transitions(t, dt, &tip_state, &contact);
+        }
+
+        // Normal-direction quantities for the hybrid law: Mᵀ = J D⁻¹ J_vᵀ n, Φ = n·J_v D⁻¹ J_vᵀ n.
+        let n = contact.normal;
+        let jv_t_n = jacobian.fixed_rows::<3>(0).transpose() * n;
+        let w = chol.solve(&jv_t_n);
+        let m_t = jacobian * w;
+        let phi = jv_t_n.dot(&w).max(1e-9);
+        let ForceGains { kf, kdn, kpf } = self.force_gains(phi);
+
+        if self.pause.is_some() {
+            self.end_probe();
+        }
+        let (reference, mut lambda_ref, force_active) = self.reference(t, dt, &tip_state, &contact);
+        if force_active {
+            lambda_ref += self.params.force * self.probe.offset(t).0;
+        }
+        let normal_velocity = n.dot(&tip_state.velocity);
+        let mut lambda_cmd = 0.0;
+        let u = if force_active {
+            // λ_cmd = λ_d + K_f ∫(λ_d − λ) dt with anti-windup — paper (3.19). The integrand is
+            // clamped too: the integral trims small steady errors; a large one (a surface that
+            // jumped towards the tool) is undone by the contact itself through the dynamics, and
+            // integrating it would wind the loop up into an undershoot.
+            let limit = self.params.integral_limit * self.params.force;
+            let band = self.params.integral_error_band * self.params.force;
+            if kf > 0.0 {
+                let error = (lambda_ref - contact.lambda).clamp(-band, band);
+                self.integral = (self.integral + error * dt).clamp(-limit / kf, limit / kf);
+            }
+            // λ_cmd gains K_pf(λ_d − λ), an addition to the paper like K_dn: on a soft contact
+            // the integral alone is too slow to follow a change of the surface.
+            let band = self.params.proportional_error_band * self.params.force;
+            let error = (lambda_ref - contact.lambda).clamp(-band, band);
+            lambda_cmd = lambda_ref + kpf * error + kf * self.integral;
+            hybrid_motion(
+                self.params.normal_law,
+                &self.params.gains,
+                &reference,
+                &tip_state,
+                &n,
+                &contact.normal_rate,
+            ) + hybrid_force(
+                &m_t,
+                phi,
+                lambda_cmd,
+                kdn,
+                normal_velocity,
+                self.ramp_feedforward(t),
+            )
+        } else {
+            self.integral = 0.0;
+            motion_control(&self.params.gains, &reference, &tip_state)
+        };
+
+        let inner = feedback_linearisation(
+            &jacobian,
+            &mass,
+            &bias,
+            &jdot_qd,
+            &u,
+            sigma_min,
+            self.params.sigma_threshold,
+        );
+        let mut tau = inner.tau;
+
+        self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);
+        if !tau.iter().all(|v| v.is_finite()) {
+            // Never let a NaN reach the motors: keep the last safe torque and stop the task.
+            tau = self.output.tau;
+            self.fail(t, FailureReason::NonFiniteCommand);
+        }
+        // Observer prediction with the torque actually applied and the measured contact force.
+        let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
+        let qdd_pred = chol.solve(&(tau + contact_torque - bias));
+        if qdd_pred.iter().all(|v| v.is_finite()) {
+            self.velocity.predict(&qdd_pred, dt);
+            self.joints
+                .reckon(&qd, &qdd_pred, self.velocity.bandwidth(), dt);
+        }
+
+        self.output = Output {
+            tau,
+            telemetry: Telemetry {
+                state: if (self.pause.is_some() && self.state != TaskState::Failed) || self.blind(t)
+                {
+                    TaskState::Hold
+                } else {
+                    self.state
+                },
+                tip_position: tip_state.position,
+                tip_desired: reference.position,
+                lambda_est: contact.lambda,
+                lambda_ref,
+                lambda_cmd,
+                normal_est: n,
+                sigma_min,
+                damped: inner.damped,
+                phi,
+                moment_residual: contact.moment_residual,
+                kf,
+                kdn,
+                kpf,
+                stiffness_estimate: self.stiffness.estimate(),
+                qd_est: qd,
+                path_progress: self.output.telemetry.path_progress,
+                tool_pixel: self.output.telemetry.tool_pixel,
+                target_pixel: self.output.telemetry.target_pixel,
+                ft_spikes_rejected: self.wrench_guard.rejected(),
+                encoder_glitches: self.joints.glitches(),
+                joint_residual: *self.joints.residual(),
+                ft_bias_correction: self.bias_correction,
+                stiffness_probes: self.probe.probes(),
+            },
+        };
+        if let Guidance::KnownPath(path) = &self.guidance {
+            let mut cursor = self.path_cursor;
+            self.output.telemetry.path_progress =
+                path.sample(self.track_elapsed, &mut cursor).arc_length;
+        }
+        Ok(())
+    }
+
+    pub(super) fn force_gains(&self, phi: f64) -> ForceGains {
+        let g = &self.params.gains;
+        // Making contact may use the damping a stiff surface needs to be met without a bounce;
+        // while tracking, the cap keeps encoder noise through K_dn in bounds.
+        let kdn_max = if self.state == TaskState::Ramp {
+            250.0
+        } else {
+            100.0
+        };
+        let fixed = |kdn| ForceGains {
+            kf: g.kf,
+            kdn,
+            kpf: g.kpf,
+        };
+        let doubt = if self.probe.softer_in_doubt() {
+            self.params.probe.doubt_factor
+        } else {
+            1.0
+        };
+        match (self.params.gain_schedule, self.stiffness.estimate()) {
+            (true, Some(k)) => scheduled_force_gains(
+                phi,
+                k * doubt,
+                0.0,
+                ForceSchedule {
+                    kdn_max,
+                    omega_min: self.params.force_bandwidth_min,
+                    kpf_max: self.params.kpf_max,
+                },
+            ),
+            (true, None) if self.state == TaskState::Ramp => fixed(self.params.kdn_contact),
+            _ => fixed(g.kdn),
+        }
+    }
+
+    /// A stiffness probe under way stops (a state change, a pause); the estimate stays.
+    pub(super) fn end_probe(&mut self) {
+        if self.probe.probing() {
+            self.stiffness.abandon();
+        }
+        self.probe.reset();
+    }
+
+    /// Normal-motion feed-forward of the smoothstep force ramp and of a stiffness probe's
+    /// bump: `v_ref = −λ̇_ref/k̂`, `a_ref = −λ̈_ref/k̂` (none before a stiffness estimate exists
+    /// or outside both).
+    pub(super) fn ramp_feedforward(&self, t: f64) -> NormalFeedforward {
+        if let (true, Some(k), None) =
+            (self.probe.probing(), self.stiffness.estimate(), &self.pause)
+        {
+            let (_, rate, accel) = self.probe.offset(t);
+            return NormalFeedforward {
+                velocity: -self.params.force * rate / k,
+                acceleration: -self.params.force * accel / k,
+            };
+        }
+        let (TaskState::Ramp, Some(k), None) = (self.state, self.stiffness.estimate(), &self.pause)
+        else {
+            return NormalFeedforward::default();
+        };
+        let duration = self.params.ramp_s;
+        let x = ((t - self.state_since) / duration).clamp(0.0, 1.0);
+        let span = self.params.force - self.ramp_from;
+        let rate = span * (6.0 * x - 6.0 * x * x) / duration;
+        let accel = span * (6.0 - 12.0 * x) / (duration * duration);
+        NormalFeedforward {
+            velocity: -rate / k,
+            acceleration: -accel / k,
+        }
+    }
+}
