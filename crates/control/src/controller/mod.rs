@@ -17,7 +17,7 @@ use crate::law::{
 };
 use crate::path::KnownPath;
 use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
-use crate::recovery::{RecoveryTurns, RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
+use crate::recovery::RecoveryTurns;
 use crate::safe_stop::{SafeStop, SafeStopStart};
 use crate::stiffness::StiffnessEstimator;
 use crate::trajectory::WaypointMove;
@@ -31,6 +31,7 @@ use crate::ControlError;
 
 mod faults;
 mod io;
+mod machine;
 mod params;
 mod patterns;
 mod reference;

@@ -1,5 +1,7 @@
-//! The task state transitions of SPEC §3 and the camera-move recovery.
+//! The task state transitions of SPEC §3: the events the state machine ([`machine`]) sees,
+//! and the actions it asks for, carried out.
 
+use super::machine::{self, Action, Events, GuidanceKind};
 use super::patterns::{calibration_pattern, surface_pattern};
 use super::*;
 
@@ -13,7 +15,8 @@ impl Controller {
         self.lost_since = None;
     }
 
-    /// State transitions of SPEC §3.
+    /// State transitions of SPEC §3: the tick's [`Events`], the pure [`machine::next`], and
+    /// its actions carried out in order (a fallible one that fails stops the task there).
     pub(super) fn transitions(
         &mut self,
         t: f64,
@@ -21,193 +24,177 @@ impl Controller {
         tip: &TipState,
         contact: &ContactEstimate,
     ) {
-        let lambda_d = self.params.force;
-        let elapsed = t - self.state_since;
-        match self.state {
-            TaskState::Tare => {
-                if elapsed >= self.params.tare_s {
-                    self.sensing.finish_tare();
-                    self.hold_position = tip.position;
-                    if let Guidance::Vision(_) = &self.guidance {
-                        self.start_free_space_pass(t, &tip.position);
-                    } else {
-                        self.enter(TaskState::Approach, t);
-                    }
-                }
+        let events = self.events(t, tip, contact);
+        let transition = machine::next(self.state, &events, &self.params);
+        for action in transition.actions() {
+            if let Err(reason) = self.act(action, t, dt, tip, contact) {
+                self.fail(t, reason);
+                return;
             }
-            TaskState::Calibrate => {
-                if self.pattern_on_surface && self.contact_lost(t, tip, contact) {
-                    // The on-surface pass is abandoned; the free-space estimate stays.
-                    if let Guidance::Vision(vision) = &mut self.guidance {
-                        vision.set_collecting(false);
-                    }
-                    return;
-                }
-                if self.take_camera_move() {
-                    if !self.pattern_on_surface {
-                        self.start_free_space_pass(t, &tip.position);
-                        return;
-                    }
-                    // The surface points are void; the pattern is traced on to its end, back
-                    // at its start, where the recovery re-estimates the camera.
-                    if let Guidance::Vision(vision) = &mut self.guidance {
-                        vision.set_collecting(false);
-                    }
-                }
-                let done = self
-                    .pattern
-                    .as_ref()
-                    .is_none_or(|m| elapsed >= m.duration() + 0.1);
-                let moved = self.vision().is_some_and(VisionGuidance::camera_moved);
-                if done && self.pattern_on_surface && moved {
-                    self.enter_recovery(t, &tip.position);
-                } else if done {
-                    if let Guidance::Vision(vision) = &mut self.guidance {
-                        if self.pattern_on_surface {
-                            // A failed refinement keeps the free-space estimate.
-                            let _ = vision.refine_calibration();
-                            self.vision_position = tip.position;
-                            self.vision_velocity = Vector3::zeros();
-                            self.enter(TaskState::Track, t);
-                        } else {
-                            match vision.finish_calibration(&self.hold_position, &self.approach_dir)
-                            {
-                                Ok(_) => self.enter(TaskState::Approach, t),
-                                Err(err) => self.fail(t, FailureReason::Vision(err)),
-                            }
-                        }
-                    }
-                }
-            }
-            TaskState::Approach | TaskState::Lost => {
-                if self.state == TaskState::Approach && self.take_camera_move() {
-                    // Back up to the start and calibrate again (moving away is always safe).
-                    self.start_free_space_pass(t, &tip.position);
-                    return;
-                }
-                if self.state == TaskState::Approach && contact.lambda > self.params.touch_force {
-                    self.stiffness
-                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
-                }
-                let threshold =
-                    (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
-                if contact.lambda > threshold {
-                    self.ramp_from = contact.lambda;
-                    self.integral = 0.0;
-                    self.hold_position = tip.position;
-                    self.enter(TaskState::Ramp, t);
-                } else if self.state == TaskState::Lost && elapsed > self.params.lost_timeout_s {
-                    self.fail(t, FailureReason::ContactNotRegained { after_s: elapsed });
-                }
-            }
-            TaskState::Ramp | TaskState::Track | TaskState::Done => {
-                if self.contact_lost(t, tip, contact) {
-                    return;
-                }
-                if self.state != TaskState::Ramp {
-                    match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
-                        ProbeEvent::Start => self.stiffness.restart(),
-                        ProbeEvent::Finish => self.stiffness.finish(),
-                        ProbeEvent::None => {}
-                    }
-                    if self.probe.probing() {
-                        self.stiffness
-                            .add(contact.lambda, &tip.velocity, &contact.normal, dt);
-                    }
-                }
-                if self.state == TaskState::Ramp {
-                    self.stiffness
-                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
-                    if elapsed >= self.params.ramp_s {
-                        self.stiffness.finish();
-                        self.vision_position = tip.position;
-                        self.vision_velocity = Vector3::zeros();
-                        match &mut self.guidance {
-                            // The on-surface camera pass, once, before the first tracking.
-                            Guidance::Vision(vision) if !self.pattern_on_surface => {
-                                self.pattern_on_surface = true;
-                                if vision.camera_moved() {
-                                    // The free-space points are void: the pass is left out,
-                                    // and tracking's move check recovers here at once.
-                                    self.enter(TaskState::Track, t);
-                                } else {
-                                    self.pattern = Some(surface_pattern(
-                                        &tip.position,
-                                        &contact.normal,
-                                        vision.params(),
-                                    ));
-                                    vision.resume_collecting();
-                                    self.enter(TaskState::Calibrate, t);
-                                }
-                            }
-                            _ => self.enter(TaskState::Track, t),
-                        }
-                    }
-                }
-                if self.state == TaskState::Track {
-                    if let Guidance::KnownPath(path) = &self.guidance {
-                        let mut cursor = self.path_cursor;
-                        let sample = path.sample(self.track_elapsed, &mut cursor);
-                        let end = path.markers()[path.markers().len() - 1];
-                        let close = (tip.position.xy() - end).norm() < self.params.done_tolerance;
-                        let settled =
-                            self.track_elapsed > path.duration() + self.params.done_settle_s;
-                        if sample.finished && (close || settled) {
-                            self.enter(TaskState::Done, t);
-                        }
-                    } else if let Guidance::Vision(vision) = &self.guidance {
-                        if vision.finished() {
-                            self.hold_position = tip.position;
-                            self.enter(TaskState::Done, t);
-                        } else if vision.camera_moved() {
-                            self.enter_recovery(t, &tip.position);
-                        }
-                    } else {
-                        self.enter(TaskState::Done, t);
-                    }
-                }
-            }
-            TaskState::Hold => {
-                if self.contact_lost(t, tip, contact) {
-                    // The recovery starts again once contact is back and tracking resumes.
-                    self.recovery_since = None;
-                    return;
-                }
-                self.recover_from_camera_move(t, elapsed, tip, contact);
-            }
-            TaskState::Failed => {}
+        }
+        if let Some(to) = transition.to {
+            self.enter(to, t);
         }
     }
 
-    /// The loss test of SPEC §3 on a state that presses on the surface: λ below the loss level
-    /// for `lost_delay_s` → `Lost` (returns true). The level is below half the one that started
-    /// force control, so that the first instants of a ramp begun there cannot read as a loss.
-    pub(super) fn contact_lost(
+    /// What this tick observed, for the state machine.
+    fn events(&mut self, t: f64, tip: &TipState, contact: &ContactEstimate) -> Events {
+        let elapsed = t - self.state_since;
+        let contact_lost = Events::loss_evaluated(self.state, self.pattern_on_surface)
+            && self.loss_test(t, contact.lambda);
+        let (guidance, move_pending, camera_moved, vision_finished) = match &self.guidance {
+            Guidance::HoldContact => (GuidanceKind::HoldContact, false, false, false),
+            Guidance::KnownPath(_) => (GuidanceKind::KnownPath, false, false, false),
+            Guidance::Vision(v) => (
+                GuidanceKind::Vision,
+                v.move_pending(),
+                v.camera_moved(),
+                v.finished(),
+            ),
+        };
+        let path_done = match &self.guidance {
+            Guidance::KnownPath(path)
+                if matches!(self.state, TaskState::Ramp | TaskState::Track) =>
+            {
+                let mut cursor = self.path_cursor;
+                let sample = path.sample(self.track_elapsed, &mut cursor);
+                let end = path.markers()[path.markers().len() - 1];
+                let close = (tip.position.xy() - end).norm() < self.params.done_tolerance;
+                let settled = self.track_elapsed > path.duration() + self.params.done_settle_s;
+                sample.finished && (close || settled)
+            }
+            _ => false,
+        };
+        Events {
+            t,
+            elapsed,
+            lambda: contact.lambda,
+            contact_lost,
+            guidance,
+            move_pending,
+            camera_moved,
+            vision_finished,
+            pattern_done: self
+                .pattern
+                .as_ref()
+                .is_none_or(|m| elapsed >= m.duration() + 0.1),
+            on_surface_pass: self.pattern_on_surface,
+            path_done,
+            recovery_since: self.recovery_since,
+        }
+    }
+
+    /// Carries out one action of a transition.
+    fn act(
         &mut self,
+        action: &Action,
         t: f64,
+        dt: f64,
         tip: &TipState,
         contact: &ContactEstimate,
-    ) -> bool {
+    ) -> Result<(), FailureReason> {
+        match action {
+            Action::FinishTare => {
+                self.sensing.finish_tare();
+            }
+            Action::HoldAtTip => self.hold_position = tip.position,
+            Action::StartFreeSpacePass => self.start_free_space_pass(&tip.position),
+            Action::StopCollecting => {
+                if let Guidance::Vision(vision) = &mut self.guidance {
+                    vision.set_collecting(false);
+                }
+            }
+            Action::TakeMove => {
+                self.take_camera_move();
+            }
+            Action::EnterRecovery => {
+                self.take_camera_move();
+                self.hold_position = tip.position;
+                self.recovery_since = None;
+            }
+            Action::FinishCalibration => {
+                if let Guidance::Vision(vision) = &mut self.guidance {
+                    vision
+                        .finish_calibration(&self.hold_position, &self.approach_dir)
+                        .map_err(FailureReason::Vision)?;
+                }
+            }
+            Action::RefineCalibration => {
+                if let Guidance::Vision(vision) = &mut self.guidance {
+                    // A failed refinement keeps the free-space estimate.
+                    let _ = vision.refine_calibration();
+                }
+            }
+            Action::ResetVisionReference => {
+                self.vision_position = tip.position;
+                self.vision_velocity = Vector3::zeros();
+            }
+            Action::BeginRamp => {
+                self.ramp_from = contact.lambda;
+                self.integral = 0.0;
+                self.hold_position = tip.position;
+            }
+            Action::FitStiffness => {
+                self.stiffness
+                    .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+            }
+            Action::FinishStiffness => self.stiffness.finish(),
+            Action::ProbeStiffness => {
+                let lambda_d = self.params.force;
+                match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
+                    ProbeEvent::Start => self.stiffness.restart(),
+                    ProbeEvent::Finish => self.stiffness.finish(),
+                    ProbeEvent::None => {}
+                }
+                if self.probe.probing() {
+                    self.stiffness
+                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+                }
+            }
+            Action::StartSurfacePass => {
+                self.pattern_on_surface = true;
+                if let Guidance::Vision(vision) = &mut self.guidance {
+                    self.pattern = Some(surface_pattern(
+                        &tip.position,
+                        &contact.normal,
+                        vision.params(),
+                    ));
+                    vision.resume_collecting();
+                }
+            }
+            Action::SkipSurfacePass => self.pattern_on_surface = true,
+            Action::BeginRecoveryTurns => self.begin_recovery_turns(t, tip, contact)?,
+            Action::RestartRecovery => self.state_since = t,
+            Action::FinishRecovery => {
+                if let Guidance::Vision(vision) = &mut self.guidance {
+                    vision.finish_recovery().map_err(FailureReason::Vision)?;
+                }
+            }
+            Action::ClearRecovery => self.recovery_since = None,
+            Action::Fail(reason) => return Err(reason.clone()),
+        }
+        Ok(())
+    }
+
+    /// The loss test of SPEC §3 on a state that presses on the surface: λ below the loss level
+    /// for `lost_delay_s`. The level is below half the one that started force control, so
+    /// that the first instants of a ramp begun there cannot read as a loss.
+    fn loss_test(&mut self, t: f64, lambda: f64) -> bool {
         let lambda_d = self.params.force;
         let entry = (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
         let lost_level = (self.params.lost_fraction * lambda_d).min(0.5 * entry);
-        if contact.lambda >= lost_level {
+        if lambda >= lost_level {
             self.lost_since = None;
             return false;
         }
         let since = *self.lost_since.get_or_insert(t);
-        if t - since <= self.params.lost_delay_s {
-            return false;
-        }
-        self.hold_position = tip.position;
-        self.enter(TaskState::Lost, t);
-        true
+        t - since > self.params.lost_delay_s
     }
 
-    /// Starts the free-space calibration pass (SPEC §4 (1)) from `from`, by way of its start
-    /// `hold_position`: after the tare, and again after a camera move before contact (the
-    /// points collected so far are void).
-    pub(super) fn start_free_space_pass(&mut self, t: f64, from: &Vector3<f64>) {
+    /// Plans the free-space calibration pass (SPEC §4 (1)) from `from`, by way of its start
+    /// `hold_position`, and starts collecting: after the tare, and again after a camera move
+    /// before contact (the points collected so far are void).
+    fn start_free_space_pass(&mut self, from: &Vector3<f64>) {
         if let Guidance::Vision(vision) = &mut self.guidance {
             self.pattern = Some(calibration_pattern(
                 from,
@@ -216,7 +203,6 @@ impl Controller {
                 vision.params(),
             ));
             vision.set_collecting(true);
-            self.enter(TaskState::Calibrate, t);
         }
     }
 
@@ -228,14 +214,6 @@ impl Controller {
         }
     }
 
-    /// Stops on the surface at `tip` to recover from a camera move (SPEC §4).
-    pub(super) fn enter_recovery(&mut self, t: f64, tip: &Vector3<f64>) {
-        self.take_camera_move();
-        self.hold_position = *tip;
-        self.recovery_since = None;
-        self.enter(TaskState::Hold, t);
-    }
-
     /// Whether tracking stands still because no frame has shown the markers for longer than a
     /// plan may age (SPEC §3 `Hold`, vision lost: the view blocked, frames missing): the plan
     /// has gone stale, the tool presses where it stopped, and the state is reported as `Hold`.
@@ -243,59 +221,28 @@ impl Controller {
         self.state == TaskState::Track && self.vision().is_some_and(|v| v.blind(t))
     }
 
-    /// Hold after a camera move (SPEC §4): settle, then turn the tool about its tip while the
-    /// tool marker's images are collected, re-estimate the camera and re-measure the markers,
-    /// and resume tracking from where the tool stopped — on the surface throughout.
-    pub(super) fn recover_from_camera_move(
+    /// The recovery's tool turns (SPEC §4, after a camera move): planned on the model first,
+    /// so that near the wrist singularity they are made smaller, or refused before any joint
+    /// limit trips; the tool marker's images are collected about the tip's surface point.
+    fn begin_recovery_turns(
         &mut self,
         t: f64,
-        elapsed: f64,
         tip: &TipState,
         contact: &ContactEstimate,
-    ) {
+    ) -> Result<(), FailureReason> {
         let Guidance::Vision(vision) = &mut self.guidance else {
-            return;
+            return Ok(());
         };
-        match self.recovery_since {
-            None if elapsed >= RECOVERY_SETTLE_S => {
-                // A move while settling is answered by this (re)start.
-                vision.take_move();
-                let surface_point = tip.position + self.surface_offset;
-                // The turns are planned on the model first: near the wrist singularity they
-                // are made smaller, or refused before any joint limit trips.
-                let joint_speed = self.params.safety.joint_speed;
-                let planned =
-                    RecoveryTurns::plan(&self.model, &mut self.plan_data, &self.q, joint_speed)
-                        .and_then(|turns| {
-                            vision.begin_recovery(&surface_point, &contact.normal)?;
-                            Ok(turns)
-                        });
-                match planned {
-                    Ok(turns) => {
-                        self.recovery_turns = turns;
-                        self.recovery_since = Some(t);
-                    }
-                    Err(err) => self.fail(t, FailureReason::Vision(err)),
-                }
-            }
-            Some(since) if t - since >= RECOVERY_TURNS_S + 0.2 => {
-                self.recovery_since = None;
-                if vision.take_move() {
-                    // The camera moved again during the turns: their points are void; settle
-                    // and turn again.
-                    self.state_since = t;
-                    return;
-                }
-                match vision.finish_recovery() {
-                    Ok(_) => {
-                        self.vision_position = tip.position;
-                        self.vision_velocity = Vector3::zeros();
-                        self.enter(TaskState::Track, t);
-                    }
-                    Err(err) => self.fail(t, FailureReason::Vision(err)),
-                }
-            }
-            _ => {}
-        }
+        let surface_point = tip.position + self.surface_offset;
+        let joint_speed = self.params.safety.joint_speed;
+        let turns = RecoveryTurns::plan(&self.model, &mut self.plan_data, &self.q, joint_speed)
+            .and_then(|turns| {
+                vision.begin_recovery(&surface_point, &contact.normal)?;
+                Ok(turns)
+            })
+            .map_err(FailureReason::Vision)?;
+        self.recovery_turns = turns;
+        self.recovery_since = Some(t);
+        Ok(())
     }
 }

@@ -336,6 +336,11 @@ impl VisionGuidance {
         self.moved
     }
 
+    /// Whether a camera move was detected and not yet taken ([`Self::take_move`]).
+    pub fn move_pending(&self) -> bool {
+        self.move_pending
+    }
+
     /// Whether a camera move was detected since the last call: the points collected since
     /// then are void, and the pass collecting them must start again.
     pub fn take_move(&mut self) -> bool {

@@ -1,0 +1,749 @@
+//! The task state machine of SPEC §3 as a pure function: from the state and what this tick
+//! observed ([`Events`]) to the next state and what to do about it ([`Transition`]). The
+//! controller computes the events, calls [`next`], and carries the actions out in order
+//! (`transitions.rs`); everything that decides lives here, testable with synthetic events.
+
+use super::{ControllerParams, FailureReason, TaskState};
+
+/// Which guidance the task follows (what the machine needs to know of it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GuidanceKind {
+    HoldContact,
+    KnownPath,
+    Vision,
+}
+
+/// What one tick observed, for the transitions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Events {
+    pub t: f64,
+    /// Time in the current state, s.
+    pub elapsed: f64,
+    /// The contact force estimate λ̂, N.
+    pub lambda: f64,
+    /// The loss test (SPEC §3) fired this tick; only evaluated where the task presses
+    /// ([`Events::loss_evaluated`]).
+    pub contact_lost: bool,
+    pub guidance: GuidanceKind,
+    /// Vision: a camera move was reported and not yet answered.
+    pub move_pending: bool,
+    /// Vision: the camera moved and has not been recovered from.
+    pub camera_moved: bool,
+    /// Vision: the path is traced to its last marker.
+    pub vision_finished: bool,
+    /// `Calibrate`: the pattern is traced (or there is none), and whether it is the on-surface
+    /// pass (SPEC §4 (2)) rather than the free-space one.
+    pub pattern_done: bool,
+    pub on_surface_pass: bool,
+    /// Known path: the path has ended and the tip is at its last marker or has settled.
+    pub path_done: bool,
+    /// `Hold`: when the recovery's tool turns began, if they have.
+    pub recovery_since: Option<f64>,
+}
+
+impl Events {
+    /// Whether the loss test runs in `state` (it keeps a timer: where it does not run, its
+    /// result is ignored).
+    pub fn loss_evaluated(state: TaskState, on_surface_pass: bool) -> bool {
+        match state {
+            TaskState::Calibrate => on_surface_pass,
+            TaskState::Ramp | TaskState::Track | TaskState::Done | TaskState::Hold => true,
+            _ => false,
+        }
+    }
+}
+
+/// What the controller does, in order, for a transition.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Ends the tare (SPEC §3): the F/T bias is taken.
+    FinishTare,
+    /// The hold position becomes the tip's.
+    HoldAtTip,
+    /// Plans the free-space calibration pass from the tip to the hold position and starts
+    /// collecting (with `to: Calibrate`).
+    StartFreeSpacePass,
+    /// The vision loop stops collecting calibration points.
+    StopCollecting,
+    /// The reported camera move is answered (taken).
+    TakeMove,
+    /// Stops on the surface to recover from a camera move: takes the move, holds at the tip,
+    /// forgets any recovery under way (with `to: Hold`).
+    EnterRecovery,
+    /// The free-space camera estimate (fails the task if it cannot be made).
+    FinishCalibration,
+    /// The on-surface refinement (a failure keeps the free-space estimate).
+    RefineCalibration,
+    /// The vision tracking reference restarts at the tip, at rest.
+    ResetVisionReference,
+    /// Force control begins: the ramp starts from λ̂, the integral is emptied, the hold
+    /// position is the tip.
+    BeginRamp,
+    /// One tick of the contact stiffness fit.
+    FitStiffness,
+    /// The first ramp's stiffness fit is taken.
+    FinishStiffness,
+    /// The stiffness probe's watch (and its fit while it bumps).
+    ProbeStiffness,
+    /// The on-surface pass begins: planned at the tip, collecting resumed (with `to:
+    /// Calibrate`).
+    StartSurfacePass,
+    /// The on-surface pass is left out (a camera move voided the free-space points).
+    SkipSurfacePass,
+    /// Plans the recovery's tool turns and starts them (fails the task if refused).
+    BeginRecoveryTurns,
+    /// The camera moved again during the turns: settle and turn again.
+    RestartRecovery,
+    /// Re-estimates the camera from the turns (fails the task if it cannot).
+    FinishRecovery,
+    /// A recovery under way is forgotten (contact lost during it).
+    ClearRecovery,
+    /// The task fails.
+    Fail(FailureReason),
+}
+
+/// At most this many actions per transition.
+pub const MAX_ACTIONS: usize = 6;
+
+/// The next state (if it changes, or is entered again) and the actions, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    pub to: Option<TaskState>,
+    actions: [Option<Action>; MAX_ACTIONS],
+    len: usize,
+}
+
+impl Transition {
+    fn stay() -> Self {
+        Self {
+            to: None,
+            actions: Default::default(),
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, action: Action) {
+        debug_assert!(self.len < MAX_ACTIONS, "too many actions");
+        if let Some(slot) = self.actions.get_mut(self.len) {
+            *slot = Some(action);
+            self.len += 1;
+        }
+    }
+
+    fn go(&mut self, to: TaskState) {
+        self.to = Some(to);
+    }
+
+    /// The actions, in order.
+    pub fn actions(&self) -> impl Iterator<Item = &Action> {
+        self.actions[..self.len].iter().flatten()
+    }
+}
+
+/// The transitions of SPEC §3 (and of SPEC §4's calibration passes and camera-move recovery).
+pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
+    let mut tr = Transition::stay();
+    let vision = ev.guidance == GuidanceKind::Vision;
+    match state {
+        TaskState::Tare => {
+            if ev.elapsed >= p.tare_s {
+                tr.push(Action::FinishTare);
+                tr.push(Action::HoldAtTip);
+                if vision {
+                    tr.push(Action::StartFreeSpacePass);
+                    tr.go(TaskState::Calibrate);
+                } else {
+                    tr.go(TaskState::Approach);
+                }
+            }
+        }
+        TaskState::Calibrate => calibrate(&mut tr, ev),
+        TaskState::Approach | TaskState::Lost => {
+            if state == TaskState::Approach && ev.move_pending {
+                // Back up to the start and calibrate again (moving away is always safe).
+                tr.push(Action::TakeMove);
+                tr.push(Action::StartFreeSpacePass);
+                tr.go(TaskState::Calibrate);
+                return tr;
+            }
+            if state == TaskState::Approach && ev.lambda > p.touch_force {
+                tr.push(Action::FitStiffness);
+            }
+            let threshold = (p.contact_fraction * p.force).max(p.touch_force);
+            if ev.lambda > threshold {
+                tr.push(Action::BeginRamp);
+                tr.go(TaskState::Ramp);
+            } else if state == TaskState::Lost && ev.elapsed > p.lost_timeout_s {
+                tr.push(Action::Fail(FailureReason::ContactNotRegained {
+                    after_s: ev.elapsed,
+                }));
+            }
+        }
+        TaskState::Ramp | TaskState::Track | TaskState::Done => {
+            if ev.contact_lost {
+                return lost();
+            }
+            let mut now = state;
+            if state == TaskState::Ramp {
+                tr.push(Action::FitStiffness);
+                if ev.elapsed >= p.ramp_s {
+                    tr.push(Action::FinishStiffness);
+                    tr.push(Action::ResetVisionReference);
+                    now = if !vision || ev.on_surface_pass {
+                        TaskState::Track
+                    } else if ev.camera_moved {
+                        // The free-space points are void: the pass is left out, and
+                        // tracking's move check recovers here at once.
+                        tr.push(Action::SkipSurfacePass);
+                        TaskState::Track
+                    } else {
+                        tr.push(Action::StartSurfacePass);
+                        TaskState::Calibrate
+                    };
+                    tr.go(now);
+                }
+            } else {
+                tr.push(Action::ProbeStiffness);
+            }
+            // Tracking's end and its camera-move check (also on the tick the ramp ends).
+            if now == TaskState::Track {
+                match ev.guidance {
+                    GuidanceKind::KnownPath if ev.path_done => tr.go(TaskState::Done),
+                    GuidanceKind::Vision if ev.vision_finished => {
+                        tr.push(Action::HoldAtTip);
+                        tr.go(TaskState::Done);
+                    }
+                    GuidanceKind::Vision if ev.camera_moved => {
+                        tr.push(Action::EnterRecovery);
+                        tr.go(TaskState::Hold);
+                    }
+                    GuidanceKind::HoldContact => tr.go(TaskState::Done),
+                    _ => {}
+                }
+            }
+        }
+        TaskState::Hold => {
+            if ev.contact_lost {
+                // The recovery starts again once contact is back and tracking resumes.
+                let mut tr = lost();
+                tr.push(Action::ClearRecovery);
+                return tr;
+            }
+            if vision {
+                recover(&mut tr, ev);
+            }
+        }
+        TaskState::Failed => {}
+    }
+    tr
+}
+
+/// The loss of SPEC §3: hold at the tip and press along the last normal.
+fn lost() -> Transition {
+    let mut tr = Transition::stay();
+    tr.push(Action::HoldAtTip);
+    tr.go(TaskState::Lost);
+    tr
+}
+
+/// `Calibrate`: the free-space pass (SPEC §4 (1)) or the on-surface one (SPEC §4 (2)).
+fn calibrate(tr: &mut Transition, ev: &Events) {
+    if ev.on_surface_pass && ev.contact_lost {
+        // The on-surface pass is abandoned; the free-space estimate stays.
+        *tr = lost();
+        tr.push(Action::StopCollecting);
+        return;
+    }
+    if ev.move_pending {
+        tr.push(Action::TakeMove);
+        if !ev.on_surface_pass {
+            tr.push(Action::StartFreeSpacePass);
+            tr.go(TaskState::Calibrate);
+            return;
+        }
+        // The surface points are void; the pattern is traced on to its end, back at its
+        // start, where the recovery re-estimates the camera.
+        tr.push(Action::StopCollecting);
+    }
+    if !ev.pattern_done || ev.guidance != GuidanceKind::Vision {
+        return;
+    }
+    if ev.on_surface_pass && ev.camera_moved {
+        tr.push(Action::EnterRecovery);
+        tr.go(TaskState::Hold);
+    } else if ev.on_surface_pass {
+        tr.push(Action::RefineCalibration);
+        tr.push(Action::ResetVisionReference);
+        tr.go(TaskState::Track);
+    } else {
+        tr.push(Action::FinishCalibration);
+        tr.go(TaskState::Approach);
+    }
+}
+
+/// `Hold` after a camera move (SPEC §4): settle, turn the tool about its tip, re-estimate.
+fn recover(tr: &mut Transition, ev: &Events) {
+    use crate::recovery::{RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
+    match ev.recovery_since {
+        None if ev.elapsed >= RECOVERY_SETTLE_S => {
+            // A move while settling is answered by this (re)start.
+            tr.push(Action::TakeMove);
+            tr.push(Action::BeginRecoveryTurns);
+        }
+        Some(since) if ev.t - since >= RECOVERY_TURNS_S + 0.2 => {
+            tr.push(Action::ClearRecovery);
+            if ev.move_pending {
+                // The camera moved again during the turns: their points are void.
+                tr.push(Action::TakeMove);
+                tr.push(Action::RestartRecovery);
+            } else {
+                tr.push(Action::FinishRecovery);
+                tr.push(Action::ResetVisionReference);
+                tr.go(TaskState::Track);
+            }
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recovery::{RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
+    use nalgebra::Vector3;
+    use Action::*;
+
+    fn params() -> ControllerParams {
+        ControllerParams::new(2.942, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.1))
+    }
+
+    fn ev(guidance: GuidanceKind) -> Events {
+        Events {
+            t: 10.0,
+            elapsed: 0.0,
+            lambda: 0.0,
+            contact_lost: false,
+            guidance,
+            move_pending: false,
+            camera_moved: false,
+            vision_finished: false,
+            pattern_done: false,
+            on_surface_pass: false,
+            path_done: false,
+            recovery_since: None,
+        }
+    }
+
+    fn run(state: TaskState, ev: Events) -> (Option<TaskState>, Vec<Action>) {
+        let tr = next(state, &ev, &params());
+        (tr.to, tr.actions().cloned().collect())
+    }
+
+    const KNOWN: GuidanceKind = GuidanceKind::KnownPath;
+    const VISION: GuidanceKind = GuidanceKind::Vision;
+    const HOLD: GuidanceKind = GuidanceKind::HoldContact;
+
+    #[test]
+    fn tare_waits_then_approaches_or_calibrates_with_the_camera() {
+        let p = params();
+        assert_eq!(run(TaskState::Tare, ev(KNOWN)), (None, vec![]));
+        let done = Events {
+            elapsed: p.tare_s,
+            ..ev(KNOWN)
+        };
+        assert_eq!(
+            run(TaskState::Tare, done),
+            (Some(TaskState::Approach), vec![FinishTare, HoldAtTip])
+        );
+        assert_eq!(
+            run(
+                TaskState::Tare,
+                Events {
+                    guidance: VISION,
+                    ..done
+                }
+            ),
+            (
+                Some(TaskState::Calibrate),
+                vec![FinishTare, HoldAtTip, StartFreeSpacePass]
+            )
+        );
+    }
+
+    #[test]
+    fn the_free_space_pass_ends_in_the_estimate_and_the_approach() {
+        let traced = Events {
+            pattern_done: true,
+            ..ev(VISION)
+        };
+        assert_eq!(run(TaskState::Calibrate, ev(VISION)), (None, vec![]));
+        assert_eq!(
+            run(TaskState::Calibrate, traced),
+            (Some(TaskState::Approach), vec![FinishCalibration])
+        );
+        // A move during it starts the pass again.
+        let moved = Events {
+            move_pending: true,
+            ..traced
+        };
+        assert_eq!(
+            run(TaskState::Calibrate, moved),
+            (
+                Some(TaskState::Calibrate),
+                vec![TakeMove, StartFreeSpacePass]
+            )
+        );
+    }
+
+    #[test]
+    fn the_surface_pass_refines_or_recovers_or_is_abandoned_on_a_loss() {
+        let on = Events {
+            on_surface_pass: true,
+            ..ev(VISION)
+        };
+        let traced = Events {
+            pattern_done: true,
+            ..on
+        };
+        assert_eq!(
+            run(TaskState::Calibrate, traced),
+            (
+                Some(TaskState::Track),
+                vec![RefineCalibration, ResetVisionReference]
+            )
+        );
+        // A move during it voids the points; the pattern runs to its end, then the recovery.
+        let moved = Events {
+            move_pending: true,
+            camera_moved: true,
+            ..on
+        };
+        assert_eq!(
+            run(TaskState::Calibrate, moved),
+            (None, vec![TakeMove, StopCollecting])
+        );
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    pattern_done: true,
+                    ..moved
+                }
+            ),
+            (
+                Some(TaskState::Hold),
+                vec![TakeMove, StopCollecting, EnterRecovery]
+            )
+        );
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    contact_lost: true,
+                    ..traced
+                }
+            ),
+            (Some(TaskState::Lost), vec![HoldAtTip, StopCollecting])
+        );
+        // The free-space pass has no contact to lose.
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    contact_lost: true,
+                    ..ev(VISION)
+                }
+            )
+            .0,
+            None
+        );
+    }
+
+    #[test]
+    fn the_approach_fits_the_stiffness_from_the_touch_and_ramps_from_the_entry_level() {
+        let p = params();
+        let entry = (p.contact_fraction * p.force).max(p.touch_force);
+        let touch = Events {
+            lambda: p.touch_force + 1e-3,
+            ..ev(KNOWN)
+        };
+        assert!(touch.lambda < entry);
+        assert_eq!(run(TaskState::Approach, touch), (None, vec![FitStiffness]));
+        assert_eq!(
+            run(
+                TaskState::Approach,
+                Events {
+                    lambda: entry + 1e-3,
+                    ..ev(KNOWN)
+                }
+            ),
+            (Some(TaskState::Ramp), vec![FitStiffness, BeginRamp])
+        );
+        // A camera move before contact: back to the free-space pass.
+        assert_eq!(
+            run(
+                TaskState::Approach,
+                Events {
+                    move_pending: true,
+                    lambda: entry + 1.0,
+                    ..ev(VISION)
+                }
+            ),
+            (
+                Some(TaskState::Calibrate),
+                vec![TakeMove, StartFreeSpacePass]
+            )
+        );
+    }
+
+    #[test]
+    fn a_lost_contact_is_regained_or_fails_after_the_timeout() {
+        let p = params();
+        let entry = (p.contact_fraction * p.force).max(p.touch_force);
+        assert_eq!(
+            run(
+                TaskState::Lost,
+                Events {
+                    lambda: entry + 1e-3,
+                    ..ev(KNOWN)
+                }
+            ),
+            (Some(TaskState::Ramp), vec![BeginRamp])
+        );
+        let late = Events {
+            elapsed: p.lost_timeout_s + 0.1,
+            ..ev(KNOWN)
+        };
+        assert_eq!(
+            run(TaskState::Lost, late),
+            (
+                None,
+                vec![Fail(FailureReason::ContactNotRegained {
+                    after_s: p.lost_timeout_s + 0.1
+                })]
+            )
+        );
+        // No move check while lost.
+        assert_eq!(
+            run(
+                TaskState::Lost,
+                Events {
+                    move_pending: true,
+                    ..ev(VISION)
+                }
+            ),
+            (None, vec![])
+        );
+    }
+
+    #[test]
+    fn the_ramp_ends_in_tracking_or_the_surface_pass() {
+        let p = params();
+        let ramping = ev(KNOWN);
+        assert_eq!(run(TaskState::Ramp, ramping), (None, vec![FitStiffness]));
+        let ended = Events {
+            elapsed: p.ramp_s,
+            ..ramping
+        };
+        let end = vec![FitStiffness, FinishStiffness, ResetVisionReference];
+        assert_eq!(
+            run(TaskState::Ramp, ended),
+            (Some(TaskState::Track), end.clone())
+        );
+        let vision = Events {
+            guidance: VISION,
+            ..ended
+        };
+        let mut pass = end.clone();
+        pass.push(StartSurfacePass);
+        assert_eq!(
+            run(TaskState::Ramp, vision),
+            (Some(TaskState::Calibrate), pass)
+        );
+        // After a move the pass is left out and the recovery starts on the same tick.
+        let mut skip = end.clone();
+        skip.extend([SkipSurfacePass, EnterRecovery]);
+        assert_eq!(
+            run(
+                TaskState::Ramp,
+                Events {
+                    camera_moved: true,
+                    ..vision
+                }
+            ),
+            (Some(TaskState::Hold), skip)
+        );
+        // A later ramp (after a loss) goes straight back to tracking.
+        assert_eq!(
+            run(
+                TaskState::Ramp,
+                Events {
+                    on_surface_pass: true,
+                    ..vision
+                }
+            ),
+            (Some(TaskState::Track), end.clone())
+        );
+        // Without a path the task is done as soon as the ramp is.
+        assert_eq!(
+            run(
+                TaskState::Ramp,
+                Events {
+                    guidance: HOLD,
+                    ..ended
+                }
+            ),
+            (Some(TaskState::Done), end)
+        );
+    }
+
+    #[test]
+    fn tracking_ends_at_the_path_end_or_recovers_from_a_camera_move() {
+        assert_eq!(
+            run(TaskState::Track, ev(KNOWN)),
+            (None, vec![ProbeStiffness])
+        );
+        assert_eq!(
+            run(
+                TaskState::Track,
+                Events {
+                    path_done: true,
+                    ..ev(KNOWN)
+                }
+            ),
+            (Some(TaskState::Done), vec![ProbeStiffness])
+        );
+        assert_eq!(
+            run(
+                TaskState::Track,
+                Events {
+                    vision_finished: true,
+                    camera_moved: true,
+                    ..ev(VISION)
+                }
+            ),
+            (Some(TaskState::Done), vec![ProbeStiffness, HoldAtTip])
+        );
+        assert_eq!(
+            run(
+                TaskState::Track,
+                Events {
+                    camera_moved: true,
+                    ..ev(VISION)
+                }
+            ),
+            (Some(TaskState::Hold), vec![ProbeStiffness, EnterRecovery])
+        );
+        // Done only watches the contact and the stiffness.
+        assert_eq!(
+            run(
+                TaskState::Done,
+                Events {
+                    path_done: true,
+                    camera_moved: true,
+                    ..ev(VISION)
+                }
+            ),
+            (None, vec![ProbeStiffness])
+        );
+    }
+
+    #[test]
+    fn a_loss_while_pressing_is_lost_in_every_pressing_state() {
+        for state in [TaskState::Ramp, TaskState::Track, TaskState::Done] {
+            assert_eq!(
+                run(
+                    state,
+                    Events {
+                        contact_lost: true,
+                        elapsed: 100.0,
+                        path_done: true,
+                        ..ev(KNOWN)
+                    }
+                ),
+                (Some(TaskState::Lost), vec![HoldAtTip]),
+                "{state:?}"
+            );
+        }
+        assert_eq!(
+            run(
+                TaskState::Hold,
+                Events {
+                    contact_lost: true,
+                    ..ev(VISION)
+                }
+            ),
+            (Some(TaskState::Lost), vec![HoldAtTip, ClearRecovery])
+        );
+    }
+
+    #[test]
+    fn the_recovery_settles_turns_and_re_estimates_or_turns_again_after_another_move() {
+        let hold = ev(VISION);
+        assert_eq!(run(TaskState::Hold, hold), (None, vec![]));
+        assert_eq!(
+            run(
+                TaskState::Hold,
+                Events {
+                    elapsed: RECOVERY_SETTLE_S,
+                    ..hold
+                }
+            ),
+            (None, vec![TakeMove, BeginRecoveryTurns])
+        );
+        let turning = Events {
+            recovery_since: Some(hold.t - 0.1),
+            elapsed: 10.0,
+            ..hold
+        };
+        assert_eq!(run(TaskState::Hold, turning), (None, vec![]));
+        let turned = Events {
+            recovery_since: Some(hold.t - RECOVERY_TURNS_S - 0.2),
+            ..turning
+        };
+        assert_eq!(
+            run(TaskState::Hold, turned),
+            (
+                Some(TaskState::Track),
+                vec![ClearRecovery, FinishRecovery, ResetVisionReference]
+            )
+        );
+        assert_eq!(
+            run(
+                TaskState::Hold,
+                Events {
+                    move_pending: true,
+                    ..turned
+                }
+            ),
+            (None, vec![ClearRecovery, TakeMove, RestartRecovery])
+        );
+        // Without vision, Hold has nothing to recover.
+        assert_eq!(
+            run(
+                TaskState::Hold,
+                Events {
+                    elapsed: 100.0,
+                    ..ev(KNOWN)
+                }
+            ),
+            (None, vec![])
+        );
+    }
+
+    #[test]
+    fn failed_is_final() {
+        let everything = Events {
+            elapsed: 1e3,
+            lambda: 100.0,
+            contact_lost: true,
+            move_pending: true,
+            camera_moved: true,
+            vision_finished: true,
+            pattern_done: true,
+            path_done: true,
+            ..ev(VISION)
+        };
+        assert_eq!(run(TaskState::Failed, everything), (None, vec![]));
+    }
+}
