@@ -4,7 +4,9 @@
 
 use divan::{black_box, Bencher};
 use nalgebra::{Matrix3, Vector3, Vector6};
-use visforce_control::{Controller, ControllerParams, Guidance, KnownPath, Measurement, TaskState};
+use visforce_control::{
+    Controller, ControllerParams, KnownPath, Measurement, PathGuidance, TaskState,
+};
 use visforce_model::{forward_kinematics, puma560, Data, JointVector, RigidBody, Tool};
 
 fn main() {
@@ -40,7 +42,8 @@ fn tracking_controller() -> (Controller, JointVector, Vector6<f64>, f64) {
     params.joint_monitor.stuck_limit = f64::INFINITY;
     params.joint_monitor.stuck_counts = f64::INFINITY;
     params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
-    let mut ctl = Controller::new(model, params, Guidance::KnownPath(path)).expect("controller");
+    let mut ctl =
+        Controller::new(model, params, Box::new(PathGuidance::new(path))).expect("controller");
     let pressed = reading(&rotation, &Vector3::new(0.0, 0.0, FORCE));
     let mut t = 0.0;
     for tick in 0..1600 {

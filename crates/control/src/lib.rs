@@ -1,5 +1,5 @@
 //! What runs on the robot: force sensing, the hybrid force/position law of SPEC §3 (the paper's
-//! §III, corrected), known-path guidance, joint-velocity estimation and the task state machine.
+//! §III, corrected), guidance along the surface (a known path, the camera, or a user's [`Guidance`]), joint-velocity estimation and the task state machine.
 //!
 //! The crate takes sensor readings (joint angles, a wrench, a time stamp) and returns torques; it
 //! owns no clock, no I/O and no threads, and [`Controller::step`] does not allocate.
@@ -8,6 +8,7 @@ mod controller;
 mod error;
 pub mod filter;
 pub mod force;
+pub mod guidance;
 pub mod joint_monitor;
 pub mod law;
 pub mod path;
@@ -21,10 +22,11 @@ pub mod vision;
 pub mod wrench_guard;
 
 pub use controller::{
-    Controller, ControllerParams, FailureReason, Guidance, Measurement, OrientationMode, Output,
+    Controller, ControllerParams, FailureReason, Measurement, OrientationMode, Output,
     SafetyLimits, TaskState, Telemetry,
 };
 pub use error::ControlError;
+pub use guidance::{CameraGuidance, Guidance, HoldContact, PathGuidance};
 pub use law::{Gains, NormalLaw};
 pub use path::KnownPath;
 pub use stiffness::StiffnessEstimator;

@@ -9,9 +9,9 @@ use visforce_control::vision::guidance::{
     ToolPoint as VisionToolPoint, VisionGuidance, VisionParams,
 };
 use visforce_control::{
-    Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath, Measurement,
-    NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation, TaskState,
-    VelocityMethod,
+    CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
+    Measurement, NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation,
+    PathGuidance, TaskState, VelocityMethod,
 };
 use visforce_model::{
     point_bias_acceleration, point_jacobian, puma560, AttachedPoint, Data, JointVector, Model,
@@ -192,13 +192,13 @@ impl Simulation {
             start: start.into(),
         })?;
 
-        let guidance = match task.guidance {
-            Guidance::KnownPath => ControlGuidance::KnownPath(KnownPath::new(
+        let guidance: Box<dyn ControlGuidance> = match task.guidance {
+            Guidance::KnownPath => Box::new(PathGuidance::new(KnownPath::new(
                 &task.markers,
                 1e-3,
                 task.vmax_m_s,
                 task.max_accel_m_s2,
-            )?),
+            )?)),
             Guidance::Vision => {
                 let mut params = VisionParams {
                     marker_in_flange: MARKER_IN_FLANGE,
@@ -215,7 +215,7 @@ impl Simulation {
                     value: "\"vision\"".into(),
                     reason: "the vision loop could not be set up for the camera",
                 })?;
-                ControlGuidance::Vision(Box::new(vision))
+                Box::new(CameraGuidance::new(vision))
             }
         };
         let c = &scenario.controller;

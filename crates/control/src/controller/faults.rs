@@ -113,8 +113,7 @@ impl Controller {
                 if let Some(pause) = self.pause.take() {
                     // Every timed reference continues from where it was paused.
                     self.state_since += t - pause.since;
-                    self.vision_position = *tip;
-                    self.vision_velocity = Vector3::zeros();
+                    self.guidance.restart(tip);
                     self.lost_since = None;
                 }
             }

@@ -5,11 +5,11 @@
 
 use super::{ControllerParams, FailureReason, TaskState};
 
-/// Which guidance the task follows (what the machine needs to know of it).
+/// What the machine needs to know of the guidance: whether it has a camera loop (SPEC §4's
+/// calibration passes and camera-move recovery) or only a path to follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GuidanceKind {
-    HoldContact,
-    KnownPath,
+    Path,
     Vision,
 }
 
@@ -29,14 +29,12 @@ pub struct Events {
     pub move_pending: bool,
     /// Vision: the camera moved and has not been recovered from.
     pub camera_moved: bool,
-    /// Vision: the path is traced to its last marker.
-    pub vision_finished: bool,
+    /// `Ramp`, `Track`: the guidance's path is complete ([`crate::guidance::Guidance::finished`]).
+    pub finished: bool,
     /// `Calibrate`: the pattern is traced (or there is none), and whether it is the on-surface
     /// pass (SPEC §4 (2)) rather than the free-space one.
     pub pattern_done: bool,
     pub on_surface_pass: bool,
-    /// Known path: the path has ended and the tip is at its last marker or has settled.
-    pub path_done: bool,
     /// `Hold`: when the recovery's tool turns began, if they have.
     pub recovery_since: Option<f64>,
 }
@@ -74,8 +72,8 @@ pub enum Action {
     FinishCalibration,
     /// The on-surface refinement (a failure keeps the free-space estimate).
     RefineCalibration,
-    /// The vision tracking reference restarts at the tip, at rest.
-    ResetVisionReference,
+    /// The guidance's tracking restarts at the tip ([`crate::guidance::Guidance::restart`]).
+    RestartTracking,
     /// Force control begins: the ramp starts from λ̂, the integral is emptied, the hold
     /// position is the tip.
     BeginRamp,
@@ -188,7 +186,7 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
                 tr.push(Action::FitStiffness);
                 if ev.elapsed >= p.ramp_s {
                     tr.push(Action::FinishStiffness);
-                    tr.push(Action::ResetVisionReference);
+                    tr.push(Action::RestartTracking);
                     now = if !vision || ev.on_surface_pass {
                         TaskState::Track
                     } else if ev.camera_moved {
@@ -208,8 +206,8 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
             // Tracking's end and its camera-move check (also on the tick the ramp ends).
             if now == TaskState::Track {
                 match ev.guidance {
-                    GuidanceKind::KnownPath if ev.path_done => tr.go(TaskState::Done),
-                    GuidanceKind::Vision if ev.vision_finished => {
+                    GuidanceKind::Path if ev.finished => tr.go(TaskState::Done),
+                    GuidanceKind::Vision if ev.finished => {
                         tr.push(Action::HoldAtTip);
                         tr.go(TaskState::Done);
                     }
@@ -217,7 +215,6 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
                         tr.push(Action::EnterRecovery);
                         tr.go(TaskState::Hold);
                     }
-                    GuidanceKind::HoldContact => tr.go(TaskState::Done),
                     _ => {}
                 }
             }
@@ -273,7 +270,7 @@ fn calibrate(tr: &mut Transition, ev: &Events) {
         tr.go(TaskState::Hold);
     } else if ev.on_surface_pass {
         tr.push(Action::RefineCalibration);
-        tr.push(Action::ResetVisionReference);
+        tr.push(Action::RestartTracking);
         tr.go(TaskState::Track);
     } else {
         tr.push(Action::FinishCalibration);
@@ -298,7 +295,7 @@ fn recover(tr: &mut Transition, ev: &Events) {
                 tr.push(Action::RestartRecovery);
             } else {
                 tr.push(Action::FinishRecovery);
-                tr.push(Action::ResetVisionReference);
+                tr.push(Action::RestartTracking);
                 tr.go(TaskState::Track);
             }
         }
@@ -326,10 +323,9 @@ mod tests {
             guidance,
             move_pending: false,
             camera_moved: false,
-            vision_finished: false,
+            finished: false,
             pattern_done: false,
             on_surface_pass: false,
-            path_done: false,
             recovery_since: None,
         }
     }
@@ -339,9 +335,8 @@ mod tests {
         (tr.to, tr.actions().cloned().collect())
     }
 
-    const KNOWN: GuidanceKind = GuidanceKind::KnownPath;
+    const KNOWN: GuidanceKind = GuidanceKind::Path;
     const VISION: GuidanceKind = GuidanceKind::Vision;
-    const HOLD: GuidanceKind = GuidanceKind::HoldContact;
 
     #[test]
     fn tare_waits_then_approaches_or_calibrates_with_the_camera() {
@@ -409,7 +404,7 @@ mod tests {
             run(TaskState::Calibrate, traced),
             (
                 Some(TaskState::Track),
-                vec![RefineCalibration, ResetVisionReference]
+                vec![RefineCalibration, RestartTracking]
             )
         );
         // A move during it voids the points; the pattern runs to its end, then the recovery.
@@ -545,7 +540,7 @@ mod tests {
             elapsed: p.ramp_s,
             ..ramping
         };
-        let end = vec![FitStiffness, FinishStiffness, ResetVisionReference];
+        let end = vec![FitStiffness, FinishStiffness, RestartTracking];
         assert_eq!(
             run(TaskState::Ramp, ended),
             (Some(TaskState::Track), end.clone())
@@ -584,12 +579,12 @@ mod tests {
             ),
             (Some(TaskState::Track), end.clone())
         );
-        // Without a path the task is done as soon as the ramp is.
+        // A guidance finished at once (holding the contact) is done as soon as the ramp is.
         assert_eq!(
             run(
                 TaskState::Ramp,
                 Events {
-                    guidance: HOLD,
+                    finished: true,
                     ..ended
                 }
             ),
@@ -607,7 +602,7 @@ mod tests {
             run(
                 TaskState::Track,
                 Events {
-                    path_done: true,
+                    finished: true,
                     ..ev(KNOWN)
                 }
             ),
@@ -617,7 +612,7 @@ mod tests {
             run(
                 TaskState::Track,
                 Events {
-                    vision_finished: true,
+                    finished: true,
                     camera_moved: true,
                     ..ev(VISION)
                 }
@@ -639,7 +634,7 @@ mod tests {
             run(
                 TaskState::Done,
                 Events {
-                    path_done: true,
+                    finished: true,
                     camera_moved: true,
                     ..ev(VISION)
                 }
@@ -657,7 +652,7 @@ mod tests {
                     Events {
                         contact_lost: true,
                         elapsed: 100.0,
-                        path_done: true,
+                        finished: true,
                         ..ev(KNOWN)
                     }
                 ),
@@ -705,7 +700,7 @@ mod tests {
             run(TaskState::Hold, turned),
             (
                 Some(TaskState::Track),
-                vec![ClearRecovery, FinishRecovery, ResetVisionReference]
+                vec![ClearRecovery, FinishRecovery, RestartTracking]
             )
         );
         assert_eq!(
@@ -739,9 +734,8 @@ mod tests {
             contact_lost: true,
             move_pending: true,
             camera_moved: true,
-            vision_finished: true,
+            finished: true,
             pattern_done: true,
-            path_done: true,
             ..ev(VISION)
         };
         assert_eq!(run(TaskState::Failed, everything), (None, vec![]));

@@ -9,13 +9,13 @@ use visforce_model::{
 };
 
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
+use crate::guidance::{DoneCriteria, Guidance};
 use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
 use crate::law::{
     feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
     sigma_min_estimate, ForceGains, ForceSchedule, Gains, MotionReference, NormalFeedforward,
     NormalLaw, TipState,
 };
-use crate::path::KnownPath;
 use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
 use crate::recovery::RecoveryTurns;
 use crate::safe_stop::{SafeStop, SafeStopStart};
@@ -41,7 +41,7 @@ mod types;
 
 pub use io::{Measurement, Output, Telemetry};
 pub use params::ControllerParams;
-pub use types::{FailureReason, Guidance, OrientationMode, SafetyLimits, TaskState};
+pub use types::{FailureReason, OrientationMode, SafetyLimits, TaskState};
 
 /// The motion paused while the F/T is silent.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,13 +54,13 @@ struct SensorPause {
 }
 
 /// The hybrid force/position task controller.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Controller {
     model: Model,
     data: Data,
     params: ControllerParams,
     approach_dir: Vector3<f64>,
-    guidance: Guidance,
+    guidance: Box<dyn Guidance>,
     sensing: ForceSensing,
     velocity: VelocityEstimator,
     stiffness: StiffnessEstimator,
@@ -73,8 +73,6 @@ pub struct Controller {
     start_rotation: Matrix3<f64>,
     ramp_from: f64,
     integral: f64,
-    track_elapsed: f64,
-    path_cursor: usize,
     lost_since: Option<f64>,
     /// The reaction to a fault, once the task has failed.
     safe_stop: Option<SafeStop>,
@@ -85,9 +83,6 @@ pub struct Controller {
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
     pattern: Option<WaypointMove>,
     pattern_on_surface: bool,
-    /// Vision tracking reference: position and velocity, rate-limited towards the plan.
-    vision_position: Vector3<f64>,
-    vision_velocity: Vector3<f64>,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     surface_offset: Vector3<f64>,
     /// When the camera-move recovery's tool turns began, and the turns planned.
@@ -115,7 +110,7 @@ impl Controller {
     pub fn new(
         model: Model,
         params: ControllerParams,
-        guidance: Guidance,
+        guidance: Box<dyn Guidance>,
     ) -> Result<Self, ControlError> {
         params.validate()?;
         let approach_dir = params.approach_dir.normalize();
@@ -138,16 +133,12 @@ impl Controller {
             start_rotation: Matrix3::identity(),
             ramp_from: 0.0,
             integral: 0.0,
-            track_elapsed: 0.0,
-            path_cursor: 0,
             lost_since: None,
             safe_stop: None,
             last_tip: None,
             sigma_vector: Vector6::zeros(),
             pattern: None,
             pattern_on_surface: false,
-            vision_position: Vector3::zeros(),
-            vision_velocity: Vector3::zeros(),
             surface_offset: Vector3::zeros(),
             recovery_since: None,
             recovery_turns: RecoveryTurns::FULL,
@@ -220,18 +211,15 @@ impl Controller {
 
     /// The vision loop, when the guidance is visual.
     pub fn vision(&self) -> Option<&VisionGuidance> {
-        match &self.guidance {
-            Guidance::Vision(v) => Some(v),
-            _ => None,
-        }
+        self.guidance.vision()
     }
 
     /// The image taken before the arm covers the markers (SPEC §4 Path): builds the marker
     /// map. Returns the number of markers found. A no-op without vision guidance.
     pub fn set_reference_image(&mut self, image: &GreyImage) -> Result<usize, VisionError> {
-        match &mut self.guidance {
-            Guidance::Vision(v) => v.set_reference_image(image),
-            _ => Ok(0),
+        match self.guidance.vision_mut() {
+            Some(v) => v.set_reference_image(image),
+            None => Ok(0),
         }
     }
 
@@ -242,7 +230,7 @@ impl Controller {
         let tracking = self.state == TaskState::Track;
         let normal = self.output.telemetry.normal_est;
         let offset = self.surface_offset;
-        let Guidance::Vision(vision) = &mut self.guidance else {
+        let Some(vision) = self.guidance.vision_mut() else {
             return Ok(());
         };
         let result = vision

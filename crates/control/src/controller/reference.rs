@@ -1,6 +1,7 @@
 //! The motion and force references of each state.
 
 use super::*;
+use crate::guidance::{lift_to_tangent_plane, Anchor, TrackContext};
 
 impl Controller {
     /// The motion reference, the force reference and whether the force loop is active.
@@ -82,63 +83,30 @@ impl Controller {
                 let x = (elapsed / self.params.ramp_s).clamp(0.0, 1.0);
                 let smooth = x * x * (3.0 - 2.0 * x);
                 let lambda_ref = self.ramp_from + (lambda_d - self.ramp_from) * smooth;
-                let anchor = match &self.guidance {
-                    Guidance::KnownPath(path) => {
-                        let mut cursor = self.path_cursor;
-                        on_plane(path.sample(self.track_elapsed, &mut cursor).position)
-                    }
-                    Guidance::HoldContact | Guidance::Vision(_) => here(self.hold_position.xy()),
+                let anchor = match self.guidance.anchor(Anchor::Ramp) {
+                    Some(xy) => on_plane(xy),
+                    None => here(self.hold_position.xy()),
                 };
                 (hold(anchor), lambda_ref, true)
             }
             TaskState::Track => {
-                let reference = match &self.guidance {
-                    Guidance::KnownPath(path) => {
-                        self.track_elapsed += dt;
-                        let s = path.sample(self.track_elapsed, &mut self.path_cursor);
-                        let mut r = hold(on_plane(s.position));
-                        r.velocity = lift_vector(s.velocity, &n);
-                        r.acceleration = lift_vector(s.acceleration, &n);
-                        r
-                    }
-                    Guidance::HoldContact => hold(here(self.hold_position.xy())),
-                    Guidance::Vision(vision) => {
-                        // The plan holds for a frame; the reference approaches it at
-                        // `max_accel` (SPEC §4: ≈ 0.2 m/s²) and is integrated to a position.
-                        let planned = vision.velocity_at(t);
-                        let planned = planned - n * n.dot(&planned);
-                        let change = planned - self.vision_velocity;
-                        let limit = self.params.vision_max_accel * dt;
-                        let step = if change.norm() > limit {
-                            change * (limit / change.norm())
-                        } else {
-                            change
-                        };
-                        let accel = step / dt;
-                        self.vision_velocity += step;
-                        self.vision_position += self.vision_velocity * dt;
-                        // Keep the reference on the measured tangent plane through the tip.
-                        let offset = self.vision_position - tip.position;
-                        self.vision_position -= n * n.dot(&offset);
-                        let mut r = hold(self.vision_position);
-                        r.velocity = self.vision_velocity;
-                        r.acceleration = accel - n * n.dot(&accel);
-                        r
-                    }
+                let ctx = TrackContext {
+                    t,
+                    dt,
+                    tip: tip.position,
+                    normal: n,
+                    shift,
+                    hold: self.hold_position,
+                    rotation,
+                    max_position_error: self.params.max_position_error,
+                    max_accel: self.params.vision_max_accel,
                 };
-                let reference = self.clamp_error(reference, tip);
-                if matches!(self.guidance, Guidance::Vision(_)) {
-                    self.vision_position = reference.position;
-                }
-                (reference, lambda_d, true)
+                (self.guidance.track(&ctx), lambda_d, true)
             }
             TaskState::Done => {
-                let anchor = match &self.guidance {
-                    Guidance::KnownPath(path) => {
-                        let m = path.markers();
-                        on_plane(m[m.len() - 1])
-                    }
-                    Guidance::HoldContact | Guidance::Vision(_) => here(self.hold_position.xy()),
+                let anchor = match self.guidance.anchor(Anchor::Done) {
+                    Some(xy) => on_plane(xy),
+                    None => here(self.hold_position.xy()),
                 };
                 (hold(anchor), lambda_d, true)
             }
@@ -196,29 +164,4 @@ impl Controller {
             }
         }
     }
-}
-
-/// `(x, y)` lifted onto the plane through `p` with normal `n`: `z = p_z − (n_x Δx + n_y Δy)/n_z`.
-pub(super) fn lift_to_tangent_plane(
-    xy: nalgebra::Vector2<f64>,
-    p: &Vector3<f64>,
-    n: &Vector3<f64>,
-) -> Vector3<f64> {
-    let nz = if n.z.abs() < 1e-3 {
-        1e-3f64.copysign(n.z)
-    } else {
-        n.z
-    };
-    let z = p.z - (n.x * (xy.x - p.x) + n.y * (xy.y - p.y)) / nz;
-    Vector3::new(xy.x, xy.y, z)
-}
-
-/// A horizontal `(v_x, v_y)` lifted into the tangent plane with normal `n`.
-pub(super) fn lift_vector(v: nalgebra::Vector2<f64>, n: &Vector3<f64>) -> Vector3<f64> {
-    let nz = if n.z.abs() < 1e-3 {
-        1e-3f64.copysign(n.z)
-    } else {
-        n.z
-    };
-    Vector3::new(v.x, v.y, -(n.x * v.x + n.y * v.y) / nz)
 }

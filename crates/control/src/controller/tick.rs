@@ -67,7 +67,7 @@ impl Controller {
             angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
         };
         let sigma_min = sigma_min_estimate(&jacobian, &mut self.sigma_vector, 2);
-        if let Guidance::Vision(vision) = &mut self.guidance {
+        if let Some(vision) = self.guidance.vision_mut() {
             let flange = self.data.base_from_frame[visforce_model::NJ];
             let marker =
                 flange.translation.vector + base_rot_flange * vision.params().marker_in_flange;
@@ -221,10 +221,8 @@ impl Controller {
                 stiffness_probes: self.probe.probes(),
             },
         };
-        if let Guidance::KnownPath(path) = &self.guidance {
-            let mut cursor = self.path_cursor;
-            self.output.telemetry.path_progress =
-                path.sample(self.track_elapsed, &mut cursor).arc_length;
+        if let Some(progress) = self.guidance.progress() {
+            self.output.telemetry.path_progress = progress;
         }
         Ok(())
     }

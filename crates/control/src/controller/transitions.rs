@@ -42,29 +42,16 @@ impl Controller {
         let elapsed = t - self.state_since;
         let contact_lost = Events::loss_evaluated(self.state, self.pattern_on_surface)
             && self.loss_test(t, contact.lambda);
-        let (guidance, move_pending, camera_moved, vision_finished) = match &self.guidance {
-            Guidance::HoldContact => (GuidanceKind::HoldContact, false, false, false),
-            Guidance::KnownPath(_) => (GuidanceKind::KnownPath, false, false, false),
-            Guidance::Vision(v) => (
-                GuidanceKind::Vision,
-                v.move_pending(),
-                v.camera_moved(),
-                v.finished(),
-            ),
+        let (guidance, move_pending, camera_moved) = match self.guidance.vision() {
+            Some(v) => (GuidanceKind::Vision, v.move_pending(), v.camera_moved()),
+            None => (GuidanceKind::Path, false, false),
         };
-        let path_done = match &self.guidance {
-            Guidance::KnownPath(path)
-                if matches!(self.state, TaskState::Ramp | TaskState::Track) =>
-            {
-                let mut cursor = self.path_cursor;
-                let sample = path.sample(self.track_elapsed, &mut cursor);
-                let end = path.markers()[path.markers().len() - 1];
-                let close = (tip.position.xy() - end).norm() < self.params.done_tolerance;
-                let settled = self.track_elapsed > path.duration() + self.params.done_settle_s;
-                sample.finished && (close || settled)
-            }
-            _ => false,
+        let criteria = DoneCriteria {
+            tolerance: self.params.done_tolerance,
+            settle_s: self.params.done_settle_s,
         };
+        let finished = matches!(self.state, TaskState::Ramp | TaskState::Track)
+            && self.guidance.finished(&tip.position, &criteria);
         Events {
             t,
             elapsed,
@@ -73,13 +60,12 @@ impl Controller {
             guidance,
             move_pending,
             camera_moved,
-            vision_finished,
+            finished,
             pattern_done: self
                 .pattern
                 .as_ref()
                 .is_none_or(|m| elapsed >= m.duration() + 0.1),
             on_surface_pass: self.pattern_on_surface,
-            path_done,
             recovery_since: self.recovery_since,
         }
     }
@@ -100,7 +86,7 @@ impl Controller {
             Action::HoldAtTip => self.hold_position = tip.position,
             Action::StartFreeSpacePass => self.start_free_space_pass(&tip.position),
             Action::StopCollecting => {
-                if let Guidance::Vision(vision) = &mut self.guidance {
+                if let Some(vision) = self.guidance.vision_mut() {
                     vision.set_collecting(false);
                 }
             }
@@ -113,22 +99,19 @@ impl Controller {
                 self.recovery_since = None;
             }
             Action::FinishCalibration => {
-                if let Guidance::Vision(vision) = &mut self.guidance {
+                if let Some(vision) = self.guidance.vision_mut() {
                     vision
                         .finish_calibration(&self.hold_position, &self.approach_dir)
                         .map_err(FailureReason::Vision)?;
                 }
             }
             Action::RefineCalibration => {
-                if let Guidance::Vision(vision) = &mut self.guidance {
+                if let Some(vision) = self.guidance.vision_mut() {
                     // A failed refinement keeps the free-space estimate.
                     let _ = vision.refine_calibration();
                 }
             }
-            Action::ResetVisionReference => {
-                self.vision_position = tip.position;
-                self.vision_velocity = Vector3::zeros();
-            }
+            Action::RestartTracking => self.guidance.restart(&tip.position),
             Action::BeginRamp => {
                 self.ramp_from = contact.lambda;
                 self.integral = 0.0;
@@ -153,7 +136,7 @@ impl Controller {
             }
             Action::StartSurfacePass => {
                 self.pattern_on_surface = true;
-                if let Guidance::Vision(vision) = &mut self.guidance {
+                if let Some(vision) = self.guidance.vision_mut() {
                     self.pattern = Some(surface_pattern(
                         &tip.position,
                         &contact.normal,
@@ -166,7 +149,7 @@ impl Controller {
             Action::BeginRecoveryTurns => self.begin_recovery_turns(t, tip, contact)?,
             Action::RestartRecovery => self.state_since = t,
             Action::FinishRecovery => {
-                if let Guidance::Vision(vision) = &mut self.guidance {
+                if let Some(vision) = self.guidance.vision_mut() {
                     vision.finish_recovery().map_err(FailureReason::Vision)?;
                 }
             }
@@ -195,7 +178,7 @@ impl Controller {
     /// `hold_position`, and starts collecting: after the tare, and again after a camera move
     /// before contact (the points collected so far are void).
     fn start_free_space_pass(&mut self, from: &Vector3<f64>) {
-        if let Guidance::Vision(vision) = &mut self.guidance {
+        if let Some(vision) = self.guidance.vision_mut() {
             self.pattern = Some(calibration_pattern(
                 from,
                 &self.hold_position,
@@ -208,10 +191,7 @@ impl Controller {
 
     /// Whether the camera moved since this was last asked (the move is then answered).
     pub(super) fn take_camera_move(&mut self) -> bool {
-        match &mut self.guidance {
-            Guidance::Vision(vision) => vision.take_move(),
-            _ => false,
-        }
+        self.guidance.vision_mut().is_some_and(|v| v.take_move())
     }
 
     /// Whether tracking stands still because no frame has shown the markers for longer than a
@@ -230,7 +210,7 @@ impl Controller {
         tip: &TipState,
         contact: &ContactEstimate,
     ) -> Result<(), FailureReason> {
-        let Guidance::Vision(vision) = &mut self.guidance else {
+        let Some(vision) = self.guidance.vision_mut() else {
             return Ok(());
         };
         let surface_point = tip.position + self.surface_offset;

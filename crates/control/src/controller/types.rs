@@ -130,17 +130,6 @@ impl std::fmt::Display for FailureReason {
     }
 }
 
-/// How the tip is guided along the surface.
-#[derive(Debug, Clone)]
-pub enum Guidance {
-    /// No path: after the ramp, hold the contact point (force control only).
-    HoldContact,
-    /// The markers' (x, y) are known (SPEC §4, `known_path`).
-    KnownPath(KnownPath),
-    /// The path is seen by the uncalibrated camera (SPEC §4).
-    Vision(Box<VisionGuidance>),
-}
-
 /// Desired tool orientation while on the surface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OrientationMode {

@@ -5,7 +5,7 @@
 #![allow(dead_code)]
 
 use nalgebra::{Matrix3, Vector3, Vector6};
-use visforce_control::{Controller, ControllerParams, Guidance, KnownPath};
+use visforce_control::{Controller, ControllerParams, KnownPath, PathGuidance};
 use visforce_model::{forward_kinematics, puma560, Data, JointVector, Model, RigidBody, Tool};
 
 pub const TOOL_MASS: f64 = 0.2;
@@ -55,7 +55,7 @@ pub fn controller(model: &Model, q: &JointVector) -> Controller {
     params.joint_monitor.stuck_limit = f64::INFINITY;
     params.joint_monitor.stuck_counts = f64::INFINITY;
     params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
-    Controller::new(model.clone(), params, Guidance::KnownPath(path)).expect("controller")
+    Controller::new(model.clone(), params, Box::new(PathGuidance::new(path))).expect("controller")
 }
 
 /// The raw F/T reading (flange frame) for the tool's weight plus a contact force `f_base` at

@@ -1,0 +1,121 @@
+//! Camera guidance (SPEC §4): the visual planner's velocity, once per frame, turned into a
+//! smooth reference on the surface.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::{Anchor, DoneCriteria, Guidance, TrackContext};
+use crate::law::MotionReference;
+use crate::vision::guidance::VisionGuidance;
+
+/// The uncalibrated camera's guidance: the [`VisionGuidance`] loop (perception, the camera
+/// estimate, the visual plan) and the tracking reference it drives.
+#[derive(Debug, Clone)]
+pub struct CameraGuidance {
+    vision: VisionGuidance,
+    /// The tracking reference: position and velocity, rate-limited towards the plan.
+    position: Vector3<f64>,
+    velocity: Vector3<f64>,
+}
+
+impl CameraGuidance {
+    pub fn new(vision: VisionGuidance) -> Self {
+        Self {
+            vision,
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+        }
+    }
+}
+
+impl Guidance for CameraGuidance {
+    fn anchor(&self, _phase: Anchor) -> Option<Vector2<f64>> {
+        None
+    }
+
+    /// The plan holds for a frame; the reference approaches it at `max_accel` (SPEC §4:
+    /// ≈ 0.2 m/s²) and is integrated to a position on the measured tangent plane.
+    fn track(&mut self, ctx: &TrackContext) -> MotionReference {
+        let (n, dt) = (ctx.normal, ctx.dt);
+        let planned = self.vision.velocity_at(ctx.t);
+        let planned = planned - n * n.dot(&planned);
+        let change = planned - self.velocity;
+        let limit = ctx.max_accel * dt;
+        let step = if change.norm() > limit {
+            change * (limit / change.norm())
+        } else {
+            change
+        };
+        let accel = step / dt;
+        self.velocity += step;
+        self.position += self.velocity * dt;
+        // Keep the reference on the measured tangent plane through the tip.
+        let offset = self.position - ctx.tip;
+        self.position -= n * n.dot(&offset);
+        let mut r = ctx.at(self.position);
+        r.velocity = self.velocity;
+        r.acceleration = accel - n * n.dot(&accel);
+        let r = ctx.clamp(r);
+        self.position = r.position;
+        r
+    }
+
+    fn restart(&mut self, tip: &Vector3<f64>) {
+        self.position = *tip;
+        self.velocity = Vector3::zeros();
+    }
+
+    fn finished(&self, _tip: &Vector3<f64>, _criteria: &DoneCriteria) -> bool {
+        self.vision.finished()
+    }
+
+    fn vision(&self) -> Option<&VisionGuidance> {
+        Some(&self.vision)
+    }
+
+    fn vision_mut(&mut self) -> Option<&mut VisionGuidance> {
+        Some(&mut self.vision)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::guidance::VisionParams;
+    use nalgebra::Matrix3;
+
+    #[test]
+    fn without_a_plan_the_reference_rests_at_the_restart_point_on_the_tangent_plane() {
+        let vision = VisionGuidance::new(VisionParams::default()).expect("vision");
+        let mut g = CameraGuidance::new(vision);
+        let tip = Vector3::new(0.6, 0.02, 0.2);
+        g.restart(&tip);
+        let normal = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let ctx = TrackContext {
+            t: 5.0,
+            dt: 1e-3,
+            tip,
+            normal,
+            shift: Vector2::zeros(),
+            hold: tip,
+            rotation: Matrix3::identity(),
+            max_position_error: 0.005,
+            max_accel: 0.2,
+        };
+        for _ in 0..100 {
+            let r = g.track(&ctx);
+            assert_eq!(r.velocity, Vector3::zeros());
+            assert!((r.position - tip).norm() < 1e-15);
+        }
+        assert!(
+            g.vision().is_some()
+                && !g.finished(
+                    &tip,
+                    &DoneCriteria {
+                        tolerance: 1.0,
+                        settle_s: 0.0
+                    }
+                )
+        );
+        assert_eq!(g.anchor(Anchor::Done), None);
+    }
+}
