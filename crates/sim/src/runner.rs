@@ -409,6 +409,8 @@ impl Simulation {
         let mut done_since: Option<f64> = None;
         let mut failed_since: Option<f64> = None;
         let mut tick_ns = 0.0;
+        let estimate_latency = self.scenario.controller.estimate_latency_s;
+        let mut estimate_due = None;
         let mut gains_at_ramp_end: Option<(f64, f64, f64)> = None;
         let mut interrupted = false;
         let mut diverged: Option<String> = None;
@@ -503,6 +505,18 @@ impl Simulation {
                 *self.controller.output()
             };
             tick_ns += started.elapsed().as_nanos() as f64;
+            // The camera estimate, off the tick: solved now (deterministic), delivered after
+            // `controller.estimate_latency_s`, as a worker thread would hand it over.
+            if let Some(request) = self.controller.estimate_request() {
+                estimate_due = Some((t + estimate_latency, request.solve()));
+            }
+            if let Some((due, _)) = &estimate_due {
+                if t + 1e-9 >= *due {
+                    if let Some((_, result)) = estimate_due.take() {
+                        self.controller.install_estimate(result);
+                    }
+                }
+            }
             let applied = injector.actuators(&output.tau, &torque_limits);
             if applied != output.tau {
                 saturated_at.get_or_insert(t);

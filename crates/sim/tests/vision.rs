@@ -1,7 +1,8 @@
 //! Whole-scenario behaviour of the closed loop with vision guidance (release profile): the
 //! SPEC §7 vision targets on the four built-in scenarios, automatic recovery after a camera
 //! move, the logged image columns while tracking, the paper's marker-servo option against the
-//! tip prediction (SPEC §4), lens distortion, and bit-identical frames and logs per seed.
+//! tip prediction (SPEC §4), lens distortion, camera estimates delivered late (off the tick),
+//! and bit-identical frames and logs per seed.
 //!
 //! Every run prints its summary as JSON on stderr (`--nocapture` shows it).
 
@@ -142,6 +143,19 @@ fn vision_guided_scenarios_meet_the_spec_targets() {
         misses.extend(vision_target_misses(&format!("{name} {seed}"), s));
     }
     assert!(misses.is_empty(), "{misses:#?}");
+}
+
+#[test]
+fn a_camera_estimate_half_a_second_late_still_meets_the_targets() {
+    // The estimates are made off the tick (issue 8): the arm waits for the free-space pass's,
+    // the on-surface refinement's and the recovery's, each delivered 0.5 s after its request.
+    let s = run(
+        "camera-moved",
+        &["seed=1", "controller.estimate_latency_s=0.5"],
+    );
+    let misses = vision_target_misses("camera-moved, 0.5 s estimates", &s);
+    assert!(misses.is_empty(), "{misses:#?}");
+    assert_eq!(s.recalibrations, 1, "{s:?}");
 }
 
 #[test]

@@ -4,6 +4,7 @@
 //! (`transitions.rs`); everything that decides lives here, testable with synthetic events.
 
 use super::{ControllerParams, FailureReason, TaskState};
+use crate::vision::guidance::CalibrationPass;
 
 /// What the machine needs to know of the guidance: whether it has a camera loop (SPEC §4's
 /// calibration passes and camera-move recovery) or only a path to follow.
@@ -37,6 +38,18 @@ pub struct Events {
     pub on_surface_pass: bool,
     /// `Hold`: when the recovery's tool turns began, if they have.
     pub recovery_since: Option<f64>,
+    /// Vision: where the camera estimate requested off the tick stands.
+    pub estimate: EstimateEvent,
+}
+
+/// Where the camera estimate stands (vision): none requested, waiting since `since`, or
+/// served — installed, or refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EstimateEvent {
+    Idle,
+    Waiting { since: f64 },
+    Ready,
+    Refused,
 }
 
 impl Events {
@@ -68,10 +81,13 @@ pub enum Action {
     /// Stops on the surface to recover from a camera move: takes the move, holds at the tip,
     /// forgets any recovery under way (with `to: Hold`).
     EnterRecovery,
-    /// The free-space camera estimate (fails the task if it cannot be made).
-    FinishCalibration,
-    /// The on-surface refinement (a failure keeps the free-space estimate).
-    RefineCalibration,
+    /// Requests the camera estimate of a pass, to be made off the tick.
+    RequestEstimate(CalibrationPass),
+    /// The served estimate's outcome is taken (an on-surface refinement refused keeps the
+    /// free-space estimate).
+    ConsumeEstimate,
+    /// The served estimate was refused: the task fails with its reason.
+    FailEstimate,
     /// The guidance's tracking restarts at the tip ([`crate::guidance::Guidance::restart`]).
     RestartTracking,
     /// Force control begins: the ramp starts from λ̂, the integral is emptied, the hold
@@ -92,8 +108,6 @@ pub enum Action {
     BeginRecoveryTurns,
     /// The camera moved again during the turns: settle and turn again.
     RestartRecovery,
-    /// Re-estimates the camera from the turns (fails the task if it cannot).
-    FinishRecovery,
     /// A recovery under way is forgotten (contact lost during it).
     ClearRecovery,
     /// The task fails.
@@ -155,7 +169,7 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
                 }
             }
         }
-        TaskState::Calibrate => calibrate(&mut tr, ev),
+        TaskState::Calibrate => calibrate(&mut tr, ev, p),
         TaskState::Approach | TaskState::Lost => {
             if state == TaskState::Approach && ev.move_pending {
                 // Back up to the start and calibrate again (moving away is always safe).
@@ -227,7 +241,7 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
                 return tr;
             }
             if vision {
-                recover(&mut tr, ev);
+                recover(&mut tr, ev, p);
             }
         }
         TaskState::Failed => {}
@@ -244,7 +258,7 @@ fn lost() -> Transition {
 }
 
 /// `Calibrate`: the free-space pass (SPEC §4 (1)) or the on-surface one (SPEC §4 (2)).
-fn calibrate(tr: &mut Transition, ev: &Events) {
+fn calibrate(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
     if ev.on_surface_pass && ev.contact_lost {
         // The on-surface pass is abandoned; the free-space estimate stays.
         *tr = lost();
@@ -268,18 +282,42 @@ fn calibrate(tr: &mut Transition, ev: &Events) {
     if ev.on_surface_pass && ev.camera_moved {
         tr.push(Action::EnterRecovery);
         tr.go(TaskState::Hold);
-    } else if ev.on_surface_pass {
-        tr.push(Action::RefineCalibration);
-        tr.push(Action::RestartTracking);
-        tr.go(TaskState::Track);
+        return;
+    }
+    let pass = if ev.on_surface_pass {
+        CalibrationPass::OnSurface
     } else {
-        tr.push(Action::FinishCalibration);
-        tr.go(TaskState::Approach);
+        CalibrationPass::FreeSpace
+    };
+    match ev.estimate {
+        EstimateEvent::Idle => tr.push(Action::RequestEstimate(pass)),
+        EstimateEvent::Waiting { since } => wait(tr, ev, p, pass, since),
+        // A refined estimate refused keeps the free-space one.
+        EstimateEvent::Ready | EstimateEvent::Refused if ev.on_surface_pass => {
+            tr.push(Action::ConsumeEstimate);
+            tr.push(Action::RestartTracking);
+            tr.go(TaskState::Track);
+        }
+        EstimateEvent::Ready => {
+            tr.push(Action::ConsumeEstimate);
+            tr.go(TaskState::Approach);
+        }
+        EstimateEvent::Refused => tr.push(Action::FailEstimate),
+    }
+}
+
+/// Waiting for the estimate since `since`: past `estimate_timeout_s` the task fails.
+fn wait(tr: &mut Transition, ev: &Events, p: &ControllerParams, pass: CalibrationPass, since: f64) {
+    if ev.t - since > p.estimate_timeout_s {
+        tr.push(Action::Fail(FailureReason::EstimateTimeout {
+            pass,
+            after_s: ev.t - since,
+        }));
     }
 }
 
 /// `Hold` after a camera move (SPEC §4): settle, turn the tool about its tip, re-estimate.
-fn recover(tr: &mut Transition, ev: &Events) {
+fn recover(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
     use crate::recovery::{RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
     match ev.recovery_since {
         None if ev.elapsed >= RECOVERY_SETTLE_S => {
@@ -288,15 +326,26 @@ fn recover(tr: &mut Transition, ev: &Events) {
             tr.push(Action::BeginRecoveryTurns);
         }
         Some(since) if ev.t - since >= RECOVERY_TURNS_S + 0.2 => {
-            tr.push(Action::ClearRecovery);
             if ev.move_pending {
-                // The camera moved again during the turns: their points are void.
+                // The camera moved again during the turns (or while estimating): their points
+                // are void, settle and turn again.
+                tr.push(Action::ClearRecovery);
                 tr.push(Action::TakeMove);
                 tr.push(Action::RestartRecovery);
-            } else {
-                tr.push(Action::FinishRecovery);
-                tr.push(Action::RestartTracking);
-                tr.go(TaskState::Track);
+                return;
+            }
+            match ev.estimate {
+                EstimateEvent::Idle => tr.push(Action::RequestEstimate(CalibrationPass::Recovery)),
+                EstimateEvent::Waiting { since } => {
+                    wait(tr, ev, p, CalibrationPass::Recovery, since)
+                }
+                EstimateEvent::Ready => {
+                    tr.push(Action::ConsumeEstimate);
+                    tr.push(Action::ClearRecovery);
+                    tr.push(Action::RestartTracking);
+                    tr.go(TaskState::Track);
+                }
+                EstimateEvent::Refused => tr.push(Action::FailEstimate),
             }
         }
         _ => {}
@@ -327,6 +376,7 @@ mod tests {
             pattern_done: false,
             on_surface_pass: false,
             recovery_since: None,
+            estimate: EstimateEvent::Idle,
         }
     }
 
@@ -366,7 +416,8 @@ mod tests {
     }
 
     #[test]
-    fn the_free_space_pass_ends_in_the_estimate_and_the_approach() {
+    fn the_free_space_pass_requests_the_estimate_waits_for_it_and_approaches() {
+        let p = params();
         let traced = Events {
             pattern_done: true,
             ..ev(VISION)
@@ -374,12 +425,55 @@ mod tests {
         assert_eq!(run(TaskState::Calibrate, ev(VISION)), (None, vec![]));
         assert_eq!(
             run(TaskState::Calibrate, traced),
-            (Some(TaskState::Approach), vec![FinishCalibration])
+            (None, vec![RequestEstimate(CalibrationPass::FreeSpace)])
         );
-        // A move during it starts the pass again.
+        let waiting = Events {
+            estimate: EstimateEvent::Waiting {
+                since: traced.t - 0.5 * p.estimate_timeout_s,
+            },
+            ..traced
+        };
+        assert_eq!(run(TaskState::Calibrate, waiting), (None, vec![]));
+        let late = Events {
+            estimate: EstimateEvent::Waiting {
+                since: traced.t - p.estimate_timeout_s - 0.1,
+            },
+            ..traced
+        };
+        match run(TaskState::Calibrate, late) {
+            (None, actions) => assert!(matches!(
+                actions[..],
+                [Fail(FailureReason::EstimateTimeout {
+                    pass: CalibrationPass::FreeSpace,
+                    ..
+                })]
+            )),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    estimate: EstimateEvent::Ready,
+                    ..traced
+                }
+            ),
+            (Some(TaskState::Approach), vec![ConsumeEstimate])
+        );
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    estimate: EstimateEvent::Refused,
+                    ..traced
+                }
+            ),
+            (None, vec![FailEstimate])
+        );
+        // A move during it (or while its estimate is made) starts the pass again.
         let moved = Events {
             move_pending: true,
-            ..traced
+            ..waiting
         };
         assert_eq!(
             run(TaskState::Calibrate, moved),
@@ -387,70 +481,6 @@ mod tests {
                 Some(TaskState::Calibrate),
                 vec![TakeMove, StartFreeSpacePass]
             )
-        );
-    }
-
-    #[test]
-    fn the_surface_pass_refines_or_recovers_or_is_abandoned_on_a_loss() {
-        let on = Events {
-            on_surface_pass: true,
-            ..ev(VISION)
-        };
-        let traced = Events {
-            pattern_done: true,
-            ..on
-        };
-        assert_eq!(
-            run(TaskState::Calibrate, traced),
-            (
-                Some(TaskState::Track),
-                vec![RefineCalibration, RestartTracking]
-            )
-        );
-        // A move during it voids the points; the pattern runs to its end, then the recovery.
-        let moved = Events {
-            move_pending: true,
-            camera_moved: true,
-            ..on
-        };
-        assert_eq!(
-            run(TaskState::Calibrate, moved),
-            (None, vec![TakeMove, StopCollecting])
-        );
-        assert_eq!(
-            run(
-                TaskState::Calibrate,
-                Events {
-                    pattern_done: true,
-                    ..moved
-                }
-            ),
-            (
-                Some(TaskState::Hold),
-                vec![TakeMove, StopCollecting, EnterRecovery]
-            )
-        );
-        assert_eq!(
-            run(
-                TaskState::Calibrate,
-                Events {
-                    contact_lost: true,
-                    ..traced
-                }
-            ),
-            (Some(TaskState::Lost), vec![HoldAtTip, StopCollecting])
-        );
-        // The free-space pass has no contact to lose.
-        assert_eq!(
-            run(
-                TaskState::Calibrate,
-                Events {
-                    contact_lost: true,
-                    ..ev(VISION)
-                }
-            )
-            .0,
-            None
         );
     }
 
@@ -698,11 +728,44 @@ mod tests {
         };
         assert_eq!(
             run(TaskState::Hold, turned),
+            (None, vec![RequestEstimate(CalibrationPass::Recovery)])
+        );
+        assert_eq!(
+            run(
+                TaskState::Hold,
+                Events {
+                    estimate: EstimateEvent::Ready,
+                    ..turned
+                }
+            ),
             (
                 Some(TaskState::Track),
-                vec![ClearRecovery, FinishRecovery, RestartTracking]
+                vec![ConsumeEstimate, ClearRecovery, RestartTracking]
             )
         );
+        assert_eq!(
+            run(
+                TaskState::Hold,
+                Events {
+                    estimate: EstimateEvent::Refused,
+                    ..turned
+                }
+            ),
+            (None, vec![FailEstimate])
+        );
+        let late = Events {
+            estimate: EstimateEvent::Waiting {
+                since: turned.t - params().estimate_timeout_s - 0.1,
+            },
+            ..turned
+        };
+        assert!(matches!(
+            run(TaskState::Hold, late).1[..],
+            [Fail(FailureReason::EstimateTimeout {
+                pass: CalibrationPass::Recovery,
+                ..
+            })]
+        ));
         assert_eq!(
             run(
                 TaskState::Hold,

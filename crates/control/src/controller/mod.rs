@@ -22,6 +22,7 @@ use crate::safe_stop::{SafeStop, SafeStopStart};
 use crate::stiffness::StiffnessEstimator;
 use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
+use crate::vision::estimate::{EstimateRequest, EstimateResult};
 use crate::vision::guidance::{VisionError, VisionGuidance};
 use crate::vision::GreyImage;
 use crate::wrench_guard::{
@@ -212,6 +213,24 @@ impl Controller {
     /// The vision loop, when the guidance is visual.
     pub fn vision(&self) -> Option<&VisionGuidance> {
         self.guidance.vision()
+    }
+
+    /// The camera estimate to make off the tick, handed out once (issue 8): serve it with
+    /// [`EstimateRequest::solve`] on another thread (or later) and give the result to
+    /// [`Self::install_estimate`]. Until then the task waits safely — holding the end of the
+    /// free-space pattern, or pressing where it stopped — and fails after
+    /// `estimate_timeout_s`.
+    pub fn estimate_request(&mut self) -> Option<&EstimateRequest> {
+        self.guidance.vision_mut()?.take_request()
+    }
+
+    /// Installs a served camera estimate (between ticks); returns whether it was taken — one
+    /// for a request withdrawn since (the camera moved) is discarded.
+    pub fn install_estimate(&mut self, result: EstimateResult) -> bool {
+        let (start, dir) = (self.hold_position, self.approach_dir);
+        self.guidance
+            .vision_mut()
+            .is_some_and(|v| v.install_estimate(result, &start, &dir))
     }
 
     /// The image taken before the arm covers the markers (SPEC §4 Path): builds the marker

@@ -60,6 +60,9 @@ pub struct ControllerParams {
     pub max_dt: f64,
     /// Rate limit of the vision tracking reference, m/s² (SPEC §4: ≈ 0.2).
     pub vision_max_accel: f64,
+    /// The camera estimate requested after a pass must arrive within this, s, or the task
+    /// fails (the arm waits safely meanwhile: in free space, or pressing where it stopped).
+    pub estimate_timeout_s: f64,
     /// Done when the path is finished and the tip is within this of the last marker (x, y), m,
     /// or `done_settle_s` after the end of the path.
     pub done_tolerance: f64,
@@ -110,6 +113,7 @@ impl ControllerParams {
             ft_range_torque: 10.0,
             max_dt: 0.01,
             vision_max_accel: 0.2,
+            estimate_timeout_s: 2.0,
             done_tolerance: 3e-4,
             done_settle_s: 1.0,
             safety: SafetyLimits::default(),

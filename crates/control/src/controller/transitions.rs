@@ -1,9 +1,10 @@
 //! The task state transitions of SPEC §3: the events the state machine ([`machine`]) sees,
 //! and the actions it asks for, carried out.
 
-use super::machine::{self, Action, Events, GuidanceKind};
+use super::machine::{self, Action, EstimateEvent, Events, GuidanceKind};
 use super::patterns::{calibration_pattern, surface_pattern};
 use super::*;
+use crate::vision::estimate::EstimateStatus;
 
 impl Controller {
     pub(super) fn enter(&mut self, state: TaskState, t: f64) {
@@ -67,6 +68,12 @@ impl Controller {
                 .is_none_or(|m| elapsed >= m.duration() + 0.1),
             on_surface_pass: self.pattern_on_surface,
             recovery_since: self.recovery_since,
+            estimate: match self.guidance.vision().map(VisionGuidance::estimate_status) {
+                None | Some(EstimateStatus::Idle) => EstimateEvent::Idle,
+                Some(EstimateStatus::Waiting { since }) => EstimateEvent::Waiting { since },
+                Some(EstimateStatus::Done(Ok(()))) => EstimateEvent::Ready,
+                Some(EstimateStatus::Done(Err(_))) => EstimateEvent::Refused,
+            },
         }
     }
 
@@ -98,17 +105,25 @@ impl Controller {
                 self.hold_position = tip.position;
                 self.recovery_since = None;
             }
-            Action::FinishCalibration => {
+            Action::RequestEstimate(pass) => {
                 if let Some(vision) = self.guidance.vision_mut() {
                     vision
-                        .finish_calibration(&self.hold_position, &self.approach_dir)
+                        .request_estimate(*pass, t)
                         .map_err(FailureReason::Vision)?;
                 }
             }
-            Action::RefineCalibration => {
+            Action::ConsumeEstimate => {
                 if let Some(vision) = self.guidance.vision_mut() {
-                    // A failed refinement keeps the free-space estimate.
-                    let _ = vision.refine_calibration();
+                    vision.clear_estimate();
+                }
+            }
+            Action::FailEstimate => {
+                if let Some(vision) = self.guidance.vision_mut() {
+                    let status = vision.estimate_status();
+                    vision.clear_estimate();
+                    if let EstimateStatus::Done(Err(err)) = status {
+                        return Err(FailureReason::Vision(err));
+                    }
                 }
             }
             Action::RestartTracking => self.guidance.restart(&tip.position),
@@ -148,11 +163,6 @@ impl Controller {
             Action::SkipSurfacePass => self.pattern_on_surface = true,
             Action::BeginRecoveryTurns => self.begin_recovery_turns(t, tip, contact)?,
             Action::RestartRecovery => self.state_since = t,
-            Action::FinishRecovery => {
-                if let Some(vision) = self.guidance.vision_mut() {
-                    vision.finish_recovery().map_err(FailureReason::Vision)?;
-                }
-            }
             Action::ClearRecovery => self.recovery_since = None,
             Action::Fail(reason) => return Err(reason.clone()),
         }

@@ -1,6 +1,7 @@
 //! The task states, failure reasons, guidance and safety limits.
 
 use super::*;
+use crate::vision::guidance::CalibrationPass;
 
 /// The task states of SPEC §3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,6 +71,8 @@ pub enum FailureReason {
     Input(ControlError),
     /// The vision loop failed (no camera estimate, no path in the image).
     Vision(VisionError),
+    /// The camera estimate requested after a pass was not delivered in time, s.
+    EstimateTimeout { pass: CalibrationPass, after_s: f64 },
     /// The law produced a non-finite torque (an internal fault); the last safe torque is held.
     NonFiniteCommand,
     /// The F/T delivered no new sample for this long, s.
@@ -119,6 +122,10 @@ impl std::fmt::Display for FailureReason {
             }
             FailureReason::Input(err) => write!(f, "input rejected: {err}"),
             FailureReason::Vision(err) => write!(f, "vision: {err}"),
+            FailureReason::EstimateTimeout { pass, after_s } => write!(
+                f,
+                "the camera estimate after the {pass} was not delivered within {after_s:.2} s"
+            ),
             FailureReason::Joint(fault) => write!(f, "{fault}"),
             FailureReason::ForceSensorSilent { after_s } => {
                 write!(f, "F/T sensor silent: no new sample for {after_s:.2} s")

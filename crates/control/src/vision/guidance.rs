@@ -2,14 +2,14 @@
 //! tangential velocity. The controller feeds it kinematics every tick and frames as they
 //! arrive; it never sees the true camera. Per tick and per frame nothing is allocated; the
 //! camera estimates (at the end of a calibration pass or of a camera-move recovery) allocate
-//! and take milliseconds — on a robot they belong off the real-time thread.
+//! and take milliseconds, so they are requests served off the control tick
+//! ([`super::estimate`]).
 
 use nalgebra::{Vector2, Vector3};
 
-use super::calibration::{
-    estimate_camera, estimate_camera_from_layers, CalibrationError, Correspondence, Estimate,
-};
+use super::calibration::{CalibrationError, Correspondence, Estimate};
 use super::camera::CameraIntrinsics;
+use super::estimate::{EstimateRequest, EstimateResult, EstimateStatus};
 use super::image::GreyImage;
 use super::perception::{
     Blob, BlobClass, MarkerMap, Perception, PerceptionConfig, PerceptionError, ToolObservation,
@@ -259,6 +259,20 @@ pub struct VisionGuidance {
     marker_points: [Vector3<f64>; MarkerMap::CAPACITY],
     recovering: bool,
     recalibrations: u32,
+    /// The camera estimate requested off the tick, its epoch and where it stands; the
+    /// recovery's marker matches, kept for installing its estimate.
+    request: EstimateRequest,
+    epoch: u64,
+    estimate_state: EstimateState,
+    recovery_matched: [Option<Vector2<f64>>; MarkerMap::CAPACITY],
+}
+
+/// Where the requested estimate stands.
+#[derive(Debug, Clone, PartialEq)]
+enum EstimateState {
+    Idle,
+    Pending { since: f64, sent: bool },
+    Done(Result<(), VisionError>),
 }
 
 impl VisionGuidance {
@@ -293,6 +307,10 @@ impl VisionGuidance {
             marker_points: [Vector3::zeros(); MarkerMap::CAPACITY],
             recovering: false,
             recalibrations: 0,
+            request: EstimateRequest::with_capacity(k, MAX_POINTS + MarkerMap::CAPACITY),
+            epoch: 0,
+            estimate_state: EstimateState::Idle,
+            recovery_matched: [None; MarkerMap::CAPACITY],
         })
     }
 
@@ -363,62 +381,6 @@ impl VisionGuidance {
         self.pass_frames
     }
 
-    /// The camera estimate from the points of `pass`, or why there is none: when the pass
-    /// kept no point, what its frames lacked (no frames, no tool marker, …), otherwise the
-    /// estimate's error with the counts.
-    fn estimate_from(
-        &self,
-        pass: CalibrationPass,
-        points: &[Correspondence],
-    ) -> Result<Estimate, VisionError> {
-        let k = &self.params.intrinsics;
-        let estimate = match pass {
-            CalibrationPass::FreeSpace => estimate_camera_from_layers(k, points),
-            CalibrationPass::OnSurface | CalibrationPass::Recovery => estimate_camera(k, points),
-        };
-        if let Ok(e) = &estimate {
-            if e.reprojection_rms_px.is_nan() || e.reprojection_rms_px > MAX_REPROJECTION_RMS_PX {
-                return Err(VisionError::Inconsistent {
-                    pass,
-                    rms_px: e.reprojection_rms_px,
-                    limit_px: MAX_REPROJECTION_RMS_PX,
-                });
-            }
-        }
-        estimate.map_err(|error| {
-            let seen = self.pass_frames;
-            match seen {
-                PassFrames { frames: 0, .. } => VisionError::NoFrames { pass },
-                PassFrames {
-                    frames,
-                    tool_seen: 0,
-                    ..
-                } => VisionError::ToolMarkerNotFound { pass, frames },
-                PassFrames {
-                    frames,
-                    tool_seen,
-                    clean: 0,
-                    ..
-                } => VisionError::ToolMarkerNeverClean {
-                    pass,
-                    frames,
-                    seen: tool_seen,
-                },
-                PassFrames {
-                    frames,
-                    clean,
-                    points: 0,
-                    ..
-                } => VisionError::NoKinematics {
-                    pass,
-                    frames,
-                    clean,
-                },
-                _ => VisionError::Calibration { pass, seen, error },
-            }
-        })
-    }
-
     /// Stores this tick's tip and marker positions (base frame) for pairing with frames.
     pub fn record_kinematics(&mut self, t: f64, tip: &Vector3<f64>, marker: &Vector3<f64>) {
         self.history[self.history_head] = (t, *tip, *marker);
@@ -470,16 +432,15 @@ impl VisionGuidance {
         self.collecting = on;
     }
 
-    /// Estimates the camera from the points collected, then orders the path: its first marker
-    /// is the one whose image lies nearest the image of the approach line from `start` along
+    /// Installs the free-space estimate, then orders the path: its first marker is the one
+    /// whose image lies nearest the image of the approach line from `start` along
     /// `approach_dir`; the rest follow by nearest-neighbour chaining.
-    pub fn finish_calibration(
+    fn install_free_space(
         &mut self,
+        estimate: Estimate,
         start: &Vector3<f64>,
         approach_dir: &Vector3<f64>,
-    ) -> Result<&Estimate, VisionError> {
-        self.collecting = false;
-        let estimate = self.estimate_from(CalibrationPass::FreeSpace, &self.points)?;
+    ) -> Result<(), VisionError> {
         self.estimate = Some(estimate);
         let map = self.reference.ok_or(VisionError::NoMap)?;
         let k = &self.params.intrinsics;
@@ -519,7 +480,7 @@ impl VisionGuidance {
         self.moved = false;
         self.progress_px = 0.0;
         self.finished = false;
-        self.estimate.as_ref().ok_or(VisionError::NoMap)
+        Ok(())
     }
 
     /// Starts the recovery from a camera move (SPEC §4) with the tool resting on the surface at
@@ -551,12 +512,11 @@ impl VisionGuidance {
         Ok(())
     }
 
-    /// Ends the recovery: matches the markers of the latest frame to the old map (the best
-    /// similarity transform through a pair of consecutive markers), estimates the camera from
-    /// the matched markers (on the surface) and the tool-marker points (≈ 0.1 m above it — two
-    /// layers, so the estimate is the non-coplanar DLT), and re-measures the map: matched
-    /// markers from the image, hidden ones projected with the new estimate.
-    pub fn finish_recovery(&mut self) -> Result<&Estimate, VisionError> {
+    /// The recovery's estimate request: matches the markers of the latest frame to the old
+    /// map (the best similarity transform through a pair of consecutive markers); the camera is
+    /// to be estimated from the matched markers (on the surface) and the tool-marker points
+    /// (≈ 0.1 m above it — two layers, so the estimate is the non-coplanar DLT).
+    fn fill_recovery_request(&mut self) -> Result<(), VisionError> {
         self.collecting = false;
         self.recovering = false;
         let Some(tracker) = &self.tracker else {
@@ -578,26 +538,46 @@ impl VisionGuidance {
             }
         }
         let (matched, _) = match_markers(old.positions(), &fresh[..m], 3.0);
-        let mut points = std::mem::take(&mut self.points);
-        for (i, found) in matched.iter().take(n).enumerate() {
-            if let Some(pixel) = found {
-                points.push(Correspondence {
-                    point: self.marker_points[i],
-                    pixel: *pixel,
-                });
-            }
+        self.recovery_matched = [None; MarkerMap::CAPACITY];
+        for (slot, found) in self.recovery_matched.iter_mut().zip(matched.iter().take(n)) {
+            *slot = *found;
         }
-        let estimate = self.estimate_from(CalibrationPass::Recovery, &points);
-        points.clear();
-        self.points = points;
-        let estimate = estimate?;
+        let markers = self
+            .recovery_matched
+            .iter()
+            .take(n)
+            .zip(self.marker_points.iter())
+            .filter_map(|(found, point)| {
+                found.map(|pixel| Correspondence {
+                    point: *point,
+                    pixel,
+                })
+            });
+        self.request.fill(
+            self.epoch,
+            CalibrationPass::Recovery,
+            self.pass_frames,
+            self.points.iter().copied().chain(markers),
+        );
+        self.points.clear();
+        Ok(())
+    }
+
+    /// Installs the recovery's estimate and re-measures the map: matched markers from the
+    /// image, hidden ones projected with the new estimate.
+    fn install_recovery(&mut self, estimate: Estimate) -> Result<(), VisionError> {
+        let Some(tracker) = &self.tracker else {
+            return Err(VisionError::NoMap);
+        };
+        let n = tracker.map().len();
         let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
-        for i in 0..n {
-            positions[i] = match matched[i] {
-                Some(pixel) => pixel,
+        let known = self.recovery_matched.iter().zip(&self.marker_points);
+        for (slot, (found, point)) in positions.iter_mut().zip(known).take(n) {
+            *slot = match found {
+                Some(pixel) => *pixel,
                 None => estimate
                     .pose
-                    .project(&self.params.intrinsics, &self.marker_points[i])
+                    .project(&self.params.intrinsics, point)
                     .ok_or(VisionError::NoMap)?,
             };
         }
@@ -618,23 +598,117 @@ impl VisionGuidance {
         self.moved = false;
         self.over_threshold = 0;
         self.recalibrations += 1;
-        self.estimate.as_ref().ok_or(VisionError::NoMap)
+        Ok(())
+    }
+
+    /// Requests the camera estimate of `pass` at `t` (SPEC §4 passes (1), (2) and the
+    /// recovery): collecting stops and the pass's correspondences are snapshotted, without
+    /// allocating, for [`Self::take_request`]. A request withdrawn by a camera move (a new
+    /// epoch) is never installed.
+    pub fn request_estimate(&mut self, pass: CalibrationPass, t: f64) -> Result<(), VisionError> {
+        self.epoch += 1;
+        match pass {
+            CalibrationPass::Recovery => self.fill_recovery_request()?,
+            CalibrationPass::FreeSpace | CalibrationPass::OnSurface => {
+                self.collecting = false;
+                self.request.fill(
+                    self.epoch,
+                    pass,
+                    self.pass_frames,
+                    self.points.iter().copied(),
+                );
+            }
+        }
+        self.estimate_state = EstimateState::Pending {
+            since: t,
+            sent: false,
+        };
+        Ok(())
+    }
+
+    /// The request to serve, once: `None` when there is none or it was handed out already.
+    pub fn take_request(&mut self) -> Option<&EstimateRequest> {
+        match &mut self.estimate_state {
+            EstimateState::Pending { sent, .. } if !*sent => {
+                *sent = true;
+                Some(&self.request)
+            }
+            _ => None,
+        }
+    }
+
+    /// Installs a served estimate: the free-space one also orders the path from `start` along
+    /// `approach_dir` (the approach line's image), the recovery's re-measures the map. Returns
+    /// whether it was taken: a result for a withdrawn or older request is discarded.
+    pub fn install_estimate(
+        &mut self,
+        result: EstimateResult,
+        start: &Vector3<f64>,
+        approach_dir: &Vector3<f64>,
+    ) -> bool {
+        let current = matches!(self.estimate_state, EstimateState::Pending { .. })
+            && result.epoch == self.epoch
+            && result.pass == self.request.pass;
+        if !current {
+            return false;
+        }
+        let outcome = result.estimate.and_then(|estimate| match result.pass {
+            CalibrationPass::FreeSpace => self.install_free_space(estimate, start, approach_dir),
+            CalibrationPass::OnSurface => {
+                self.estimate = Some(estimate);
+                Ok(())
+            }
+            CalibrationPass::Recovery => self.install_recovery(estimate),
+        });
+        self.estimate_state = EstimateState::Done(outcome);
+        true
+    }
+
+    /// Where the requested estimate stands.
+    pub fn estimate_status(&self) -> EstimateStatus {
+        match &self.estimate_state {
+            EstimateState::Idle => EstimateStatus::Idle,
+            EstimateState::Pending { since, .. } => EstimateStatus::Waiting { since: *since },
+            EstimateState::Done(outcome) => EstimateStatus::Done(outcome.clone()),
+        }
+    }
+
+    /// Requests, solves and installs the estimate of `pass` at once, returning its outcome:
+    /// for tests and offline tools — it allocates and takes milliseconds, never on the tick.
+    pub fn estimate_now(
+        &mut self,
+        pass: CalibrationPass,
+        start: &Vector3<f64>,
+        approach_dir: &Vector3<f64>,
+    ) -> Result<(), VisionError> {
+        self.request_estimate(pass, 0.0)?;
+        let result = self.request.solve();
+        self.install_estimate(result, start, approach_dir);
+        let outcome = match &self.estimate_state {
+            EstimateState::Done(outcome) => outcome.clone(),
+            _ => Err(VisionError::NoMap),
+        };
+        self.estimate_state = EstimateState::Idle;
+        outcome
+    }
+
+    /// The pass whose estimate was last requested.
+    pub fn requested_pass(&self) -> CalibrationPass {
+        self.request.pass
+    }
+
+    /// Forgets the estimate's outcome (taken) or withdraws the request under way.
+    pub fn clear_estimate(&mut self) {
+        if matches!(self.estimate_state, EstimateState::Pending { .. }) {
+            self.epoch += 1;
+        }
+        self.estimate_state = EstimateState::Idle;
     }
 
     /// Resumes collecting without clearing the points already collected (the on-surface pass
     /// after the free-space one).
     pub fn resume_collecting(&mut self) {
         self.collecting = true;
-    }
-
-    /// Re-estimates the camera from every point collected so far (free space and surface:
-    /// SPEC §4 passes (1) and (2)); the path, measured in the image, is unchanged. On failure
-    /// the free-space estimate is kept and the error returned.
-    pub fn refine_calibration(&mut self) -> Result<&Estimate, VisionError> {
-        self.collecting = false;
-        let refined = self.estimate_from(CalibrationPass::OnSurface, &self.points)?;
-        self.estimate = Some(refined);
-        self.estimate.as_ref().ok_or(VisionError::NoMap)
     }
 
     /// Processes one frame captured at `capture_t`. When `tracking`, plans the tangential
@@ -713,6 +787,11 @@ impl VisionGuidance {
                 self.moved = true;
                 self.move_pending = true;
                 self.map_stale = true;
+                // An estimate under way, or not yet taken, is of the old camera.
+                if matches!(self.estimate_state, EstimateState::Pending { .. }) {
+                    self.epoch += 1;
+                }
+                self.estimate_state = EstimateState::Idle;
                 if let Some(map) = remeasured(tracker.map(), blobs) {
                     tracker.set_map(map);
                     self.reference = Some(map);
@@ -981,9 +1060,48 @@ mod tests {
             guidance.on_frame(image, t, false, &Vector3::z(), &Vector3::zeros())?;
         }
         let start = Vector3::new(0.6, 0.025, 0.25);
+        guidance.estimate_now(CalibrationPass::FreeSpace, &start, &-Vector3::z())
+    }
+
+    #[test]
+    fn an_estimate_is_handed_out_once_and_a_withdrawn_or_older_one_is_discarded() {
+        let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();
+        let (start, dir) = (Vector3::new(0.6, 0.0, 0.3), -Vector3::z());
+        assert_eq!(guidance.estimate_status(), EstimateStatus::Idle);
+        assert!(guidance.take_request().is_none());
         guidance
-            .finish_calibration(&start, &-Vector3::z())
-            .map(|_| ())
+            .request_estimate(CalibrationPass::OnSurface, 2.0)
+            .unwrap();
+        assert_eq!(
+            guidance.estimate_status(),
+            EstimateStatus::Waiting { since: 2.0 }
+        );
+        let first = guidance.take_request().expect("the request").solve();
+        assert!(guidance.take_request().is_none(), "handed out twice");
+        // Withdrawn (as a camera move does): its result is discarded.
+        guidance.clear_estimate();
+        assert!(!guidance.install_estimate(first.clone(), &start, &dir));
+        assert_eq!(guidance.estimate_status(), EstimateStatus::Idle);
+        // A newer request: the older result is still discarded, the newer one taken.
+        guidance
+            .request_estimate(CalibrationPass::OnSurface, 3.0)
+            .unwrap();
+        assert!(!guidance.install_estimate(first, &start, &dir));
+        let second = guidance.take_request().unwrap().solve();
+        assert!(guidance.install_estimate(second.clone(), &start, &dir));
+        // No points: refused, and it says what the pass lacked.
+        assert_eq!(
+            guidance.estimate_status(),
+            EstimateStatus::Done(Err(VisionError::NoFrames {
+                pass: CalibrationPass::OnSurface
+            }))
+        );
+        assert_eq!(
+            second.estimate.map(|_| ()),
+            Err(VisionError::NoFrames {
+                pass: CalibrationPass::OnSurface
+            })
+        );
     }
 
     #[test]
@@ -1199,7 +1317,6 @@ mod tests {
             }
         };
         let k = CameraIntrinsics::default();
-        let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();
         let mut points = Vec::new();
         for (i, z) in [0.25, 0.3].iter().enumerate() {
             for j in 0..25 {
@@ -1215,8 +1332,16 @@ mod tests {
                 });
             }
         }
-        guidance.pass_frames.frames = points.len();
-        match guidance.estimate_from(CalibrationPass::FreeSpace, &points) {
+        let seen = PassFrames {
+            frames: points.len(),
+            ..PassFrames::default()
+        };
+        let solve = |points: &[Correspondence]| {
+            let mut request = EstimateRequest::with_capacity(k, points.len());
+            request.fill(1, CalibrationPass::FreeSpace, seen, points.iter().copied());
+            request.solve().estimate
+        };
+        match solve(&points) {
             Err(VisionError::Inconsistent { rms_px, .. }) => assert!(rms_px > 1.0, "{rms_px}"),
             other => panic!("{:?}", other.map(|e| e.reprojection_rms_px)),
         }
@@ -1224,9 +1349,7 @@ mod tests {
         for c in &mut points {
             c.pixel = pose(0.0).project(&k, &c.point).unwrap();
         }
-        let estimate = guidance
-            .estimate_from(CalibrationPass::FreeSpace, &points)
-            .unwrap();
+        let estimate = solve(&points).unwrap();
         assert!(estimate.reprojection_rms_px < 1e-6);
     }
 

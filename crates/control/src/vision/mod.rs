@@ -4,6 +4,7 @@
 
 pub mod calibration;
 pub mod camera;
+pub mod estimate;
 pub mod guidance;
 pub mod image;
 pub mod perception;

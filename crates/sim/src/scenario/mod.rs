@@ -402,6 +402,9 @@ pub struct ControllerConfig {
     pub force_bandwidth_min: f64,
     /// Cap on the scheduled K_pf.
     pub kpf_max: f64,
+    /// The camera estimate is made off the control tick and delivered this long after its
+    /// request, s (a worker thread's time; issue 8).
+    pub estimate_latency_s: f64,
 }
 
 impl Default for ControllerConfig {
@@ -421,6 +424,7 @@ impl Default for ControllerConfig {
             gain_schedule: true,
             force_bandwidth_min: 30.0,
             kpf_max: 8.0,
+            estimate_latency_s: 0.05,
         }
     }
 }

@@ -304,6 +304,13 @@ pub const RANGES: &[KeyRange] = &[
         "0: the contact's own",
     ),
     closed("controller.kpf_max", 0.0, 20.0, "", ""),
+    closed(
+        "controller.estimate_latency_s",
+        0.0,
+        1.5,
+        "s",
+        "under the controller's 2 s estimate timeout",
+    ),
     // [sim]
     left_open("sim.max_duration_s", 0.0, HOUR_S, "s", ""),
     closed(

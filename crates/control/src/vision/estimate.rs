@@ -1,0 +1,138 @@
+//! The camera estimate as a request off the control tick (issue 8): at the end of a
+//! calibration pass or of a camera-move recovery the vision loop snapshots the pass's
+//! correspondences into an [`EstimateRequest`] (a buffer allocated once); whoever serves it —
+//! a worker thread on a robot, the simulator after a set latency — calls
+//! [`EstimateRequest::solve`] (the slow part: Levenberg–Marquardt from several starts, which
+//! allocates) and hands the [`EstimateResult`] back. A result carries the request's epoch: one
+//! for a request since withdrawn (the camera moved meanwhile) is discarded.
+
+use super::calibration::{estimate_camera, estimate_camera_from_layers, Correspondence, Estimate};
+use super::camera::CameraIntrinsics;
+use super::guidance::{CalibrationPass, PassFrames, VisionError, MAX_REPROJECTION_RMS_PX};
+
+/// A camera estimate to make: the correspondences of one pass and what its frames showed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimateRequest {
+    /// Counts every request and every withdrawal; a result is for this epoch only.
+    pub epoch: u64,
+    pub pass: CalibrationPass,
+    pub intrinsics: CameraIntrinsics,
+    pub pass_frames: PassFrames,
+    points: Vec<Correspondence>,
+}
+
+/// A served request: its epoch and pass, and the estimate or why there is none.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimateResult {
+    pub epoch: u64,
+    pub pass: CalibrationPass,
+    pub estimate: Result<Estimate, VisionError>,
+}
+
+impl EstimateRequest {
+    /// An empty request with room for `capacity` correspondences (allocated here, once).
+    pub(crate) fn with_capacity(intrinsics: CameraIntrinsics, capacity: usize) -> Self {
+        Self {
+            epoch: 0,
+            pass: CalibrationPass::FreeSpace,
+            intrinsics,
+            pass_frames: PassFrames::default(),
+            points: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// Refills the request (within its capacity: no allocation; points beyond it are left
+    /// out).
+    pub(crate) fn fill(
+        &mut self,
+        epoch: u64,
+        pass: CalibrationPass,
+        pass_frames: PassFrames,
+        points: impl Iterator<Item = Correspondence>,
+    ) {
+        self.epoch = epoch;
+        self.pass = pass;
+        self.pass_frames = pass_frames;
+        self.points.clear();
+        let room = self.points.capacity();
+        self.points.extend(points.take(room));
+    }
+
+    /// The correspondences.
+    pub fn points(&self) -> &[Correspondence] {
+        &self.points
+    }
+
+    /// Makes the estimate (slow, allocating: never on the control tick). The free-space pass
+    /// has two layers of points (the non-coplanar DLT); the others mix surface and lifted
+    /// points. An estimate that fits its own points worse than [`MAX_REPROJECTION_RMS_PX`] is
+    /// refused; without one, the error names what the pass's frames lacked.
+    pub fn solve(&self) -> EstimateResult {
+        let k = &self.intrinsics;
+        let pass = self.pass;
+        let estimate = match pass {
+            CalibrationPass::FreeSpace => estimate_camera_from_layers(k, &self.points),
+            CalibrationPass::OnSurface | CalibrationPass::Recovery => {
+                estimate_camera(k, &self.points)
+            }
+        };
+        let estimate = match estimate {
+            Ok(e)
+                if e.reprojection_rms_px.is_nan()
+                    || e.reprojection_rms_px > MAX_REPROJECTION_RMS_PX =>
+            {
+                Err(VisionError::Inconsistent {
+                    pass,
+                    rms_px: e.reprojection_rms_px,
+                    limit_px: MAX_REPROJECTION_RMS_PX,
+                })
+            }
+            Ok(e) => Ok(e),
+            Err(error) => Err(match self.pass_frames {
+                PassFrames { frames: 0, .. } => VisionError::NoFrames { pass },
+                PassFrames {
+                    frames,
+                    tool_seen: 0,
+                    ..
+                } => VisionError::ToolMarkerNotFound { pass, frames },
+                PassFrames {
+                    frames,
+                    tool_seen,
+                    clean: 0,
+                    ..
+                } => VisionError::ToolMarkerNeverClean {
+                    pass,
+                    frames,
+                    seen: tool_seen,
+                },
+                PassFrames {
+                    frames,
+                    clean,
+                    points: 0,
+                    ..
+                } => VisionError::NoKinematics {
+                    pass,
+                    frames,
+                    clean,
+                },
+                seen => VisionError::Calibration { pass, seen, error },
+            }),
+        };
+        EstimateResult {
+            epoch: self.epoch,
+            pass,
+            estimate,
+        }
+    }
+}
+
+/// Where the vision loop's estimate stands, for the task machine.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EstimateStatus {
+    /// No request.
+    Idle,
+    /// Requested at `since` (s), not yet served.
+    Waiting { since: f64 },
+    /// Served and installed (`Ok`), or refused with the reason.
+    Done(Result<(), VisionError>),
+}
