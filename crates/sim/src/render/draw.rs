@@ -1,0 +1,320 @@
+//! Drawing the objects into the frame before noise: the pixel box an object can touch, and
+//! per pixel the share of its `s×s` sample rays that hit it (nearest hit for the tool).
+
+use nalgebra::Vector3;
+use visforce_control::vision::CameraPose;
+
+use super::shapes::{Cylinder, Disk, Interval, Sphere};
+use super::{MarkerDisk, Renderer, ToolGeometry, MAX_SUPERSAMPLING};
+
+/// Rim points used to bound a projected disk or cylinder cap.
+const RIM_POINTS: usize = 16;
+/// Bounding boxes are grown by this many pixels.
+const BOX_MARGIN_PX: f64 = 1.0;
+/// Points closer than this to the camera plane (`z_c`, m) count as behind it.
+const MIN_DEPTH_M: f64 = 1e-9;
+
+/// An inclusive pixel rectangle.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct PixelBox {
+    pub(super) x0: usize,
+    pub(super) x1: usize,
+    pub(super) y0: usize,
+    pub(super) y1: usize,
+}
+
+/// Where to put the samples of one pixel and how to step from pixel to pixel, in normalised
+/// camera coordinates `x̃ = (u − u₀)·s/f`.
+pub(super) struct SampleGrid {
+    pub(super) n: usize,
+    /// Sub-pixel offsets from the pixel centre, px: `(i + ½)/n − ½`.
+    pub(super) offsets: [f64; MAX_SUPERSAMPLING],
+    /// Normalised units per pixel, `s/f`.
+    pub(super) scale: f64,
+    pub(super) u0: f64,
+    pub(super) v0: f64,
+}
+
+impl SampleGrid {
+    pub(super) fn x(&self, pixel: usize, i: usize) -> f64 {
+        (pixel as f64 - self.u0 + self.offsets[i]) * self.scale
+    }
+
+    pub(super) fn y(&self, pixel: usize, j: usize) -> f64 {
+        (pixel as f64 - self.v0 + self.offsets[j]) * self.scale
+    }
+
+    pub(super) fn samples(&self) -> f64 {
+        (self.n * self.n) as f64
+    }
+}
+
+impl Renderer {
+    pub(super) fn draw_marker(
+        &mut self,
+        pose: &CameraPose,
+        marker: &MarkerDisk,
+        grid: &SampleGrid,
+    ) {
+        let radius = 0.5 * self.config.marker_diameter_m;
+        let normal = pose.rotation * marker.normal;
+        let norm = normal.norm();
+        let center = pose.to_camera(&marker.center);
+        let finite = center.iter().all(|v| v.is_finite());
+        if !(radius > 0.0 && radius.is_finite() && norm > 0.0 && norm.is_finite() && finite) {
+            return;
+        }
+        let normal = normal / norm;
+        let Some(bbox) = self.disk_box(&center, &normal, radius) else {
+            return;
+        };
+        let Some(disk) = Disk::new(&center, &normal, radius) else {
+            return;
+        };
+        let level = self.config.marker_level as f32;
+        self.mark_dirty(&bbox);
+        let w = self.intrinsics.width;
+        for py in bbox.y0..=bbox.y1 {
+            for px in bbox.x0..=bbox.x1 {
+                let mut inside = 0usize;
+                for j in 0..grid.n {
+                    let y = grid.y(py, j);
+                    for i in 0..grid.n {
+                        inside += disk.hit(grid.x(px, i), y) as usize;
+                    }
+                }
+                if inside > 0 {
+                    let coverage = (inside as f64 / grid.samples()) as f32;
+                    let p = &mut self.accum[py * w + px];
+                    *p += coverage * (level - *p);
+                }
+            }
+        }
+    }
+
+    pub(super) fn draw_tool(&mut self, pose: &CameraPose, tool: &ToolGeometry, grid: &SampleGrid) {
+        let c = &self.config;
+        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        let mut bbox: Option<PixelBox> = None;
+        let mut grow = |b: PixelBox| bbox = Some(bbox.map_or(b, |a| union(a, b)));
+
+        let tip = pose.to_camera(&tool.tip);
+        let top = pose.to_camera(&tool.top);
+        let length = (top - tip).norm();
+        let radius = c.tool_radius_m;
+        let mut body = None;
+        if finite(&tip) && finite(&top) && positive(radius) && positive(length) {
+            let axis = (top - tip) / length;
+            if let (Some(a), Some(b)) = (
+                self.disk_box(&tip, &axis, radius),
+                self.disk_box(&top, &axis, radius),
+            ) {
+                grow(union(a, b));
+                let tip_perp = tip - axis * tip.dot(&axis);
+                body = Some(Cylinder {
+                    axis,
+                    tip_axial: tip.dot(&axis),
+                    length,
+                    tip_perp,
+                    tip_perp_c: tip_perp.norm_squared() - radius * radius,
+                });
+            }
+        }
+
+        let center = pose.to_camera(&tool.marker);
+        let marker_radius = 0.5 * c.tool_marker_diameter_m;
+        let mut ball = None;
+        let outside = center.norm_squared() > marker_radius * marker_radius;
+        if finite(&center) && positive(marker_radius) && outside {
+            if let Some(b) = self.sphere_box(&center, marker_radius) {
+                grow(b);
+                ball = Some(Sphere {
+                    center,
+                    c: center.norm_squared() - marker_radius * marker_radius,
+                });
+            }
+        }
+
+        let Some(bbox) = bbox else {
+            return;
+        };
+        let (body_level, marker_level) = (c.tool_level, c.tool_marker_level);
+        self.mark_dirty(&bbox);
+        let w = self.intrinsics.width;
+        // Per sample row of the current pixel row, the x̃ that can hit the body or the ball.
+        let mut body_rows = [Interval::EMPTY; MAX_SUPERSAMPLING];
+        let mut ball_rows = [Interval::EMPTY; MAX_SUPERSAMPLING];
+        let last = grid.n - 1;
+        for py in bbox.y0..=bbox.y1 {
+            let (mut body_hull, mut ball_hull) = (Interval::EMPTY, Interval::EMPTY);
+            for j in 0..grid.n {
+                let y = grid.y(py, j);
+                body_rows[j] = body.as_ref().map_or(Interval::EMPTY, |b| b.x_range(y));
+                ball_rows[j] = ball.as_ref().map_or(Interval::EMPTY, |s| s.x_range(y));
+                body_hull = body_hull.hull(body_rows[j]);
+                ball_hull = ball_hull.hull(ball_rows[j]);
+            }
+            let row_hull = body_hull.hull(ball_hull);
+            if row_hull.is_empty() {
+                continue;
+            }
+            for px in bbox.x0..=bbox.x1 {
+                let span = Interval {
+                    lo: grid.x(px, 0),
+                    hi: grid.x(px, last),
+                };
+                if !span.overlaps(&row_hull) {
+                    continue;
+                }
+                // The body's silhouette is convex: when the corner samples all hit it, every
+                // sample between them does.
+                if let (Some(b), false) = (&body, span.overlaps(&ball_hull)) {
+                    let corner = |i, j| b.hit(&Vector3::new(grid.x(px, i), grid.y(py, j), 1.0));
+                    let corners = [(0, 0), (last, 0), (0, last), (last, last)];
+                    if corners.iter().all(|&(i, j)| corner(i, j).is_some()) {
+                        self.accum[py * w + px] = body_level as f32;
+                        continue;
+                    }
+                }
+                let (mut hits, mut bright) = (0usize, 0usize);
+                for j in 0..grid.n {
+                    let (body_row, ball_row) = (body_rows[j], ball_rows[j]);
+                    if !span.overlaps(&body_row.hull(ball_row)) {
+                        continue;
+                    }
+                    let y = grid.y(py, j);
+                    for i in 0..grid.n {
+                        let x = grid.x(px, i);
+                        let (may_body, may_ball) = (body_row.contains(x), ball_row.contains(x));
+                        if !(may_body || may_ball) {
+                            continue;
+                        }
+                        let d = Vector3::new(x, y, 1.0);
+                        let on_ball = ball.as_ref().filter(|_| may_ball).and_then(|s| s.hit(&d));
+                        let on_body = body.as_ref().filter(|_| may_body).and_then(|b| b.hit(&d));
+                        match (on_body, on_ball) {
+                            (None, None) => continue,
+                            (Some(t), Some(hit)) if t < Sphere::depth(&d, hit) => {}
+                            (_, Some(_)) => bright += 1,
+                            (Some(_), None) => {}
+                        }
+                        hits += 1;
+                    }
+                }
+                if hits > 0 {
+                    let total = grid.samples();
+                    let sum = bright as f64 * marker_level + (hits - bright) as f64 * body_level;
+                    let p = &mut self.accum[py * w + px];
+                    *p = (f64::from(*p) * (1.0 - hits as f64 / total) + sum / total) as f32;
+                }
+            }
+        }
+    }
+
+    /// The pixels a disk (camera frame; unit normal) can touch: the box of the projected rim
+    /// polygon circumscribing the disk, plus a margin. `None` when the disk is behind the camera
+    /// or off the image; the whole image when it straddles the camera plane.
+    fn disk_box(
+        &self,
+        center: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        radius: f64,
+    ) -> Option<PixelBox> {
+        let e1 = normal.cross(&Vector3::x());
+        let e1 = if e1.norm_squared() > 1e-6 {
+            e1
+        } else {
+            normal.cross(&Vector3::y())
+        };
+        let e1 = e1.normalize();
+        let e2 = normal.cross(&e1);
+        let rim = radius / (std::f64::consts::PI / RIM_POINTS as f64).cos();
+        let points = (0..RIM_POINTS).map(|i| {
+            let (s, c) = (std::f64::consts::TAU * i as f64 / RIM_POINTS as f64).sin_cos();
+            center + (e1 * c + e2 * s) * rim
+        });
+        self.points_box(points)
+    }
+
+    /// The pixels a sphere (camera frame) can touch: the box of its bounding cube's corners.
+    fn sphere_box(&self, center: &Vector3<f64>, radius: f64) -> Option<PixelBox> {
+        let points = (0..8).map(|i| {
+            let corner = |bit: usize| if i & bit != 0 { radius } else { -radius };
+            center + Vector3::new(corner(1), corner(2), corner(4))
+        });
+        self.points_box(points)
+    }
+
+    /// The pixel box of the projections of points (camera frame) whose convex hull holds the
+    /// object: exact for a hull in front of the camera, since a perspective projection keeps
+    /// convexity.
+    fn points_box(&self, points: impl Iterator<Item = Vector3<f64>>) -> Option<PixelBox> {
+        let k = &self.intrinsics;
+        let (w, h) = (k.width, k.height);
+        if w == 0 || h == 0 {
+            return None;
+        }
+        let to_px = k.focal_m / k.pixel_m;
+        let (mut umin, mut umax, mut vmin, mut vmax) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        let (mut front, mut behind) = (0usize, 0usize);
+        for p in points {
+            if !p.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            if p.z <= MIN_DEPTH_M {
+                behind += 1;
+                continue;
+            }
+            front += 1;
+            let u = k.u0 + to_px * p.x / p.z;
+            let v = k.v0 + to_px * p.y / p.z;
+            umin = umin.min(u);
+            umax = umax.max(u);
+            vmin = vmin.min(v);
+            vmax = vmax.max(v);
+        }
+        if front == 0 {
+            return None;
+        }
+        if behind > 0 {
+            return Some(PixelBox {
+                x0: 0,
+                x1: w - 1,
+                y0: 0,
+                y1: h - 1,
+            });
+        }
+        let range = |lo: f64, hi: f64, n: usize| -> Option<(usize, usize)> {
+            let lo = (lo - BOX_MARGIN_PX).floor();
+            let hi = (hi + BOX_MARGIN_PX).ceil();
+            if !(lo.is_finite() && hi.is_finite()) || hi < 0.0 || lo > (n - 1) as f64 {
+                return None;
+            }
+            Some((lo.max(0.0) as usize, hi.min((n - 1) as f64) as usize))
+        };
+        let (x0, x1) = range(umin, umax, w)?;
+        let (y0, y1) = range(vmin, vmax, h)?;
+        Some(PixelBox { x0, x1, y0, y1 })
+    }
+
+    fn mark_dirty(&mut self, bbox: &PixelBox) {
+        for span in &mut self.dirty[bbox.y0..=bbox.y1] {
+            span.include(bbox.x0, bbox.x1);
+        }
+    }
+}
+
+fn union(a: PixelBox, b: PixelBox) -> PixelBox {
+    PixelBox {
+        x0: a.x0.min(b.x0),
+        x1: a.x1.max(b.x1),
+        y0: a.y0.min(b.y0),
+        y1: a.y1.max(b.y1),
+    }
+}
