@@ -209,7 +209,7 @@ fn report_table(done: &[Done]) -> String {
             d.verdict.observed.replace('|', "/"),
             s.force_max_pct.map_or("—".into(), |v| format!("{v:.2}")),
             s.path_max_mm.map_or("—".into(), |v| format!("{v:.3}")),
-            s.final_state,
+            s.final_state.as_str(),
             result_cell(d.verdict.pass, d.case.shortfall.is_some())
         );
     }

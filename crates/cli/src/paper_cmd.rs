@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::{anyhow, Context};
 use clap::Args;
-use visforce_sim::{Scenario, Summary};
+use visforce_sim::{scenario::Guidance, Scenario, Summary};
 
 use crate::run_cmd::{prepare_output, resolve_scenario, run_scenario, PreparedOutput, RunOutput};
 use crate::signals::{self, Interrupt};
@@ -79,8 +79,13 @@ fn targets() -> Vec<Target> {
             limit: "≤ 0.5 (known path ≤ 0.1)",
             value: |s| s.path_rms_mm,
             ok: |s| {
-                s.path_rms_mm
-                    .map(|v| v <= if s.guidance == "vision" { 0.5 } else { 0.1 })
+                s.path_rms_mm.map(|v| {
+                    v <= if s.guidance == Guidance::Vision {
+                        0.5
+                    } else {
+                        0.1
+                    }
+                })
             },
             digits: 3,
         },
@@ -110,7 +115,7 @@ fn targets() -> Vec<Target> {
             limit: "camera-moved ≥ 1",
             value: |s| Some(f64::from(s.recalibrations)),
             ok: |s| {
-                (s.scenario == "camera-moved" && s.guidance == "vision")
+                (s.scenario == "camera-moved" && s.guidance == Guidance::Vision)
                     .then_some(s.recalibrations >= 1)
             },
             digits: 0,
@@ -393,7 +398,7 @@ Each cell is the worst seed's value; ✓/✗ against SPEC §7. Wall time for the
             md,
             "![{name}: contact force]({dir}/force.png)\n![{name}: tip path]({dir}/path.png)\n"
         );
-        if s.guidance == "vision" {
+        if s.guidance == Guidance::Vision {
             let _ = writeln!(
                 md,
                 "![{name}: a camera frame with what the controller detected and planned]({dir}/frame.png)\n"

@@ -2,11 +2,12 @@
 //! [`Summary`] of SPEC §6 at the end.
 
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 use visforce_control::TaskState;
 use visforce_model::JointVector;
 
 use crate::camera_rig::FramesRejected;
+use crate::scenario::Guidance;
 
 /// One row of `log.csv` (SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,9 +173,12 @@ pub struct GainReport {
 pub struct Summary {
     pub scenario: String,
     pub seed: u64,
-    pub guidance: String,
+    /// `"vision"` or `"known_path"` in JSON.
+    pub guidance: Guidance,
     pub completed: bool,
-    pub final_state: String,
+    /// The task state the run ended in (`"failed"` after a divergence), by its log name.
+    #[serde(serialize_with = "state_name")]
+    pub final_state: TaskState,
     pub force_rms_n: Option<f64>,
     pub force_rms_pct: Option<f64>,
     pub force_max_pct: Option<f64>,
@@ -234,4 +238,51 @@ pub struct Summary {
     pub interrupted: bool,
     pub failure_reason: Option<String>,
     pub gains: GainReport,
+}
+
+/// A task state as its log name ([`TaskState::as_str`]).
+fn state_name<S: Serializer>(state: &TaskState, serializer: S) -> Result<S::Ok, S::Error> {
+    serializer.serialize_str(state.as_str())
+}
+
+impl Guidance {
+    /// The scenario's and the summary's name: `"vision"` or `"known_path"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Guidance::Vision => "vision",
+            Guidance::KnownPath => "known_path",
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn guidance_and_final_state_serialize_as_their_names() {
+        for (guidance, name) in [
+            (Guidance::Vision, "vision"),
+            (Guidance::KnownPath, "known_path"),
+        ] {
+            assert_eq!(serde_json::to_value(guidance).unwrap(), name);
+            assert_eq!(guidance.as_str(), name);
+        }
+        for state in [
+            TaskState::Tare,
+            TaskState::Calibrate,
+            TaskState::Approach,
+            TaskState::Ramp,
+            TaskState::Track,
+            TaskState::Done,
+            TaskState::Lost,
+            TaskState::Hold,
+            TaskState::Failed,
+        ] {
+            let mut serializer = serde_json::Serializer::new(Vec::new());
+            state_name(&state, &mut serializer).unwrap();
+            let json = String::from_utf8(serializer.into_inner()).unwrap();
+            assert_eq!(json, format!("\"{}\"", state.as_str()));
+        }
+    }
 }

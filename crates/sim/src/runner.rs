@@ -674,15 +674,12 @@ impl Simulation {
         Ok(Summary {
             scenario: self.scenario.name.clone(),
             seed: self.scenario.seed,
-            guidance: match self.scenario.task.guidance {
-                Guidance::Vision => "vision".into(),
-                Guidance::KnownPath => "known_path".into(),
-            },
+            guidance: self.scenario.task.guidance,
             completed: final_state == TaskState::Done && diverged.is_none(),
             final_state: if diverged.is_some() {
-                TaskState::Failed.as_str().into()
+                TaskState::Failed
             } else {
-                final_state.as_str().into()
+                final_state
             },
             force_rms_n: force.rms(),
             force_rms_pct: pct(force.rms()),

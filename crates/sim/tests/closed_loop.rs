@@ -208,7 +208,7 @@ fn recovers_from_a_dropped_surface() {
     // Too deep to regain within the 5 s timeout at 2 mm/s: fails, with a summary.
     let s = run("flat", &["surface.drop_at_s=15", "surface.drop_m=0.02"]);
     assert!(!s.completed, "{s:?}");
-    assert_eq!(s.final_state, "failed", "{s:?}");
+    assert_eq!(s.final_state, TaskState::Failed, "{s:?}");
     let reason = s.failure_reason.as_deref().expect("a failure reason");
     assert!(
         reason.contains("contact"),

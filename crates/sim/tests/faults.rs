@@ -42,7 +42,7 @@ fn a_failure_on_the_first_tick_holds_the_measured_pose_in_free_space() {
         &["task.guidance=known_path", "ft_sensor.saturation_n=1"],
     );
     assert!(!s.completed);
-    assert_eq!(s.final_state, "failed");
+    assert_eq!(s.final_state, TaskState::Failed);
     assert!(
         s.failure_reason.as_deref().unwrap().contains("wrench"),
         "{s:?}"
@@ -127,7 +127,7 @@ fn a_diverged_plant_stops_the_run_at_once_and_the_log_agrees() {
     sim.poison_plant_after_tick(2000);
     let (s, records) = run_sim(sim, "flat, plant poisoned at tick 2000");
     assert!(!s.completed);
-    assert_eq!(s.final_state, "failed");
+    assert_eq!(s.final_state, TaskState::Failed);
     let reason = s.failure_reason.clone().unwrap();
     assert!(reason.starts_with("simulator diverged"), "{reason}");
     assert!(s.duration_s < 2.01, "ran on for {} s", s.duration_s);

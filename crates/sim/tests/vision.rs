@@ -9,6 +9,7 @@ use std::sync::atomic::AtomicBool;
 
 use visforce_control::vision::GreyImage;
 use visforce_control::TaskState;
+use visforce_sim::scenario::Guidance;
 use visforce_sim::{NullSink, Record, Scenario, Simulation, Sink, Summary, VecSink};
 
 /// Image size of the simulated camera (SPEC §1), px.
@@ -73,10 +74,11 @@ fn vision_target_misses(label: &str, s: &Summary) -> Vec<String> {
     if !s.completed {
         misses.push(format!(
             "{label}: not completed ({}, {:?})",
-            s.final_state, s.failure_reason
+            s.final_state.as_str(),
+            s.failure_reason
         ));
     }
-    if s.guidance != "vision" {
+    if s.guidance != Guidance::Vision {
         misses.push(format!("{label}: guidance {:?}, not vision", s.guidance));
     }
     if s.contact_losses != 0 {

@@ -70,7 +70,8 @@ fn misses(label: &str, s: &Summary) -> Vec<String> {
     if !s.completed {
         misses.push(format!(
             "{label}: not completed ({}, {:?})",
-            s.final_state, s.failure_reason
+            s.final_state.as_str(),
+            s.failure_reason
         ));
     }
     if s.contact_losses != 0 {

@@ -50,7 +50,7 @@ fn summary_line(s: &Summary) -> String {
         } else {
             format!(
                 "{}: {}",
-                s.final_state,
+                s.final_state.as_str(),
                 s.failure_reason.as_deref().unwrap_or("—")
             )
         },
