@@ -7,7 +7,7 @@
 //! Every image buffer is allocated by [`CameraRig::new`]: capturing and delivering frames
 //! allocates nothing.
 
-use nalgebra::Vector3;
+use nalgebra::{IsometryMatrix3, Vector3};
 use serde::Serialize;
 use visforce_control::vision::guidance::VisionError;
 use visforce_control::vision::GreyImage;
@@ -16,7 +16,7 @@ use crate::camera::{LensDistortion, TrueCamera};
 use crate::faults::FaultClock;
 use crate::noise::Gaussian;
 use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
-use crate::runner::{render_config, FRAME_DT};
+use crate::runner::{render_config, FRAME_DT, MARKER_IN_FLANGE};
 use crate::scenario::{FaultsConfig, Scenario};
 use crate::surface::{Surface, SurfaceShape};
 
@@ -168,6 +168,20 @@ impl CameraRig {
             .then_some((frame.capture_t, &frame.image))
     }
 
+    /// Hands each frame that has arrived by `t` to `receive` (its capture time and image),
+    /// oldest first; `receive` answers with the controller's reason if it refused the frame.
+    pub fn deliver<E>(
+        &mut self,
+        t: f64,
+        mut receive: impl FnMut(f64, &GreyImage) -> Result<Option<VisionError>, E>,
+    ) -> Result<(), E> {
+        while let Some((capture_t, frame)) = self.arrived(t) {
+            let refused = receive(capture_t, frame)?;
+            self.delivered(refused.as_ref());
+        }
+        Ok(())
+    }
+
     /// The frame of [`Self::arrived`] is delivered; `refused` is the controller's reason if it
     /// could not use it.
     pub fn delivered(&mut self, refused: Option<&VisionError>) {
@@ -209,6 +223,24 @@ impl CameraRig {
         if faults.lighting_gain != 1.0 && clock.reached(t, faults.lighting_at_s) {
             scale_brightness(image, faults.lighting_gain);
         }
+    }
+}
+
+/// The stylus as the camera sees it, the tip at `base_from_tip` (the tip `tip_in_flange` in
+/// the flange frame): drawn from the tip up to the marker ([`MARKER_IN_FLANGE`]), which crowns
+/// it — seen from the ceiling the marker is the tool's top (the arm above it is not drawn).
+pub fn stylus_seen(
+    base_from_tip: &IsometryMatrix3<f64>,
+    tip_in_flange: &Vector3<f64>,
+) -> ToolGeometry {
+    let rot = *base_from_tip.rotation.matrix();
+    let tip = base_from_tip.translation.vector;
+    let flange = tip - rot * tip_in_flange;
+    let marker = flange + rot * MARKER_IN_FLANGE;
+    ToolGeometry {
+        tip,
+        top: marker,
+        marker,
     }
 }
 

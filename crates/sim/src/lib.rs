@@ -24,5 +24,5 @@ pub mod surface;
 pub use error::SimError;
 pub use fmt::fmt_value;
 pub use record::{NullSink, Record, Sink, Summary, VecSink};
-pub use runner::Simulation;
+pub use runner::{Simulation, StepOutcome};
 pub use scenario::Scenario;

@@ -1,15 +1,46 @@
-//! The arm as a physical plant: PUMA 560 rigid-body dynamics (ABA) with the contact force at
-//! the tool tip, integrated by semi-implicit (symplectic) Euler.
+//! The arm as a physical plant. The runner sees it through [`Plant`], so that another engine
+//! can stand in; [`RigidBodyPlant`] is the built-in one: the arm's rigid-body dynamics (ABA)
+//! with the contact force at the tool tip, integrated by semi-implicit (symplectic) Euler.
 
 use nalgebra::{IsometryMatrix3, Vector3};
 use visforce_model::{aba, tip_jacobian, Data, JointVector, Model};
 
 use crate::contact::{ContactState, KelvinVoigt};
-use crate::surface::Surface;
+use crate::surface::SurfaceShape;
 
-/// Plant state and workspace.
+/// The joint state of a plant: angles, rad, rates, rad/s, and the accelerations of the last
+/// step, rad/s² (the truth the controller never sees).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointState {
+    pub q: JointVector,
+    pub qd: JointVector,
+    pub qdd: JointVector,
+}
+
+/// What the runner needs of a physical plant: its state, its tool tip, one integration step
+/// under held torques against the surface, the contact of that step, and a check that the
+/// state is still physical.
+pub trait Plant {
+    /// The joint state now.
+    fn state(&self) -> JointState;
+    /// Tip pose and linear velocity (base frame) at the current state.
+    fn tip(&mut self) -> (IsometryMatrix3<f64>, Vector3<f64>);
+    /// One step of `dt` s with joint torques `tau` held, the tip in compliant contact with
+    /// `surface` under `law`.
+    fn step(&mut self, tau: &JointVector, surface: &SurfaceShape, law: &KelvinVoigt, dt: f64);
+    /// The contact of the last step.
+    fn contact(&self) -> &ContactState;
+    /// Why the state is no longer a physical one, or `None` while it is sane.
+    fn divergence(&self) -> Option<String>;
+    /// Test hook (fault injection): makes the state non-finite, as a diverging integrator
+    /// would leave it.
+    #[doc(hidden)]
+    fn poison(&mut self);
+}
+
+/// The built-in plant: state and workspace.
 #[derive(Debug, Clone)]
-pub struct Plant {
+pub struct RigidBodyPlant {
     model: Model,
     data: Data,
     /// Joint angles, rad, and rates, rad/s (the truth the controller never sees).
@@ -22,7 +53,7 @@ pub struct Plant {
     contact: ContactState,
 }
 
-impl Plant {
+impl RigidBodyPlant {
     /// A plant at rest at `q`.
     pub fn new(model: Model, q: JointVector) -> Self {
         let data = Data::new(&model);
@@ -46,14 +77,24 @@ impl Plant {
     pub fn model(&self) -> &Model {
         &self.model
     }
+}
+
+impl Plant for RigidBodyPlant {
+    fn state(&self) -> JointState {
+        JointState {
+            q: self.q,
+            qd: self.qd,
+            qdd: self.qdd,
+        }
+    }
 
     /// The contact of the last step.
-    pub fn contact(&self) -> &ContactState {
+    fn contact(&self) -> &ContactState {
         &self.contact
     }
 
     /// Tip pose and linear velocity at the current state.
-    pub fn tip(&mut self) -> (IsometryMatrix3<f64>, Vector3<f64>) {
+    fn tip(&mut self) -> (IsometryMatrix3<f64>, Vector3<f64>) {
         let j = *tip_jacobian(&self.model, &mut self.data, &self.q);
         let v = j.fixed_rows::<3>(0) * self.qd;
         (self.data.base_from_tip, v)
@@ -61,7 +102,7 @@ impl Plant {
 
     /// One step of `dt` s with joint torques `tau` held: contact force from the tip state,
     /// `q̈ = ABA(q, q̇, τ + J_vᵀ f_c − b q̇)`, then `q̇ += q̈ dt`, `q += q̇ dt`.
-    pub fn step(&mut self, tau: &JointVector, surface: &impl Surface, law: &KelvinVoigt, dt: f64) {
+    fn step(&mut self, tau: &JointVector, surface: &SurfaceShape, law: &KelvinVoigt, dt: f64) {
         let j = *tip_jacobian(&self.model, &mut self.data, &self.q);
         let jv = j.fixed_rows::<3>(0);
         let tip = self.data.base_from_tip.translation.vector;
@@ -76,7 +117,7 @@ impl Plant {
     /// Why the state is no longer a physical one — a non-finite value, or a joint rate beyond
     /// [`DIVERGED_JOINT_RATE`] (no arm of this size moves so fast: the integration has blown up)
     /// — or `None` while it is sane.
-    pub fn divergence(&self) -> Option<String> {
+    fn divergence(&self) -> Option<String> {
         for (name, values) in [("q", &self.q), ("qd", &self.qd), ("qdd", &self.qdd)] {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
                 return Some(format!("joint {} {name} is {}", i + 1, values[i]));
@@ -96,6 +137,10 @@ impl Plant {
                 )
             })
     }
+
+    fn poison(&mut self) {
+        self.qd[0] = f64::NAN;
+    }
 }
 
 /// A joint rate no simulated arm reaches unless the integration has diverged, rad/s.
@@ -107,7 +152,7 @@ mod tests {
 
     #[test]
     fn a_sane_state_passes_and_a_poisoned_or_exploding_one_is_named() {
-        let mut plant = Plant::new(visforce_model::puma560(), JointVector::zeros());
+        let mut plant = RigidBodyPlant::new(visforce_model::puma560(), JointVector::zeros());
         assert_eq!(plant.divergence(), None);
         plant.qd[2] = f64::NAN;
         assert!(plant.divergence().unwrap().contains("joint 3 qd"));

@@ -1,4 +1,12 @@
-//! Ground-truth metrics (SPEC §6), accumulated tick by tick from simulator truth.
+//! Ground-truth metrics (SPEC §6), accumulated tick by tick from simulator truth: the true
+//! path and running statistics, the accumulator ([`Metrics`]) and the [`Summary`] it
+//! produces.
+
+mod accumulator;
+mod summary;
+
+pub use accumulator::{ForceGains, Metrics, RunEnd, TickSample};
+pub use summary::{GainReport, Summary};
 
 use nalgebra::Vector3;
 

@@ -1,0 +1,300 @@
+//! A scenario mapped onto the workcell (SPEC §1, §5): the stylus, the surface, the markers
+//! lifted onto it and checked reachable, the start pose, the controller's parameters and
+//! guidance, and the sensors.
+
+use nalgebra::{Matrix3, Vector3};
+use visforce_control::vision::guidance::{
+    ToolPoint as VisionToolPoint, VisionGuidance, VisionParams,
+};
+use visforce_control::{
+    Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
+    NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation, VelocityMethod,
+};
+use visforce_model::{puma560, Data, JointVector, Model, RigidBody, Tool};
+
+use super::MARKER_IN_FLANGE;
+use crate::contact::KelvinVoigt;
+use crate::ik;
+use crate::metrics::TruePath;
+use crate::render::RenderConfig;
+use crate::scenario::{
+    Guidance, NormalLaw, OrientationMode, Scenario, SurfaceKind, TaskConfig, ToolPoint,
+    VelocityEstimator,
+};
+use crate::sensors::{FtSensor, FtSensorSpec, ToolInertia};
+use crate::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
+use crate::SimError;
+
+/// The stylus of SPEC §1: 0.2 kg at (0, 0, 0.07) m, a thin rod's inertia, tip at (0, 0, 0.15).
+pub fn stylus() -> (ToolInertia, Tool) {
+    let inertia = ToolInertia {
+        mass: 0.2,
+        com: Vector3::new(0.0, 0.0, 0.07),
+        inertia_com: Matrix3::from_diagonal(&Vector3::new(3.75e-4, 3.75e-4, 1e-5)),
+        tip: Vector3::new(0.0, 0.0, 0.15),
+    };
+    let tool = Tool::new(
+        RigidBody {
+            mass: inertia.mass,
+            com: inertia.com,
+            inertia_com: inertia.inertia_com,
+        },
+        inertia.tip,
+    );
+    (inertia, tool)
+}
+
+/// Tool pointing down: tip frame x along `x_B`, z along `−z_B`.
+pub fn tool_down() -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
+}
+
+/// The surface of a scenario.
+pub fn surface_of(scenario: &Scenario) -> SurfaceShape {
+    let s = &scenario.surface;
+    let c = Vector3::from(s.center_m);
+    match s.kind {
+        SurfaceKind::Plane => SurfaceShape::Plane(Plane::tilted(
+            Vector3::new(c.x, c.y, s.height_m),
+            s.tilt_deg.to_radians(),
+            s.tilt_axis_deg.to_radians(),
+        )),
+        SurfaceKind::Cylinder => SurfaceShape::Cylinder(Cylinder {
+            axis_point: c,
+            radius: s.radius_m,
+        }),
+        SurfaceKind::Bump => SurfaceShape::Bump(Bump {
+            center_xy: [c.x, c.y],
+            base: s.height_m,
+            height: s.bump_height_m,
+            width: s.bump_width_m,
+        }),
+    }
+}
+
+/// The frames of the workcell: SPEC §4's defaults, with the stylus body a grey close to the
+/// table's (a matt, light stylus) so that it hides what is under it without itself reading as a
+/// dark path marker.
+pub fn render_config() -> RenderConfig {
+    RenderConfig {
+        tool_level: 125.0,
+        ..RenderConfig::default()
+    }
+}
+
+/// The surface's contact law (SPEC §1: Kelvin–Voigt with Coulomb friction).
+pub fn contact_law_of(scenario: &Scenario) -> KelvinVoigt {
+    KelvinVoigt {
+        stiffness: scenario.surface.stiffness_n_per_m,
+        damping: scenario.surface.damping_ns_per_m,
+        friction: scenario.surface.friction,
+    }
+}
+
+/// Everything a run starts from, built from a scenario.
+pub(super) struct Workcell {
+    /// The arm with the stylus.
+    pub model: Model,
+    pub tool: ToolInertia,
+    pub surface: SurfaceShape,
+    /// The markers on the surface.
+    pub lifted: Vec<Vector3<f64>>,
+    /// The start pose: the tip `task.start_height_m` back along the approach from the first
+    /// marker, tool down.
+    pub q0: JointVector,
+    pub controller: Controller,
+    pub ft: FtSensor,
+    pub true_path: TruePath,
+}
+
+/// Builds the workcell of `scenario`: checks every marker is on the surface and reachable,
+/// solves the start pose, and configures sensors and controller.
+pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
+    scenario.validate()?;
+    let task = &scenario.task;
+    let (tool_inertia, tool) = stylus();
+    let model = puma560()
+        .with_tool(tool)
+        .map_err(visforce_control::ControlError::from)?;
+    let surface = surface_of(scenario);
+    let lifted = lift_markers(task, &surface)?;
+    check_reachable(&model, &lifted)?;
+    let q0 = start_pose(task, &surface, &model, &lifted)?;
+    let guidance = guidance_of(scenario)?;
+    let params = controller_params(scenario, &tool_inertia);
+    let controller = Controller::new(model.clone(), params, guidance)?;
+    let ft = ft_sensor_of(scenario);
+    let true_path = TruePath::new(&task.markers, &surface).ok_or(SimError::MarkerOffSurface {
+        index: 0,
+        x: task.markers[0][0],
+        y: task.markers[0][1],
+    })?;
+    Ok(Workcell {
+        model,
+        tool: tool_inertia,
+        surface,
+        lifted,
+        q0,
+        controller,
+        ft,
+        true_path,
+    })
+}
+
+/// The markers lifted vertically onto the surface.
+fn lift_markers(task: &TaskConfig, surface: &SurfaceShape) -> Result<Vec<Vector3<f64>>, SimError> {
+    let mut lifted = Vec::with_capacity(task.markers.len());
+    for (index, m) in task.markers.iter().enumerate() {
+        let z = surface
+            .height_at(m[0], m[1])
+            .ok_or(SimError::MarkerOffSurface {
+                index,
+                x: m[0],
+                y: m[1],
+            })?;
+        lifted.push(Vector3::new(m[0], m[1], z));
+    }
+    Ok(lifted)
+}
+
+/// Every marker reachable with the tool down (continuation from the previous solution,
+/// restarts if that fails).
+fn check_reachable(model: &Model, lifted: &[Vector3<f64>]) -> Result<(), SimError> {
+    let down = tool_down();
+    let mut data = Data::new(model);
+    let mut previous: Option<JointVector> = None;
+    for (index, p) in lifted.iter().enumerate() {
+        let solution = previous
+            .and_then(|seed| ik::solve_from(model, &mut data, p, &down, &seed))
+            .or_else(|| ik::solve(model, p, &down));
+        match solution {
+            Some(q) => previous = Some(q),
+            None => {
+                return Err(SimError::UnreachableMarker {
+                    index,
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                })
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The start pose, `task.start_height_m` back from the first marker along the approach, tool
+/// down; the approach from it must meet the surface within 5 cm past the marker.
+fn start_pose(
+    task: &TaskConfig,
+    surface: &SurfaceShape,
+    model: &Model,
+    lifted: &[Vector3<f64>],
+) -> Result<JointVector, SimError> {
+    let dir = Vector3::from(task.approach_dir).normalize();
+    let start = lifted[0] - dir * task.start_height_m;
+    if surface.signed_distance(&start) <= 0.0 {
+        return Err(SimError::StartInsideSurface {
+            height: task.start_height_m,
+            dir: task.approach_dir,
+        });
+    }
+    let range = task.start_height_m + 0.05;
+    let reaches = (0..=((range / 5e-4) as usize))
+        .any(|k| surface.signed_distance(&(start + dir * (k as f64 * 5e-4))) <= 0.0);
+    if !reaches {
+        return Err(SimError::SurfaceNotReached {
+            dir: task.approach_dir,
+            range_m: range,
+        });
+    }
+    ik::solve(model, &start, &tool_down()).ok_or(SimError::UnreachableStart {
+        start: start.into(),
+    })
+}
+
+/// The controller's motion reference: the known path, or the vision loop (SPEC §4).
+fn guidance_of(scenario: &Scenario) -> Result<ControlGuidance, SimError> {
+    let task = &scenario.task;
+    Ok(match task.guidance {
+        Guidance::KnownPath => ControlGuidance::KnownPath(KnownPath::new(
+            &task.markers,
+            1e-3,
+            task.vmax_m_s,
+            task.max_accel_m_s2,
+        )?),
+        Guidance::Vision => {
+            let mut params = VisionParams {
+                marker_in_flange: MARKER_IN_FLANGE,
+                tool_point: match scenario.controller.tool_point {
+                    ToolPoint::Tip => VisionToolPoint::Tip,
+                    ToolPoint::Paper => VisionToolPoint::Marker,
+                },
+                ..VisionParams::default()
+            };
+            params.planner.v_min = task.vmin_m_s;
+            params.planner.v_max = task.vmax_m_s;
+            let vision = VisionGuidance::new(params).map_err(|_| SimError::Unsupported {
+                key: "task.guidance",
+                value: "\"vision\"".into(),
+                reason: "the vision loop could not be set up for the camera",
+            })?;
+            ControlGuidance::Vision(Box::new(vision))
+        }
+    })
+}
+
+/// The controller's parameters: the task, the `[controller]` gains and options, the sensor
+/// ranges and the tool's mass properties.
+fn controller_params(scenario: &Scenario, tool: &ToolInertia) -> ControllerParams {
+    let (task, c) = (&scenario.task, &scenario.controller);
+    let mut params = ControllerParams::new(task.force_n, tool.mass, tool.com, tool.tip);
+    params.gains = Gains {
+        kp: c.kp,
+        kv: c.kv,
+        kpo: c.kpo,
+        kvo: c.kvo,
+        kf: c.kf,
+        kdn: c.kdn,
+        kpf: c.kpf,
+    };
+    params.gain_schedule = c.gain_schedule;
+    params.force_bandwidth_min = c.force_bandwidth_min;
+    params.kpf_max = c.kpf_max;
+    params.approach_dir = Vector3::from(task.approach_dir).normalize();
+    params.approach_speed = task.approach_speed_m_s;
+    params.ramp_s = task.ramp_s;
+    params.normal_law = match c.normal_law {
+        NormalLaw::Projected => ControlNormalLaw::Projected,
+        NormalLaw::PaperW => ControlNormalLaw::PaperW,
+    };
+    params.velocity_method = match c.velocity_estimator {
+        VelocityEstimator::Observer => VelocityMethod::Observer,
+        VelocityEstimator::FilteredDifference => VelocityMethod::FilteredDifference,
+    };
+    params.orientation = match c.orientation {
+        OrientationMode::Constant => ControlOrientation::Constant,
+        OrientationMode::Normal => ControlOrientation::AlignNormal,
+    };
+    params.ft_range_force = scenario.ft_sensor.saturation_n;
+    params.joint_monitor.count_rad = scenario.encoder.resolution_rad;
+    params.vision_max_accel = task.max_accel_m_s2;
+    params.ft_range_torque = scenario.ft_sensor.saturation_nm;
+    params
+}
+
+/// The F/T sensor of `[ft_sensor]`, seeded by the scenario.
+fn ft_sensor_of(scenario: &Scenario) -> FtSensor {
+    let f = &scenario.ft_sensor;
+    FtSensor::new(
+        FtSensorSpec {
+            bias_force: f.bias_n,
+            bias_torque: f.bias_nm,
+            noise_force: f.noise_n,
+            noise_torque: f.torque_noise_nm,
+            resolution_force: f.resolution_n,
+            saturation_force: f.saturation_n,
+            saturation_torque: f.saturation_nm,
+        },
+        scenario.seed,
+    )
+}

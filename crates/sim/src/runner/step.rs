@@ -1,0 +1,313 @@
+//! One control tick of the pipeline: the plant on to the tick, the world's scripted changes,
+//! the camera rig, the sensors, the controller, the ground truth, the record and the metrics.
+
+use std::time::Instant;
+
+use nalgebra::{Vector3, Vector6};
+use visforce_control::{Measurement, TaskState};
+use visforce_model::{point_bias_acceleration, point_jacobian, AttachedPoint, JointVector};
+
+use super::{Simulation, StepOutcome, CONTROL_DT};
+use crate::camera_rig::stylus_seen;
+use crate::faults::{FaultClock, FaultInjector};
+use crate::metrics::{ForceGains, Metrics, TickSample, TruePath};
+use crate::plant::Plant;
+use crate::record::{Record, Sink};
+use crate::scenario::Scenario;
+use crate::sensors::{FlangeMotion, FtSensor};
+use crate::surface::Surface;
+use crate::SimError;
+
+/// Where a run is: the tick, the timing faults, the fault clock and injector, the metrics.
+pub(super) struct RunState {
+    pub(super) started: bool,
+    /// The index of the next control tick, and the time reached, s.
+    pub(super) tick: u64,
+    pub(super) t: f64,
+    /// The last tick's record and the torques the drives apply until the next.
+    pub(super) last: Option<(Record, JointVector)>,
+    /// How late the next tick runs (s), and whether it runs at all (timing faults).
+    pub(super) late: f64,
+    pub(super) runs: bool,
+    pub(super) clock: FaultClock,
+    pub(super) injector: FaultInjector,
+    /// Whether the scripted surface drop has happened (or there is none).
+    pub(super) dropped: bool,
+    pub(super) base_stiffness: f64,
+    pub(super) torque_limits: JointVector,
+    pub(super) log_every: u64,
+    pub(super) max_ticks: u64,
+    pub(super) metrics: Metrics,
+    pub(super) diverged: Option<String>,
+    pub(super) end: Option<StepOutcome>,
+}
+
+impl RunState {
+    /// A run of `scenario` not yet started, on a surface of stiffness `base_stiffness`.
+    pub(super) fn new(scenario: &Scenario, base_stiffness: f64) -> Self {
+        let faults = &scenario.faults;
+        Self {
+            started: false,
+            tick: 0,
+            t: 0.0,
+            last: None,
+            late: 0.0,
+            runs: true,
+            clock: FaultClock::new(faults.phase),
+            injector: FaultInjector::new(faults, scenario.seed),
+            dropped: scenario.surface.drop_m == 0.0,
+            base_stiffness,
+            torque_limits: JointVector::zeros(),
+            log_every: ((1.0 / scenario.log.rate_hz) / CONTROL_DT).round().max(1.0) as u64,
+            max_ticks: (scenario.sim.max_duration_s / CONTROL_DT).ceil() as u64,
+            metrics: Metrics::new(scenario),
+            diverged: None,
+            end: None,
+        }
+    }
+}
+
+impl<P: Plant> Simulation<P> {
+    /// Advances one control tick: the plant runs on to it under the last tick's torques, then
+    /// the world's scripted changes, the camera, the sensors and the controller run at it, and
+    /// its record goes to `sink` (every `log.rate_hz`). The first step first shows the sink
+    /// the camera's reference frame.
+    pub fn step(&mut self, sink: &mut dyn Sink) -> Result<StepOutcome, SimError> {
+        if let Some(end) = self.run.end {
+            return Ok(end);
+        }
+        if !self.run.started {
+            self.start(sink)?;
+        } else if self.advance_plant(sink)? {
+            self.run.end = Some(StepOutcome::Diverged);
+            return Ok(StepOutcome::Diverged);
+        }
+        let tick = self.run.tick;
+        let t = tick as f64 * CONTROL_DT;
+        self.run.t = t;
+        self.change_world(t);
+        if let Some(rig) = self.vision.as_mut() {
+            let controller = &mut self.controller;
+            rig.deliver(t, |capture_t, frame| {
+                let refused = controller.on_frame(frame, capture_t).err();
+                sink.frame(capture_t, frame).map(|()| refused)
+            })?;
+            if rig.due(t) {
+                let (base_from_tip, _) = self.plant.tip();
+                rig.capture(
+                    t,
+                    &stylus_seen(&base_from_tip, &self.tool.tip),
+                    &self.run.clock,
+                );
+            }
+        }
+
+        let q = self.plant.state().q;
+        let reading = self.encoders.read(&q);
+        let offset = self.run.injector.ft_offset(&self.run.clock, t, CONTROL_DT);
+        // Read every tick, delivered or not, so that the noise stream does not depend on
+        // the faults.
+        let wrench = self.read_wrench(&offset);
+        let run = &mut self.run;
+        let measurement = Measurement {
+            t: t + run.late,
+            q: run.injector.encoders(&run.clock, t, CONTROL_DT, &reading),
+            wrench: run.injector.ft_delivers(&run.clock, t).then_some(wrench),
+        };
+        let stuck_error = run
+            .injector
+            .stuck()
+            .map(|(joint, frozen)| (q[joint] - frozen).abs());
+        let started = Instant::now();
+        let output = if run.runs {
+            match self.controller.step(&measurement) {
+                Ok(out) => *out,
+                Err(_) => *self.controller.output(),
+            }
+        } else {
+            // A missed tick: the drive holds the last torque.
+            *self.controller.output()
+        };
+        let control_ns = started.elapsed().as_nanos() as f64;
+        let applied = run.injector.actuators(&output.tau, &run.torque_limits);
+        let telemetry = output.telemetry;
+        let state = telemetry.state;
+        if run.clock.origin().is_none() {
+            run.clock.observe(t, state);
+            let at = run.clock.time_of(self.scenario.camera.move_at_s);
+            if let (Some(at), Some(rig)) = (at, &mut self.vision) {
+                rig.camera_mut().set_move_time(at);
+            }
+        }
+
+        // Ground truth at this instant.
+        let (tip_pose, tip_v) = self.plant.tip();
+        let tip = tip_pose.translation.vector;
+        let contact = self.law.evaluate(&self.surface, &tip, &tip_v);
+        let path_error = (state == TaskState::Track)
+            .then(|| self.true_path.distance(&self.surface.project(&tip)));
+        let record = Record {
+            t,
+            state,
+            q,
+            tau: output.tau,
+            tip,
+            tip_desired: telemetry.tip_desired,
+            lambda_true: contact.normal_force,
+            lambda_est: telemetry.lambda_est,
+            lambda_d: telemetry.lambda_ref,
+            n_est: telemetry.normal_est,
+            n_true: contact.normal,
+            tool_uv: telemetry.tool_pixel,
+            target_uv: telemetry.target_pixel,
+            sigma_min: telemetry.sigma_min,
+            penetration_mm: contact.penetration.max(0.0) * 1e3,
+            path_error_mm: path_error.map(|d| d * 1e3),
+            k_est: telemetry.stiffness_estimate,
+            k_true: self.law.stiffness,
+        };
+        let metrics = &mut self.run.metrics;
+        metrics.tick(&TickSample {
+            t,
+            state,
+            lambda_true: contact.normal_force,
+            path_error_m: path_error,
+            penetration_m: contact.penetration.max(0.0),
+            sigma_min: telemetry.sigma_min,
+            damped: telemetry.damped,
+            moment_residual: telemetry.moment_residual,
+            joint_residual: telemetry.joint_residual,
+            gains: ForceGains {
+                kf: telemetry.kf,
+                kdn: telemetry.kdn,
+                kpf: telemetry.kpf,
+            },
+            control_ns,
+            actuator_saturated: applied != output.tau,
+            encoder_stuck_error_rad: stuck_error,
+        });
+        if tick.is_multiple_of(self.run.log_every) {
+            sink.record(&record)?;
+        }
+        let stop = metrics.done_since().is_some_and(|s| t - s >= 0.25)
+            || metrics.failed_since().is_some_and(|s| t - s >= 1.0)
+            || tick >= self.run.max_ticks;
+        self.run.last = Some((record, applied));
+        self.run.tick += 1;
+        if stop {
+            self.run.end = Some(StepOutcome::Finished);
+            return Ok(StepOutcome::Finished);
+        }
+        Ok(StepOutcome::Running)
+    }
+
+    /// Before the first tick: the limits the drives enforce, the camera's reference frame
+    /// (taken before the arm covers the markers) to the controller and the sink, and the
+    /// camera move held off while its phase is not known.
+    fn start(&mut self, sink: &mut dyn Sink) -> Result<(), SimError> {
+        self.run.started = true;
+        self.run.torque_limits = self.controller.params().safety.torque;
+        if let Some(rig) = &mut self.vision {
+            let reference = rig.reference_frame();
+            let _ = self.controller.set_reference_image(reference);
+            sink.frame(-1.0, reference)?;
+            if self.run.clock.origin().is_none() {
+                rig.camera_mut().set_move_time(f64::INFINITY);
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs the plant on from the last tick to the next under the last tick's torques, in
+    /// `sim.plant_rate_hz` steps (the next tick `late` by the timing faults). `true` if it
+    /// diverged: the run ends, with a last record saying so.
+    fn advance_plant(&mut self, sink: &mut dyn Sink) -> Result<bool, SimError> {
+        let run = &mut self.run;
+        let Some((record, applied)) = run.last else {
+            return Ok(false);
+        };
+        let (t, last_tick) = (run.t, run.tick - 1);
+        // The next tick runs `late_next` late: the plant runs on to it with this torque.
+        let (late_next, runs_next) = run.injector.next_tick();
+        let plant_dt = (CONTROL_DT + late_next - run.late) / self.substeps as f64;
+        (run.late, run.runs) = (late_next, runs_next);
+        for _ in 0..self.substeps {
+            self.plant
+                .step(&applied, &self.surface, &self.law, plant_dt);
+            if self.poison_at_tick == Some(last_tick) {
+                self.plant.poison();
+            }
+            if let Some(why) = self.plant.divergence() {
+                run.diverged = Some(format!(
+                    "simulator diverged at t = {:.3} s: {why}",
+                    t + plant_dt
+                ));
+                break;
+            }
+            run.metrics
+                .contact(t, self.plant.contact().normal_force > 0.0);
+        }
+        if run.diverged.is_none() {
+            return Ok(false);
+        }
+        // The run ends here; the log's last row says so, with the last sane state.
+        run.t = t + CONTROL_DT;
+        sink.record(&Record {
+            t: run.t,
+            state: TaskState::Failed,
+            ..record
+        })?;
+        Ok(true)
+    }
+
+    /// The world's scripted changes at `t`: the surface's stiffness (`faults.stiffness_*`)
+    /// and its drop (`surface.drop_*`).
+    fn change_world(&mut self, t: f64) {
+        let run = &mut self.run;
+        self.law.stiffness = run.base_stiffness * run.injector.stiffness_factor(&run.clock, t);
+        if !run.dropped && run.clock.reached(t, self.scenario.surface.drop_at_s) {
+            // The surface jumps along its normal at the first marker: + away from the tool.
+            run.dropped = true;
+            let first = self.true_path.points()[0];
+            let n = self.surface.normal(&first);
+            self.surface = self
+                .surface
+                .translated(&(-n * self.scenario.surface.drop_m));
+            if let Some(path) = TruePath::new(&self.scenario.task.markers, &self.surface) {
+                self.true_path = path;
+            }
+        }
+    }
+
+    /// The F/T reading of the current plant state, with `offset` (an injected drift or spike)
+    /// added inside the sensor.
+    fn read_wrench(&mut self, offset: &Vector6<f64>) -> Vector6<f64> {
+        let model = &self.sensor_model;
+        let data = &mut self.sensor_data;
+        let state = self.plant.state();
+        let (q, qd, qdd) = (state.q, state.qd, state.qdd);
+        let com = AttachedPoint::on_flange(self.tool.com);
+        let j = *point_jacobian(model, data, &q, &com);
+        let rotation = *data.base_from_flange().rotation.matrix();
+        let tip_jv = {
+            let tip = AttachedPoint::on_flange(self.tool.tip);
+            let jt = *point_jacobian(model, data, &q, &tip);
+            (
+                data.base_from_tip.translation.vector,
+                jt.fixed_rows::<3>(0) * qd,
+            )
+        };
+        let bias = point_bias_acceleration(model, data, &q, &qd, &com);
+        let a = j * qdd + bias;
+        let w = j * qd;
+        let motion = FlangeMotion {
+            rotation,
+            com_acceleration: Vector3::new(a[0], a[1], a[2]),
+            angular_velocity: Vector3::new(w[3], w[4], w[5]),
+            angular_acceleration: Vector3::new(a[3], a[4], a[5]),
+        };
+        let contact = self.law.evaluate(&self.surface, &tip_jv.0, &tip_jv.1);
+        let wrench = FtSensor::true_wrench(&self.tool, &motion, model.gravity(), &contact.force);
+        self.ft.read_offset(&wrench, offset)
+    }
+}
