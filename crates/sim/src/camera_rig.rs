@@ -229,6 +229,7 @@ impl CameraRig {
 /// The stylus as the camera sees it, the tip at `base_from_tip` (the tip `tip_in_flange` in
 /// the flange frame): drawn from the tip up to the marker ([`MARKER_IN_FLANGE`]), which crowns
 /// it — seen from the ceiling the marker is the tool's top (the arm above it is not drawn).
+/// `p_flange = p_tip − R t_tip`, `p_mark = p_flange + R t_mark` (SPEC §1 Tool).
 pub fn stylus_seen(
     base_from_tip: &IsometryMatrix3<f64>,
     tip_in_flange: &Vector3<f64>,

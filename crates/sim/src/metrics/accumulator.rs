@@ -199,6 +199,7 @@ impl Metrics {
         if force_window {
             self.force.add(lambda_true - self.lambda_d);
         }
+        // The path metric and the penetration (SPEC §6): over the tracking phase.
         if state == TaskState::Track {
             if let Some(d) = s.path_error_m {
                 self.path.add(d);
@@ -248,7 +249,8 @@ impl Metrics {
     }
 
     /// Takes one plant step's contact during the control tick of time `t`: whether the tip
-    /// touches the surface (true `f_n > 0`). A loss is any end of contact after the first.
+    /// touches the surface (true `f_n > 0`). A loss is any end of contact after the first
+    /// (SPEC §6: true `f_n = 0` after first contact).
     pub fn contact(&mut self, t: f64, touching: bool) {
         if touching && self.first_contact.is_none() {
             self.first_contact = Some(t);
@@ -318,6 +320,7 @@ impl Metrics {
             failed_at_s: self.failed_since,
             encoder_stuck_moved_s: self.stuck_moved,
             actuator_saturated_s: self.saturated_at,
+            // Mean speed (SPEC §6): the true path's length over the time spent tracking.
             mean_speed_mm_s: (final_state == TaskState::Done && self.track_time > 0.0)
                 .then(|| end.path_length_m / self.track_time * 1e3),
             tracking_s: (self.track_time > 0.0).then_some(self.track_time),

@@ -77,18 +77,22 @@ pub struct Stat {
 }
 
 impl Stat {
+    /// Takes one value `x`.
     pub fn add(&mut self, x: f64) {
         self.sum_sq += x * x;
         self.sum += x;
         self.max = self.max.max(x.abs());
         self.count += 1;
     }
+    /// `√(Σx²/n)`; `None` before the first value.
     pub fn rms(&self) -> Option<f64> {
         (self.count > 0).then(|| (self.sum_sq / self.count as f64).sqrt())
     }
+    /// `Σx/n`; `None` before the first value.
     pub fn mean(&self) -> Option<f64> {
         (self.count > 0).then(|| self.sum / self.count as f64)
     }
+    /// `max |x|`; `None` before the first value.
     pub fn max(&self) -> Option<f64> {
         (self.count > 0).then_some(self.max)
     }

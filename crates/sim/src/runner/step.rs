@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use nalgebra::{Vector3, Vector6};
-use visforce_control::{Measurement, TaskState};
+use visforce_control::{Measurement, Output, TaskState};
 use visforce_model::{point_bias_acceleration, point_jacobian, AttachedPoint, JointVector};
 
 use super::{Simulation, StepOutcome, CONTROL_DT};
@@ -40,6 +40,16 @@ pub(super) struct RunState {
     pub(super) metrics: Metrics,
     pub(super) diverged: Option<String>,
     pub(super) end: Option<StepOutcome>,
+}
+
+/// What the controller did at a tick: on the true joint angles `q`, its output, the torques
+/// the drives apply, the time its step took (ns), and how far a stuck encoder is off (rad).
+struct Acted {
+    q: JointVector,
+    output: Output,
+    applied: JointVector,
+    control_ns: f64,
+    stuck_error: Option<f64>,
 }
 
 impl RunState {
@@ -86,22 +96,47 @@ impl<P: Plant> Simulation<P> {
         let t = tick as f64 * CONTROL_DT;
         self.run.t = t;
         self.change_world(t);
-        if let Some(rig) = self.vision.as_mut() {
-            let controller = &mut self.controller;
-            rig.deliver(t, |capture_t, frame| {
-                let refused = controller.on_frame(frame, capture_t).err();
-                sink.frame(capture_t, frame).map(|()| refused)
-            })?;
-            if rig.due(t) {
-                let (base_from_tip, _) = self.plant.tip();
-                rig.capture(
-                    t,
-                    &stylus_seen(&base_from_tip, &self.tool.tip),
-                    &self.run.clock,
-                );
-            }
+        self.camera(t, sink)?;
+        let acted = self.sense_and_act(t);
+        let record = self.truth(t, &acted);
+        if tick.is_multiple_of(self.run.log_every) {
+            sink.record(&record)?;
         }
+        let metrics = &self.run.metrics;
+        let stop = metrics.done_since().is_some_and(|s| t - s >= 0.25)
+            || metrics.failed_since().is_some_and(|s| t - s >= 1.0)
+            || tick >= self.run.max_ticks;
+        self.run.last = Some((record, acted.applied));
+        self.run.tick += 1;
+        if stop {
+            self.run.end = Some(StepOutcome::Finished);
+            return Ok(StepOutcome::Finished);
+        }
+        Ok(StepOutcome::Running)
+    }
 
+    /// The camera rig at `t`: the frames that have arrived go to the controller and the sink,
+    /// then the next frame is captured if it is due.
+    fn camera(&mut self, t: f64, sink: &mut dyn Sink) -> std::io::Result<()> {
+        let Some(rig) = self.vision.as_mut() else {
+            return Ok(());
+        };
+        let controller = &mut self.controller;
+        rig.deliver(t, |capture_t, frame| {
+            let refused = controller.on_frame(frame, capture_t).err();
+            sink.frame(capture_t, frame).map(|()| refused)
+        })?;
+        if rig.due(t) {
+            let (base_from_tip, _) = self.plant.tip();
+            let tool = stylus_seen(&base_from_tip, &self.tool.tip);
+            rig.capture(t, &tool, &self.run.clock);
+        }
+        Ok(())
+    }
+
+    /// The sensors read at `t` (through the injected faults), the controller's step on them
+    /// (unless the tick is missed), and the torques the drives apply.
+    fn sense_and_act(&mut self, t: f64) -> Acted {
         let q = self.plant.state().q;
         let reading = self.encoders.read(&q);
         let offset = self.run.injector.ft_offset(&self.run.clock, t, CONTROL_DT);
@@ -130,26 +165,55 @@ impl<P: Plant> Simulation<P> {
         };
         let control_ns = started.elapsed().as_nanos() as f64;
         let applied = run.injector.actuators(&output.tau, &run.torque_limits);
-        let telemetry = output.telemetry;
-        let state = telemetry.state;
         if run.clock.origin().is_none() {
-            run.clock.observe(t, state);
+            run.clock.observe(t, output.telemetry.state);
             let at = run.clock.time_of(self.scenario.camera.move_at_s);
             if let (Some(at), Some(rig)) = (at, &mut self.vision) {
                 rig.camera_mut().set_move_time(at);
             }
         }
+        Acted {
+            q,
+            output,
+            applied,
+            control_ns,
+            stuck_error,
+        }
+    }
 
-        // Ground truth at this instant.
+    /// The ground truth at `t` after the controller `acted`: the tick's record, also handed to
+    /// the metrics with what the record rounds.
+    fn truth(&mut self, t: f64, acted: &Acted) -> Record {
+        let (output, telemetry) = (&acted.output, &acted.output.telemetry);
+        let state = telemetry.state;
         let (tip_pose, tip_v) = self.plant.tip();
         let tip = tip_pose.translation.vector;
         let contact = self.law.evaluate(&self.surface, &tip, &tip_v);
         let path_error = (state == TaskState::Track)
             .then(|| self.true_path.distance(&self.surface.project(&tip)));
-        let record = Record {
+        self.run.metrics.tick(&TickSample {
             t,
             state,
-            q,
+            lambda_true: contact.normal_force,
+            path_error_m: path_error,
+            penetration_m: contact.penetration.max(0.0),
+            sigma_min: telemetry.sigma_min,
+            damped: telemetry.damped,
+            moment_residual: telemetry.moment_residual,
+            joint_residual: telemetry.joint_residual,
+            gains: ForceGains {
+                kf: telemetry.kf,
+                kdn: telemetry.kdn,
+                kpf: telemetry.kpf,
+            },
+            control_ns: acted.control_ns,
+            actuator_saturated: acted.applied != output.tau,
+            encoder_stuck_error_rad: acted.stuck_error,
+        });
+        Record {
+            t,
+            state,
+            q: acted.q,
             tau: output.tau,
             tip,
             tip_desired: telemetry.tip_desired,
@@ -165,40 +229,7 @@ impl<P: Plant> Simulation<P> {
             path_error_mm: path_error.map(|d| d * 1e3),
             k_est: telemetry.stiffness_estimate,
             k_true: self.law.stiffness,
-        };
-        let metrics = &mut self.run.metrics;
-        metrics.tick(&TickSample {
-            t,
-            state,
-            lambda_true: contact.normal_force,
-            path_error_m: path_error,
-            penetration_m: contact.penetration.max(0.0),
-            sigma_min: telemetry.sigma_min,
-            damped: telemetry.damped,
-            moment_residual: telemetry.moment_residual,
-            joint_residual: telemetry.joint_residual,
-            gains: ForceGains {
-                kf: telemetry.kf,
-                kdn: telemetry.kdn,
-                kpf: telemetry.kpf,
-            },
-            control_ns,
-            actuator_saturated: applied != output.tau,
-            encoder_stuck_error_rad: stuck_error,
-        });
-        if tick.is_multiple_of(self.run.log_every) {
-            sink.record(&record)?;
         }
-        let stop = metrics.done_since().is_some_and(|s| t - s >= 0.25)
-            || metrics.failed_since().is_some_and(|s| t - s >= 1.0)
-            || tick >= self.run.max_ticks;
-        self.run.last = Some((record, applied));
-        self.run.tick += 1;
-        if stop {
-            self.run.end = Some(StepOutcome::Finished);
-            return Ok(StepOutcome::Finished);
-        }
-        Ok(StepOutcome::Running)
     }
 
     /// Before the first tick: the limits the drives enforce, the camera's reference frame
