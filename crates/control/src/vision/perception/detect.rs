@@ -1,0 +1,189 @@
+//! Blob detection on one frame: background level, the two masks, labelling, and one sweep of
+//! per-blob sums (the steps of the module documentation).
+
+use super::background;
+use super::config::PerceptionConfig;
+use super::labelling::Labeller;
+use super::moments::Accumulator;
+use super::{Blob, PerceptionError, Polarity};
+use crate::vision::GreyImage;
+
+/// Pixel class codes of the lookup table: 0 background, then the two polarities.
+const DARK: u8 = 1;
+const BRIGHT: u8 = 2;
+
+/// Blob detection for images of one size, with every buffer allocated up front.
+#[derive(Debug, Clone)]
+pub struct Perception {
+    config: PerceptionConfig,
+    width: usize,
+    height: usize,
+    labeller: Labeller,
+    /// Final component label per pixel (0: background).
+    labels: Vec<u32>,
+    /// Per row: whether it holds a mask pixel (rows far from every blob are skipped).
+    row_occupied: Vec<bool>,
+    accumulators: Vec<Accumulator>,
+    blobs: Vec<Blob>,
+    blob_count: usize,
+    background: f64,
+}
+
+impl Perception {
+    /// Perception for `width × height` images: allocates the label image, the union–find
+    /// array and `config.max_blobs` blobs. Fails on an invalid configuration or an empty or
+    /// too large (≥ 2³² − 1 pixels) image.
+    pub fn new(
+        config: PerceptionConfig,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, PerceptionError> {
+        config.validate()?;
+        let pixels = width.saturating_mul(height);
+        if width == 0 || height == 0 || pixels >= u32::MAX as usize {
+            return Err(PerceptionError::InvalidParameter {
+                name: "width·height",
+                value: pixels as f64,
+                requirement: "expected in [1, 2³² − 1)",
+            });
+        }
+        Ok(Self {
+            config,
+            width,
+            height,
+            labeller: Labeller::new(width, height),
+            labels: vec![0; pixels],
+            row_occupied: vec![false; height],
+            accumulators: vec![Accumulator::EMPTY; config.max_blobs],
+            blobs: vec![Blob::EMPTY; config.max_blobs],
+            blob_count: 0,
+            background: 0.0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PerceptionConfig {
+        &self.config
+    }
+
+    /// The background level `b` of the last frame, grey levels.
+    pub fn background(&self) -> f64 {
+        self.background
+    }
+
+    /// The blobs of the last successful frame (empty after an error).
+    pub fn blobs(&self) -> &[Blob] {
+        &self.blobs[..self.blob_count]
+    }
+
+    /// Finds, measures and classifies the blobs of one frame, in raster order of their first
+    /// pixel. Allocation-free.
+    pub fn detect(&mut self, image: &GreyImage) -> Result<&[Blob], PerceptionError> {
+        self.blob_count = 0;
+        let got = (image.width(), image.height());
+        if got != (self.width, self.height) {
+            return Err(PerceptionError::WrongImageSize {
+                expected: (self.width, self.height),
+                got,
+            });
+        }
+        let pixels = image.pixels();
+        // `new` rejects empty images, so the median exists.
+        let background = background::median_level(pixels).unwrap_or(0.0);
+        self.background = background;
+        let dark_below = background - self.config.dark_delta;
+        let bright_above = background + self.config.bright_delta;
+        let mut class = [0u8; 256];
+        for (level, c) in class.iter_mut().enumerate() {
+            let level = level as f64;
+            if level < dark_below {
+                *c = DARK;
+            } else if level > bright_above {
+                *c = BRIGHT;
+            }
+        }
+        let limit = self.config.max_blobs;
+        let count = self
+            .labeller
+            .label(pixels, &class, &mut self.labels, limit)
+            .ok_or(PerceptionError::TooManyBlobs { limit })?;
+        self.accumulate(pixels, &class, background, count);
+        for (blob, acc) in self.blobs.iter_mut().zip(&self.accumulators[..count]) {
+            *blob = acc.finish(&self.config);
+        }
+        self.blob_count = count;
+        Ok(&self.blobs[..count])
+    }
+
+    /// One sweep over the labelled image: mask pixels add to their blob's count, box, flags and
+    /// moments; background pixels add to the rim moments of every blob they touch.
+    fn accumulate(&mut self, pixels: &[u8], class: &[u8; 256], background: f64, count: usize) {
+        let (w, h) = (self.width, self.height);
+        let accumulators = &mut self.accumulators[..count];
+        accumulators.fill(Accumulator::EMPTY);
+        let labels = &self.labels;
+        for (occupied, row) in self.row_occupied.iter_mut().zip(labels.chunks_exact(w)) {
+            *occupied = row.iter().any(|&l| l != 0);
+        }
+        for y in 0..h {
+            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(h - 1));
+            if !self.row_occupied[y0..=y1].contains(&true) {
+                continue;
+            }
+            for x in 0..w {
+                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                let i = y * w + x;
+                let contrast = f64::from(pixels[i]) - background;
+                let (xf, yf) = (x as f64, y as f64);
+                let label = labels[i];
+                if label != 0 {
+                    let Some(acc) = accumulators.get_mut(label as usize - 1) else {
+                        continue;
+                    };
+                    acc.polarity = if class[usize::from(pixels[i])] == DARK {
+                        Polarity::Dark
+                    } else {
+                        Polarity::Bright
+                    };
+                    acc.pixel_count += 1;
+                    acc.bbox.x_min = acc.bbox.x_min.min(x);
+                    acc.bbox.y_min = acc.bbox.y_min.min(y);
+                    acc.bbox.x_max = acc.bbox.x_max.max(x);
+                    acc.bbox.y_max = acc.bbox.y_max.max(y);
+                    acc.touches_border |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+                    // An 8-neighbour with another label has the other polarity (same-polarity
+                    // neighbours share the component).
+                    let mut opposite = false;
+                    for ny in y0..=y1 {
+                        for &l in &labels[ny * w + x0..=ny * w + x1] {
+                            opposite |= l != 0 && l != label;
+                        }
+                    }
+                    acc.touches_opposite |= opposite;
+                    acc.mask.add(contrast, xf, yf);
+                } else {
+                    // The distinct blobs among the 8 neighbours (at most 8).
+                    let mut seen = [0u32; 8];
+                    let mut n = 0;
+                    for ny in y0..=y1 {
+                        for &l in &labels[ny * w + x0..=ny * w + x1] {
+                            if l != 0 && n < seen.len() && !seen[..n].contains(&l) {
+                                seen[n] = l;
+                                n += 1;
+                            }
+                        }
+                    }
+                    for &l in &seen[..n] {
+                        if let Some(acc) = accumulators.get_mut(l as usize - 1) {
+                            if contrast > 0.0 {
+                                acc.rim_bright.add(contrast, xf, yf);
+                            } else {
+                                acc.rim_dark.add(contrast, xf, yf);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
