@@ -8,6 +8,9 @@ use std::time::Instant;
 
 use anyhow::{anyhow, Context};
 use clap::Args;
+use visforce_sim::targets::{
+    PathTarget, CAMERA_ANGLE_DEG, FORCE, KNOWN_PATH, REALTIME_FACTOR, VISION_PATH,
+};
 use visforce_sim::{Scenario, Summary};
 
 use crate::run_cmd::{prepare_output, resolve_scenario, run_scenario, PreparedOutput, RunOutput};
@@ -35,79 +38,86 @@ pub struct PaperArgs {
     pub json: bool,
 }
 
-/// One target of SPEC §7 and how a summary meets it.
+/// One target of SPEC §7 and how a summary meets it (the bounds: [`visforce_sim::targets`]).
 struct Target {
     name: &'static str,
-    limit: &'static str,
+    limit: String,
     value: fn(&Summary) -> Option<f64>,
     ok: fn(&Summary) -> Option<bool>,
     digits: usize,
 }
 
 fn targets() -> Vec<Target> {
+    let vision_max = VISION_PATH.max_mm.unwrap_or(f64::INFINITY);
     vec![
         Target {
             name: "completed",
-            limit: "yes",
+            limit: "yes".to_owned(),
             value: |s| Some(f64::from(u8::from(s.completed))),
             ok: |s| Some(s.completed),
             digits: 0,
         },
         Target {
             name: "force RMS %",
-            limit: "≤ 1",
+            limit: format!("≤ {}", FORCE.rms_pct),
             value: |s| s.force_rms_pct,
-            ok: |s| s.force_rms_pct.map(|v| v <= 1.0),
+            ok: |s| s.force_rms_pct.map(|v| v <= FORCE.rms_pct),
             digits: 2,
         },
         Target {
             name: "force max %",
-            limit: "≤ 5",
+            limit: format!("≤ {}", FORCE.max_pct),
             value: |s| s.force_max_pct,
-            ok: |s| s.force_max_pct.map(|v| v <= 5.0),
+            ok: |s| s.force_max_pct.map(|v| v <= FORCE.max_pct),
             digits: 2,
         },
         Target {
             name: "contact losses",
-            limit: "0",
+            limit: "0".to_owned(),
             value: |s| Some(f64::from(s.contact_losses)),
             ok: |s| Some(s.contact_losses == 0),
             digits: 0,
         },
         Target {
             name: "path RMS mm",
-            limit: "≤ 0.5 (known path ≤ 0.1)",
+            limit: format!(
+                "≤ {} (known path ≤ {})",
+                VISION_PATH.rms_mm, KNOWN_PATH.rms_mm
+            ),
             value: |s| s.path_rms_mm,
             ok: |s| {
-                s.path_rms_mm
-                    .map(|v| v <= if s.guidance == "vision" { 0.5 } else { 0.1 })
+                let bound = PathTarget::for_summary(s).rms_mm;
+                s.path_rms_mm.map(|v| v <= bound)
             },
             digits: 3,
         },
         Target {
             name: "path max mm",
-            limit: "≤ 2",
+            limit: format!("≤ {vision_max} (vision)"),
             value: |s| s.path_max_mm,
-            ok: |s| s.path_max_mm.map(|v| v <= 2.0),
+            ok: |s| {
+                let bound = PathTarget::for_summary(s).max_mm?;
+                s.path_max_mm.map(|v| v <= bound)
+            },
             digits: 3,
         },
         Target {
             name: "R̂ error deg",
-            limit: "≤ 0.2",
+            limit: format!("≤ {CAMERA_ANGLE_DEG}"),
             value: |s| s.camera_angle_error_deg,
-            ok: |s| s.camera_angle_error_deg.map(|v| v <= 0.2),
+            ok: |s| s.camera_angle_error_deg.map(|v| v <= CAMERA_ANGLE_DEG),
             digits: 3,
         },
         Target {
             name: "reprojection px",
-            limit: "—",
+            limit: "—".to_owned(),
             value: |s| s.reprojection_rms_px,
             ok: |_| None,
             digits: 3,
         },
         Target {
             name: "recalibrations",
-            limit: "camera-moved ≥ 1",
+            limit: "camera-moved ≥ 1".to_owned(),
             value: |s| Some(f64::from(s.recalibrations)),
             ok: |s| {
                 (s.scenario == "camera-moved" && s.guidance == "vision")
@@ -117,9 +127,9 @@ fn targets() -> Vec<Target> {
         },
         Target {
             name: "real-time factor",
-            limit: "≥ 200",
+            limit: format!("≥ {REALTIME_FACTOR}"),
             value: |s| Some(s.realtime_factor),
-            ok: |s| Some(s.realtime_factor >= 200.0),
+            ok: |s| Some(s.realtime_factor >= REALTIME_FACTOR),
             digits: 0,
         },
     ]

@@ -20,6 +20,7 @@ pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod surface;
+pub mod targets;
 
 pub use error::SimError;
 pub use fmt::fmt_value;

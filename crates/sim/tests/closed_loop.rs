@@ -9,6 +9,7 @@
 use std::sync::atomic::AtomicBool;
 
 use visforce_control::TaskState;
+use visforce_sim::targets::{FORCE, KNOWN_PATH};
 use visforce_sim::{NullSink, Record, Scenario, SimError, Simulation, Summary, VecSink};
 
 /// The expected first contact: 20 mm above the surface at 2 mm/s after the 0.3 s tare.
@@ -51,7 +52,7 @@ fn run_recorded(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
     (summary, sink.0)
 }
 
-/// The SPEC §7 known-path targets.
+/// SPEC §7's force and known-path targets (and a ramp overshoot of at most 3 %).
 fn assert_known_path_targets(label: &str, s: &Summary) {
     assert!(s.completed, "{label}: not completed: {s:?}");
     assert_eq!(
@@ -62,10 +63,22 @@ fn assert_known_path_targets(label: &str, s: &Summary) {
     let max = s.force_max_pct.expect("force max");
     let peak = s.ramp_peak_pct.expect("ramp peak");
     let path = s.path_rms_mm.expect("path rms");
-    assert!(rms <= 1.0, "{label}: force RMS {rms:.3} % > 1 %");
-    assert!(max <= 5.0, "{label}: force max {max:.3} % > 5 %");
+    assert!(
+        rms <= FORCE.rms_pct,
+        "{label}: force RMS {rms:.3} % > {} %",
+        FORCE.rms_pct
+    );
+    assert!(
+        max <= FORCE.max_pct,
+        "{label}: force max {max:.3} % > {} %",
+        FORCE.max_pct
+    );
     assert!(peak <= 103.0, "{label}: ramp peak {peak:.2} % > 103 %");
-    assert!(path <= 0.1, "{label}: path RMS {path:.4} mm > 0.1 mm");
+    assert!(
+        path <= KNOWN_PATH.rms_mm,
+        "{label}: path RMS {path:.4} mm > {} mm",
+        KNOWN_PATH.rms_mm
+    );
 }
 
 /// The state sequence with consecutive repeats removed.
@@ -184,7 +197,11 @@ fn paper_law_without_normal_damping_is_unstable_on_foam() {
     assert!(s.completed, "K_dn = 15: not completed: {s:?}");
     assert_eq!(s.contact_losses, 0, "K_dn = 15: contact lost: {s:?}");
     let max = s.force_max_pct.expect("force max");
-    assert!(max <= 5.0, "K_dn = 15: force max {max:.3} % > 5 %");
+    assert!(
+        max <= FORCE.max_pct,
+        "K_dn = 15: force max {max:.3} % > {} %",
+        FORCE.max_pct
+    );
 }
 
 #[test]

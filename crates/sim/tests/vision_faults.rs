@@ -3,14 +3,15 @@
 //! latency, a blocked view, a lighting change, spurious specks, and a camera move in the
 //! free-space pass, the approach, the ramp, the on-surface pass, tracking and both recoveries.
 //!
-//! The path bounds are today's figures with a margin (RMS ≤ 0.5 mm, max ≤ 2 mm; SPEC §7 asks
-//! 0.25 / 1.0, the loop reaches ≈ 0.34 / 1.24 on `flat` without faults). Every run prints its
-//! summary as JSON on stderr (`--nocapture` shows it).
+//! The path bounds are today's figures with a margin (`targets::VISION_PATH_TODAY`; SPEC §7's
+//! `targets::VISION_PATH` is not met yet, issue 8 item 8). Every run prints its summary as JSON
+//! on stderr (`--nocapture` shows it).
 
 use std::sync::atomic::AtomicBool;
 
 use visforce_control::vision::GreyImage;
 use visforce_control::TaskState;
+use visforce_sim::targets::{self, CAMERA_ANGLE_DEG, FORCE, VISION_PATH_TODAY};
 use visforce_sim::{Record, Scenario, Simulation, Sink, Summary};
 
 /// Builtin `name` (vision guidance, the default) with `overrides` applied.
@@ -64,7 +65,7 @@ fn run(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
 }
 
 /// Completed, with the force targets of SPEC §7, no contact loss, the path within today's
-/// figures and the camera estimate within 0.2°; every miss.
+/// bound ([`VISION_PATH_TODAY`]) and the camera estimate within SPEC §7's bound; every miss.
 fn misses(label: &str, s: &Summary) -> Vec<String> {
     let mut misses = Vec::new();
     if !s.completed {
@@ -76,20 +77,10 @@ fn misses(label: &str, s: &Summary) -> Vec<String> {
     if s.contact_losses != 0 {
         misses.push(format!("{label}: {} contact loss(es)", s.contact_losses));
     }
-    let check = |misses: &mut Vec<String>, what: &str, value: Option<f64>, limit: f64| match value {
-        Some(v) if v <= limit => {}
-        Some(v) => misses.push(format!("{label}: {what} {v:.4} > {limit}")),
-        None => misses.push(format!("{label}: {what} missing")),
-    };
-    check(&mut misses, "force RMS %", s.force_rms_pct, 1.0);
-    check(&mut misses, "force max %", s.force_max_pct, 5.0);
-    check(&mut misses, "path RMS mm", s.path_rms_mm, 0.5);
-    check(&mut misses, "path max mm", s.path_max_mm, 2.0);
-    check(
-        &mut misses,
-        "camera error deg",
-        s.camera_angle_error_deg,
-        0.2,
+    misses.extend(
+        targets::misses(s, FORCE, VISION_PATH_TODAY)
+            .iter()
+            .map(|m| format!("{label}: {m}")),
     );
     misses
 }
@@ -411,13 +402,16 @@ fn a_camera_knocked_in_any_phase_is_recalibrated() {
             ));
         }
         match s.camera_angle_error_deg {
-            Some(e) if e <= 0.2 => {}
+            Some(e) if e <= CAMERA_ANGLE_DEG => {}
             e => misses.push(format!(
                 "{label}: camera estimate {e:?}° from the moved camera"
             )),
         }
         // No false completion: the path was followed, the last marker reached.
-        if s.path_max_mm.is_none_or(|m| m > 2.0) {
+        if !targets::at_most(
+            s.path_max_mm,
+            VISION_PATH_TODAY.max_mm.unwrap_or(f64::INFINITY),
+        ) {
             misses.push(format!("{label}: path max {:?} mm", s.path_max_mm));
         }
         if records.last().map(|r| r.state) != Some(TaskState::Done) {

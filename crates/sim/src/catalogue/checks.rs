@@ -5,6 +5,14 @@ use visforce_control::TaskState;
 
 use super::{scenario_of, FaultCase, Outcome, Verdict};
 use crate::record::Summary;
+use crate::targets::{self, ForceTarget, FORCE, VISION_PATH_TODAY};
+
+/// The drift cases' force bound (their expected reaction: ≤ 2 % RMS): twice SPEC §7's RMS
+/// target, its max target.
+const DRIFT_FORCE: ForceTarget = ForceTarget {
+    rms_pct: 2.0 * FORCE.rms_pct,
+    ..FORCE
+};
 
 /// λ_d of a run, N.
 fn lambda_d(o: &Outcome) -> f64 {
@@ -60,13 +68,11 @@ fn summary_line(s: &Summary) -> String {
     )
 }
 
-/// Completes with the force targets of SPEC §7 (RMS ≤ `rms`, max ≤ `max`, no loss).
-fn completes_within(o: &Outcome, rms: f64, max: f64) -> bool {
+/// Completes within the force bounds `force` (SPEC §7's [`FORCE`] unless a case says otherwise)
+/// without a contact loss.
+fn completes_within(o: &Outcome, force: ForceTarget) -> bool {
     let s = &o.summary;
-    s.completed
-        && s.contact_losses == 0
-        && s.force_rms_pct.is_some_and(|v| v <= rms)
-        && s.force_max_pct.is_some_and(|v| v <= max)
+    s.completed && s.contact_losses == 0 && force.met(s)
 }
 
 pub(super) fn check_ride_through(case: &FaultCase, o: &Outcome) -> Verdict {
@@ -145,7 +151,7 @@ pub(super) fn check_spike(case: &FaultCase, o: &Outcome) -> Verdict {
 
 pub(super) fn check_drift(_: &FaultCase, o: &Outcome) -> Verdict {
     Verdict {
-        pass: completes_within(o, 2.0, 5.0),
+        pass: completes_within(o, DRIFT_FORCE),
         observed: summary_line(&o.summary),
     }
 }
@@ -188,14 +194,14 @@ pub(super) fn check_stuck(_: &FaultCase, o: &Outcome) -> Verdict {
 
 pub(super) fn check_timing(_: &FaultCase, o: &Outcome) -> Verdict {
     Verdict {
-        pass: completes_within(o, 1.0, 5.0),
+        pass: completes_within(o, FORCE),
         observed: summary_line(&o.summary),
     }
 }
 
 pub(super) fn check_torque_margin(_: &FaultCase, o: &Outcome) -> Verdict {
     Verdict {
-        pass: completes_within(o, 1.0, 5.0) && o.summary.actuator_saturated_s.is_none(),
+        pass: completes_within(o, FORCE) && o.summary.actuator_saturated_s.is_none(),
         observed: format!(
             "{}; {}",
             summary_line(&o.summary),
@@ -302,15 +308,14 @@ pub(super) fn check_stiffness(case: &FaultCase, o: &Outcome) -> Verdict {
     }
 }
 
-/// The vision loop's targets as `visforce paper` reports them (SPEC §7's force and camera
-/// targets; path RMS ≤ 0.5 mm and max ≤ 2 mm — SPEC §7's tighter 0.25/1.0 is not met by
-/// today's loop even without a fault), and no contact loss.
+/// SPEC §7's force and camera targets, no contact loss, and the path within
+/// [`VISION_PATH_TODAY`] — today's capability, not SPEC §7's tighter [`targets::VISION_PATH`],
+/// which the loop does not meet even without a fault (issue 8, item 8).
 fn vision_targets_met(o: &Outcome) -> bool {
     let s = &o.summary;
-    completes_within(o, 1.0, 5.0)
-        && s.path_rms_mm.is_some_and(|v| v <= 0.5)
-        && s.path_max_mm.is_some_and(|v| v <= 2.0)
-        && s.camera_angle_error_deg.is_some_and(|v| v <= 0.2)
+    completes_within(o, FORCE)
+        && VISION_PATH_TODAY.met(s)
+        && targets::at_most(s.camera_angle_error_deg, targets::CAMERA_ANGLE_DEG)
 }
 
 fn vision_line(s: &Summary) -> String {

@@ -1,0 +1,186 @@
+//! SPEC §7's targets, defined once: `visforce paper` reports against them, and the fault
+//! catalogue and the whole-scenario tests judge a run's [`Summary`] with them.
+//!
+//! [`VISION_PATH_TODAY`] is not a target: it is what today's vision loop reaches, with a
+//! margin, and the bound that the regression tests and the catalogue hold until the loop meets
+//! [`VISION_PATH`] (issue 8, item 8). The report judges against the SPEC targets only.
+
+use std::fmt;
+
+use crate::record::Summary;
+use crate::scenario::Guidance;
+
+/// The force error of the true contact force from the end of the first ramp (SPEC §6), % of
+/// λ_d: RMS and max bounds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceTarget {
+    pub rms_pct: f64,
+    pub max_pct: f64,
+}
+
+/// The tip's path error over the tracking phase (SPEC §6), mm: the RMS bound and, where SPEC
+/// sets one, the max bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathTarget {
+    pub rms_mm: f64,
+    pub max_mm: Option<f64>,
+}
+
+/// SPEC §7, force error on every built-in scenario: RMS ≤ 1 %, max ≤ 5 % (and no contact loss).
+pub const FORCE: ForceTarget = ForceTarget {
+    rms_pct: 1.0,
+    max_pct: 5.0,
+};
+
+/// SPEC §7, path error with known-path guidance: RMS ≤ 0.1 mm (no max bound).
+pub const KNOWN_PATH: PathTarget = PathTarget {
+    rms_mm: 0.1,
+    max_mm: None,
+};
+
+/// SPEC §7, path error with vision guidance: RMS ≤ 0.25 mm, max ≤ 1.0 mm.
+pub const VISION_PATH: PathTarget = PathTarget {
+    rms_mm: 0.25,
+    max_mm: Some(1.0),
+};
+
+/// Not a SPEC target: today's vision path error with a margin (RMS ≤ 0.5 mm, max ≤ 2 mm; the
+/// loop reaches ≈ 0.34 / 1.24 on `flat`), SPEC §7's bound before it was tightened. Tests and
+/// catalogue cases that guard the vision loop against regressions assert this until the loop
+/// meets [`VISION_PATH`] (issue 8, item 8).
+pub const VISION_PATH_TODAY: PathTarget = PathTarget {
+    rms_mm: 0.5,
+    max_mm: Some(2.0),
+};
+
+// Today's bound is looser than SPEC's, which is looser with the camera than with the path
+// known: checked when compiling.
+const _: () = assert!(
+    VISION_PATH.rms_mm < VISION_PATH_TODAY.rms_mm && KNOWN_PATH.rms_mm < VISION_PATH.rms_mm
+);
+
+/// SPEC §7, camera estimate: R̂ within 0.2° of the true camera rotation.
+pub const CAMERA_ANGLE_DEG: f64 = 0.2;
+
+/// SPEC §7, speed: each scenario of the `paper` suite at least 200× real time.
+pub const REALTIME_FACTOR: f64 = 200.0;
+
+/// Whether a metric is known and at most `bound` (a missing metric does not meet a bound).
+pub fn at_most(value: Option<f64>, bound: f64) -> bool {
+    value.is_some_and(|v| v <= bound)
+}
+
+impl ForceTarget {
+    /// Whether the force RMS and max of `s` are known and within the bounds.
+    pub fn met(&self, s: &Summary) -> bool {
+        at_most(s.force_rms_pct, self.rms_pct) && at_most(s.force_max_pct, self.max_pct)
+    }
+}
+
+impl PathTarget {
+    /// Whether the path RMS of `s` is known and within the bound, and so is its max where
+    /// there is a max bound.
+    pub fn met(&self, s: &Summary) -> bool {
+        at_most(s.path_rms_mm, self.rms_mm)
+            && self.max_mm.is_none_or(|max| at_most(s.path_max_mm, max))
+    }
+
+    /// SPEC §7's path target for runs with this guidance.
+    pub fn for_guidance(guidance: Guidance) -> PathTarget {
+        match guidance {
+            Guidance::Vision => VISION_PATH,
+            Guidance::KnownPath => KNOWN_PATH,
+        }
+    }
+
+    /// As [`PathTarget::for_guidance`], from a summary's `guidance` field (`"vision"` or
+    /// `"known_path"`; anything else is judged as known path, the stricter RMS bound).
+    pub fn for_summary(s: &Summary) -> PathTarget {
+        if s.guidance == "vision" {
+            VISION_PATH
+        } else {
+            KNOWN_PATH
+        }
+    }
+}
+
+/// One metric of a run outside its bound (or missing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Miss {
+    /// The metric, e.g. `"path RMS mm"`.
+    pub what: &'static str,
+    /// Its value; `None` when the run did not produce it.
+    pub value: Option<f64>,
+    /// The bound it had to meet.
+    pub bound: f64,
+}
+
+impl fmt::Display for Miss {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.value {
+            Some(v) => write!(f, "{} {v:.4} > {}", self.what, self.bound),
+            None => write!(f, "{} missing", self.what),
+        }
+    }
+}
+
+/// The bounded metrics `s` misses: force RMS and max against `force`, path RMS and max against
+/// `path`, and the camera estimate against [`CAMERA_ANGLE_DEG`] when the run used the camera.
+/// Completion and contact losses are not metrics with a bound: see [`Summary::completed`] and
+/// [`Summary::contact_losses`].
+pub fn misses(s: &Summary, force: ForceTarget, path: PathTarget) -> Vec<Miss> {
+    let mut bounds = vec![
+        ("force RMS %", s.force_rms_pct, force.rms_pct),
+        ("force max %", s.force_max_pct, force.max_pct),
+        ("path RMS mm", s.path_rms_mm, path.rms_mm),
+    ];
+    if let Some(max) = path.max_mm {
+        bounds.push(("path max mm", s.path_max_mm, max));
+    }
+    if s.guidance == "vision" {
+        bounds.push((
+            "camera angle error deg",
+            s.camera_angle_error_deg,
+            CAMERA_ANGLE_DEG,
+        ));
+    }
+    bounds
+        .into_iter()
+        .filter(|&(_, value, bound)| !at_most(value, bound))
+        .map(|(what, value, bound)| Miss { what, value, bound })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bound_is_met_at_equality_and_never_by_a_missing_or_nan_value() {
+        assert!(at_most(Some(0.25), VISION_PATH.rms_mm));
+        assert!(!at_most(Some(0.2501), VISION_PATH.rms_mm));
+        assert!(!at_most(None, VISION_PATH.rms_mm));
+        assert!(!at_most(Some(f64::NAN), VISION_PATH.rms_mm));
+    }
+
+    #[test]
+    fn each_guidance_has_its_spec_path_target() {
+        assert_eq!(PathTarget::for_guidance(Guidance::Vision), VISION_PATH);
+        assert_eq!(PathTarget::for_guidance(Guidance::KnownPath), KNOWN_PATH);
+    }
+
+    #[test]
+    fn a_miss_names_the_metric_its_value_and_bound() {
+        let miss = Miss {
+            what: "path max mm",
+            value: Some(1.23456),
+            bound: 1.0,
+        };
+        assert_eq!(miss.to_string(), "path max mm 1.2346 > 1");
+        let missing = Miss {
+            value: None,
+            ..miss
+        };
+        assert_eq!(missing.to_string(), "path max mm missing");
+    }
+}
