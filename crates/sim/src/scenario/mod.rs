@@ -23,6 +23,7 @@ pub use ranges::{range_of, KeyRange, RANGES};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::{Table, Value};
+use visforce_control::Gains;
 
 /// A complete scenario: what the workcell is, what the task asks and how the run is made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -405,15 +406,17 @@ pub struct ControllerConfig {
 }
 
 impl Default for ControllerConfig {
+    /// The gains are the control crate's SPEC §3 starting gains ([`Gains::default`]).
     fn default() -> Self {
+        let gains = Gains::default();
         Self {
-            kp: 100.0,
-            kv: 20.0,
-            kpo: 100.0,
-            kvo: 20.0,
-            kf: 10.0,
-            kdn: 15.0,
-            kpf: 0.0,
+            kp: gains.kp,
+            kv: gains.kv,
+            kpo: gains.kpo,
+            kvo: gains.kvo,
+            kf: gains.kf,
+            kdn: gains.kdn,
+            kpf: gains.kpf,
             tool_point: ToolPoint::Tip,
             normal_law: NormalLaw::Projected,
             velocity_estimator: VelocityEstimator::Observer,
