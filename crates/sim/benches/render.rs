@@ -10,7 +10,7 @@ use visforce_sim::camera::TrueCamera;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, Renderer, ToolGeometry};
 use visforce_sim::runner::render_config;
-use visforce_sim::scenario::CameraConfig;
+use visforce_sim::scenario::{CameraConfig, S_PATH};
 
 fn main() {
     divan::main();
@@ -18,23 +18,13 @@ fn main() {
 
 fn scene() -> (TrueCamera, Vec<MarkerDisk>, ToolGeometry) {
     let camera = TrueCamera::new(&CameraConfig::default());
-    let markers = [
-        [0.52, -0.10],
-        [0.55, -0.075],
-        [0.58, -0.05],
-        [0.60, -0.02],
-        [0.61, 0.01],
-        [0.62, 0.04],
-        [0.64, 0.07],
-        [0.66, 0.095],
-        [0.68, 0.12],
-    ]
-    .iter()
-    .map(|m| MarkerDisk {
-        center: Vector3::new(m[0], m[1], 0.2),
-        normal: Vector3::z(),
-    })
-    .collect();
+    let markers = S_PATH
+        .iter()
+        .map(|m| MarkerDisk {
+            center: Vector3::new(m[0], m[1], 0.2),
+            normal: Vector3::z(),
+        })
+        .collect();
     let tip = Vector3::new(0.60, -0.02, 0.2);
     let tool = ToolGeometry {
         tip,

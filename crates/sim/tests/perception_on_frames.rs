@@ -9,20 +9,8 @@ use visforce_sim::camera::TrueCamera;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, Renderer, ToolGeometry};
 use visforce_sim::runner::render_config;
-use visforce_sim::scenario::{CameraConfig, Scenario};
+use visforce_sim::scenario::{CameraConfig, Scenario, S_PATH};
 use visforce_sim::surface::Surface;
-
-const S_PATH: [[f64; 2]; 9] = [
-    [0.52, -0.10],
-    [0.55, -0.075],
-    [0.58, -0.05],
-    [0.60, -0.02],
-    [0.61, 0.01],
-    [0.62, 0.04],
-    [0.64, 0.07],
-    [0.66, 0.095],
-    [0.68, 0.12],
-];
 
 /// The nearest blob of `class` to `pixel`, and its distance.
 fn nearest(

@@ -258,17 +258,7 @@ mod tests {
     /// The S-path markers on a plane tilted 20° about an axis through (0.60, 0) at 30° to x;
     /// the tip follows the true path with 0.1 mm noise.
     fn sample_path() -> PathData {
-        let xy = [
-            (0.52, -0.10),
-            (0.55, -0.075),
-            (0.58, -0.05),
-            (0.60, -0.02),
-            (0.61, 0.01),
-            (0.62, 0.04),
-            (0.64, 0.07),
-            (0.66, 0.095),
-            (0.68, 0.12),
-        ];
+        let xy = visforce_sim::scenario::S_PATH.map(|[x, y]| (x, y));
         let (s, c) = 30f64.to_radians().sin_cos();
         let surface = |x: f64, y: f64| 0.20 + 20f64.to_radians().tan() * ((x - 0.60) * c + y * s);
         let markers: Vec<[f64; 3]> = xy.iter().map(|&(x, y)| [x, y, surface(x, y)]).collect();

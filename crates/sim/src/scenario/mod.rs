@@ -300,8 +300,9 @@ pub struct TaskConfig {
     pub markers: Vec<[f64; 2]>,
 }
 
-/// The S-path of SPEC §5 (0.277 m, turns ≤ 17°), the default markers.
-const S_PATH: [[f64; 2]; 9] = [
+/// The S-path of SPEC §5 (0.277 m, turns ≤ 17°): (x, y) in B, m, in order. The default
+/// markers, and those of `flat`, `sloped` and `camera-moved`.
+pub const S_PATH: [[f64; 2]; 9] = [
     [0.52, -0.10],
     [0.55, -0.075],
     [0.58, -0.05],
