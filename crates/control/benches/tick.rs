@@ -5,7 +5,7 @@
 use divan::{black_box, Bencher};
 use nalgebra::{Matrix3, Vector3, Vector6};
 use visforce_control::{Controller, ControllerParams, Guidance, KnownPath, Measurement, TaskState};
-use visforce_model::{forward_kinematics, puma560, Data, JointVector, RigidBody, Tool};
+use visforce_model::{forward_kinematics, puma560, Data, JointVector, RigidBody, Tool, GRAVITY};
 
 fn main() {
     divan::main();
@@ -16,7 +16,7 @@ const FORCE: f64 = 2.942;
 
 fn reading(rotation: &Matrix3<f64>, f_base: &Vector3<f64>) -> Vector6<f64> {
     let (com, tip) = (Vector3::new(0.0, 0.0, 0.07), Vector3::new(0.0, 0.0, 0.15));
-    let weight = rotation.transpose() * (Vector3::new(0.0, 0.0, -9.81) * MASS);
+    let weight = rotation.transpose() * (GRAVITY * MASS);
     let contact = rotation.transpose() * f_base;
     let (f, m) = (weight + contact, com.cross(&weight) + tip.cross(&contact));
     Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)

@@ -5,10 +5,10 @@
 
 mod common;
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::Vector6;
 use proptest::prelude::*;
 use visforce_control::{Measurement, TaskState};
-use visforce_model::JointVector;
+use visforce_model::{JointVector, GRAVITY};
 
 use common::{controller, flange_and_tip, model, pose, TOOL_MASS};
 
@@ -65,7 +65,7 @@ proptest! {
         let model = model();
         let mut ctl = controller(&model, &pose());
         let (rotation, _) = flange_and_tip(&model, &pose());
-        let weight = rotation.transpose() * Vector3::new(0.0, 0.0, -9.81 * TOOL_MASS);
+        let weight = rotation.transpose() * (GRAVITY * TOOL_MASS);
         let nominal_wrench = Vector6::new(weight.x, weight.y, weight.z, 0.0, 0.0, 0.0);
         let mut t = 0.0;
         for tick in &ticks {

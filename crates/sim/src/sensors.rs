@@ -168,10 +168,10 @@ mod tests {
             angular_velocity: Vector3::zeros(),
             angular_acceleration: Vector3::zeros(),
         };
-        let g = Vector3::new(0.0, 0.0, -9.81);
+        let g = visforce_model::GRAVITY;
         let w = FtSensor::true_wrench(&tool(), &motion, &g, &Vector3::zeros());
         // Tool pointing down: the weight is along +z of the flange, no moment (COM on the axis).
-        assert!((w[2] - 0.2 * 9.81).abs() < 1e-12 && w.fixed_rows::<3>(3).norm() < 1e-12);
+        assert!((w[2] + 0.2 * g.z).abs() < 1e-12 && w.fixed_rows::<3>(3).norm() < 1e-12);
         // Free fall reads zero.
         let falling = FlangeMotion {
             com_acceleration: g,

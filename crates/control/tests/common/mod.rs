@@ -6,7 +6,9 @@
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 use visforce_control::{Controller, ControllerParams, Guidance, KnownPath};
-use visforce_model::{forward_kinematics, puma560, Data, JointVector, Model, RigidBody, Tool};
+use visforce_model::{
+    forward_kinematics, puma560, Data, JointVector, Model, RigidBody, Tool, GRAVITY,
+};
 
 pub const TOOL_MASS: f64 = 0.2;
 pub const FORCE: f64 = 2.942;
@@ -61,7 +63,7 @@ pub fn controller(model: &Model, q: &JointVector) -> Controller {
 /// The raw F/T reading (flange frame) for the tool's weight plus a contact force `f_base` at
 /// the tip: `(Rᵀ(m g + f); c × Rᵀ m g + t × Rᵀ f)`.
 pub fn reading(rotation: &Matrix3<f64>, f_base: &Vector3<f64>) -> Vector6<f64> {
-    let weight = rotation.transpose() * (Vector3::new(0.0, 0.0, -9.81) * TOOL_MASS);
+    let weight = rotation.transpose() * (GRAVITY * TOOL_MASS);
     let contact = rotation.transpose() * f_base;
     let force = weight + contact;
     let moment = tool_com().cross(&weight) + tool_tip().cross(&contact);
