@@ -23,6 +23,7 @@ pub use ranges::{range_of, KeyRange, RANGES};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::{Table, Value};
+use visforce_control::Gains;
 
 /// A complete scenario: what the workcell is, what the task asks and how the run is made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -299,8 +300,9 @@ pub struct TaskConfig {
     pub markers: Vec<[f64; 2]>,
 }
 
-/// The S-path of SPEC §5 (0.277 m, turns ≤ 17°), the default markers.
-const S_PATH: [[f64; 2]; 9] = [
+/// The S-path of SPEC §5 (0.277 m, turns ≤ 17°): (x, y) in B, m, in order. The default
+/// markers, and those of `flat`, `sloped` and `camera-moved`.
+pub const S_PATH: [[f64; 2]; 9] = [
     [0.52, -0.10],
     [0.55, -0.075],
     [0.58, -0.05],
@@ -408,15 +410,17 @@ pub struct ControllerConfig {
 }
 
 impl Default for ControllerConfig {
+    /// The gains are the control crate's SPEC §3 starting gains ([`Gains::default`]).
     fn default() -> Self {
+        let gains = Gains::default();
         Self {
-            kp: 100.0,
-            kv: 20.0,
-            kpo: 100.0,
-            kvo: 20.0,
-            kf: 10.0,
-            kdn: 15.0,
-            kpf: 0.0,
+            kp: gains.kp,
+            kv: gains.kv,
+            kpo: gains.kpo,
+            kvo: gains.kvo,
+            kf: gains.kf,
+            kdn: gains.kdn,
+            kpf: gains.kpf,
             tool_point: ToolPoint::Tip,
             normal_law: NormalLaw::Projected,
             velocity_estimator: VelocityEstimator::Observer,
