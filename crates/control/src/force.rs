@@ -107,14 +107,13 @@ impl ForceSensing {
         }
     }
 
-    /// Processes one reading: `f̂_c = R(reading − b̂) − m g_B` (the inertial term `m·a` of the
-    /// tool is passed in `tool_inertial_base`, base frame, and added back), filtered; the
-    /// normal and its rate; `λ = n̂·f̂_c`; the moment residual. SPEC §3.
+    /// Processes one reading: `f̂_c = R(reading − b̂) − m g_B` (SPEC §3; the tool's inertial
+    /// term `m·a` is left out: at 1–2 cm/s it is below the sensor's noise), filtered; the
+    /// normal and its rate; `λ = n̂·f̂_c`; the moment residual.
     pub fn update(
         &mut self,
         reading: &Vector6<f64>,
         base_rot_flange: &Matrix3<f64>,
-        tool_inertial_base: &Vector3<f64>,
         dt: f64,
     ) -> ContactEstimate {
         let bias = self.bias.unwrap_or_else(Vector6::zeros);
@@ -122,14 +121,13 @@ impl ForceSensing {
         let p = &self.params;
         let weight_base = p.gravity * p.tool_mass;
         let sensor_force = base_rot_flange * Vector3::new(corrected[0], corrected[1], corrected[2]);
-        let raw_force = sensor_force - weight_base + tool_inertial_base;
-        // Moment about the flange origin, base frame: m = c × (m g − m a) + t_tip × f_c.
+        let raw_force = sensor_force - weight_base;
+        // Moment about the flange origin, base frame: m = c × m g + t_tip × f_c.
         let sensor_moment =
             base_rot_flange * Vector3::new(corrected[3], corrected[4], corrected[5]);
         let com_base = base_rot_flange * p.tool_com;
         let tip_base = base_rot_flange * p.tip;
-        let explained =
-            com_base.cross(&(weight_base - tool_inertial_base)) + tip_base.cross(&raw_force);
+        let explained = com_base.cross(&weight_base) + tip_base.cross(&raw_force);
         let moment_residual = (sensor_moment - explained).norm();
 
         let force = self.force_filter.update(&raw_force, dt);
@@ -182,13 +180,9 @@ mod bias_tests {
         assert_eq!(sensing.bias(), None);
         sensing.add_tare_sample(&reading, &rotation);
         sensing.finish_tare();
-        let before = sensing
-            .update(&reading, &rotation, &Vector3::zeros(), 1e-3)
-            .force;
+        let before = sensing.update(&reading, &rotation, 1e-3).force;
         sensing.adjust_force_bias(&Vector3::new(0.0, 0.0, 0.3));
-        let after = sensing
-            .update(&reading, &rotation, &Vector3::zeros(), 1e-3)
-            .force;
+        let after = sensing.update(&reading, &rotation, 1e-3).force;
         assert!(((before - after).z - 0.3).abs() < 1e-12, "{before} {after}");
     }
 }
@@ -232,12 +226,7 @@ mod tests {
         let tilted = nalgebra::Rotation3::from_euler_angles(0.2, -0.1, 0.3).matrix() * tool_down;
         let n = Vector3::new(0.3, -0.2, 1.0).normalize();
         let contact = n * 2.942;
-        let est = fs.update(
-            &reading(&tilted, &contact, &bias),
-            &tilted,
-            &Vector3::zeros(),
-            0.001,
-        );
+        let est = fs.update(&reading(&tilted, &contact, &bias), &tilted, 0.001);
         assert!((est.force - contact).norm() < 1e-12);
         assert!((est.lambda - 2.942).abs() < 1e-9);
         assert!((est.normal - n).norm() < 1e-9);
@@ -252,7 +241,7 @@ mod tests {
         fs.finish_tare();
         let mut r = reading(&rot, &Vector3::new(0.0, 0.0, 3.0), &Vector6::zeros());
         r[3] += 0.1; // the force acts 33 mm off the tip
-        let est = fs.update(&r, &rot, &Vector3::zeros(), 0.001);
+        let est = fs.update(&r, &rot, 0.001);
         assert!((est.moment_residual - 0.1).abs() < 1e-12);
     }
 
@@ -264,17 +253,11 @@ mod tests {
         fs.finish_tare();
         let n = Vector3::new(0.0, 0.6, 0.8);
         for _ in 0..500 {
-            fs.update(
-                &reading(&rot, &(n * 2.0), &Vector6::zeros()),
-                &rot,
-                &Vector3::zeros(),
-                0.001,
-            );
+            fs.update(&reading(&rot, &(n * 2.0), &Vector6::zeros()), &rot, 0.001);
         }
         let est = fs.update(
             &reading(&rot, &(Vector3::x() * 0.2), &Vector6::zeros()),
             &rot,
-            &Vector3::zeros(),
             0.001,
         );
         assert!((est.normal - n).norm() < 1e-3, "{}", est.normal);

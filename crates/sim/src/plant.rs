@@ -48,8 +48,6 @@ pub struct RigidBodyPlant {
     pub qd: JointVector,
     /// Joint accelerations of the last step.
     pub qdd: JointVector,
-    /// Viscous joint friction, N·m·s/rad (an unmodelled disturbance; 0 by default).
-    pub viscous_friction: f64,
     contact: ContactState,
 }
 
@@ -63,7 +61,6 @@ impl RigidBodyPlant {
             q,
             qd: JointVector::zeros(),
             qdd: JointVector::zeros(),
-            viscous_friction: 0.0,
             contact: ContactState {
                 force: Vector3::zeros(),
                 normal_force: 0.0,
@@ -108,7 +105,7 @@ impl Plant for RigidBodyPlant {
         let tip = self.data.base_from_tip.translation.vector;
         let v = jv * self.qd;
         self.contact = law.evaluate(surface, &tip, &v);
-        let total = tau + jv.transpose() * self.contact.force - self.qd * self.viscous_friction;
+        let total = tau + jv.transpose() * self.contact.force;
         self.qdd = *aba(&self.model, &mut self.data, &self.q, &self.qd, &total);
         self.qd += self.qdd * dt;
         self.q += self.qd * dt;

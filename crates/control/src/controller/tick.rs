@@ -94,9 +94,7 @@ impl Controller {
                 moment_residual: 0.0,
             }
         } else if fresh {
-            let c = self
-                .sensing
-                .update(&wrench, &base_rot_flange, &Vector3::zeros(), dt);
+            let c = self.sensing.update(&wrench, &base_rot_flange, dt);
             self.last_contact = Some((c, tip_state.position));
             c
         } else {

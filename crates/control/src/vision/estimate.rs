@@ -30,8 +30,9 @@ pub struct EstimateResult {
 }
 
 impl EstimateRequest {
-    /// An empty request with room for `capacity` correspondences (allocated here, once).
-    pub(crate) fn with_capacity(intrinsics: CameraIntrinsics, capacity: usize) -> Self {
+    /// An empty request with room for `capacity` correspondences (allocated here, once): a
+    /// buffer to hand requests over in ([`Self::copy_from`]).
+    pub fn with_capacity(intrinsics: CameraIntrinsics, capacity: usize) -> Self {
         Self {
             epoch: 0,
             pass: CalibrationPass::FreeSpace,
@@ -61,6 +62,24 @@ impl EstimateRequest {
     /// The correspondences.
     pub fn points(&self) -> &[Correspondence] {
         &self.points
+    }
+
+    /// How many correspondences the request has room for.
+    pub fn capacity(&self) -> usize {
+        self.points.capacity()
+    }
+
+    /// Becomes a copy of `other` within its own capacity — no allocation, so that a real-time
+    /// thread can hand a request over in a preallocated buffer (points beyond the capacity are
+    /// left out; give the buffer `other.capacity()`).
+    pub fn copy_from(&mut self, other: &Self) {
+        self.intrinsics = other.intrinsics;
+        self.fill(
+            other.epoch,
+            other.pass,
+            other.pass_frames,
+            other.points.iter().copied(),
+        );
     }
 
     /// Makes the estimate (slow, allocating: never on the control tick). The free-space pass
@@ -135,4 +154,44 @@ pub enum EstimateStatus {
     Waiting { since: f64 },
     /// Served and installed (`Ok`), or refused with the reason.
     Done(Result<(), VisionError>),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Vector2, Vector3};
+
+    #[test]
+    fn a_copy_keeps_the_buffer_and_solves_to_the_same_result() {
+        let k = CameraIntrinsics::default();
+        let mut request = EstimateRequest::with_capacity(k, 8);
+        let points = (0..5).map(|i| Correspondence {
+            point: Vector3::new(0.6, 0.01 * f64::from(i), 0.2),
+            pixel: Vector2::new(100.0 + f64::from(i), 120.0),
+        });
+        let seen = PassFrames {
+            frames: 5,
+            ..PassFrames::default()
+        };
+        request.fill(7, CalibrationPass::OnSurface, seen, points);
+        let mut buffer = EstimateRequest::with_capacity(k, request.capacity());
+        let before = buffer.points().as_ptr();
+        buffer.copy_from(&request);
+        assert_eq!(buffer, request);
+        assert_eq!(buffer.points().as_ptr(), before, "the copy reallocated");
+        assert_eq!(buffer.solve(), request.solve());
+        assert_eq!(buffer.solve().epoch, 7);
+    }
+
+    #[test]
+    fn a_fill_beyond_the_capacity_keeps_what_fits() {
+        let mut request = EstimateRequest::with_capacity(CameraIntrinsics::default(), 3);
+        let many = (0..10).map(|_| Correspondence {
+            point: Vector3::zeros(),
+            pixel: Vector2::zeros(),
+        });
+        request.fill(1, CalibrationPass::FreeSpace, PassFrames::default(), many);
+        assert_eq!(request.points().len(), 3);
+        assert_eq!(request.capacity(), 3);
+    }
 }

@@ -261,6 +261,7 @@ fn controller_params(scenario: &Scenario, tool: &ToolInertia) -> ControllerParam
     params.gain_schedule = c.gain_schedule;
     params.force_bandwidth_min = c.force_bandwidth_min;
     params.kpf_max = c.kpf_max;
+    params.sensing.normal_lead = c.normal_lead_s;
     params.approach_dir = Vector3::from(task.approach_dir).normalize();
     params.approach_speed = task.approach_speed_m_s;
     params.ramp_s = task.ramp_s;

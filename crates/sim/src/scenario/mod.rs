@@ -407,6 +407,9 @@ pub struct ControllerConfig {
     /// The camera estimate is made off the control tick and delivered this long after its
     /// request, s (a worker thread's time; issue 8).
     pub estimate_latency_s: f64,
+    /// Lead of the estimated normal, `n̂ + lead·ṅ`, s (SPEC §3 suggests `2/ω_c` = 0.1 s on
+    /// curved surfaces; 0: none).
+    pub normal_lead_s: f64,
 }
 
 impl Default for ControllerConfig {
@@ -429,6 +432,7 @@ impl Default for ControllerConfig {
             force_bandwidth_min: 30.0,
             kpf_max: 8.0,
             estimate_latency_s: 0.05,
+            normal_lead_s: 0.0,
         }
     }
 }

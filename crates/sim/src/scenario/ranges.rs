@@ -305,6 +305,13 @@ pub const RANGES: &[KeyRange] = &[
     ),
     closed("controller.kpf_max", 0.0, 20.0, "", ""),
     closed(
+        "controller.normal_lead_s",
+        0.0,
+        0.5,
+        "s",
+        "SPEC §3 suggests 2/ω_c = 0.1 on curved surfaces",
+    ),
+    closed(
         "controller.estimate_latency_s",
         0.0,
         1.5,
