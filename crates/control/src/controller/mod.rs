@@ -23,7 +23,7 @@ use crate::stiffness::StiffnessEstimator;
 use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
 use crate::vision::estimate::{EstimateRequest, EstimateResult};
-use crate::vision::guidance::{VisionError, VisionGuidance};
+use crate::vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
 use crate::vision::GreyImage;
 use crate::wrench_guard::{
     Availability, SilenceParams, SilenceWatch, WrenchGuard, WrenchGuardParams,
@@ -103,6 +103,8 @@ pub struct Controller {
     joints: JointMonitor,
     /// The bias observer's total correction of the tared Fz so far, N.
     bias_correction: f64,
+    /// What the latest camera frame showed.
+    frame: FrameOutcome,
     output: Output,
 }
 
@@ -152,6 +154,7 @@ impl Controller {
             pause: None,
             joints: JointMonitor::new(params.joint_monitor),
             bias_correction: 0.0,
+            frame: FrameOutcome::default(),
             output: Output {
                 tau: JointVector::zeros(),
                 telemetry: Telemetry {
@@ -243,21 +246,25 @@ impl Controller {
     }
 
     /// A camera frame captured at `capture_t` (it arrives a frame later): perception, the
-    /// calibration points, the camera-move watch and the visual plan. A frame perception cannot
-    /// use is skipped (the plan of the last good frame stays) and its error returned.
-    pub fn on_frame(&mut self, image: &GreyImage, capture_t: f64) -> Result<(), VisionError> {
+    /// calibration points, the camera-move watch and the visual plan. Returns what the frame
+    /// showed (the next tick's telemetry carries its tool and target pixels). A frame
+    /// perception cannot use is skipped (the plan of the last good frame stays) and its error
+    /// returned. Without a camera loop, a no-op.
+    pub fn on_frame(
+        &mut self,
+        image: &GreyImage,
+        capture_t: f64,
+    ) -> Result<FrameOutcome, VisionError> {
         let tracking = self.state == TaskState::Track;
         let normal = self.output.telemetry.normal_est;
         let offset = self.surface_offset;
         let Some(vision) = self.guidance.vision_mut() else {
-            return Ok(());
+            return Ok(FrameOutcome::default());
         };
         let result = vision
             .on_frame(image, capture_t, tracking, &normal, &offset)
-            .map(|_| ());
-        let outcome = vision.last();
-        self.output.telemetry.tool_pixel = outcome.tool_pixel.map(|p| [p.x, p.y]);
-        self.output.telemetry.target_pixel = outcome.target_pixel.map(|p| [p.x, p.y]);
+            .copied();
+        self.frame = *vision.last();
         result
     }
 
