@@ -1,6 +1,7 @@
 //! Point-to-point moves through waypoints with a smoothstep profile on each leg (zero velocity
 //! and continuous acceleration-free starts at every waypoint): the calibration patterns and the
-//! returns of SPEC §4. Built once (allocates); sampling does not.
+//! returns of SPEC §4. Fixed capacity ([`WaypointMove::CAPACITY`] waypoints): neither building
+//! one nor sampling it allocates, so the controller plans them on the tick.
 
 use nalgebra::Vector3;
 
@@ -16,37 +17,46 @@ pub struct WaypointSample {
 /// Legs between waypoints, each timed for a mean speed `speed`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WaypointMove {
-    points: Vec<Vector3<f64>>,
+    points: [Vector3<f64>; WaypointMove::CAPACITY],
     /// Start time of each leg, and the end time at the last index.
-    times: Vec<f64>,
+    times: [f64; WaypointMove::CAPACITY],
+    len: usize,
 }
 
 impl WaypointMove {
-    /// A move through `points` at mean speed `speed` m/s per leg (a leg of length L takes
+    /// Most waypoints of a move (the calibration patterns use at most 17).
+    pub const CAPACITY: usize = 24;
+
+    /// A move through `points` (the first [`Self::CAPACITY`]; at least one, or it stays at the
+    /// origin) at mean speed `speed` m/s per leg (a leg of length L takes
     /// `max(L/speed, min_leg_s)`).
     pub fn new(points: &[Vector3<f64>], speed: f64, min_leg_s: f64) -> Self {
-        let mut times = Vec::with_capacity(points.len());
-        times.push(0.0);
-        for w in points.windows(2) {
-            let duration = ((w[1] - w[0]).norm() / speed.max(1e-6)).max(min_leg_s);
-            let last = times[times.len() - 1];
-            times.push(last + duration);
+        let len = points.len().clamp(1, Self::CAPACITY);
+        let mut m = Self {
+            points: [Vector3::zeros(); Self::CAPACITY],
+            times: [0.0; Self::CAPACITY],
+            len,
+        };
+        for (slot, p) in m.points.iter_mut().zip(points) {
+            *slot = *p;
         }
-        Self {
-            points: points.to_vec(),
-            times,
+        for i in 1..len {
+            let duration =
+                ((m.points[i] - m.points[i - 1]).norm() / speed.max(1e-6)).max(min_leg_s);
+            m.times[i] = m.times[i - 1] + duration;
         }
+        m
     }
 
     /// Total duration, s.
     pub fn duration(&self) -> f64 {
-        self.times.last().copied().unwrap_or(0.0)
+        self.times[self.len - 1]
     }
 
     /// The reference `t` s after the start: on leg `a → b` of duration `T`,
     /// `p = a + (b − a)·σ(τ)`, `σ = 3τ² − 2τ³`, `τ = (t − t₀)/T`.
     pub fn sample(&self, t: f64) -> WaypointSample {
-        let last = self.points.len() - 1;
+        let last = self.len - 1;
         if last == 0 || t >= self.duration() {
             return WaypointSample {
                 position: self.points[last],
@@ -56,8 +66,7 @@ impl WaypointMove {
             };
         }
         let t = t.max(0.0);
-        let leg = self
-            .times
+        let leg = self.times[..self.len]
             .partition_point(|&start| start <= t)
             .clamp(1, last)
             - 1;
@@ -99,5 +108,17 @@ mod tests {
             assert!((fa - m.sample(t).acceleration).norm() < 1e-5);
         }
         assert!(m.sample(100.0).finished && (m.sample(100.0).position - pts[2]).norm() < 1e-15);
+    }
+
+    #[test]
+    fn extra_waypoints_are_left_out_and_a_single_one_holds() {
+        let many: Vec<Vector3<f64>> = (0..40).map(|i| Vector3::x() * f64::from(i)).collect();
+        let m = WaypointMove::new(&many, 1.0, 0.0);
+        let end = m.sample(1e9);
+        assert!(end.finished);
+        assert_eq!(end.position, many[WaypointMove::CAPACITY - 1]);
+        let still = WaypointMove::new(&many[..1], 1.0, 0.0);
+        assert_eq!(still.duration(), 0.0);
+        assert_eq!(still.sample(0.5).position, many[0]);
     }
 }

@@ -32,21 +32,32 @@ pub(super) fn calibration_pattern(
         e1 * h - e2 * h,
         e1 * h + e2 * h,
     ];
-    let mut points = vec![*from];
+    // At most 2 + 2 × 7 + 1 = 17 waypoints, in a fixed buffer (planned on the tick).
+    let mut points = [Vector3::zeros(); WaypointMove::CAPACITY];
+    let mut n = 0;
+    let mut push = |p: Vector3<f64>| {
+        if let Some(slot) = points.get_mut(n) {
+            *slot = p;
+            n += 1;
+        }
+    };
+    push(*from);
     if (from - start).norm() > 1e-6 {
-        points.push(*start);
+        push(*start);
     }
     for lift in [
         params.pattern_lift_m,
         params.pattern_lift_m + params.layer_gap_m,
     ] {
         let centre = start + up * lift;
-        points.push(centre);
-        points.extend(corners.iter().map(|c| centre + c));
-        points.push(centre);
+        push(centre);
+        for c in &corners {
+            push(centre + c);
+        }
+        push(centre);
     }
-    points.push(*start);
-    WaypointMove::new(&points, params.pattern_speed_m_s, 0.3)
+    push(*start);
+    WaypointMove::new(&points[..n], params.pattern_speed_m_s, 0.3)
 }
 
 /// The on-surface calibration pattern (SPEC §4 (2), the paper's procedure): a square of half

@@ -138,6 +138,13 @@ impl<P: Plant> Simulation<P> {
         &mut self.controller
     }
 
+    /// Whether the run serves the controller's camera-estimate requests (the default: solved at
+    /// once, installed `controller.estimate_latency_s` later). Off, the caller serves them
+    /// between steps through [`Self::controller_mut`] — as a worker thread would on a robot.
+    pub fn serve_estimates(&mut self, on: bool) {
+        self.run.serve_estimates = on;
+    }
+
     /// The scenario being run.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario

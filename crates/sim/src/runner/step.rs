@@ -41,8 +41,10 @@ pub(super) struct RunState {
     pub(super) metrics: Metrics,
     pub(super) diverged: Option<String>,
     pub(super) end: Option<StepOutcome>,
-    /// The camera estimate being made off the tick, and when it is delivered, s.
+    /// The camera estimate being made off the tick, and when it is delivered, s; whether the
+    /// run serves the controller's estimate requests (or leaves them to the caller).
     pub(super) estimate_due: Option<(f64, EstimateResult)>,
+    pub(super) serve_estimates: bool,
 }
 
 /// What the controller did at a tick: on the true joint angles `q`, its output, the torques
@@ -77,6 +79,7 @@ impl RunState {
             diverged: None,
             end: None,
             estimate_due: None,
+            serve_estimates: true,
         }
     }
 }
@@ -170,7 +173,8 @@ impl<P: Plant> Simulation<P> {
         let control_ns = started.elapsed().as_nanos() as f64;
         // The camera estimate, off the tick: solved now (deterministic), delivered after
         // `controller.estimate_latency_s`, as a worker thread would hand it over.
-        if let Some(request) = self.controller.estimate_request() {
+        let serve = run.serve_estimates;
+        if let Some(request) = serve.then(|| self.controller.estimate_request()).flatten() {
             let latency = self.scenario.controller.estimate_latency_s;
             run.estimate_due = Some((t + latency, request.solve()));
         }
