@@ -208,6 +208,10 @@ const HISTORY: usize = 1024;
 /// Most correspondences one calibration pass keeps.
 const MAX_POINTS: usize = 4096;
 
+/// Most correspondences in an [`EstimateRequest`] (a pass's, and the recovery's markers): the
+/// capacity a buffer that requests are handed over in needs.
+pub const ESTIMATE_CAPACITY: usize = MAX_POINTS + MarkerMap::CAPACITY;
+
 /// What the latest frame said.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FrameOutcome {
@@ -307,7 +311,7 @@ impl VisionGuidance {
             marker_points: [Vector3::zeros(); MarkerMap::CAPACITY],
             recovering: false,
             recalibrations: 0,
-            request: EstimateRequest::with_capacity(k, MAX_POINTS + MarkerMap::CAPACITY),
+            request: EstimateRequest::with_capacity(k, ESTIMATE_CAPACITY),
             epoch: 0,
             estimate_state: EstimateState::Idle,
             recovery_matched: [None; MarkerMap::CAPACITY],
