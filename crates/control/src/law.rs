@@ -7,6 +7,11 @@ use visforce_model::JointVector;
 
 /// Which motion part of the hybrid law is used on the surface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum NormalLaw {
     /// `P_n(a_d + K_v(v_d − v) + K_p(p_d − p)) − n(ṅ·v)` — SPEC (S.3), the default.
     Projected,

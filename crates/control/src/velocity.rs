@@ -4,6 +4,11 @@ use visforce_model::JointVector;
 
 /// Which estimator turns encoder counts into `q̇`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum VelocityMethod {
     /// Backward difference through a first-order low-pass (cut-off `bandwidth`).
     FilteredDifference,

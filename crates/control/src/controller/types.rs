@@ -139,10 +139,16 @@ impl std::fmt::Display for FailureReason {
 
 /// Desired tool orientation while on the surface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum OrientationMode {
     /// The orientation at the start (SPEC §3 default).
     Constant,
-    /// Keep the tool axis along `−n̂`.
+    /// Keep the tool axis along `−n̂` (`"normal"` in a scenario file).
+    #[cfg_attr(feature = "serde", serde(rename = "normal"))]
     AlignNormal,
 }
 

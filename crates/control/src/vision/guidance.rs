@@ -19,10 +19,17 @@ use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerPara
 
 /// Which point of the tool follows the path in the image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum ToolPoint {
     /// The tip, its image predicted from the marker's and the kinematics (SPEC §4 default).
     Tip,
-    /// The marker itself, as the paper did (its offset from the tip becomes path error).
+    /// The marker itself, as the paper did (its offset from the tip becomes path error;
+    /// `"paper"` in a scenario file).
+    #[cfg_attr(feature = "serde", serde(rename = "paper"))]
     Marker,
 }
 

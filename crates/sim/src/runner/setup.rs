@@ -3,13 +3,10 @@
 //! guidance, and the sensors.
 
 use nalgebra::{Matrix3, Vector3};
-use visforce_control::vision::guidance::{
-    ToolPoint as VisionToolPoint, VisionGuidance, VisionParams,
-};
+use visforce_control::vision::guidance::{VisionGuidance, VisionParams};
 use visforce_control::{
     CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
-    NormalLaw as ControlNormalLaw, OrientationMode as ControlOrientation, PathGuidance,
-    VelocityMethod,
+    PathGuidance,
 };
 use visforce_model::{puma560, Data, JointVector, Model, RigidBody, Tool};
 
@@ -18,10 +15,7 @@ use crate::contact::KelvinVoigt;
 use crate::ik;
 use crate::metrics::TruePath;
 use crate::render::RenderConfig;
-use crate::scenario::{
-    Guidance, NormalLaw, OrientationMode, Scenario, SurfaceKind, TaskConfig, ToolPoint,
-    VelocityEstimator,
-};
+use crate::scenario::{Guidance, Scenario, SurfaceKind, TaskConfig};
 use crate::sensors::{FtSensor, FtSensorSpec, ToolInertia};
 use crate::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
 use crate::SimError;
@@ -226,10 +220,7 @@ fn guidance_of(scenario: &Scenario) -> Result<Box<dyn ControlGuidance>, SimError
         Guidance::Vision => {
             let mut params = VisionParams {
                 marker_in_flange: MARKER_IN_FLANGE,
-                tool_point: match scenario.controller.tool_point {
-                    ToolPoint::Tip => VisionToolPoint::Tip,
-                    ToolPoint::Paper => VisionToolPoint::Marker,
-                },
+                tool_point: scenario.controller.tool_point,
                 ..VisionParams::default()
             };
             params.planner.v_min = task.vmin_m_s;
@@ -265,18 +256,9 @@ fn controller_params(scenario: &Scenario, tool: &ToolInertia) -> ControllerParam
     params.approach_dir = Vector3::from(task.approach_dir).normalize();
     params.approach_speed = task.approach_speed_m_s;
     params.ramp_s = task.ramp_s;
-    params.normal_law = match c.normal_law {
-        NormalLaw::Projected => ControlNormalLaw::Projected,
-        NormalLaw::PaperW => ControlNormalLaw::PaperW,
-    };
-    params.velocity_method = match c.velocity_estimator {
-        VelocityEstimator::Observer => VelocityMethod::Observer,
-        VelocityEstimator::FilteredDifference => VelocityMethod::FilteredDifference,
-    };
-    params.orientation = match c.orientation {
-        OrientationMode::Constant => ControlOrientation::Constant,
-        OrientationMode::Normal => ControlOrientation::AlignNormal,
-    };
+    params.normal_law = c.normal_law;
+    params.velocity_method = c.velocity_estimator;
+    params.orientation = c.orientation;
     params.ft_range_force = scenario.ft_sensor.saturation_n;
     params.joint_monitor.count_rad = scenario.encoder.resolution_rad;
     params.vision_max_accel = task.max_accel_m_s2;

@@ -19,6 +19,11 @@ mod tests;
 
 pub use error::ScenarioError;
 pub use ranges::{range_of, KeyRange, RANGES};
+/// The controller's own option enums, serialised as the scenario files spell them
+/// (`"projected"`/`"paper_w"`, `"observer"`/`"filtered_difference"`, `"constant"`/`"normal"`,
+/// `"tip"`/`"paper"`).
+pub use visforce_control::vision::guidance::ToolPoint;
+pub use visforce_control::{NormalLaw, OrientationMode, VelocityMethod};
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -331,46 +336,6 @@ impl Default for TaskConfig {
     }
 }
 
-/// The point the camera guidance servoes (SPEC §4, Tool point).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ToolPoint {
-    /// The tip's image, predicted from the marker's image (`"tip"`).
-    Tip,
-    /// The tool marker itself, as the paper did (`"paper"`).
-    Paper,
-}
-
-/// The form of the motion law's normal handling (SPEC §3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NormalLaw {
-    /// `P_n = I − n nᵀ` and the `−n(ṅ·v)` term, (S.3) (`"projected"`).
-    Projected,
-    /// The paper's `W` (3.24) (`"paper_w"`).
-    PaperW,
-}
-
-/// How the controller estimates q̇ from the encoders (SPEC §1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum VelocityEstimator {
-    /// Model-based observer using the known torques and measured contact force (`"observer"`).
-    Observer,
-    /// Low-pass filtered difference of the encoder readings (`"filtered_difference"`).
-    FilteredDifference,
-}
-
-/// The desired tool orientation R_d (SPEC §3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum OrientationMode {
-    /// The orientation at the start of tracking (`"constant"`).
-    Constant,
-    /// The tool axis aligned with −n (`"normal"`).
-    Normal,
-}
-
 /// Controller gains and options (SPEC §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -394,7 +359,7 @@ pub struct ControllerConfig {
     /// The form of the motion law's normal handling.
     pub normal_law: NormalLaw,
     /// The q̇ estimator.
-    pub velocity_estimator: VelocityEstimator,
+    pub velocity_estimator: VelocityMethod,
     /// The desired orientation.
     pub orientation: OrientationMode,
     /// Schedule K_dn, K_f and K_pf by pole placement from Φ and the estimated stiffness.
@@ -426,7 +391,7 @@ impl Default for ControllerConfig {
             kpf: gains.kpf,
             tool_point: ToolPoint::Tip,
             normal_law: NormalLaw::Projected,
-            velocity_estimator: VelocityEstimator::Observer,
+            velocity_estimator: VelocityMethod::Observer,
             orientation: OrientationMode::Constant,
             gain_schedule: true,
             force_bandwidth_min: 30.0,

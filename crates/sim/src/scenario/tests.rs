@@ -52,7 +52,7 @@ fn to_toml_string_round_trips_unusual_values() {
     scenario.encoder.resolution_rad = 1e-300;
     scenario.task.approach_dir = [-0.0, 1e-7, -1.0];
     scenario.controller.gain_schedule = false;
-    scenario.controller.velocity_estimator = VelocityEstimator::FilteredDifference;
+    scenario.controller.velocity_estimator = VelocityMethod::FilteredDifference;
     let text = scenario.to_toml_string();
     assert_eq!(Scenario::from_toml(&text, "shown.toml"), Ok(scenario));
 }
