@@ -44,13 +44,14 @@ pub const VISION_PATH: PathTarget = PathTarget {
     max_mm: Some(1.0),
 };
 
-/// Not a SPEC target: today's vision path error with a margin (RMS ≤ 0.5 mm, max ≤ 2 mm; the
-/// loop reaches ≈ 0.34 / 1.24 on `flat`), SPEC §7's bound before it was tightened. Tests and
-/// catalogue cases that guard the vision loop against regressions assert this until the loop
-/// meets [`VISION_PATH`] (issue 8, item 8).
+/// Not a SPEC target: the vision path error the loop keeps under faults and a degraded camera,
+/// with a margin (RMS ≤ 0.3 mm, max ≤ 0.8 mm; the fault catalogue and tests reach ≤ 0.18 mm RMS
+/// and ≤ 0.41 mm max, 0.56 mm max after a contact loss). Without faults the loop meets
+/// [`VISION_PATH`] (0.20 / 0.46 mm worst over the paper's seeds 1–5 since the tangent
+/// look-ahead, issue 8 item 8), and the tests assert that.
 pub const VISION_PATH_TODAY: PathTarget = PathTarget {
-    rms_mm: 0.5,
-    max_mm: Some(2.0),
+    rms_mm: 0.3,
+    max_mm: Some(0.8),
 };
 
 // Today's bound is looser than SPEC's, which is looser with the camera than with the path

@@ -1,5 +1,6 @@
 //! Whole-scenario behaviour of the closed loop with vision guidance (release profile): SPEC §7's
-//! force and camera targets and today's path bound on the four built-in scenarios, automatic recovery after a camera
+//! force, path and camera targets on the four built-in scenarios and on other paths (a mirrored
+//! S, 20° turns, a straight line), automatic recovery after a camera
 //! move, the logged image columns while tracking, the paper's marker-servo option against the
 //! tip prediction (SPEC §4), lens distortion, camera estimates delivered late (off the tick),
 //! and bit-identical frames and logs per seed.
@@ -11,7 +12,9 @@ use std::sync::atomic::AtomicBool;
 use visforce_control::vision::GreyImage;
 use visforce_control::TaskState;
 use visforce_sim::scenario::Guidance;
-use visforce_sim::targets::{self, CAMERA_ANGLE_DEG, FORCE, VISION_PATH_TODAY};
+use visforce_sim::targets::{
+    self, PathTarget, CAMERA_ANGLE_DEG, FORCE, VISION_PATH, VISION_PATH_TODAY,
+};
 use visforce_sim::{NullSink, Record, Scenario, Simulation, Sink, Summary, VecSink};
 
 /// Image size of the simulated camera (SPEC §1), px.
@@ -70,10 +73,10 @@ fn contains_in_order(seq: &[TaskState], pattern: &[TaskState]) -> bool {
     pattern.iter().all(|p| rest.any(|s| s == p))
 }
 
-/// SPEC §7's force and camera targets, no contact loss, and the path within
-/// [`VISION_PATH_TODAY`] (today's capability: SPEC §7's tighter [`targets::VISION_PATH`] is not
-/// met yet, issue 8 item 8); returns every miss, so that all runs can be reported at once.
-fn vision_target_misses(label: &str, s: &Summary) -> Vec<String> {
+/// SPEC §7's force and camera targets, no contact loss, and the path within `path`
+/// ([`VISION_PATH`], SPEC §7's, or [`VISION_PATH_TODAY`], the bound under faults); returns every
+/// miss, so that all runs can be reported at once.
+fn vision_target_misses(label: &str, s: &Summary, path: PathTarget) -> Vec<String> {
     let mut misses = Vec::new();
     if !s.completed {
         misses.push(format!(
@@ -89,7 +92,7 @@ fn vision_target_misses(label: &str, s: &Summary) -> Vec<String> {
         misses.push(format!("{label}: {} contact loss(es)", s.contact_losses));
     }
     misses.extend(
-        targets::misses(s, FORCE, VISION_PATH_TODAY)
+        targets::misses(s, FORCE, path)
             .iter()
             .map(|m| format!("{label}: {m}")),
     );
@@ -97,21 +100,44 @@ fn vision_target_misses(label: &str, s: &Summary) -> Vec<String> {
 }
 
 #[test]
-fn vision_guided_scenarios_meet_the_force_and_camera_targets_and_todays_path_bound() {
-    let jobs: Vec<(&str, &str)> = ["flat", "sloped", "curved", "camera-moved"]
+fn vision_guided_scenarios_meet_the_force_path_and_camera_targets() {
+    let jobs: Vec<(&str, Vec<&str>)> = ["flat", "sloped", "curved", "camera-moved"]
         .into_iter()
-        .flat_map(|name| [(name, "seed=1"), (name, "seed=2")])
+        .flat_map(|name| [(name, vec!["seed=1"]), (name, vec!["seed=2"])])
         .collect();
-    // Two workers, each taking every other job; the results keep the job order.
+    let results = run_all(&jobs);
+    let mut misses = Vec::new();
+    for ((name, seed), s) in jobs.iter().zip(&results) {
+        eprintln!(
+            "{name} {seed:?}: force RMS {:?} %, max {:?} %, path RMS {:?} mm, max {:?} mm, camera {:?}°, reproj {:?} px, recal {}",
+            s.force_rms_pct,
+            s.force_max_pct,
+            s.path_rms_mm,
+            s.path_max_mm,
+            s.camera_angle_error_deg,
+            s.reprojection_rms_px,
+            s.recalibrations
+        );
+        misses.extend(vision_target_misses(
+            &format!("{name} {seed:?}"),
+            s,
+            VISION_PATH,
+        ));
+    }
+    assert!(misses.is_empty(), "{misses:#?}");
+}
+
+/// Runs every `(builtin, overrides)` job on two workers, each taking every other job; the
+/// results keep the job order.
+fn run_all(jobs: &[(&str, Vec<&str>)]) -> Vec<Summary> {
     let mut results: Vec<Option<Summary>> = vec![None; jobs.len()];
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..2)
             .map(|worker| {
-                let jobs = &jobs;
                 scope.spawn(move || {
                     (worker..jobs.len())
                         .step_by(2)
-                        .map(|i| (i, run(jobs[i].0, &[jobs[i].1])))
+                        .map(|i| (i, run(jobs[i].0, &jobs[i].1)))
                         .collect::<Vec<_>>()
                 })
             })
@@ -122,20 +148,49 @@ fn vision_guided_scenarios_meet_the_force_and_camera_targets_and_todays_path_bou
             }
         }
     });
+    results
+        .into_iter()
+        .map(|s| s.expect("every job ran"))
+        .collect()
+}
+
+/// Paths beyond the built-in S (on `flat`, seed 1), with what the corner-aware look-ahead
+/// (SPEC §4 Path) reached on seeds 1–5, path RMS / max: the S mirrored in y (0.16 / 0.32 mm; the
+/// chord look-ahead cut its corners by 1.24 mm), nine turns of 20° alternating in sign three at a
+/// time (0.13 / 0.24 mm; chord 1.50 mm), and a straight line through six markers (0.13 / 0.25
+/// mm, as the chord).
+const OTHER_PATHS: [(&str, &str); 3] = [
+    (
+        "mirrored S",
+        "task.markers=[[0.52,0.15],[0.55,0.125],[0.58,0.1],[0.6,0.07],[0.61,0.04],[0.62,0.01],\
+         [0.64,-0.02],[0.66,-0.045],[0.68,-0.07]]",
+    ),
+    (
+        "20° turns",
+        "task.markers=[[0.56,-0.12],[0.586,-0.105],[0.6053,-0.082],[0.6156,-0.0538],\
+         [0.6156,-0.0238],[0.6259,0.0044],[0.6452,0.0274],[0.6712,0.0424],[0.6905,0.0654],\
+         [0.7008,0.0936]]",
+    ),
+    (
+        "straight line",
+        "task.markers=[[0.5,-0.1],[0.54,-0.06],[0.58,-0.02],[0.62,0.02],[0.66,0.06],[0.7,0.1]]",
+    ),
+];
+
+#[test]
+fn a_mirrored_s_20_degree_turns_and_a_straight_line_meet_the_spec_targets() {
+    let jobs: Vec<(&str, Vec<&str>)> = OTHER_PATHS
+        .iter()
+        .map(|&(_, markers)| ("flat", vec!["seed=1", markers]))
+        .collect();
+    let results = run_all(&jobs);
     let mut misses = Vec::new();
-    for ((name, seed), s) in jobs.iter().zip(&results) {
-        let s = s.as_ref().expect("every job ran");
+    for ((label, _), s) in OTHER_PATHS.iter().zip(&results) {
         eprintln!(
-            "{name} {seed}: force RMS {:?} %, max {:?} %, path RMS {:?} mm, max {:?} mm, camera {:?}°, reproj {:?} px, recal {}",
-            s.force_rms_pct,
-            s.force_max_pct,
-            s.path_rms_mm,
-            s.path_max_mm,
-            s.camera_angle_error_deg,
-            s.reprojection_rms_px,
-            s.recalibrations
+            "{label}: force RMS {:?} %, max {:?} %, path RMS {:?} mm, max {:?} mm",
+            s.force_rms_pct, s.force_max_pct, s.path_rms_mm, s.path_max_mm
         );
-        misses.extend(vision_target_misses(&format!("{name} {seed}"), s));
+        misses.extend(vision_target_misses(label, s, VISION_PATH));
     }
     assert!(misses.is_empty(), "{misses:#?}");
 }
@@ -148,7 +203,7 @@ fn a_camera_estimate_half_a_second_late_still_meets_the_targets() {
         "camera-moved",
         &["seed=1", "controller.estimate_latency_s=0.5"],
     );
-    let misses = vision_target_misses("camera-moved, 0.5 s estimates", &s);
+    let misses = vision_target_misses("camera-moved, 0.5 s estimates", &s, VISION_PATH);
     assert!(misses.is_empty(), "{misses:#?}");
     assert_eq!(s.recalibrations, 1, "{s:?}");
 }

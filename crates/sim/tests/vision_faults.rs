@@ -3,8 +3,9 @@
 //! latency, a blocked view, a lighting change, spurious specks, and a camera move in the
 //! free-space pass, the approach, the ramp, the on-surface pass, tracking and both recoveries.
 //!
-//! The path bounds are today's figures with a margin (`targets::VISION_PATH_TODAY`; SPEC §7's
-//! `targets::VISION_PATH` is not met yet, issue 8 item 8). Every run prints its summary as JSON
+//! The path bounds are what the loop keeps under faults, with a margin
+//! (`targets::VISION_PATH_TODAY`; without faults it meets SPEC §7's `targets::VISION_PATH`, see
+//! `tests/vision.rs`). Every run prints its summary as JSON
 //! on stderr (`--nocapture` shows it).
 
 use std::sync::atomic::AtomicBool;

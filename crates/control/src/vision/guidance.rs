@@ -15,7 +15,7 @@ use super::perception::{
     Blob, BlobClass, MarkerMap, Perception, PerceptionConfig, PerceptionError, ToolObservation,
     Tracker,
 };
-use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerParams};
+use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerParams, Target};
 
 /// Which point of the tool follows the path in the image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -849,13 +849,10 @@ impl VisionGuidance {
                 let projection = path.project(&tp, self.progress_px);
                 self.progress_px = self.progress_px.max(projection.arc_length);
                 let p = &self.params.planner;
-                let ahead = self.progress_px + p.lookahead_px;
-                let final_approach = ahead >= path.length();
-                let target = if final_approach {
-                    path.end()
-                } else {
-                    path.point_at(ahead)
-                };
+                let Target {
+                    pixel: target,
+                    final_approach,
+                } = path.lookahead(self.progress_px, p);
                 outcome.target_pixel = Some(target);
                 if final_approach && (tp - path.end()).norm() <= p.finish_px {
                     self.finished = true;

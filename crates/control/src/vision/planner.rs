@@ -83,6 +83,40 @@ impl ImagePath {
         a + (b - a) * u
     }
 
+    /// The unit direction of the segment holding arc length `s` (at a marker, the segment
+    /// after it), clamped to the path.
+    pub fn direction_at(&self, s: f64) -> Vector2<f64> {
+        let mut i = 1;
+        while i < self.len - 1 && self.arc[i] <= s {
+            i += 1;
+        }
+        (self.points[i] - self.points[i - 1]) / (self.arc[i] - self.arc[i - 1])
+    }
+
+    /// The look-ahead target of a tool whose progress along the path is `s = progress` (px),
+    /// SPEC §4 Path: `c(s + L)` ([`LookAhead::Chord`]) or `c(s) + L t̂(s + δ)`
+    /// ([`LookAhead::Tangent`]); the last marker once `s + L` reaches the path's end.
+    pub fn lookahead(&self, progress: f64, params: &PlannerParams) -> Target {
+        let ahead = progress + params.lookahead_px;
+        if ahead >= self.length() {
+            return Target {
+                pixel: self.end(),
+                final_approach: true,
+            };
+        }
+        let pixel = match params.lookahead {
+            LookAhead::Chord => self.point_at(ahead),
+            LookAhead::Tangent => {
+                self.point_at(progress)
+                    + self.direction_at(progress + params.preview_px) * params.lookahead_px
+            }
+        };
+        Target {
+            pixel,
+            final_approach: false,
+        }
+    }
+
     /// The arc length on this path of the place at arc length `s` on `other`, a path through
     /// the same markers seen differently (re-measured after a camera move): the same fraction
     /// `u` of the same segment `i`, `s' = arc'ᵢ₋₁ + u (arc'ᵢ − arc'ᵢ₋₁)`. Clamped to the path.
@@ -168,14 +202,42 @@ pub fn damped_inverse(q: &Matrix2<f64>, epsilon: f64) -> Matrix2<f64> {
     adj / denominator
 }
 
+/// The look-ahead target (SPEC §4 Path).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    pub pixel: Vector2<f64>,
+    /// The last marker itself: the look-ahead reaches past the path's end.
+    pub final_approach: bool,
+}
+
+/// Where the planner aims, `lookahead_px` (L) ahead of the tool's progress `s` along the image
+/// path `c(s)` (unit direction `t̂(s)`), SPEC §4 Path. On a straight segment both cases give the
+/// same target, so the same cross-track gain (|v_d|/L); they differ at the markers where the
+/// path turns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LookAhead {
+    /// The path point `c(s + L)`: pure pursuit; cuts each corner from `L` before it.
+    Chord,
+    /// `c(s) + L t̂(s + δ)`: along the path's direction a preview `δ` ahead, so the target
+    /// turns δ before the corner, not `L` before (4 px ≈ 10 mm on the table: the chord cut
+    /// 1.0–1.3 mm off the built-in S-path's 15–17° turns). δ covers the loop's lag: the plan
+    /// held for a frame (33 ms, ≈ 0.25 px at 20 mm/s) and the rate-limited reference's turn.
+    Tangent,
+}
+
 /// Planner settings (SPEC §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannerParams {
     /// Speed bounds, m/s (paper: 0.01, 0.02).
     pub v_min: f64,
     pub v_max: f64,
-    /// Look-ahead along the image polyline, px (4).
+    /// Look-ahead L, px (4).
     pub lookahead_px: f64,
+    /// How the look-ahead target is placed.
+    pub lookahead: LookAhead,
+    /// The tangent target's preview δ, px (0.3; measured best between 0.15 and 0.3 on the
+    /// built-in paths and one of 20° turns, 1 px already cuts 0.7–0.85 mm).
+    pub preview_px: f64,
     /// Done within this of the last marker, px (0.3).
     pub finish_px: f64,
     /// Image error at which the speed reaches `v_max` on the final approach, px.
@@ -188,6 +250,8 @@ impl Default for PlannerParams {
             v_min: 0.01,
             v_max: 0.02,
             lookahead_px: 4.0,
+            lookahead: LookAhead::Tangent,
+            preview_px: 0.3,
             finish_px: 0.3,
             full_speed_px: 4.0,
         }
@@ -392,6 +456,78 @@ mod tests {
         let measured = cam.project(&k, &mark).unwrap();
         let predicted = predict_tip_pixel(&k, &cam, &measured, &tip, &mark).unwrap();
         assert!((predicted - cam.project(&k, &tip).unwrap()).norm() < 1e-12);
+    }
+
+    /// A path of `n` 20 px segments, turning by `turn_deg` at each interior marker.
+    fn turning_path(n: usize, turn_deg: f64) -> ImagePath {
+        let mut points = [Vector2::zeros(); 8];
+        for i in 1..=n {
+            let heading = (turn_deg * (i - 1) as f64).to_radians();
+            points[i] = points[i - 1] + Vector2::new(heading.cos(), heading.sin()) * 20.0;
+        }
+        ImagePath::new(&points[..=n]).unwrap()
+    }
+
+    /// Largest distance from `path` of a point that starts on its first marker and steps
+    /// `step` px per frame straight at the look-ahead target, until the final approach.
+    fn worst_offset(path: &ImagePath, params: &PlannerParams, step: f64) -> f64 {
+        let (mut p, mut progress, mut worst) = (path.points()[0], 0.0f64, 0.0f64);
+        for _ in 0..10_000 {
+            let projection = path.project(&p, progress);
+            progress = progress.max(projection.arc_length);
+            worst = worst.max(projection.offset.abs());
+            let target = path.lookahead(progress, params);
+            if target.final_approach {
+                return worst;
+            }
+            p += (target.pixel - p).normalize() * step;
+        }
+        panic!("did not reach the end");
+    }
+
+    #[test]
+    fn direction_at_a_marker_is_the_next_segment_and_clamps_at_the_ends() {
+        let path = turning_path(2, 90.0);
+        assert!((path.direction_at(5.0) - Vector2::x()).norm() < 1e-12);
+        assert!((path.direction_at(20.0) - Vector2::y()).norm() < 1e-12);
+        assert!((path.direction_at(-3.0) - Vector2::x()).norm() < 1e-12);
+        assert!((path.direction_at(99.0) - Vector2::y()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn tangent_and_chord_targets_agree_on_a_straight_segment_and_end_on_the_last_marker() {
+        let path = turning_path(2, 20.0);
+        let tangent = PlannerParams::default();
+        let chord = PlannerParams {
+            lookahead: LookAhead::Chord,
+            ..tangent
+        };
+        let (a, b) = (path.lookahead(7.0, &tangent), path.lookahead(7.0, &chord));
+        assert!((a.pixel - b.pixel).norm() < 1e-12 && !a.final_approach);
+        assert!((a.pixel - Vector2::new(11.0, 0.0)).norm() < 1e-12);
+        // Within δ of the corner the tangent target already points along the next segment:
+        // c(s) + L t̂(s + δ).
+        let near = path.lookahead(19.8, &tangent);
+        let next = path.direction_at(20.0);
+        assert!((near.pixel - (Vector2::new(19.8, 0.0) + next * 4.0)).norm() < 1e-12);
+        let end = path.lookahead(path.length() - 3.0, &tangent);
+        assert!(end.final_approach && end.pixel == path.end());
+    }
+
+    #[test]
+    fn the_tangent_target_cuts_a_20_degree_corner_far_less_than_the_chord() {
+        // Per frame the tool moves ≈ 0.25 px (20 mm/s at 30 Hz, 2.6 mm/px). Measured: the
+        // tangent target 0.086 px (δ sin 20°), the chord 0.48 px.
+        let path = turning_path(4, 20.0);
+        let tangent = PlannerParams::default();
+        let chord = PlannerParams {
+            lookahead: LookAhead::Chord,
+            ..tangent
+        };
+        let cut_tangent = worst_offset(&path, &tangent, 0.25);
+        let cut_chord = worst_offset(&path, &chord, 0.25);
+        assert!(cut_tangent < 0.1, "tangent cuts {cut_tangent} px");
+        assert!(cut_chord > 4.0 * cut_tangent, "chord {cut_chord} px");
     }
 
     #[test]
