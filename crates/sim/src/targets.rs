@@ -1,9 +1,9 @@
 //! SPEC §7's targets, defined once: `visforce paper` reports against them, and the fault
 //! catalogue and the whole-scenario tests judge a run's [`Summary`] with them.
 //!
-//! [`VISION_PATH_TODAY`] is not a target: it is what today's vision loop reaches, with a
-//! margin, and the bound that the regression tests and the catalogue hold until the loop meets
-//! [`VISION_PATH`] (issue 8, item 8). The report judges against the SPEC targets only.
+//! [`VISION_PATH_TODAY`] is not a target: it is what the vision loop reaches under injected
+//! faults, with a margin — the bound the fault catalogue and the fault tests hold (without a
+//! fault the tests hold [`VISION_PATH`]). The report judges against the SPEC targets only.
 
 use std::fmt;
 

@@ -309,8 +309,8 @@ pub(super) fn check_stiffness(case: &FaultCase, o: &Outcome) -> Verdict {
 }
 
 /// SPEC §7's force and camera targets, no contact loss, and the path within
-/// [`VISION_PATH_TODAY`] — today's capability, not SPEC §7's tighter [`targets::VISION_PATH`],
-/// which the loop does not meet even without a fault (issue 8, item 8).
+/// [`VISION_PATH_TODAY`] — what the loop holds under a fault; without one it meets SPEC §7's
+/// [`targets::VISION_PATH`].
 fn vision_targets_met(o: &Outcome) -> bool {
     let s = &o.summary;
     completes_within(o, FORCE)
