@@ -1,0 +1,200 @@
+//! One camera frame: perception, the calibration points (paired with the kinematics of the
+//! capture time), the camera-move watch and the visual plan.
+
+use super::*;
+
+impl VisionGuidance {
+    /// Stores this tick's tip and marker positions (base frame) for pairing with frames.
+    pub fn record_kinematics(&mut self, t: f64, tip: &Vector3<f64>, marker: &Vector3<f64>) {
+        self.history[self.history_head] = (t, *tip, *marker);
+        self.history_head = (self.history_head + 1) % HISTORY;
+        self.history_len = (self.history_len + 1).min(HISTORY);
+    }
+
+    /// The latest kinematics recorded: time, tip, marker.
+    pub(super) fn latest_kinematics(&self) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
+        (self.history_len > 0).then(|| self.history[(self.history_head + HISTORY - 1) % HISTORY])
+    }
+
+    /// The kinematics recorded nearest `t`.
+    pub(super) fn kinematics_at(&self, t: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let mut best: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
+        for k in 0..self.history_len {
+            let (tk, tip, mark) = self.history[(self.history_head + HISTORY - 1 - k) % HISTORY];
+            let d = (tk - t).abs();
+            if best.is_none_or(|(bd, _, _)| d < bd) {
+                best = Some((d, tip, mark));
+            }
+            if tk < t - 0.01 {
+                break;
+            }
+        }
+        best.filter(|(d, _, _)| *d <= 0.002)
+            .map(|(_, tip, mark)| (tip, mark))
+    }
+
+    /// Processes one frame captured at `capture_t`. When `tracking`, plans the tangential
+    /// velocity on the surface with normal `normal` (SPEC (S.4)/(S.5)). `tip_offset` moves the
+    /// tip point whose image is predicted (the controller passes `n̂·δ̂`, so that the point on
+    /// the undeformed surface above the penetrating tip follows the path).
+    pub fn on_frame(
+        &mut self,
+        image: &GreyImage,
+        capture_t: f64,
+        tracking: bool,
+        normal: &Vector3<f64>,
+        tip_offset: &Vector3<f64>,
+    ) -> Result<&FrameOutcome, VisionError> {
+        self.frames += 1;
+        self.last = FrameOutcome::default();
+        let blobs = self.perception.detect(image)?;
+        let mut outcome = FrameOutcome::default();
+        // The tool marker: the single bright blob of the right size. One touching a dark blob
+        // (over a path marker or beside the stylus) has a centroid biased by a fraction of a
+        // pixel: good enough to steer by — stopping instead could leave the tool parked in that
+        // very spot — but not to calibrate with.
+        let mut tool = None;
+        let mut clean = false;
+        let mut count = 0;
+        for blob in blobs.iter().filter(|b| b.class == BlobClass::ToolMarker) {
+            count += 1;
+            tool = Some(blob.centroid);
+            clean = !blob.touches_opposite;
+        }
+        if count != 1 {
+            tool = None;
+        }
+        // What the static markers say about the camera: they moved (a residual jump, or most
+        // of them gone from their places while as many marker blobs appear elsewhere), the
+        // view is blocked (none seen and nothing like them anywhere: no evidence either way),
+        // or they confirm the camera is where the map says.
+        let (mut blocked, mut jumped, mut confirmed, mut markers) = (false, false, false, 0);
+        if let Some(tracker) = &mut self.tracker {
+            let report = tracker.update(blobs);
+            outcome.static_residual_px = report.static_residual_px;
+            if let ToolObservation::Seen {
+                centroid,
+                touches_opposite,
+            } = report.tool
+            {
+                tool = Some(centroid);
+                clean = !touches_opposite;
+            }
+            markers = tracker.map().len();
+            let elsewhere = blobs
+                .iter()
+                .filter(|b| b.class == BlobClass::PathMarker)
+                .count()
+                .saturating_sub(report.seen);
+            jumped = report
+                .static_residual_px
+                .is_some_and(|r| r > self.params.move_threshold_px)
+                || (report.seen * 2 < markers && elsewhere * 2 >= markers);
+            blocked = report.seen == 0 && !jumped;
+            confirmed = !jumped && report.seen * 2 >= markers;
+            if self.map_stale {
+                // Re-measured from the first frame that matches the old map.
+                if let Some(map) = remeasured(tracker.map(), blobs) {
+                    tracker.set_map(map);
+                    self.reference = Some(map);
+                    self.map_stale = false;
+                }
+            } else if jumped {
+                self.over_threshold += 1;
+            } else if !blocked {
+                self.over_threshold = 0;
+            }
+            if self.over_threshold >= self.params.move_frames {
+                self.over_threshold = 0;
+                self.moved = true;
+                self.move_pending = true;
+                self.map_stale = true;
+                // An estimate under way, or not yet taken, is of the old camera.
+                if matches!(self.estimate_state, EstimateState::Pending { .. }) {
+                    self.epoch += 1;
+                }
+                self.estimate_state = EstimateState::Idle;
+                if let Some(map) = remeasured(tracker.map(), blobs) {
+                    tracker.set_map(map);
+                    self.reference = Some(map);
+                    self.map_stale = false;
+                }
+            }
+        }
+        outcome.marker_pixel = tool;
+        let kinematics = self.kinematics_at(capture_t);
+        // The frame is delivered now: the latest kinematics are this tick's (or the last).
+        let latest = self.latest_kinematics();
+        let delivered = latest.map_or(capture_t, |(t, _, _)| t);
+        if !blocked {
+            self.view_time = delivered;
+        }
+        if self.collecting {
+            let seen = &mut self.pass_frames;
+            seen.frames += 1;
+            seen.tool_seen += usize::from(tool.is_some());
+            seen.clean += usize::from(tool.is_some() && clean);
+        }
+        if let (true, true, Some(pixel), Some((_, mark))) =
+            (self.collecting, clean, tool, kinematics)
+        {
+            if self.points.len() < MAX_POINTS {
+                self.points.push(Correspondence { point: mark, pixel });
+                self.pass_frames.points += 1;
+            }
+        }
+        if let (Some(estimate), Some(path), Some((_, mark)), Some((_, tip_now, mark_now))) =
+            (self.estimate, self.path, kinematics, latest)
+        {
+            let k = &self.params.intrinsics;
+            // The tool marker's image; when it cannot be seen (lost against a saturated
+            // background) but the static markers confirm the camera, its projection through the
+            // estimate (SPEC (4.30)–(4.31) with R̂, Ŝ).
+            let marker_pixel = tool.or_else(|| {
+                (confirmed && !self.moved)
+                    .then(|| estimate.pose.project(k, &mark))
+                    .flatten()
+            });
+            // The tool point's image now, from the marker's at capture and the kinematics
+            // since: m ≈ m_mark(t_c) + π(R̂ p(now) + Ŝ) − π(R̂ p_mark(t_c) + Ŝ) (SPEC §4 Tool
+            // point, with the frame's latency compensated through its capture time stamp).
+            let point_now = match self.params.tool_point {
+                ToolPoint::Tip => tip_now + tip_offset,
+                ToolPoint::Marker => mark_now,
+            };
+            let tool_pixel = marker_pixel
+                .and_then(|pixel| predict_tip_pixel(k, &estimate.pose, &pixel, &point_now, &mark));
+            outcome.tool_pixel = tool_pixel;
+            // A frame that disagrees with the map (a move not yet confirmed) is not steered by:
+            // its tool image would be read against the old path.
+            if let (true, Some(tp)) = (tracking && !self.moved && !jumped, tool_pixel) {
+                let projection = path.project(&tp, self.progress_px);
+                self.progress_px = self.progress_px.max(projection.arc_length);
+                let p = &self.params.planner;
+                let Target {
+                    pixel: target,
+                    final_approach,
+                } = path.lookahead(self.progress_px, p);
+                outcome.target_pixel = Some(target);
+                if final_approach && (tp - path.end()).norm() <= p.finish_px {
+                    self.finished = true;
+                }
+                self.velocity = if self.finished {
+                    Vector3::zeros()
+                } else {
+                    planned_velocity(k, &estimate.pose, normal, &tp, &target, p, final_approach)
+                };
+                // A plan's age counts from its frame's delivery, not its capture.
+                self.plan_time = delivered;
+            }
+        }
+        if !tracking || self.moved {
+            self.velocity = Vector3::zeros();
+        }
+        self.last = outcome;
+        if blocked {
+            return Err(VisionError::ViewBlocked { markers });
+        }
+        Ok(&self.last)
+    }
+}
