@@ -80,6 +80,11 @@ pub struct ControllerParams {
 }
 
 impl ControllerParams {
+    /// Default floor of the force loop's bandwidth on soft contacts, rad/s, and the cap on the
+    /// proportional force gain that reaches it.
+    pub const FORCE_BANDWIDTH_MIN: f64 = 30.0;
+    pub const KPF_MAX: f64 = 8.0;
+
     /// SPEC §3 defaults for a tool of `tool_mass` kg at `tool_com`, tip at `tip` (flange
     /// frame), pressing with `force` N.
     pub fn new(force: f64, tool_mass: f64, tool_com: Vector3<f64>, tip: Vector3<f64>) -> Self {
@@ -93,8 +98,8 @@ impl ControllerParams {
             contact_fraction: 0.1,
             touch_force: 0.25,
             kdn_contact: 200.0,
-            force_bandwidth_min: 30.0,
-            kpf_max: 8.0,
+            force_bandwidth_min: Self::FORCE_BANDWIDTH_MIN,
+            kpf_max: Self::KPF_MAX,
             probe: ProbeParams::default(),
             lost_fraction: 0.1,
             lost_delay_s: 0.02,

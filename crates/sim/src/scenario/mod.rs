@@ -28,7 +28,7 @@ pub use visforce_control::{NormalLaw, OrientationMode, VelocityMethod};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::{Table, Value};
-use visforce_control::Gains;
+use visforce_control::{ControllerParams, Gains};
 
 /// A complete scenario: what the workcell is, what the task asks and how the run is made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -394,8 +394,8 @@ impl Default for ControllerConfig {
             velocity_estimator: VelocityMethod::Observer,
             orientation: OrientationMode::Constant,
             gain_schedule: true,
-            force_bandwidth_min: 30.0,
-            kpf_max: 8.0,
+            force_bandwidth_min: ControllerParams::FORCE_BANDWIDTH_MIN,
+            kpf_max: ControllerParams::KPF_MAX,
             estimate_latency_s: 0.05,
             normal_lead_s: 0.0,
         }
