@@ -1,7 +1,7 @@
 //! The motion and force references of each state.
 
 use super::*;
-use crate::guidance::{lift_to_tangent_plane, Anchor, TrackContext};
+use crate::guidance::{clamp_to_tip, lift_to_tangent_plane, Anchor, TrackContext};
 
 impl Controller {
     /// The motion reference, the force reference and whether the force loop is active.
@@ -139,15 +139,10 @@ impl Controller {
 
     pub(super) fn clamp_error(
         &self,
-        mut reference: MotionReference,
+        reference: MotionReference,
         tip: &TipState,
     ) -> MotionReference {
-        let error = reference.position - tip.position;
-        let limit = self.params.max_position_error;
-        if error.norm() > limit {
-            reference.position = tip.position + error * (limit / error.norm());
-        }
-        reference
+        clamp_to_tip(reference, &tip.position, self.params.max_position_error)
     }
 
     pub(super) fn desired_rotation(&self, normal: &Vector3<f64>) -> Matrix3<f64> {

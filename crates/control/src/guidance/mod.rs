@@ -73,14 +73,22 @@ impl TrackContext {
     }
 
     /// The reference with its position limited to `max_position_error` from the tip.
-    pub fn clamp(&self, mut reference: MotionReference) -> MotionReference {
-        let error = reference.position - self.tip;
-        let limit = self.max_position_error;
-        if error.norm() > limit {
-            reference.position = self.tip + error * (limit / error.norm());
-        }
-        reference
+    pub fn clamp(&self, reference: MotionReference) -> MotionReference {
+        clamp_to_tip(reference, &self.tip, self.max_position_error)
     }
+}
+
+/// `reference` with its position at most `limit` (m) from `tip`: `|p_d − p|` clamped.
+pub fn clamp_to_tip(
+    mut reference: MotionReference,
+    tip: &Vector3<f64>,
+    limit: f64,
+) -> MotionReference {
+    let error = reference.position - tip;
+    if error.norm() > limit {
+        reference.position = tip + error * (limit / error.norm());
+    }
+    reference
 }
 
 /// The tip's guidance along the surface, as the task state machine sees it.
