@@ -1,24 +1,45 @@
-//! `visforce model info` and `visforce model eval` (SPEC §9).
+//! `visforce model info` and `visforce model eval` (SPEC §9), for any arm: a built-in or a URDF
+//! file.
 
 use std::io::{self, BufRead, BufWriter, Write};
+use std::path::Path;
 
-use anyhow::{Context, Result};
-use clap::Subcommand;
+use anyhow::{anyhow, Context, Result};
+use clap::{Args, Subcommand};
 use serde::{Deserialize, Serialize};
+use visforce_model::urdf::Urdf;
 use visforce_model::{
     coriolis_torque, crba, forward_kinematics, gravity_torque, point_bias_acceleration,
-    point_jacobian, puma560, AttachedPoint, Data, JointVector, Model, NJ,
+    tip_jacobian, AttachedPoint, BuiltinRobot, Data, JointVector, Model, GRAVITY,
 };
 use visforce_sim::fmt_value;
 
+/// Which arm, and where its chain ends.
+#[derive(Debug, Clone, Args)]
+pub struct RobotArgs {
+    /// A built-in (`puma560`, `ur5`, `panda`) or the path of a URDF file.
+    #[arg(long, default_value = "puma560")]
+    robot: String,
+    /// The link the chain ends at (default: the built-in's tip link — `flange`, `tool0`,
+    /// `panda_hand_tcp` — or a URDF file's only leaf link).
+    #[arg(long)]
+    tip_link: Option<String>,
+}
+
 #[derive(Debug, Subcommand)]
 pub enum ModelCommand {
-    /// Print the built-in PUMA 560: DH parameters, masses, centres of mass, inertias, limits.
-    Info,
-    /// Evaluate the model on JSON lines `{"q":[6],"qd":[6],"qdd":[6]}` from stdin; print one
-    /// JSON object per line with tau, M, g, c, T, J, Jdot_qd (flange, no tool; SPEC §9).
+    /// Print an arm's chain: joints, placements, axes, limits, masses.
+    Info {
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// Evaluate the model on JSON lines `{"q":[n],"qd":[n],"qdd":[n]}` from stdin; print one
+    /// JSON object per line with tau, M, g, c, T, J, Jdot_qd of the tip link, no tool (SPEC §9).
     Eval {
-        /// Include the reflected motor inertia Jm·G² (off: the rigid body alone).
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Include the reflected motor inertia (off: the rigid body alone). Built-ins only: the
+        /// PUMA's Jm·G² of SPEC §8, 0.1 kg·m² per joint on the UR5 and Panda.
         #[arg(long)]
         armature: bool,
     },
@@ -26,19 +47,81 @@ pub enum ModelCommand {
 
 pub fn run(cmd: ModelCommand) -> Result<()> {
     match cmd {
-        ModelCommand::Info => {
+        ModelCommand::Info { robot } => {
+            let arm = load(&robot)?;
             let mut out = io::stdout().lock();
-            out.write_all(info_table(&puma560()).as_bytes())
+            out.write_all(info_table(&arm).as_bytes())
                 .and_then(|()| out.flush())
                 .context("writing to stdout")
         }
-        ModelCommand::Eval { armature } => {
-            let model = puma560().with_armature(armature);
+        ModelCommand::Eval { robot, armature } => {
+            let arm = load(&robot)?;
+            if armature && arm.builtin.is_none() {
+                return Err(anyhow!(
+                    "--armature: {} is a URDF file, which has no motor inertia (the built-ins' values are stated in `visforce model info`; a scenario sets robot.armature)",
+                    robot.robot
+                ));
+            }
+            let model = arm.model.with_armature(armature);
             let stdin = io::stdin();
             let stdout = io::stdout();
             eval_stream(&model, stdin.lock(), BufWriter::new(stdout.lock()))
         }
     }
+}
+
+/// An arm loaded for `model`: its model to the tip link, and where it came from.
+struct Arm {
+    model: Model,
+    builtin: Option<BuiltinRobot>,
+    source: String,
+}
+
+/// The built-in named `args.robot`, or the URDF file at that path, cut at the tip link.
+fn load(args: &RobotArgs) -> Result<Arm> {
+    let tip = args.tip_link.as_deref();
+    if let Some(builtin) = BuiltinRobot::from_name(&args.robot) {
+        let model = builtin.model_to(tip).map_err(|e| anyhow!("{e}"))?;
+        return Ok(Arm {
+            model,
+            builtin: Some(builtin),
+            source: format!("built-in `{}`", builtin.name()),
+        });
+    }
+    let path = Path::new(&args.robot);
+    if !path.exists() {
+        let names: Vec<&str> = BuiltinRobot::ALL.iter().map(|r| r.name()).collect();
+        return Err(anyhow!(
+            "--robot {}: neither a built-in ({}) nor an existing URDF file",
+            args.robot,
+            names.join(", ")
+        ));
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow!("--robot {}: cannot read it: {e}", path.display()))?;
+    let urdf = Urdf::parse(&text, &path.display().to_string()).map_err(|e| anyhow!("{e}"))?;
+    let tip = match tip {
+        Some(tip) => tip.to_string(),
+        None => match urdf.leaf_links().as_slice() {
+            [only] => only.to_string(),
+            leaves => {
+                return Err(anyhow!(
+                    "--robot {}: {} leaf links ({}); say which with --tip-link",
+                    path.display(),
+                    leaves.len(),
+                    leaves.join(", ")
+                ))
+            }
+        },
+    };
+    let chain = urdf.chain(&tip).map_err(|e| anyhow!("{e}"))?;
+    let model =
+        Model::from_chain(chain, GRAVITY).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(Arm {
+        model,
+        builtin: None,
+        source: path.display().to_string(),
+    })
 }
 
 /// One input state of `model eval`.
@@ -50,20 +133,20 @@ struct StateLine {
     qdd: Vec<f64>,
 }
 
-/// One output record of `model eval`; field names as SPEC §9.
+/// One output record of `model eval`; field names as SPEC §9, arrays of the chain's n joints.
 #[derive(Debug, Serialize)]
 struct EvalLine {
-    tau: [f64; NJ],
+    tau: Vec<f64>,
     #[serde(rename = "M")]
-    mass_matrix: [[f64; NJ]; NJ],
-    g: [f64; NJ],
-    c: [f64; NJ],
+    mass_matrix: Vec<Vec<f64>>,
+    g: Vec<f64>,
+    c: Vec<f64>,
     #[serde(rename = "T")]
-    base_from_flange: [[f64; 4]; 4],
+    base_from_tip: [[f64; 4]; 4],
     #[serde(rename = "J")]
-    jacobian: [[f64; NJ]; NJ],
+    jacobian: Vec<Vec<f64>>,
     #[serde(rename = "Jdot_qd")]
-    jacobian_dot_qd: [f64; NJ],
+    jacobian_dot_qd: [f64; 6],
 }
 
 /// The largest `|q|` accepted, rad (16 turns: beyond it the angle carries no information).
@@ -84,6 +167,8 @@ pub enum LineError {
         field: &'static str,
         /// Values given.
         got: usize,
+        /// Joints of the arm.
+        expected: usize,
     },
     /// A value beyond the documented bound of its field.
     OutOfRange {
@@ -110,8 +195,12 @@ impl std::fmt::Display for LineError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             LineError::Json(message) => write!(f, "not a valid state object: {message}"),
-            LineError::Length { field, got } => {
-                write!(f, "field `{field}`: expected {NJ} numbers, got {got}")
+            LineError::Length {
+                field,
+                got,
+                expected,
+            } => {
+                write!(f, "field `{field}`: expected {expected} numbers, got {got}")
             }
             LineError::OutOfRange {
                 field,
@@ -137,13 +226,15 @@ impl std::error::Error for LineError {}
 fn joint_vector(
     field: &'static str,
     values: &[f64],
+    dof: usize,
     limit: f64,
     unit: &'static str,
 ) -> Result<JointVector, LineError> {
-    if values.len() != NJ {
+    if values.len() != dof {
         return Err(LineError::Length {
             field,
             got: values.len(),
+            expected: dof,
         });
     }
     // `!(|v| ≤ limit)` also catches NaN, which JSON cannot spell but a caller might pass.
@@ -156,16 +247,21 @@ fn joint_vector(
             unit,
         });
     }
-    Ok(JointVector::from_column_slice(values))
+    let mut v = JointVector::zeros();
+    v.rows_mut(0, dof).copy_from_slice(values);
+    Ok(v)
 }
 
-fn parse_state(text: &str) -> Result<(JointVector, JointVector, JointVector), LineError> {
+fn parse_state(
+    text: &str,
+    dof: usize,
+) -> Result<(JointVector, JointVector, JointVector), LineError> {
     let state: StateLine =
         serde_json::from_str(text).map_err(|e| LineError::Json(e.to_string()))?;
     Ok((
-        joint_vector("q", &state.q, MAX_ABS_Q_RAD, "rad")?,
-        joint_vector("qd", &state.qd, MAX_ABS_QD_RAD_S, "rad/s")?,
-        joint_vector("qdd", &state.qdd, MAX_ABS_QDD_RAD_S2, "rad/s²")?,
+        joint_vector("q", &state.q, dof, MAX_ABS_Q_RAD, "rad")?,
+        joint_vector("qd", &state.qd, dof, MAX_ABS_QD_RAD_S, "rad/s")?,
+        joint_vector("qdd", &state.qdd, dof, MAX_ABS_QDD_RAD_S2, "rad/s²")?,
     ))
 }
 
@@ -173,7 +269,7 @@ fn parse_state(text: &str) -> Result<(JointVector, JointVector, JointVector), Li
 /// `|q̇| ≤ 1e3 rad/s`, `|q̈| ≤ 1e5 rad/s²`), evaluated, and every output checked finite, so
 /// that no `null` is ever written.
 fn eval_line(model: &Model, data: &mut Data, text: &str) -> Result<EvalLine, LineError> {
-    let (q, qd, qdd) = parse_state(text)?;
+    let (q, qd, qdd) = parse_state(text, model.dof())?;
     let record = evaluate(model, data, &q, &qd, &qdd);
     record.check_finite()?;
     Ok(record)
@@ -190,7 +286,7 @@ impl EvalLine {
             ("M", all_finite(self.mass_matrix.iter().flatten())),
             ("g", all_finite(&self.g)),
             ("c", all_finite(&self.c)),
-            ("T", all_finite(self.base_from_flange.iter().flatten())),
+            ("T", all_finite(self.base_from_tip.iter().flatten())),
             ("J", all_finite(self.jacobian.iter().flatten())),
             ("Jdot_qd", all_finite(&self.jacobian_dot_qd)),
         ];
@@ -201,7 +297,8 @@ impl EvalLine {
     }
 }
 
-/// Evaluates every state: `g = RNEA(q,0,0)`, `c = RNEA(q,q̇,0) − g`, `τ = M q̈ + c + g`.
+/// Evaluates every state: `g = RNEA(q,0,0)`, `c = RNEA(q,q̇,0) − g`, `τ = M q̈ + c + g`, and
+/// the tip link's pose, Jacobian and `J̇q̇` (SPEC §9).
 fn evaluate(
     model: &Model,
     data: &mut Data,
@@ -209,26 +306,28 @@ fn evaluate(
     qd: &JointVector,
     qdd: &JointVector,
 ) -> EvalLine {
+    let n = model.dof();
     let g = *gravity_torque(model, data, q);
     let c = *coriolis_torque(model, data, q, qd);
     let mass = *crba(model, data, q);
     let tau = mass * qdd + c + g;
     let pose = forward_kinematics(model, data, q).to_homogeneous();
-    let jacobian = *point_jacobian(model, data, q, &AttachedPoint::FLANGE);
-    let jdot_qd = point_bias_acceleration(model, data, q, qd, &AttachedPoint::FLANGE);
+    let jacobian = *tip_jacobian(model, data, q);
+    let jdot_qd = point_bias_acceleration(model, data, q, qd, &AttachedPoint::tip(model));
+    let vector = |v: &JointVector| v.iter().take(n).copied().collect::<Vec<f64>>();
     EvalLine {
-        tau: tau.into(),
-        mass_matrix: rows(&mass),
-        g: g.into(),
-        c: c.into(),
-        base_from_flange: std::array::from_fn(|r| std::array::from_fn(|k| pose[(r, k)])),
-        jacobian: rows(&jacobian),
+        tau: vector(&tau),
+        mass_matrix: (0..n)
+            .map(|r| (0..n).map(|k| mass[(r, k)]).collect())
+            .collect(),
+        g: vector(&g),
+        c: vector(&c),
+        base_from_tip: std::array::from_fn(|r| std::array::from_fn(|k| pose[(r, k)])),
+        jacobian: (0..6)
+            .map(|r| (0..n).map(|k| jacobian[(r, k)]).collect())
+            .collect(),
         jacobian_dot_qd: jdot_qd.into(),
     }
-}
-
-fn rows(m: &nalgebra::Matrix6<f64>) -> [[f64; NJ]; NJ] {
-    std::array::from_fn(|r| std::array::from_fn(|k| m[(r, k)]))
 }
 
 /// Reads JSON lines from `input`, writes one result line per state to `output`. Blank lines are
@@ -251,9 +350,104 @@ fn eval_stream(model: &Model, input: impl BufRead, mut output: impl Write) -> Re
     Ok(())
 }
 
-/// The human-readable description of a model printed by `model info`.
-fn info_table(model: &Model) -> String {
+/// The human-readable description of an arm printed by `model info`.
+fn info_table(arm: &Arm) -> String {
+    match arm.model.dh_links() {
+        Some(_) => dh_table(&arm.model),
+        None => chain_table(arm),
+    }
+}
+
+/// A limit in degrees, or `none` for a continuous joint.
+fn degrees(value: f64) -> String {
+    if value.is_finite() {
+        format!("{:.1}", value.to_degrees())
+    } else {
+        "none".into()
+    }
+}
+
+/// A general chain: each joint's placement in its parent (URDF `<origin>`), axis and limits.
+fn chain_table(arm: &Arm) -> String {
     use std::fmt::Write as _;
+    let model = &arm.model;
+    let chain = model.chain();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} from {}: {} revolute joints, root `{}` to tip `{}`",
+        chain.name,
+        arm.source,
+        model.dof(),
+        chain.root,
+        chain.flange
+    );
+    let _ = writeln!(
+        s,
+        "link i's frame in its parent's = placement · Rot(axis, q_i); gravity [0, 0, -9.81] m/s^2 in the root frame"
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "{:>2} {:<22} {:<26} {:<22} {:<15} {:>8} {:>8} {:>7} {:>6} {:>7} {:>7}",
+        "j",
+        "joint",
+        "placement xyz [m]",
+        "placement rpy [rad]",
+        "axis",
+        "qmin°",
+        "qmax°",
+        "effort",
+        "vel",
+        "m [kg]",
+        "armat."
+    );
+    for (i, joint) in model.joints().iter().enumerate() {
+        let p = joint.placement.translation.vector;
+        let (roll, pitch, yaw) = joint.placement.rotation.euler_angles();
+        let a = joint.axis;
+        let _ = writeln!(
+            s,
+            "{:>2} {:<22} {:<26} {:<22} {:<15} {:>8} {:>8} {:>7.1} {:>6.2} {:>7.3} {:>7.3}",
+            i + 1,
+            joint.name,
+            format!("{:.4} {:.4} {:.4}", p.x, p.y, p.z),
+            format!("{roll:.4} {pitch:.4} {yaw:.4}"),
+            format!("{:.3} {:.3} {:.3}", a.x, a.y, a.z),
+            degrees(joint.limits.lower),
+            degrees(joint.limits.upper),
+            joint.limits.effort,
+            joint.limits.velocity,
+            joint.body.mass,
+            joint.armature
+        );
+    }
+    let flange = chain.last_from_flange.translation.vector;
+    let _ = writeln!(
+        s,
+        "\ntip `{}` at [{:.4}, {:.4}, {:.4}] m in the last link's frame; {:.3} kg past it (payload, in the last link); moving mass {:.4} kg",
+        chain.flange,
+        flange.x,
+        flange.y,
+        flange.z,
+        chain.payload.mass,
+        model.moving_mass()
+    );
+    let _ = writeln!(
+        s,
+        "armature: URDF has none; `model eval --armature` uses {} (MuJoCo Menagerie's value)",
+        match arm.builtin.and_then(|b| b.armature()) {
+            Some(value) => format!("{value} kg·m^2 per joint"),
+            None => "nothing for a URDF file".into(),
+        }
+    );
+    s
+}
+
+/// The PUMA 560's standard DH table (SPEC §8).
+fn dh_table(model: &Model) -> String {
+    use std::fmt::Write as _;
+    let links = model.dh_links().unwrap_or_default();
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -287,7 +481,7 @@ fn info_table(model: &Model) -> String {
         "Ixx, Iyy, Izz [kg m^2]",
         "JmG^2"
     );
-    for (i, link) in model.links().iter().enumerate() {
+    for (i, link) in links.iter().enumerate() {
         let r = link.body.com;
         let inertia = link.body.inertia_com;
         let _ = writeln!(
@@ -309,7 +503,7 @@ fn info_table(model: &Model) -> String {
             link.armature
         );
     }
-    let total: f64 = model.links().iter().map(|l| l.body.mass).sum();
+    let total: f64 = links.iter().map(|l| l.body.mass).sum();
     let _ = writeln!(
         s,
         "\ntotal link mass {total:.2} kg; products of inertia zero; no tool attached"
@@ -323,6 +517,7 @@ mod tests {
     use proptest::test_runner::{RngSeed, TestRunner};
 
     use super::*;
+    use visforce_model::puma560;
 
     fn run_eval(input: &str) -> Result<String> {
         let model = puma560().with_armature(false);
@@ -465,7 +660,7 @@ mod tests {
         let object =
             prop::collection::vec(field, 0..5).prop_map(|f| format!("{{{}}}", f.join(",")));
         let joints = || {
-            prop_oneof![8 => Just(NJ), 1 => 0..9usize]
+            prop_oneof![8 => Just(6), 1 => 0..9usize]
                 .prop_flat_map(|n| prop::collection::vec(number(), n))
         };
         let state = (joints(), joints(), joints()).prop_map(|(q, qd, qdd)| {
@@ -495,7 +690,7 @@ mod tests {
 
     /// A state within every bound: it must evaluate.
     fn valid_state() -> impl Strategy<Value = String> {
-        let joints = |limit: f64| prop::collection::vec(-limit..=limit, NJ);
+        let joints = |limit: f64| prop::collection::vec(-limit..=limit, 6);
         (
             joints(MAX_ABS_Q_RAD),
             joints(MAX_ABS_QD_RAD_S),
@@ -547,12 +742,12 @@ mod tests {
                     ..
                 }) => {
                     count(1);
-                    prop_assert!(["q", "qd", "qdd"].contains(&field) && index < NJ);
+                    prop_assert!(["q", "qd", "qdd"].contains(&field) && index < 6);
                     prop_assert!(value.is_nan() || value.abs() > limit);
                 }
                 Err(LineError::Length { got, .. }) => {
                     count(2);
-                    prop_assert_ne!(got, NJ);
+                    prop_assert_ne!(got, 6);
                 }
                 Err(LineError::Json(message)) => {
                     count(3);
@@ -582,9 +777,90 @@ mod tests {
         );
     }
 
+    fn arm(robot: &str) -> Arm {
+        load(&RobotArgs {
+            robot: robot.into(),
+            tip_link: None,
+        })
+        .expect("a built-in")
+    }
+
+    #[test]
+    fn eval_gives_n_joint_arrays_for_every_arm() {
+        for (robot, n) in [("ur5", 6), ("panda", 7)] {
+            let model = arm(robot).model.with_armature(false);
+            let zeros = vec![0.0; n];
+            let line = serde_json::json!({ "q": zeros, "qd": zeros, "qdd": zeros }).to_string();
+            let mut out = Vec::new();
+            eval_stream(&model, line.as_bytes(), &mut out).expect("evaluates");
+            let v: serde_json::Value = serde_json::from_slice(&out).expect("json");
+            assert_eq!(v["tau"].as_array().unwrap().len(), n, "{robot}");
+            assert_eq!(v["M"].as_array().unwrap().len(), n, "{robot}");
+            assert_eq!(v["J"].as_array().unwrap().len(), 6, "{robot}");
+            assert_eq!(v["J"][0].as_array().unwrap().len(), n, "{robot}");
+            let six = r#"{"q":[0,0,0,0,0,0],"qd":[0,0,0,0,0,0],"qdd":[0,0,0,0,0,0]}"#;
+            let result = eval_stream(&model, six.as_bytes(), Vec::new());
+            assert_eq!(result.is_err(), n != 6, "{robot}");
+        }
+    }
+
+    #[test]
+    fn unknown_robots_and_tips_are_named() {
+        let err = load(&RobotArgs {
+            robot: "kuka".into(),
+            tip_link: None,
+        })
+        .err()
+        .expect("not a robot");
+        assert!(err.to_string().contains("puma560, ur5, panda"), "{err}");
+        let err = load(&RobotArgs {
+            robot: "ur5".into(),
+            tip_link: Some("hand".into()),
+        })
+        .err()
+        .expect("not a link");
+        assert!(err.to_string().contains("no link named `hand`"), "{err}");
+        let dir = std::env::temp_dir().join(format!("visforce-model-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("two_leaves.urdf");
+        std::fs::write(
+            &file,
+            r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
+               <joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>
+               <joint name="j2" type="fixed"><parent link="a"/><child link="c"/></joint></robot>"#,
+        )
+        .unwrap();
+        let err = load(&RobotArgs {
+            robot: file.display().to_string(),
+            tip_link: None,
+        })
+        .err()
+        .expect("two leaves");
+        assert!(err.to_string().contains("2 leaf links (b, c)"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn info_prints_the_urdf_chain() {
+        let table = info_table(&arm("panda"));
+        assert!(
+            table.contains("7 revolute joints") && table.contains("panda_joint7"),
+            "{table}"
+        );
+        assert!(
+            table.contains("-175.9") || table.contains("-176.0"),
+            "{table}"
+        );
+        let table = info_table(&arm("ur5"));
+        assert!(
+            table.contains("shoulder_pan_joint") && table.contains("tool0"),
+            "{table}"
+        );
+    }
+
     #[test]
     fn info_lists_all_six_joints_with_limits() {
-        let table = info_table(&puma560());
+        let table = info_table(&arm("puma560"));
         assert!(table.contains("17.40") && table.contains("-160.0") && table.contains("266.0"));
         assert_eq!(
             table

@@ -30,7 +30,7 @@ fn tracking_controller() -> (Controller, JointVector, Vector6<f64>, f64) {
     let model = puma560()
         .with_tool(Tool::new(RigidBody::point_mass(MASS, com), tip))
         .expect("tool");
-    let q = JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0);
+    let q = JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0]);
     let mut data = Data::new(&model);
     let p = forward_kinematics(&model, &mut data, &q).translation.vector;
     let rotation = *data.base_from_flange().rotation.matrix();

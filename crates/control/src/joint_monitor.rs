@@ -17,8 +17,7 @@
 //! has not moved while the model says the joint has moved `stuck_counts` counts (plus the
 //! reckoning's own error, `2 ω · count` per second frozen) is stuck.
 
-use nalgebra::Matrix6;
-use visforce_model::{JointVector, NJ};
+use visforce_model::{JointMatrix, JointVector, MAX_DOF as NJ};
 
 /// Thresholds of the monitor.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,7 +52,7 @@ impl Default for JointMonitorParams {
             residual_time_constant: 0.01,
             // Three times the largest residual of a healthy run with the PUMA's own 1e-4 rad
             // encoders (1.3 N·m on joints 1–2, 0.33 on 3, 0.05 on the wrist).
-            actuator_limit: JointVector::new(4.0, 4.0, 2.0, 0.5, 0.5, 0.5),
+            actuator_limit: JointVector::from_column_slice(&[4.0, 4.0, 2.0, 0.5, 0.5, 0.5, 0.5]),
             stuck_limit: 0.5,
             count_rad: 6e-6,
             stuck_counts: 25.0,
@@ -214,7 +213,7 @@ impl JointMonitor {
         t: f64,
         dt: f64,
         innovation: &JointVector,
-        mass: &Matrix6<f64>,
+        mass: &JointMatrix,
         omega: f64,
     ) -> Option<JointFault> {
         let unexplained = mass * (innovation * (omega * omega));
@@ -306,7 +305,7 @@ mod tests {
     #[test]
     fn small_innovations_pass_and_leave_no_fault() {
         let mut m = monitor();
-        let mass = Matrix6::identity() * 3.0;
+        let mass = JointMatrix::identity() * 3.0;
         for k in 0..1000 {
             let t = k as f64 * 1e-3;
             let raw = JointVector::repeat(1e-3 * t);
@@ -321,7 +320,7 @@ mod tests {
     #[test]
     fn a_torque_not_delivered_is_an_actuator_fault_after_it_persists() {
         let mut m = monitor();
-        let mass = Matrix6::identity() * 2.0;
+        let mass = JointMatrix::identity() * 2.0;
         let mut found = None;
         for k in 0..400 {
             let t = k as f64 * 1e-3;
@@ -352,7 +351,7 @@ mod tests {
     #[test]
     fn a_residual_on_a_frozen_reading_is_a_stuck_encoder() {
         let mut m = monitor();
-        let mass = Matrix6::identity() * 2.0;
+        let mass = JointMatrix::identity() * 2.0;
         let mut found = None;
         for k in 0..400 {
             let t = k as f64 * 1e-3;
@@ -379,7 +378,7 @@ mod tests {
     #[test]
     fn a_reading_that_stops_while_the_joint_moves_on_is_stuck_by_dead_reckoning() {
         let mut m = monitor();
-        let mass = Matrix6::identity();
+        let mass = JointMatrix::identity();
         let (omega, dt, rate) = (100.0, 1e-3, 0.02);
         let count = JointMonitorParams::default().count_rad;
         let mut found = None;
@@ -409,7 +408,7 @@ mod tests {
     #[test]
     fn a_joint_at_rest_or_turning_back_is_not_stuck() {
         let mut m = monitor();
-        let mass = Matrix6::identity();
+        let mass = JointMatrix::identity();
         let count = JointMonitorParams::default().count_rad;
         for k in 0..3000 {
             let t = k as f64 * 1e-3;
@@ -436,7 +435,7 @@ mod tests {
     #[test]
     fn nothing_is_judged_during_the_warm_up() {
         let mut m = monitor();
-        let mass = Matrix6::identity();
+        let mass = JointMatrix::identity();
         let e = JointVector::repeat(1.0);
         let warmup_ticks = (JointMonitorParams::default().warmup_s / 1e-3).round() as usize;
         for k in 0..warmup_ticks {

@@ -2,8 +2,8 @@
 //! (3.24)/(3.29), pure motion control, force-loop gain scheduling, and the inner feedback
 //! linearisation (S.1).
 
-use nalgebra::{Cholesky, Matrix3, Matrix6, Vector3, Vector6, U6};
-use visforce_model::JointVector;
+use nalgebra::{Cholesky, Const, Matrix3, Matrix6, Vector3, Vector6, U6};
+use visforce_model::{JointMatrix, JointVector, TaskJacobian, MAX_DOF};
 
 /// Which motion part of the hybrid law is used on the surface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -242,58 +242,134 @@ pub fn scheduled_force_gains(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InnerLoop {
     pub tau: JointVector,
-    /// `y = J⁻¹(u − J̇q̇)`, the commanded joint acceleration.
+    /// `y = J̄(u − J̇q̇)` (`J⁻¹` for a square `J`), the commanded joint acceleration.
     pub joint_accel: JointVector,
-    /// Whether damped least squares replaced the LU solve.
+    /// Whether damped least squares replaced the exact solve.
     pub damped: bool,
 }
 
-/// `τ = c + p + D J⁻¹(u − J̇q̇)` — paper (3.10), SPEC (S.1). `J y = u − J̇q̇` is solved by LU;
-/// below `σ_min(J) < sigma_threshold` by damped least squares
+/// The arm's dynamics at one state, as the inner loop needs them.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmDynamics<'a> {
+    /// Number of joints `n` (6 or 7).
+    pub dof: usize,
+    /// Tip Jacobian `J` (6×n, linear rows first; zero columns past `n`).
+    pub jacobian: &'a TaskJacobian,
+    /// Joint-space inertia `D` (identity past `n`).
+    pub mass_matrix: &'a JointMatrix,
+    /// Cholesky factor of `D`.
+    pub mass_cholesky: &'a Cholesky<f64, Const<MAX_DOF>>,
+    /// `c + p`.
+    pub bias: &'a JointVector,
+    /// `J̇q̇`.
+    pub jdot_qd: &'a Vector6<f64>,
+}
+
+/// The hybrid law's inner loop, `τ = c + p + JᵀΛ(u − J̇q̇) + Nᵀτ₀` — paper (3.10), SPEC (S.1),
+/// with the redundant arm's null space (issue 9).
+///
+/// For a square `J` (n = 6) this is exactly `τ = c + p + D J⁻¹(u − J̇q̇)`, and `Nᵀ = 0`: `J y =
+/// u − J̇q̇` is solved by LU; below `σ_min(J) < sigma_threshold` by damped least squares
 /// `y = Jᵀ(JJᵀ + μ²1)⁻¹(u − J̇q̇)` with `μ² = σ_th² − σ_min²`.
+///
+/// For n = 7, `Λ = (J D⁻¹ Jᵀ)⁻¹`, `J̄ = D⁻¹JᵀΛ` and `Nᵀ = 1 − JᵀJ̄ᵀ` (the dynamically
+/// consistent null space: `Nᵀτ₀` makes no tip acceleration); below the threshold `Λ⁻¹` gains
+/// `μ²·tr(Λ⁻¹)/6` on its diagonal. `posture` is `τ₀`, ignored for n = 6.
 pub fn feedback_linearisation(
-    jacobian: &Matrix6<f64>,
-    mass_matrix: &Matrix6<f64>,
-    bias: &JointVector,
-    jdot_qd: &Vector6<f64>,
+    arm: &ArmDynamics,
     u: &Vector6<f64>,
+    posture: &JointVector,
     sigma_min: f64,
     sigma_threshold: f64,
 ) -> InnerLoop {
-    let rhs = u - jdot_qd;
-    let lu_solution = if sigma_min >= sigma_threshold {
-        jacobian.lu().solve(&rhs)
-    } else {
-        None
+    let rhs = u - arm.jdot_qd;
+    let damping = (sigma_min < sigma_threshold)
+        .then(|| (sigma_threshold * sigma_threshold - sigma_min * sigma_min).max(1e-8));
+    if arm.dof == 6 {
+        return square_inner_loop(arm, &rhs, damping);
+    }
+    let j = arm.jacobian;
+    // X = D⁻¹Jᵀ (n×6), Λ⁻¹ = J X.
+    let x = arm.mass_cholesky.solve(&j.transpose());
+    let mut lambda_inv = j * x;
+    if let Some(mu2) = damping {
+        let scale = lambda_inv.trace() / 6.0;
+        lambda_inv += Matrix6::identity() * (mu2 * scale);
+    }
+    let Some(lambda) = Cholesky::<f64, U6>::new(lambda_inv) else {
+        return InnerLoop {
+            tau: *arm.bias,
+            joint_accel: JointVector::zeros(),
+            damped: true,
+        };
     };
-    let (joint_accel, damped) = match lu_solution {
+    // y = J̄ (u − J̇q̇) = D⁻¹Jᵀ Λ (u − J̇q̇); D y = JᵀΛ(u − J̇q̇).
+    let joint_accel = x * lambda.solve(&rhs);
+    // Nᵀτ₀ = τ₀ − Jᵀ (J̄ᵀ τ₀), J̄ᵀτ₀ = Λ J D⁻¹ τ₀ = Λ Xᵀ τ₀.
+    let null_space_torque = posture - j.transpose() * lambda.solve(&(x.transpose() * posture));
+    InnerLoop {
+        tau: arm.bias + arm.mass_matrix * joint_accel + null_space_torque,
+        joint_accel,
+        damped: damping.is_some(),
+    }
+}
+
+/// The square case of [`feedback_linearisation`] on the first six columns.
+fn square_inner_loop(arm: &ArmDynamics, rhs: &Vector6<f64>, damping: Option<f64>) -> InnerLoop {
+    let j: Matrix6<f64> = arm.jacobian.fixed_columns::<6>(0).into_owned();
+    let exact = match damping {
+        None => j.lu().solve(rhs),
+        Some(_) => None,
+    };
+    let (y, damped) = match exact {
         Some(y) => (y, false),
         None => {
-            let mu2 = (sigma_threshold * sigma_threshold - sigma_min * sigma_min).max(1e-8);
-            let jjt = jacobian * jacobian.transpose() + Matrix6::identity() * mu2;
+            let mu2 = damping.unwrap_or(1e-8);
+            let jjt = j * j.transpose() + Matrix6::identity() * mu2;
             let y = Cholesky::<f64, U6>::new(jjt)
-                .map(|c| jacobian.transpose() * c.solve(&rhs))
-                .unwrap_or_else(JointVector::zeros);
+                .map(|c| j.transpose() * c.solve(rhs))
+                .unwrap_or_else(Vector6::zeros);
             (y, true)
         }
     };
+    let mut joint_accel = JointVector::zeros();
+    joint_accel.fixed_rows_mut::<6>(0).copy_from(&y);
     InnerLoop {
-        tau: bias + mass_matrix * joint_accel,
+        tau: arm.bias + arm.mass_matrix * joint_accel,
         joint_accel,
         damped,
     }
 }
 
-/// Smallest singular value of `J` by inverse iteration on `JᵀJ`, warm-started from `vector`
-/// (updated in place; a few iterations per tick suffice as `J` changes slowly). Returns 0 for
-/// a singular `J`.
+/// The posture torque `τ₀ = D (K_p (q₀ − q) − K_d q̇)` of a redundant arm (issue 9): a joint
+/// PD law at acceleration level, so `K_p = ω²` and `K_d = 2ζω` set its bandwidth whatever the
+/// arm's inertia. Only its null-space part `Nᵀτ₀` acts (see [`feedback_linearisation`]).
+pub fn posture_torque(
+    mass_matrix: &JointMatrix,
+    q: &JointVector,
+    qd: &JointVector,
+    target: &JointVector,
+    stiffness: f64,
+    damping: f64,
+    dof: usize,
+) -> JointVector {
+    let mut accel = (target - q) * stiffness - qd * damping;
+    for i in dof..MAX_DOF {
+        accel[i] = 0.0;
+    }
+    mass_matrix * accel
+}
+
+/// Smallest singular value of the 6×n `J` by inverse iteration on `JJᵀ` (6×6, for any n ≥ 6),
+/// warm-started from `vector` (updated in place; a few iterations per tick suffice as `J`
+/// changes slowly). Returns 0 for a rank-deficient `J`.
 pub fn sigma_min_estimate(
-    jacobian: &Matrix6<f64>,
+    jacobian: &TaskJacobian,
     vector: &mut Vector6<f64>,
     iterations: usize,
 ) -> f64 {
-    let jtj = jacobian.transpose() * jacobian;
-    let Some(chol) = Cholesky::<f64, U6>::new(jtj) else {
+    let jjt = jacobian * jacobian.transpose();
+    let Some(chol) = Cholesky::<f64, U6>::new(jjt) else {
         return 0.0;
     };
     if vector.norm_squared() < 1e-24 || !vector.iter().all(|v| v.is_finite()) {
@@ -307,8 +383,8 @@ pub fn sigma_min_estimate(
         }
         *vector = next / norm;
     }
-    // Rayleigh quotient of JᵀJ at the converged vector: σ_min² = xᵀJᵀJx.
-    (jacobian * *vector).norm()
+    // Rayleigh quotient of JJᵀ at the converged vector: σ_min² = xᵀJJᵀx.
+    (jacobian.transpose() * *vector).norm()
 }
 
 #[cfg(test)]
@@ -523,36 +599,111 @@ mod tests {
         }
     }
 
+    fn redundant_arm() -> (TaskJacobian, JointMatrix) {
+        let j = TaskJacobian::from_fn(|i, k| {
+            ((i * 7 + k * 3) % 5) as f64 * 0.1 + if i == k { 0.8 } else { 0.0 }
+        });
+        let a = JointMatrix::from_fn(|i, k| ((i + 2 * k) % 4) as f64 * 0.1);
+        let d = a * a.transpose() + JointMatrix::identity() * 0.5;
+        (j, d)
+    }
+
     #[test]
     fn inner_loop_realises_the_commanded_task_acceleration() {
-        let j = Matrix6::from_fn(|i, k| {
+        let mut j = TaskJacobian::from_fn(|i, k| {
             if i == k {
                 1.0 + 0.1 * i as f64
             } else {
                 0.05 * (i as f64 - k as f64)
             }
         });
-        let d = Matrix6::identity() * 2.0;
-        let bias = JointVector::repeat(0.3);
+        j.column_mut(6).fill(0.0);
+        let d = JointMatrix::identity() * 2.0;
+        let chol = Cholesky::new(d).unwrap();
+        let mut bias = JointVector::repeat(0.3);
+        bias[6] = 0.0;
         let jdot = Vector6::repeat(0.01);
         let u = Vector6::new(0.1, -0.2, 0.3, 0.0, 0.1, -0.1);
-        let out = feedback_linearisation(&j, &d, &bias, &jdot, &u, 1.0, 0.03);
+        let arm = ArmDynamics {
+            dof: 6,
+            jacobian: &j,
+            mass_matrix: &d,
+            mass_cholesky: &chol,
+            bias: &bias,
+            jdot_qd: &jdot,
+        };
+        let out = feedback_linearisation(&arm, &u, &JointVector::repeat(5.0), 1.0, 0.03);
         assert!(!out.damped);
         assert!((j * out.joint_accel + jdot - u).norm() < 1e-12);
         assert!((out.tau - (bias + d * out.joint_accel)).norm() < 1e-12);
+        assert_eq!(
+            out.tau[6], 0.0,
+            "no torque on a joint the arm does not have"
+        );
+    }
+
+    #[test]
+    fn redundant_inner_loop_tracks_the_task_and_hides_the_posture_torque() {
+        let (j, d) = redundant_arm();
+        let chol = Cholesky::new(d).unwrap();
+        let bias = JointVector::from_fn(|i, _| 0.1 * i as f64);
+        let jdot = Vector6::repeat(0.02);
+        let u = Vector6::new(0.1, -0.2, 0.3, 0.05, 0.1, -0.1);
+        let arm = ArmDynamics {
+            dof: 7,
+            jacobian: &j,
+            mass_matrix: &d,
+            mass_cholesky: &chol,
+            bias: &bias,
+            jdot_qd: &jdot,
+        };
+        let posture = JointVector::from_fn(|i, _| (i as f64 - 3.0) * 0.7);
+        let with = feedback_linearisation(&arm, &u, &posture, 1.0, 0.03);
+        let without = feedback_linearisation(&arm, &u, &JointVector::zeros(), 1.0, 0.03);
+        // The plant's q̈ = D⁻¹(τ − c − p) gives the commanded tip acceleration J q̈ + J̇q̇ = u,
+        // with or without the posture torque, and the posture torque does act on the joints.
+        for out in [with, without] {
+            let qdd = chol.solve(&(out.tau - bias));
+            assert!(
+                (j * qdd + jdot - u).norm() < 1e-10,
+                "{}",
+                j * qdd + jdot - u
+            );
+        }
+        let null_part = with.tau - without.tau;
+        assert!(null_part.norm() > 0.1, "{null_part}");
+        assert!((j * chol.solve(&null_part)).norm() < 1e-10);
+        // τ = c + p + JᵀΛ(u − J̇q̇) without posture.
+        let lambda = (j * chol.solve(&j.transpose())).try_inverse().unwrap();
+        let expected = bias + j.transpose() * (lambda * (u - jdot));
+        assert!((without.tau - expected).norm() < 1e-10);
+    }
+
+    #[test]
+    fn posture_torque_is_a_pd_law_at_acceleration_level() {
+        let d = JointMatrix::identity() * 2.0;
+        let q = JointVector::repeat(0.1);
+        let qd = JointVector::repeat(0.5);
+        let tau = posture_torque(&d, &q, &qd, &JointVector::zeros(), 36.0, 12.0, 6);
+        assert!((tau[0] - 2.0 * (-3.6 - 6.0)).abs() < 1e-12);
+        assert_eq!(tau[6], 0.0);
     }
 
     #[test]
     fn sigma_min_estimate_matches_the_svd() {
-        let j = Matrix6::from_fn(|i, k| {
+        let mut square = TaskJacobian::from_fn(|i, k| {
             ((i * 7 + k * 3) % 5) as f64 * 0.1 + if i == k { 0.5 } else { 0.0 }
         });
-        let svd = j.svd(false, false).singular_values.min();
-        let mut v = Vector6::zeros();
-        let mut est = 0.0;
-        for _ in 0..20 {
-            est = sigma_min_estimate(&j, &mut v, 3);
+        square.column_mut(6).fill(0.0);
+        let (redundant, _) = redundant_arm();
+        for j in [square, redundant] {
+            let svd = j.svd(false, false).singular_values.min();
+            let mut v = Vector6::zeros();
+            let mut est = 0.0;
+            for _ in 0..20 {
+                est = sigma_min_estimate(&j, &mut v, 3);
+            }
+            assert!((est - svd).abs() < 1e-9 * (1.0 + svd), "{est} vs {svd}");
         }
-        assert!((est - svd).abs() < 1e-9 * (1.0 + svd), "{est} vs {svd}");
     }
 }

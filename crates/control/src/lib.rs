@@ -23,7 +23,7 @@ pub mod wrench_guard;
 
 pub use controller::{
     Controller, ControllerParams, FailureReason, Measurement, OrientationMode, Output,
-    SafetyLimits, TaskState, Telemetry,
+    PostureParams, SafetyLimits, TaskState, Telemetry,
 };
 pub use error::ControlError;
 pub use guidance::{CameraGuidance, Guidance, HoldContact, PathGuidance};

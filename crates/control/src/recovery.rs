@@ -3,7 +3,7 @@
 //! tripping a joint-speed limit half way.
 
 use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
-use visforce_model::{tip_jacobian, Data, JointVector, Model};
+use visforce_model::{joint_rates_for_twist, tip_jacobian, Data, JointVector, Model};
 
 use crate::vision::guidance::VisionError;
 
@@ -147,7 +147,7 @@ fn predict_leg(
         let (axis, (_, rate)) = leg_turn(leg, amplitude, (step as f64 + 0.5) * dt);
         let omega = axis.into_inner() * rate;
         let twist = Vector6::new(0.0, 0.0, 0.0, omega.x, omega.y, omega.z);
-        let Some(qd) = jacobian.lu().solve(&twist) else {
+        let Some(qd) = joint_rates_for_twist(model.dof(), &jacobian, &twist) else {
             worst.sigma_min = 0.0;
             break;
         };
@@ -180,7 +180,7 @@ mod tests {
     /// The arm on `flat`'s first marker (0.52, −0.10) after the on-surface pass, from the log
     /// of defect 13's run: the wrist 14.4° from its singularity (q₅ = −0.252 rad).
     fn first_marker() -> JointVector {
-        JointVector::new(0.0973, 0.2356, -3.1253, 0.0001, -0.2520, -3.0444)
+        JointVector::from_column_slice(&[0.0973, 0.2356, -3.1253, 0.0001, -0.2520, -3.0444, 0.0])
     }
 
     #[test]
@@ -228,7 +228,7 @@ mod tests {
     fn away_from_the_singularity_the_turns_are_full() {
         let model = model();
         let mut data = Data::new(&model);
-        let q = JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0);
+        let q = JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0]);
         let turns = RecoveryTurns::plan(&model, &mut data, &q, 2.0).unwrap();
         assert_eq!(turns, RecoveryTurns::FULL);
     }

@@ -72,7 +72,9 @@ proptest! {
             let mut m = Measurement { t: t + 1e-3, q: pose(), wrench: Some(nominal_wrench) };
             match *tick {
                 Tick::Nominal { dq, df } => {
-                    m.q += JointVector::from_column_slice(&dq);
+                    for (i, step) in dq.iter().enumerate() {
+                        m.q[i] += step;
+                    }
                     m.wrench = Some(nominal_wrench + Vector6::new(df[0], df[1], df[2], 0.0, 0.0, 0.0));
                 }
                 Tick::Joint { joint, value } => m.q[joint] = value,

@@ -220,7 +220,8 @@ fn after_a_late_tick_the_controller_keeps_running_and_holds_from_fresh_input() {
     assert_eq!(ctl.state(), TaskState::Failed);
     // …but the next ticks are accepted and the hold torque follows the arm, even with a
     // saturated F/T reading, which is replaced by the last good one while failed.
-    let moved = q + visforce_model::JointVector::new(0.0, 0.01, 0.0, 0.0, 0.0, 0.0);
+    let moved =
+        q + visforce_model::JointVector::from_column_slice(&[0.0, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mut saturated = free;
     saturated[2] = 1e3;
     let first = *ctl

@@ -18,9 +18,9 @@ fn setup() -> (Model, Data, JointVector, JointVector, JointVector) {
     );
     let model = puma560().with_tool(tool).expect("valid tool");
     let data = Data::new(&model);
-    let q = JointVector::new(0.1, 0.7, -2.4, 0.2, 0.5, -0.3);
-    let qd = JointVector::new(0.3, -0.2, 0.5, 0.4, -0.6, 0.7);
-    let qdd = JointVector::new(1.0, -0.5, 0.8, 2.0, -1.5, 0.9);
+    let q = JointVector::from_column_slice(&[0.1, 0.7, -2.4, 0.2, 0.5, -0.3, 0.0]);
+    let qd = JointVector::from_column_slice(&[0.3, -0.2, 0.5, 0.4, -0.6, 0.7, 0.0]);
+    let qdd = JointVector::from_column_slice(&[1.0, -0.5, 0.8, 2.0, -1.5, 0.9, 0.0]);
     (model, data, q, qd, qdd)
 }
 

@@ -3,7 +3,7 @@
 use crate::crba::update_motion_axes;
 use crate::kinematics::forward_kinematics;
 use crate::spatial::{cross_force, cross_motion, join, OriginInertia};
-use crate::{Data, JointVector, Model, NJ};
+use crate::{Data, JointVector, Model, MAX_DOF};
 use nalgebra::{Vector3, Vector6};
 
 /// Forward dynamics `q̈ = D⁻¹(τ − c − p)` by Featherstone's ABA (armature `Jm·G²` added to each
@@ -15,12 +15,13 @@ pub fn aba<'a>(
     qd: &JointVector,
     tau: &JointVector,
 ) -> &'a JointVector {
+    let n = model.dof();
     forward_kinematics(model, data, q);
-    update_motion_axes(data);
+    update_motion_axes(model, data);
     // Outward: velocities vᵢ = vᵢ₋₁ + Sᵢq̇ᵢ, bias cᵢ = vᵢ ×ₘ Sᵢq̇ᵢ, bias force vᵢ ×* Iᵢvᵢ.
     let mut v = Vector6::zeros();
-    for i in 0..NJ {
-        let frame = &data.base_from_frame[i + 1];
+    for i in 0..n {
+        let frame = &data.link_pose[i];
         let inertia = OriginInertia::from_body(
             &model.bodies[i],
             frame.rotation.matrix(),
@@ -34,7 +35,7 @@ pub fn aba<'a>(
         data.articulated_bias[i] = cross_force(&v, &inertia.momentum(&v));
     }
     // Inward: Uᵢ = Iᴬᵢ Sᵢ, dᵢ = Sᵢᵀ Uᵢ + armature, uᵢ = τᵢ − Sᵢᵀ pᴬᵢ; project onto the parent.
-    for i in (0..NJ).rev() {
+    for i in (0..n).rev() {
         let s = data.motion_axis[i];
         let u_vec = data.articulated_inertia[i] * s;
         let d = s.dot(&u_vec) + model.armature[i];
@@ -52,11 +53,14 @@ pub fn aba<'a>(
     }
     // Outward: aᵢ = aᵢ₋₁ + cᵢ, q̈ᵢ = (uᵢ − Uᵢᵀaᵢ)/dᵢ, aᵢ += Sᵢq̈ᵢ; a₀ = −g (spatial).
     let mut a = join(&Vector3::zeros(), &(-model.gravity()));
-    for i in 0..NJ {
+    for i in 0..n {
         a += data.velocity_bias[i];
         let qdd = (data.aba_torque[i] - data.aba_u[i].dot(&a)) / data.aba_d[i];
         data.ddq[i] = qdd;
         a += data.motion_axis[i] * qdd;
+    }
+    for i in n..MAX_DOF {
+        data.ddq[i] = 0.0;
     }
     &data.ddq
 }

@@ -1,6 +1,6 @@
 //! Rigid-body inertial parameters and the operations on them (combination, parallel axis).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 use crate::ModelError;
 
@@ -41,6 +41,17 @@ impl RigidBody {
         self.inertia_com + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * self.mass
     }
 
+    /// The same body described in another frame: `pose` is this body's frame in the new one,
+    /// so `c' = R c + p` and `I_c' = R I_c Rᵀ`.
+    pub fn transformed(&self, pose: &IsometryMatrix3<f64>) -> RigidBody {
+        let rot = pose.rotation.matrix();
+        RigidBody {
+            mass: self.mass,
+            com: rot * self.com + pose.translation.vector,
+            inertia_com: rot * self.inertia_com * rot.transpose(),
+        }
+    }
+
     /// The single body equivalent to `self` and `other` rigidly joined (both in the same frame).
     pub fn combined(&self, other: &RigidBody) -> RigidBody {
         let mass = self.mass + other.mass;
@@ -62,9 +73,9 @@ impl RigidBody {
     /// Checks the physical requirements: finite values, `m ≥ 0`, a symmetric positive
     /// semi-definite inertia. The triangle inequality of principal moments is deliberately not
     /// required: lumped link inertias such as the PUMA's link 1 `(0, 0.35, 0)` violate it.
-    pub fn validate(&self, body: &'static str) -> Result<(), ModelError> {
+    pub fn validate(&self, body: &str) -> Result<(), ModelError> {
         let invalid = |field, value, requirement| ModelError::InvalidParameter {
-            body,
+            body: body.to_string(),
             field,
             value,
             requirement,

@@ -1,42 +1,41 @@
 //! Composite-rigid-body algorithm for the joint-space inertia `D(q)`.
 
-use nalgebra::Matrix6;
-
 use crate::kinematics::forward_kinematics;
 use crate::spatial::{joint_motion_axis, OriginInertia};
-use crate::{Data, JointVector, Model, NJ};
+use crate::{Data, JointMatrix, JointVector, Model, MAX_DOF};
 
 pub(crate) type Composite = OriginInertia;
 
 /// Fills the base-frame joint twists `Sⱼ` from the frames in `data`.
-pub(crate) fn update_motion_axes(data: &mut Data) {
-    for j in 0..NJ {
-        let frame = &data.base_from_frame[j];
-        let z = frame.rotation.matrix().column(2).into_owned();
+pub(crate) fn update_motion_axes(model: &Model, data: &mut Data) {
+    for j in 0..model.dof() {
+        let frame = &data.link_pose[j];
+        let z = frame.rotation.matrix() * model.axis[j];
         data.motion_axis[j] = joint_motion_axis(&z, &frame.translation.vector);
     }
 }
 
 /// Joint-space inertia by CRBA: `Dᵢⱼ = Sᵢᵀ I^cⱼ Sⱼ` for `i ≤ j`, with `I^cⱼ` the composite
-/// inertia of links `j..6` about the base origin, plus `Jm·G²` on the diagonal — the paper's
-/// `D(q)` of (3.1), SPEC §8. Runs forward kinematics; result (full, symmetric) in
-/// `data.mass_matrix`.
-pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &JointVector) -> &'a Matrix6<f64> {
+/// inertia of links `j..n` about the base origin, plus `Jm·G²` on the diagonal — the paper's
+/// `D(q)` of (3.1), SPEC §8. Runs forward kinematics; result (full, symmetric, the identity
+/// past `n`) in `data.mass_matrix`.
+pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &JointVector) -> &'a JointMatrix {
+    let n = model.dof();
     forward_kinematics(model, data, q);
-    update_motion_axes(data);
-    for i in 0..NJ {
-        let frame = &data.base_from_frame[i + 1];
+    update_motion_axes(model, data);
+    for i in 0..n {
+        let frame = &data.link_pose[i];
         data.composite[i] = OriginInertia::from_body(
             &model.bodies[i],
             frame.rotation.matrix(),
             &frame.translation.vector,
         );
     }
-    for i in (1..NJ).rev() {
+    for i in (1..n).rev() {
         let child = data.composite[i];
         data.composite[i - 1].add(&child);
     }
-    for j in 0..NJ {
+    for j in 0..n {
         let momentum = data.composite[j].momentum(&data.motion_axis[j]);
         for i in 0..=j {
             let value = data.motion_axis[i].dot(&momentum);
@@ -44,6 +43,11 @@ pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &JointVector) -> &'a Matri
             data.mass_matrix[(j, i)] = value;
         }
         data.mass_matrix[(j, j)] += model.armature[j];
+    }
+    for j in n..MAX_DOF {
+        data.mass_matrix.column_mut(j).fill(0.0);
+        data.mass_matrix.row_mut(j).fill(0.0);
+        data.mass_matrix[(j, j)] = 1.0;
     }
     &data.mass_matrix
 }

@@ -23,7 +23,7 @@ pub enum ModelError {
     /// A model parameter violates a physical requirement (negative mass, non-PSD inertia, …).
     #[error("{body}: {field} = {value} is invalid: {requirement}")]
     InvalidParameter {
-        body: &'static str,
+        body: String,
         field: &'static str,
         value: f64,
         requirement: &'static str,
@@ -32,4 +32,7 @@ pub enum ModelError {
     /// chains can do this; the PUMA with its armature cannot).
     #[error("joint-space inertia is not positive definite")]
     InertiaNotPositiveDefinite,
+    /// A chain with no joints or more than [`crate::MAX_DOF`].
+    #[error("a chain of {joints} movable joints is not supported (1 to {max})")]
+    DegreesOfFreedom { joints: usize, max: usize },
 }

@@ -1,8 +1,8 @@
 //! Forward dynamics by CRBA and Cholesky, and the task-space inverse inertia.
 
-use nalgebra::{Cholesky, Matrix6, U6};
+use nalgebra::{Cholesky, Const, Matrix6};
 
-use crate::{crba, nonlinear_effects, tip_jacobian, Data, JointVector, Model, ModelError};
+use crate::{crba, nonlinear_effects, tip_jacobian, Data, JointVector, Model, ModelError, MAX_DOF};
 
 /// Forward dynamics `q̈ = D⁻¹(τ − c − p)` with `D` from CRBA and its Cholesky factor — the
 /// cross-check of [`crate::aba`]. Result in `data.ddq`.
@@ -24,7 +24,7 @@ pub fn mass_matrix_cholesky(
     model: &Model,
     data: &mut Data,
     q: &JointVector,
-) -> Result<Cholesky<f64, U6>, ModelError> {
+) -> Result<Cholesky<f64, Const<MAX_DOF>>, ModelError> {
     let mass = *crba(model, data, q);
     Cholesky::new(mass).ok_or(ModelError::InertiaNotPositiveDefinite)
 }

@@ -1,23 +1,38 @@
-//! Forward kinematics of the DH chain: every link frame, the flange and the tool tip.
+//! Forward kinematics of the chain: every link frame, the flange and the tool tip.
 
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 
-use crate::{Data, JointVector, Model, NJ};
+use crate::{Data, JointVector, Model};
 
-/// Local transforms `ⁱ⁻¹Aᵢ = Rz(qᵢ) Tz(dᵢ) Tx(aᵢ) Rx(αᵢ)` (SPEC §8) into `data`.
+/// `Rot(a, q) = cos q 1 + sin q [a]× + (1 − cos q) a aᵀ` (Rodrigues), `a` a unit axis.
+fn axis_rotation(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
+    let (s, c) = q.sin_cos();
+    let v = 1.0 - c;
+    let (x, y, z) = (a.x, a.y, a.z);
+    Matrix3::new(
+        c + v * x * x,
+        v * x * y - s * z,
+        v * x * z + s * y,
+        v * x * y + s * z,
+        c + v * y * y,
+        v * y * z - s * x,
+        v * x * z - s * y,
+        v * y * z + s * x,
+        c + v * z * z,
+    )
+}
+
+/// Local rotations `ⁱ⁻¹Rᵢ = P_R,ᵢ Rot(aᵢ, qᵢ)` of each link in its parent (the placement's
+/// translation is constant and read from the model) into `data`.
 pub(crate) fn update_local_transforms(model: &Model, data: &mut Data, q: &JointVector) {
-    for i in 0..NJ {
-        let (sq, cq) = q[i].sin_cos();
-        let (sa, ca) = (model.sin_alpha[i], model.cos_alpha[i]);
-        let dh = &model.links()[i].dh;
-        data.parent_rot_link[i] =
-            Matrix3::new(cq, -sq * ca, sq * sa, sq, cq * ca, -cq * sa, 0.0, sa, ca);
-        data.parent_pos_link[i] = Vector3::new(dh.a * cq, dh.a * sq, dh.d);
+    for i in 0..model.dof() {
+        data.parent_rot_link[i] = model.placement_rot[i] * axis_rotation(&model.axis[i], q[i]);
     }
 }
 
-/// Forward kinematics: `⁰Tᵢ = ⁰Tᵢ₋₁ · ⁱ⁻¹Aᵢ` for every DH frame and `⁰T_tip = ⁰T₆ · ⁶T_tip`.
-/// Fills `data.base_from_frame` and `data.base_from_tip`, and returns the tip pose.
+/// Forward kinematics: `⁰Tᵢ = ⁰Tᵢ₋₁ · Pᵢ · Rot(aᵢ, qᵢ)` for every link, then the flange
+/// `⁰T_F = ⁰Tₙ · ⁿT_F` and the tip `⁰T_tip = ⁰T_F · ᶠT_tip`. Fills `data.link_pose`,
+/// `data.flange_pose` and `data.base_from_tip`, and returns the tip pose.
 pub fn forward_kinematics<'a>(
     model: &Model,
     data: &'a mut Data,
@@ -30,14 +45,29 @@ pub fn forward_kinematics<'a>(
 
 /// Composes the local transforms already in `data` into base-frame poses.
 pub(crate) fn compose_frames(model: &Model, data: &mut Data) {
-    for i in 0..NJ {
-        let parent = data.base_from_frame[i];
-        let rot = parent.rotation.matrix() * data.parent_rot_link[i];
-        let pos = parent.translation.vector + parent.rotation.matrix() * data.parent_pos_link[i];
-        data.base_from_frame[i + 1] = IsometryMatrix3::from_parts(
+    let mut rot = Matrix3::identity();
+    let mut pos = Vector3::zeros();
+    for i in 0..model.dof() {
+        pos += rot * model.placement_pos[i];
+        rot *= data.parent_rot_link[i];
+        data.link_pose[i] = IsometryMatrix3::from_parts(
             Translation3::from(pos),
             Rotation3::from_matrix_unchecked(rot),
         );
     }
-    data.base_from_tip = data.base_from_frame[NJ] * model.flange_from_tip;
+    data.flange_pose = data.link_pose[model.dof() - 1] * model.last_from_flange;
+    data.base_from_tip = data.flange_pose * model.flange_from_tip;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_rotation_matches_nalgebra_for_an_oblique_axis() {
+        let axis = Vector3::new(0.3, -0.5, 0.8).normalize();
+        let q = 1.234;
+        let expected = Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), q);
+        assert!((axis_rotation(&axis, q) - expected.matrix()).abs().max() < 1e-15);
+    }
 }

@@ -1,6 +1,7 @@
-//! The robot model of visforce: an immutable [`Model`] of a 6-DOF serial arm in standard DH form
-//! (the PUMA 560 of SPEC §8 built in), a preallocated [`Data`] workspace, and allocation-free
-//! rigid-body algorithms on fixed-size `nalgebra` types:
+//! The robot model of visforce: an immutable [`Model`] of a serial arm of up to [`MAX_DOF`]
+//! revolute joints, each a fixed placement and an axis ([`Chain`], as URDF writes it; the
+//! PUMA 560 of SPEC §8 is built in from its DH table), a preallocated [`Data`] workspace, and
+//! allocation-free rigid-body algorithms on fixed-size `nalgebra` types:
 //!
 //! | algorithm | function |
 //! |---|---|
@@ -24,6 +25,7 @@
 
 mod aba;
 mod body;
+mod chain;
 mod crba;
 mod data;
 mod energy;
@@ -34,17 +36,23 @@ mod kinematics;
 mod model;
 mod puma560;
 mod rnea;
+mod robots;
 mod spatial;
+pub mod urdf;
 
 pub use aba::aba;
 pub use body::RigidBody;
+pub use chain::{Chain, Joint, JointLimits};
 pub use crba::crba;
 pub use data::Data;
 pub use energy::{kinetic_energy, potential_energy};
 pub use error::ModelError;
 pub use forward_dynamics::{forward_dynamics_cholesky, inverse_task_inertia, mass_matrix_cholesky};
-pub use jacobian::{point_bias_acceleration, point_jacobian, tip_jacobian, AttachedPoint};
+pub use jacobian::{
+    joint_rates_for_twist, point_bias_acceleration, point_jacobian, tip_jacobian, AttachedPoint,
+};
 pub use kinematics::forward_kinematics;
-pub use model::{Dh, JointVector, Link, Model, Tool, NJ};
-pub use puma560::{puma560, puma560_links, GRAVITY};
+pub use model::{Dh, JointMatrix, JointVector, Link, Model, TaskJacobian, Tool, MAX_DOF, NJ};
+pub use puma560::{puma560, puma560_links, GRAVITY, PUMA560_EFFORT, PUMA560_VELOCITY};
 pub use rnea::{coriolis_torque, gravity_torque, nonlinear_effects, rnea};
+pub use robots::{panda, ur5, BuiltinRobot, MENAGERIE_ARMATURE, PANDA_URDF, UR5_URDF};

@@ -1,14 +1,27 @@
-//! The immutable robot description: DH chain, inertial parameters, limits, armature and tool.
+//! The immutable robot description: a serial chain with its inertial parameters, limits,
+//! armature and tool, and the fixed-capacity arrays the algorithms read.
 
-use nalgebra::{IsometryMatrix3, Vector3, Vector6};
+use nalgebra::{IsometryMatrix3, Matrix3, SMatrix, SVector, Vector3};
 
-use crate::{ModelError, RigidBody};
+use crate::chain::DH_NAMES;
+use crate::{Chain, Joint, ModelError, RigidBody};
 
-/// Number of joints of the arm.
-pub const NJ: usize = 6;
+/// The most movable joints a model holds (a 7-DOF redundant arm).
+pub const MAX_DOF: usize = 7;
 
-/// A vector with one entry per joint (angles rad, rates rad/s, torques N·m).
-pub type JointVector = Vector6<f64>;
+/// Capacity of the joint arrays; kept for the crates that still count joints with it.
+pub const NJ: usize = MAX_DOF;
+
+/// A vector with one entry per joint (angles rad, rates rad/s, torques N·m). Entries past
+/// [`Model::dof`] are zero in every result.
+pub type JointVector = SVector<f64, MAX_DOF>;
+
+/// A joint-space matrix such as `D(q)`. Past [`Model::dof`] it is the identity, so that it
+/// factors and solves for any arm.
+pub type JointMatrix = SMatrix<f64, MAX_DOF, MAX_DOF>;
+
+/// A 6×n geometric Jacobian (linear rows first); columns past [`Model::dof`] are zero.
+pub type TaskJacobian = SMatrix<f64, 6, MAX_DOF>;
 
 /// Standard (distal) Denavit–Hartenberg parameters of one joint/link pair:
 /// `ⁱ⁻¹Aᵢ = Rz(qᵢ) Tz(dᵢ) Tx(aᵢ) Rx(αᵢ)` (SPEC §8).
@@ -22,7 +35,7 @@ pub struct Dh {
     pub alpha: f64,
 }
 
-/// One revolute joint and the link it moves (link `i` is rigid with DH frame `i`).
+/// One revolute joint in DH form and the link it moves (link `i` is rigid with DH frame `i`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Link {
     /// Kinematic parameters of the joint.
@@ -33,11 +46,15 @@ pub struct Link {
     pub q_min: f64,
     /// Upper joint limit, rad.
     pub q_max: f64,
+    /// Largest actuator torque, N·m.
+    pub effort: f64,
+    /// Largest joint speed, rad/s.
+    pub velocity: f64,
     /// Motor inertia reflected to the link side, `Jm·G²`, kg·m².
     pub armature: f64,
 }
 
-/// A rigid tool fixed to the flange (DH frame 6), with a tool-tip frame.
+/// A rigid tool fixed to the flange, with a tool-tip frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tool {
     /// Inertial parameters of the tool (and payload), in the flange frame.
@@ -56,94 +73,96 @@ impl Tool {
     }
 }
 
-/// An immutable 6-DOF serial robot: parameters plus the quantities derived from them once.
+/// An immutable serial robot of up to [`MAX_DOF`] revolute joints: the chain as given plus the
+/// quantities derived from it once.
 ///
 /// The structure follows Pinocchio's split: a `Model` never changes while algorithms run; all
 /// scratch and results live in a [`crate::Data`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
-    links: [Link; NJ],
+    chain: Chain,
+    dh: Option<Vec<Link>>,
     gravity: Vector3<f64>,
     armature_enabled: bool,
     tool: Option<Tool>,
-    /// Joint axis `z_{i−1}` in frame `i`: `(0, sin αᵢ, cos αᵢ)`.
-    pub(crate) axis_in_link: [Vector3<f64>; NJ],
-    /// Vector from `o_{i−1}` to `oᵢ` in frame `i`: `(aᵢ, dᵢ sin αᵢ, dᵢ cos αᵢ)`.
-    pub(crate) origin_step_in_link: [Vector3<f64>; NJ],
-    pub(crate) sin_alpha: [f64; NJ],
-    pub(crate) cos_alpha: [f64; NJ],
-    /// Link bodies as the algorithms see them: the tool is merged into link 6.
-    pub(crate) bodies: [RigidBody; NJ],
+    dof: usize,
+    /// Rotation and origin of joint `i`'s frame in its parent link's frame.
+    pub(crate) placement_rot: [Matrix3<f64>; MAX_DOF],
+    pub(crate) placement_pos: [Vector3<f64>; MAX_DOF],
+    /// Joint axis in the joint's (child link's) frame, unit length.
+    pub(crate) axis: [Vector3<f64>; MAX_DOF],
+    /// Link bodies as the algorithms see them: payload and tool merged into the last link.
+    pub(crate) bodies: [RigidBody; MAX_DOF],
     /// Reflected motor inertias in use (zero when armature is disabled).
     pub(crate) armature: JointVector,
+    lower: JointVector,
+    upper: JointVector,
+    effort: JointVector,
+    velocity: JointVector,
+    /// Flange frame in the last link's frame.
+    pub(crate) last_from_flange: IsometryMatrix3<f64>,
     /// Tip frame in the flange frame (identity without a tool).
     pub(crate) flange_from_tip: IsometryMatrix3<f64>,
 }
 
 impl Model {
-    /// Builds a model from its links and the gravity vector in the base frame (m/s²).
-    /// Armature is enabled; no tool is attached.
-    pub fn new(links: [Link; NJ], gravity: Vector3<f64>) -> Result<Self, ModelError> {
-        const NAMES: [&str; NJ] = ["link 1", "link 2", "link 3", "link 4", "link 5", "link 6"];
-        for (link, name) in links.iter().zip(NAMES) {
-            link.body.validate(name)?;
-            let invalid = |field, value, requirement| ModelError::InvalidParameter {
-                body: name,
-                field,
-                value,
-                requirement,
-            };
-            for (field, value) in [
-                ("dh.a", link.dh.a),
-                ("dh.d", link.dh.d),
-                ("dh.alpha", link.dh.alpha),
-            ] {
-                if !value.is_finite() {
-                    return Err(invalid(field, value, "must be finite"));
-                }
-            }
-            if !(link.armature.is_finite() && link.armature >= 0.0) {
-                return Err(invalid(
-                    "armature",
-                    link.armature,
-                    "must be finite and >= 0",
-                ));
-            }
-            if !(link.q_min.is_finite() && link.q_max.is_finite() && link.q_min < link.q_max) {
-                return Err(invalid(
-                    "q_min",
-                    link.q_min,
-                    "limits must be finite with q_min < q_max",
-                ));
-            }
+    /// Builds a model of six standard-DH links (SPEC §8) and the gravity vector in the base
+    /// frame (m/s²). Armature is enabled; no tool is attached.
+    pub fn from_dh(links: [Link; 6], gravity: Vector3<f64>) -> Result<Self, ModelError> {
+        let mut model = Self::from_chain(Chain::from_dh("dh", &links)?, gravity)?;
+        model.dh = Some(links.to_vec());
+        Ok(model)
+    }
+
+    /// Builds a model from a general chain. Armature is enabled; no tool is attached.
+    pub fn from_chain(chain: Chain, gravity: Vector3<f64>) -> Result<Self, ModelError> {
+        let dof = chain.joints.len();
+        if dof == 0 || dof > MAX_DOF {
+            return Err(ModelError::DegreesOfFreedom {
+                joints: dof,
+                max: MAX_DOF,
+            });
         }
+        for (i, joint) in chain.joints.iter().enumerate() {
+            validate_joint(i, joint)?;
+        }
+        chain.payload.validate("payload")?;
+        validate_pose("flange", "placement", &chain.last_from_flange)?;
         if let Some(v) = gravity.iter().find(|v| !v.is_finite()) {
             return Err(ModelError::InvalidParameter {
-                body: "model",
+                body: "model".into(),
                 field: "gravity",
                 value: *v,
                 requirement: "must be finite",
             });
         }
         let mut model = Self {
-            links,
+            dh: None,
             gravity,
             armature_enabled: true,
             tool: None,
-            axis_in_link: [Vector3::zeros(); NJ],
-            origin_step_in_link: [Vector3::zeros(); NJ],
-            sin_alpha: [0.0; NJ],
-            cos_alpha: [0.0; NJ],
-            bodies: [RigidBody::zero(); NJ],
+            dof,
+            placement_rot: [Matrix3::identity(); MAX_DOF],
+            placement_pos: [Vector3::zeros(); MAX_DOF],
+            axis: [Vector3::z(); MAX_DOF],
+            bodies: [RigidBody::zero(); MAX_DOF],
             armature: JointVector::zeros(),
+            lower: JointVector::zeros(),
+            upper: JointVector::zeros(),
+            effort: JointVector::zeros(),
+            velocity: JointVector::zeros(),
+            last_from_flange: chain.last_from_flange,
             flange_from_tip: IsometryMatrix3::identity(),
+            chain,
         };
-        for (i, link) in links.iter().enumerate() {
-            let (s, c) = link.dh.alpha.sin_cos();
-            model.sin_alpha[i] = s;
-            model.cos_alpha[i] = c;
-            model.axis_in_link[i] = Vector3::new(0.0, s, c);
-            model.origin_step_in_link[i] = Vector3::new(link.dh.a, link.dh.d * s, link.dh.d * c);
+        for (i, joint) in model.chain.joints.iter().enumerate() {
+            model.placement_rot[i] = *joint.placement.rotation.matrix();
+            model.placement_pos[i] = joint.placement.translation.vector;
+            model.axis[i] = joint.axis.normalize();
+            model.lower[i] = joint.limits.lower;
+            model.upper[i] = joint.limits.upper;
+            model.effort[i] = joint.limits.effort;
+            model.velocity[i] = joint.limits.velocity;
         }
         model.derive();
         Ok(model)
@@ -156,23 +175,40 @@ impl Model {
         self
     }
 
+    /// Replaces every joint's reflected motor inertia (kg·m², one value per joint).
+    pub fn with_armature_values(mut self, values: &[f64]) -> Result<Self, ModelError> {
+        if values.len() != self.dof {
+            return Err(ModelError::InvalidParameter {
+                body: "model".into(),
+                field: "armature",
+                value: values.len() as f64,
+                requirement: "needs one value per movable joint",
+            });
+        }
+        for (joint, &value) in self.chain.joints.iter_mut().zip(values) {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ModelError::InvalidParameter {
+                    body: joint.name.clone(),
+                    field: "armature",
+                    value,
+                    requirement: "must be finite and >= 0",
+                });
+            }
+            joint.armature = value;
+        }
+        if let Some(dh) = self.dh.as_mut() {
+            for (link, &value) in dh.iter_mut().zip(values) {
+                link.armature = value;
+            }
+        }
+        self.derive();
+        Ok(self)
+    }
+
     /// Attaches a tool to the flange (replacing any previous one).
     pub fn with_tool(mut self, tool: Tool) -> Result<Self, ModelError> {
         tool.body.validate("tool")?;
-        if let Some(v) = tool
-            .flange_from_tip
-            .translation
-            .vector
-            .iter()
-            .find(|v| !v.is_finite())
-        {
-            return Err(ModelError::InvalidParameter {
-                body: "tool",
-                field: "tip",
-                value: *v,
-                requirement: "must be finite",
-            });
-        }
+        validate_pose("tool", "tip", &tool.flange_from_tip)?;
         self.tool = Some(tool);
         self.derive();
         Ok(self)
@@ -186,26 +222,63 @@ impl Model {
     }
 
     fn derive(&mut self) {
-        for i in 0..NJ {
-            self.bodies[i] = self.links[i].body;
+        let n = self.dof;
+        for (i, joint) in self.chain.joints.iter().enumerate() {
+            self.bodies[i] = joint.body;
             self.armature[i] = if self.armature_enabled {
-                self.links[i].armature
+                joint.armature
             } else {
                 0.0
             };
         }
-        match &self.tool {
-            Some(tool) => {
-                self.bodies[NJ - 1] = self.links[NJ - 1].body.combined(&tool.body);
-                self.flange_from_tip = tool.flange_from_tip;
-            }
-            None => self.flange_from_tip = IsometryMatrix3::identity(),
+        let mut beyond = self.chain.payload;
+        self.flange_from_tip = IsometryMatrix3::identity();
+        if let Some(tool) = &self.tool {
+            beyond = beyond.combined(&tool.body);
+            self.flange_from_tip = tool.flange_from_tip;
         }
+        self.bodies[n - 1] =
+            self.bodies[n - 1].combined(&beyond.transformed(&self.last_from_flange));
     }
 
-    /// The links as given (link 6 without the tool).
-    pub fn links(&self) -> &[Link; NJ] {
-        &self.links
+    /// Number of movable joints `n`.
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    /// The chain as given (without tool; payload not merged).
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// The movable joints, root to flange.
+    pub fn joints(&self) -> &[Joint] {
+        &self.chain.joints
+    }
+
+    /// The DH links, for a model built with [`Model::from_dh`].
+    pub fn dh_links(&self) -> Option<&[Link]> {
+        self.dh.as_deref()
+    }
+
+    /// Lower joint limits, rad (`−∞` for continuous joints; zero past `n`).
+    pub fn lower_limits(&self) -> &JointVector {
+        &self.lower
+    }
+
+    /// Upper joint limits, rad (`+∞` for continuous joints; zero past `n`).
+    pub fn upper_limits(&self) -> &JointVector {
+        &self.upper
+    }
+
+    /// Actuator torque limits, N·m (zero past `n`).
+    pub fn effort_limits(&self) -> &JointVector {
+        &self.effort
+    }
+
+    /// Joint speed limits, rad/s (zero past `n`).
+    pub fn velocity_limits(&self) -> &JointVector {
+        &self.velocity
     }
 
     /// Gravity in the base frame, m/s².
@@ -228,14 +301,25 @@ impl Model {
         self.tool.as_ref()
     }
 
+    /// Pose of the flange frame in the last link's frame.
+    pub fn last_from_flange(&self) -> &IsometryMatrix3<f64> {
+        &self.last_from_flange
+    }
+
     /// Pose of the tip frame in the flange frame (identity without a tool).
     pub fn flange_from_tip(&self) -> &IsometryMatrix3<f64> {
         &self.flange_from_tip
     }
 
-    /// The body of link `i` (0-based) as the algorithms use it (link 6 includes the tool).
+    /// The body of link `i` (0-based) as the algorithms use it (the last includes payload and
+    /// tool), in its chain frame.
     pub fn effective_body(&self, i: usize) -> &RigidBody {
         &self.bodies[i]
+    }
+
+    /// Total mass of the moving links, payload and tool, kg.
+    pub fn moving_mass(&self) -> f64 {
+        self.bodies[..self.dof].iter().map(|b| b.mass).sum()
     }
 
     /// Rejects non-finite joint values, naming the signal and the index.
@@ -253,16 +337,84 @@ impl Model {
     /// Checks that `q` is finite and within every joint's limits.
     pub fn check_joint_limits(&self, q: &JointVector) -> Result<(), ModelError> {
         Self::check_finite("q", q)?;
-        for (i, link) in self.links.iter().enumerate() {
-            if q[i] < link.q_min || q[i] > link.q_max {
+        for i in 0..self.dof {
+            if q[i] < self.lower[i] || q[i] > self.upper[i] {
                 return Err(ModelError::JointOutOfLimit {
                     joint: i + 1,
                     value: q[i],
-                    min: link.q_min,
-                    max: link.q_max,
+                    min: self.lower[i],
+                    max: self.upper[i],
                 });
             }
         }
         Ok(())
+    }
+}
+
+fn validate_joint(i: usize, joint: &Joint) -> Result<(), ModelError> {
+    let name = if joint.name.is_empty() {
+        DH_NAMES.get(i).copied().unwrap_or("joint").to_string()
+    } else {
+        joint.name.clone()
+    };
+    joint.body.validate(&joint.link)?;
+    let invalid = |field, value, requirement| ModelError::InvalidParameter {
+        body: name.clone(),
+        field,
+        value,
+        requirement,
+    };
+    validate_pose(&name, "placement", &joint.placement)?;
+    let norm = joint.axis.norm();
+    if !(norm.is_finite() && norm > 1e-9) {
+        return Err(invalid("axis", norm, "must be a finite, non-zero vector"));
+    }
+    if !(joint.armature.is_finite() && joint.armature >= 0.0) {
+        return Err(invalid(
+            "armature",
+            joint.armature,
+            "must be finite and >= 0",
+        ));
+    }
+    let limits = &joint.limits;
+    if limits.lower.is_nan() || limits.upper.is_nan() || limits.lower >= limits.upper {
+        return Err(invalid(
+            "q_min",
+            limits.lower,
+            "limits must satisfy q_min < q_max",
+        ));
+    }
+    if !(limits.effort.is_finite() && limits.effort > 0.0) {
+        return Err(invalid(
+            "effort",
+            limits.effort,
+            "must be finite and > 0 N·m",
+        ));
+    }
+    if !(limits.velocity.is_finite() && limits.velocity > 0.0) {
+        return Err(invalid(
+            "velocity",
+            limits.velocity,
+            "must be finite and > 0 rad/s",
+        ));
+    }
+    Ok(())
+}
+
+fn validate_pose(
+    name: &str,
+    field: &'static str,
+    pose: &IsometryMatrix3<f64>,
+) -> Result<(), ModelError> {
+    let translation = pose.translation.vector.iter();
+    let rotation = pose.rotation.matrix().iter();
+    match translation.chain(rotation).find(|v| !v.is_finite()) {
+        Some(v) => Err(ModelError::InvalidParameter {
+            body: name.to_string(),
+            field,
+            value: *v,
+            requirement: "must be finite",
+        }),
+        None => Ok(()),
     }
 }

@@ -4,25 +4,37 @@ use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::Vector3;
 
-use crate::{Dh, Link, Model, RigidBody, NJ};
+use crate::{Dh, Link, Model, RigidBody};
 
 /// Gravity used by the built-in model, m/s² in the base frame (z up).
 pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
+/// Actuator torque limits of the PUMA 560, N·m (the controller's safety limits since issue 7).
+pub const PUMA560_EFFORT: [f64; 6] = [150.0, 250.0, 120.0, 30.0, 30.0, 30.0];
+
+/// Joint speed limit of every PUMA 560 joint, rad/s.
+pub const PUMA560_VELOCITY: f64 = 2.0;
+
 /// The PUMA 560 of SPEC §8, armature on, no tool.
 pub fn puma560() -> Model {
-    Model::new(puma560_links(), GRAVITY).expect("the built-in PUMA 560 parameters are valid")
+    Model::from_dh(puma560_links(), GRAVITY).expect("the built-in PUMA 560 parameters are valid")
 }
 
 /// The six links of SPEC §8's table.
-pub fn puma560_links() -> [Link; NJ] {
+pub fn puma560_links() -> [Link; 6] {
     let deg = |x: f64| x.to_radians();
-    let link = |a, d, alpha, qmin, qmax, m, r: [f64; 3], i: [f64; 3], armature| Link {
-        dh: Dh { a, d, alpha },
-        body: RigidBody::new(m, Vector3::from(r), Vector3::from(i)),
-        q_min: deg(qmin),
-        q_max: deg(qmax),
-        armature,
+    let mut joint = 0;
+    let mut link = |a, d, alpha, qmin, qmax, m, r: [f64; 3], i: [f64; 3], armature| {
+        joint += 1;
+        Link {
+            dh: Dh { a, d, alpha },
+            body: RigidBody::new(m, Vector3::from(r), Vector3::from(i)),
+            q_min: deg(qmin),
+            q_max: deg(qmax),
+            effort: PUMA560_EFFORT[joint - 1],
+            velocity: PUMA560_VELOCITY,
+            armature,
+        }
     };
     [
         link(

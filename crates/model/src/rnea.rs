@@ -1,14 +1,16 @@
-//! Recursive Newton–Euler inverse dynamics in link frames (Luh–Walker–Paul, standard DH).
+//! Recursive Newton–Euler inverse dynamics in link frames (Luh–Walker–Paul), for joints whose
+//! axis passes through their child link's origin (URDF's convention; DH converts into it).
 
 use nalgebra::Vector3;
 
 use crate::kinematics::update_local_transforms;
-use crate::{Data, JointVector, Model, NJ};
+use crate::{Data, JointVector, Model};
 
-/// Outward pass: `ωᵢ, ω̇ᵢ` and the classical acceleration `aᵢ` of each frame origin, in frame `i`.
+/// Outward pass: `ωᵢ, ω̇ᵢ` and the classical acceleration `aᵢ` of each link origin, in link
+/// frame `i` (`Rᵢ = ⁱ⁻¹Rᵢ`, `pᵢ` the placement's origin in the parent frame, `âᵢ` the axis):
 ///
-/// `ωᵢ = Rᵀωᵢ₋₁ + ẑᵢq̇ᵢ`, `ω̇ᵢ = Rᵀω̇ᵢ₋₁ + ẑᵢq̈ᵢ + (Rᵀωᵢ₋₁) × ẑᵢq̇ᵢ`,
-/// `aᵢ = Rᵀaᵢ₋₁ + ω̇ᵢ × p*ᵢ + ωᵢ × (ωᵢ × p*ᵢ)` with `a₀ = base_accel` (use `−g` for gravity).
+/// `aᵢ = Rᵢᵀ(aᵢ₋₁ + ω̇ᵢ₋₁ × pᵢ + ωᵢ₋₁ × (ωᵢ₋₁ × pᵢ))`, `ωᵢ = Rᵢᵀωᵢ₋₁ + âᵢq̇ᵢ`,
+/// `ω̇ᵢ = Rᵢᵀω̇ᵢ₋₁ + âᵢq̈ᵢ + (Rᵢᵀωᵢ₋₁) × âᵢq̇ᵢ`, with `a₀ = base_accel` (use `−g` for gravity).
 /// Requires the local transforms of `q` in `data`.
 pub(crate) fn forward_pass(
     model: &Model,
@@ -20,26 +22,28 @@ pub(crate) fn forward_pass(
     let mut omega = Vector3::zeros();
     let mut omega_dot = Vector3::zeros();
     let mut accel = *base_accel;
-    for i in 0..NJ {
+    for i in 0..model.dof() {
         let link_rot_parent = data.parent_rot_link[i].transpose();
-        let z = model.axis_in_link[i];
-        let p = model.origin_step_in_link[i];
+        let a = model.axis[i];
+        let p = model.placement_pos[i];
+        accel = link_rot_parent * (accel + omega_dot.cross(&p) + omega.cross(&omega.cross(&p)));
         let omega_parent = link_rot_parent * omega;
-        omega = omega_parent + z * qd[i];
-        omega_dot = link_rot_parent * omega_dot + z * qdd[i] + omega_parent.cross(&z) * qd[i];
-        accel = link_rot_parent * accel + omega_dot.cross(&p) + omega.cross(&omega.cross(&p));
+        omega = omega_parent + a * qd[i];
+        omega_dot = link_rot_parent * omega_dot + a * qdd[i] + omega_parent.cross(&a) * qd[i];
         data.omega[i] = omega;
         data.omega_dot[i] = omega_dot;
         data.accel[i] = accel;
     }
 }
 
-/// Inward pass: link wrenches and joint torques `τᵢ = nᵢ·ẑᵢ + Jmᵢ·Gᵢ²·q̈ᵢ`.
+/// Inward pass: link wrenches about each link origin and joint torques
+/// `τᵢ = nᵢ·âᵢ + Jmᵢ·Gᵢ²·q̈ᵢ`.
 ///
-/// `Fᵢ = mᵢ a_cᵢ`, `Nᵢ = Iᵢω̇ᵢ + ωᵢ × Iᵢωᵢ`, `fᵢ = R fᵢ₊₁ + Fᵢ`,
-/// `nᵢ = Nᵢ + R nᵢ₊₁ + p*ᵢ × R fᵢ₊₁ + (p*ᵢ + rᵢ) × Fᵢ` (moments about `o_{i−1}`).
+/// `Fᵢ = mᵢ a_cᵢ`, `Nᵢ = Iᵢω̇ᵢ + ωᵢ × Iᵢωᵢ`, `fᵢ = Fᵢ + Rᵢ₊₁fᵢ₊₁`,
+/// `nᵢ = Nᵢ + rᵢ × Fᵢ + Rᵢ₊₁nᵢ₊₁ + pᵢ₊₁ × Rᵢ₊₁fᵢ₊₁`.
 fn backward_pass(model: &Model, data: &mut Data, qdd: &JointVector, tau: &mut JointVector) {
-    for i in 0..NJ {
+    let n_dof = model.dof();
+    for i in 0..n_dof {
         let body = &model.bodies[i];
         let (w, wd) = (data.omega[i], data.omega_dot[i]);
         let r = body.com;
@@ -49,21 +53,20 @@ fn backward_pass(model: &Model, data: &mut Data, qdd: &JointVector, tau: &mut Jo
     }
     let mut f = Vector3::zeros();
     let mut n = Vector3::zeros();
-    for i in (0..NJ).rev() {
-        let (f_child, n_child) = if i + 1 < NJ {
+    for i in (0..n_dof).rev() {
+        let (f_child, n_child, p_child) = if i + 1 < n_dof {
             let rot = &data.parent_rot_link[i + 1];
-            (rot * f, rot * n)
+            (rot * f, rot * n, model.placement_pos[i + 1])
         } else {
-            (Vector3::zeros(), Vector3::zeros())
+            (Vector3::zeros(), Vector3::zeros(), Vector3::zeros())
         };
-        let p = model.origin_step_in_link[i];
         let force = data.body_force[i];
         n = data.body_moment[i]
+            + model.bodies[i].com.cross(&force)
             + n_child
-            + p.cross(&f_child)
-            + (p + model.bodies[i].com).cross(&force);
+            + p_child.cross(&f_child);
         f = force + f_child;
-        tau[i] = n.dot(&model.axis_in_link[i]) + model.armature[i] * qdd[i];
+        tau[i] = n.dot(&model.axis[i]) + model.armature[i] * qdd[i];
     }
 }
 

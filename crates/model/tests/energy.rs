@@ -62,9 +62,9 @@ fn energy_drift(model: &Model, tau: &JointVector, seed: u64) -> f64 {
 #[test]
 fn energy_is_conserved_with_zero_torque_and_no_gravity() {
     let no_gravity = |m: Model| {
-        let links = *m.links();
+        let links: [visforce_model::Link; 6] = m.dh_links().unwrap().try_into().unwrap();
         let tool = m.tool().copied();
-        let base = Model::new(links, nalgebra::Vector3::zeros()).unwrap();
+        let base = Model::from_dh(links, nalgebra::Vector3::zeros()).unwrap();
         match tool {
             Some(t) => base.with_tool(t).unwrap(),
             None => base,
@@ -81,7 +81,7 @@ fn energy_is_conserved_with_zero_torque_and_no_gravity() {
 
 #[test]
 fn energy_rate_equals_joint_power_with_gravity_and_torque() {
-    let tau = JointVector::new(3.0, -20.0, 4.0, 0.3, -0.2, 0.1);
+    let tau = JointVector::from_column_slice(&[3.0, -20.0, 4.0, 0.3, -0.2, 0.1, 0.0]);
     for (seed, model) in [(3, puma560()), (4, with_stylus(puma560()))] {
         let drift = energy_drift(&model, &tau, seed);
         assert!(drift < 1e-8, "relative work-energy mismatch {drift}");
@@ -92,7 +92,7 @@ fn energy_rate_equals_joint_power_with_gravity_and_torque() {
 fn free_fall_of_a_single_pendulum_link_keeps_energy_without_armature() {
     // A rigid PUMA with only link 2 massive swings as a compound pendulum; the rigid model has
     // nearly singular D (SPEC §8), so this also exercises ABA away from the armature's help.
-    let mut links = *rigid().links();
+    let mut links: [visforce_model::Link; 6] = rigid().dh_links().unwrap().try_into().unwrap();
     for (i, link) in links.iter_mut().enumerate() {
         if i != 1 {
             link.body = RigidBody::point_mass(if i == 0 { 0.0 } else { 1e-3 }, link.body.com);
@@ -103,7 +103,7 @@ fn free_fall_of_a_single_pendulum_link_keeps_energy_without_armature() {
         nalgebra::Vector3::zeros(),
         nalgebra::Vector3::new(0.0, 0.35, 0.0),
     );
-    let model = Model::new(links, visforce_model::GRAVITY)
+    let model = Model::from_dh(links, visforce_model::GRAVITY)
         .unwrap()
         .with_armature(false);
     let drift = energy_drift(&model, &JointVector::zeros(), 5);

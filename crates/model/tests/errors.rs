@@ -6,7 +6,7 @@ use visforce_model::{puma560, puma560_links, JointVector, Model, ModelError, Rig
 #[test]
 fn joint_limit_error_names_joint_value_and_limits() {
     let model = puma560();
-    let q = JointVector::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0); // joint 3 max is 45°
+    let q = JointVector::from_column_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]); // joint 3 max is 45°
     let err = model.check_joint_limits(&q).unwrap_err();
     match err {
         ModelError::JointOutOfLimit {
@@ -28,7 +28,7 @@ fn joint_limit_error_names_joint_value_and_limits() {
 
 #[test]
 fn non_finite_joint_value_is_rejected_with_its_index() {
-    let q = JointVector::new(0.0, 0.0, 0.0, 0.0, f64::NAN, 0.0);
+    let q = JointVector::from_column_slice(&[0.0, 0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0]);
     let err = puma560().check_joint_limits(&q).unwrap_err();
     assert!(
         matches!(
@@ -47,15 +47,15 @@ fn non_finite_joint_value_is_rejected_with_its_index() {
 fn negative_mass_is_rejected() {
     let mut links = puma560_links();
     links[2].body.mass = -1.0;
-    let err = Model::new(links, visforce_model::GRAVITY).unwrap_err();
+    let err = Model::from_dh(links, visforce_model::GRAVITY).unwrap_err();
     assert!(
         matches!(
             err,
             ModelError::InvalidParameter {
-                body: "link 3",
+                ref body,
                 field: "mass",
                 ..
-            }
+            } if body == "link 3"
         ),
         "{err:?}"
     );
@@ -66,7 +66,7 @@ fn non_positive_semidefinite_inertia_is_rejected() {
     let mut links = puma560_links();
     links[1].body.inertia_com = Matrix3::from_diagonal(&Vector3::new(0.1, -0.2, 0.1));
     assert!(matches!(
-        Model::new(links, visforce_model::GRAVITY),
+        Model::from_dh(links, visforce_model::GRAVITY),
         Err(ModelError::InvalidParameter {
             field: "inertia",
             ..
@@ -79,7 +79,7 @@ fn inverted_limits_are_rejected() {
     let mut links = puma560_links();
     links[4].q_min = 1.0;
     links[4].q_max = -1.0;
-    assert!(Model::new(links, visforce_model::GRAVITY).is_err());
+    assert!(Model::from_dh(links, visforce_model::GRAVITY).is_err());
 }
 
 #[test]
@@ -91,9 +91,9 @@ fn tool_with_nan_tip_is_rejected() {
     assert!(matches!(
         puma560().with_tool(tool),
         Err(ModelError::InvalidParameter {
-            body: "tool",
+            ref body,
             field: "tip",
             ..
-        })
+        }) if body == "tool"
     ));
 }

@@ -3,17 +3,29 @@
 
 mod common;
 
-use common::{config, joint_angles, joint_vector, rigid, small_rotation_vector, with_stylus};
-use nalgebra::{Matrix6, Vector3};
+use common::{config, joint_vector, rigid, small_rotation_vector, with_stylus};
+use nalgebra::Vector3;
 use proptest::prelude::*;
 use visforce_model::{
     aba, coriolis_torque, crba, forward_dynamics_cholesky, forward_kinematics, gravity_torque,
-    inverse_task_inertia, kinetic_energy, point_bias_acceleration, point_jacobian,
-    potential_energy, puma560, rnea, tip_jacobian, AttachedPoint, Data, JointVector, Model, NJ,
+    inverse_task_inertia, kinetic_energy, panda, point_bias_acceleration, point_jacobian,
+    potential_energy, puma560, rnea, tip_jacobian, ur5, AttachedPoint, Data, JointVector, Model,
 };
 
-fn models() -> [Model; 3] {
-    [rigid(), puma560(), with_stylus(puma560())]
+/// The PUMA rigid, with armature and with a stylus, and the URDF arms with the stylus.
+fn models() -> [Model; 5] {
+    [
+        rigid(),
+        puma560(),
+        with_stylus(puma560()),
+        with_stylus(ur5()),
+        with_stylus(panda()),
+    ]
+}
+
+/// Seven joint angles in ±3 rad (the identities hold anywhere; a 6-joint arm ignores the last).
+fn angles() -> impl Strategy<Value = JointVector> {
+    proptest::array::uniform7(-3.0..3.0f64).prop_map(|v| JointVector::from_column_slice(&v))
 }
 
 fn unit(j: usize) -> JointVector {
@@ -26,7 +38,7 @@ proptest! {
     #![proptest_config(config(64))]
 
     #[test]
-    fn mass_matrix_is_symmetric_positive_definite(q in joint_angles(&rigid())) {
+    fn mass_matrix_is_symmetric_positive_definite(q in angles()) {
         for model in models() {
             let mut data = Data::new(&model);
             let d = *crba(&model, &mut data, &q);
@@ -38,7 +50,7 @@ proptest! {
 
     #[test]
     fn rnea_equals_crba_times_qdd_plus_bias(
-        q in joint_angles(&rigid()), qd in joint_vector(2.0), qdd in joint_vector(5.0)
+        q in angles(), qd in joint_vector(2.0), qdd in joint_vector(5.0)
     ) {
         for model in models() {
             let mut data = Data::new(&model);
@@ -53,7 +65,7 @@ proptest! {
 
     #[test]
     fn aba_inverts_rnea_and_matches_cholesky(
-        q in joint_angles(&rigid()), qd in joint_vector(2.0), qdd in joint_vector(5.0)
+        q in angles(), qd in joint_vector(2.0), qdd in joint_vector(5.0)
     ) {
         for model in models() {
             let mut data = Data::new(&model);
@@ -69,7 +81,7 @@ proptest! {
 
     #[test]
     fn kinetic_energy_from_link_velocities_equals_half_qd_d_qd(
-        q in joint_angles(&rigid()), qd in joint_vector(2.0)
+        q in angles(), qd in joint_vector(2.0)
     ) {
         for model in models() {
             let mut data = Data::new(&model);
@@ -81,12 +93,12 @@ proptest! {
     }
 
     #[test]
-    fn gravity_torque_is_the_gradient_of_potential_energy(q in joint_angles(&rigid())) {
+    fn gravity_torque_is_the_gradient_of_potential_energy(q in angles()) {
         let h = 1e-6;
         for model in models() {
             let mut data = Data::new(&model);
             let g = *gravity_torque(&model, &mut data, &q);
-            for j in 0..NJ {
+            for j in 0..model.dof() {
                 let up = potential_energy(&model, &mut data, &(q + unit(j) * h));
                 let down = potential_energy(&model, &mut data, &(q - unit(j) * h));
                 let fd = (up - down) / (2.0 * h);
@@ -97,7 +109,7 @@ proptest! {
 
     #[test]
     fn coriolis_satisfies_passivity_qd_dot_d_minus_two_c_is_zero(
-        q in joint_angles(&rigid()), qd in joint_vector(2.0)
+        q in angles(), qd in joint_vector(2.0)
     ) {
         // q̇ᵀ Ḋ q̇ = 2 q̇ᵀ c(q, q̇) (Ḋ − 2C skew); Ḋ by central differences along q̇.
         let h = 1e-6;
@@ -113,7 +125,7 @@ proptest! {
     }
 
     #[test]
-    fn coriolis_is_quadratic_in_velocity(q in joint_angles(&rigid()), qd in joint_vector(2.0)) {
+    fn coriolis_is_quadratic_in_velocity(q in angles(), qd in joint_vector(2.0)) {
         let model = with_stylus(puma560());
         let mut data = Data::new(&model);
         let c1 = *coriolis_torque(&model, &mut data, &q, &qd);
@@ -122,12 +134,12 @@ proptest! {
     }
 
     #[test]
-    fn jacobian_matches_finite_differences_of_kinematics(q in joint_angles(&rigid())) {
+    fn jacobian_matches_finite_differences_of_kinematics(q in angles()) {
         let h = 1e-6;
         let model = with_stylus(puma560());
         let mut data = Data::new(&model);
         let j = *tip_jacobian(&model, &mut data, &q);
-        for k in 0..NJ {
+        for k in 0..model.dof() {
             let up = *forward_kinematics(&model, &mut data, &(q + unit(k) * h));
             let down = *forward_kinematics(&model, &mut data, &(q - unit(k) * h));
             let v = (up.translation.vector - down.translation.vector) / (2.0 * h);
@@ -141,7 +153,7 @@ proptest! {
 
     #[test]
     fn jdot_qd_matches_finite_differences_of_the_jacobian(
-        q in joint_angles(&rigid()), qd in joint_vector(2.0)
+        q in angles(), qd in joint_vector(2.0)
     ) {
         // J̇q̇ = d/dt (J(q) q̇) at q̈ = 0 = [J(q + h q̇) − J(q − h q̇)] q̇ / 2h.
         let h = 1e-6;
@@ -157,19 +169,21 @@ proptest! {
     }
 
     #[test]
-    fn armature_adds_exactly_jm_g2_to_the_diagonal(q in joint_angles(&rigid())) {
+    fn armature_adds_exactly_jm_g2_to_the_diagonal(q in angles()) {
         let on = puma560();
         let off = rigid();
         let d_on = *crba(&on, &mut Data::new(&on), &q);
         let d_off = *crba(&off, &mut Data::new(&off), &q);
-        let expected = Matrix6::from_diagonal(&JointVector::from_iterator(
-            on.links().iter().map(|l| l.armature),
-        ));
+        let mut armature = JointVector::zeros();
+        for (slot, joint) in armature.iter_mut().zip(on.joints()) {
+            *slot = joint.armature;
+        }
+        let expected = visforce_model::JointMatrix::from_diagonal(&armature);
         prop_assert!((d_on - d_off - expected).abs().max() < 1e-14);
     }
 
     #[test]
-    fn tool_weight_adds_jacobian_transpose_of_its_gravity_force(q in joint_angles(&rigid())) {
+    fn tool_weight_adds_jacobian_transpose_of_its_gravity_force(q in angles()) {
         // p_tool(q) − p(q) = −J_comᵀ (m_tool g), J_com the tool-COM Jacobian.
         let bare = puma560();
         let tooled = with_stylus(puma560());
@@ -177,14 +191,14 @@ proptest! {
         let g_bare = *gravity_torque(&bare, &mut Data::new(&bare), &q);
         let g_tool = *gravity_torque(&tooled, &mut Data::new(&tooled), &q);
         let mut data = Data::new(&tooled);
-        let j = *point_jacobian(&tooled, &mut data, &q, &AttachedPoint::on_flange(tool.body.com));
+        let j = *point_jacobian(&tooled, &mut data, &q, &AttachedPoint::on_flange(&tooled, tool.body.com));
         let weight = tooled.gravity() * tool.body.mass;
         let expected = -j.fixed_rows::<3>(0).transpose() * weight;
         prop_assert!((g_tool - g_bare - expected).abs().max() < 1e-12);
     }
 
     #[test]
-    fn task_inertia_inverse_is_symmetric_positive_definite(q in joint_angles(&rigid())) {
+    fn task_inertia_inverse_is_symmetric_positive_definite(q in angles()) {
         let model = with_stylus(puma560());
         let mut data = Data::new(&model);
         let lambda_inv = inverse_task_inertia(&model, &mut data, &q).unwrap();
@@ -197,7 +211,7 @@ proptest! {
 fn task_inertia_inverse_equals_j_dinv_jt_by_explicit_inverse() {
     let model = with_stylus(puma560());
     let mut data = Data::new(&model);
-    let q = JointVector::new(0.1, 0.8, -2.3, 0.2, 0.9, 0.1);
+    let q = JointVector::from_column_slice(&[0.1, 0.8, -2.3, 0.2, 0.9, 0.1, 0.0]);
     let lambda_inv = inverse_task_inertia(&model, &mut data, &q).unwrap();
     let d = *crba(&model, &mut data, &q);
     let j = *tip_jacobian(&model, &mut data, &q);

@@ -38,8 +38,8 @@ fn algorithms_do_not_allocate() {
     );
     let model = puma560().with_tool(tool).unwrap();
     let mut data = Data::new(&model);
-    let q = JointVector::new(0.1, 0.7, -2.4, 0.2, 0.5, -0.3);
-    let qd = JointVector::new(0.3, -0.2, 0.5, 0.4, -0.6, 0.7);
+    let q = JointVector::from_column_slice(&[0.1, 0.7, -2.4, 0.2, 0.5, -0.3, 0.0]);
+    let qd = JointVector::from_column_slice(&[0.3, -0.2, 0.5, 0.4, -0.6, 0.7, 0.0]);
     let tip = AttachedPoint::tip(&model);
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     let mut checksum = 0.0;

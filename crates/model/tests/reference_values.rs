@@ -6,7 +6,7 @@ use std::f64::consts::{FRAC_PI_4, PI};
 
 use common::{rigid, with_stylus};
 use visforce_model::{
-    crba, forward_kinematics, gravity_torque, puma560, tip_jacobian, Data, JointVector, NJ,
+    crba, forward_kinematics, gravity_torque, puma560, tip_jacobian, Data, JointVector,
 };
 
 #[test]
@@ -14,7 +14,7 @@ fn gravity_torque_matches_spec_at_zero_pose() {
     let model = rigid();
     let mut data = Data::new(&model);
     let g = gravity_torque(&model, &mut data, &JointVector::zeros());
-    let expected = JointVector::new(0.0, 37.4837, 0.24893, 0.0, 0.0, 0.0);
+    let expected = JointVector::from_column_slice(&[0.0, 37.4837, 0.24893, 0.0, 0.0, 0.0, 0.0]);
     assert!((g - expected).abs().max() < 1e-4, "{g}");
 }
 
@@ -22,15 +22,16 @@ fn gravity_torque_matches_spec_at_zero_pose() {
 fn gravity_torque_matches_spec_at_bent_pose() {
     let model = rigid();
     let mut data = Data::new(&model);
-    let q = JointVector::new(0.0, FRAC_PI_4, -PI, 0.0, FRAC_PI_4, 0.0);
+    let q = JointVector::from_column_slice(&[0.0, FRAC_PI_4, -PI, 0.0, FRAC_PI_4, 0.0, 0.0]);
     let g = gravity_torque(&model, &mut data, &q);
-    let expected = JointVector::new(0.0, 31.6399, 6.03514, 0.0, 0.028253, 0.0);
+    let expected =
+        JointVector::from_column_slice(&[0.0, 31.6399, 6.03514, 0.0, 0.028253, 0.0, 0.0]);
     assert!((g - expected).abs().max() < 1e-4, "{g}");
 }
 
 #[test]
 fn gravity_torque_does_not_depend_on_armature() {
-    let q = JointVector::new(0.3, 0.9, -2.0, 0.4, 0.8, -1.0);
+    let q = JointVector::from_column_slice(&[0.3, 0.9, -2.0, 0.4, 0.8, -1.0, 0.0]);
     let on = puma560();
     let off = rigid();
     let (mut d_on, mut d_off) = (Data::new(&on), Data::new(&off));
@@ -65,8 +66,8 @@ fn joint1_inertia_at_zero_is_the_sum_of_link_moments_about_the_base_axis() {
     let d = *crba(&model, &mut data, &JointVector::zeros());
     forward_kinematics(&model, &mut data, &JointVector::zeros());
     let mut expected = 0.0;
-    for i in 0..NJ {
-        let frame = &data.base_from_frame[i + 1];
+    for i in 0..model.dof() {
+        let frame = &data.link_pose[i];
         let body = model.effective_body(i);
         let rot = frame.rotation.matrix();
         let inertia_base = rot * body.inertia_com * rot.transpose();
@@ -84,7 +85,7 @@ fn joint1_inertia_at_zero_is_the_sum_of_link_moments_about_the_base_axis() {
 fn tool_tip_is_offset_along_the_flange_z_axis() {
     let model = with_stylus(rigid());
     let mut data = Data::new(&model);
-    let q = JointVector::new(0.2, 0.4, -2.5, 0.1, 0.6, 0.3);
+    let q = JointVector::from_column_slice(&[0.2, 0.4, -2.5, 0.1, 0.6, 0.3, 0.0]);
     let tip = *forward_kinematics(&model, &mut data, &q);
     let flange = *data.base_from_flange();
     let expected = flange.translation.vector + flange.rotation.matrix().column(2) * 0.15;

@@ -272,10 +272,10 @@ mod tests {
         assert_eq!(spike[3], 0.0);
         assert!((f.ft_offset(&clock, 2.001, 1e-3)[2] - 0.010005).abs() < 1e-12);
         let limits = JointVector::repeat(10.0);
-        let tau = JointVector::new(-20.0, 3.0, 6.0, 0.0, 4.9, -5.1);
+        let tau = JointVector::from_column_slice(&[-20.0, 3.0, 6.0, 0.0, 4.9, -5.1, 0.0]);
         assert_eq!(
             f.actuators(&tau, &limits),
-            JointVector::new(-5.0, 3.0, 5.0, 0.0, 4.9, -5.0)
+            JointVector::from_column_slice(&[-5.0, 3.0, 5.0, 0.0, 4.9, -5.0, 0.0])
         );
         assert_eq!(f.stiffness_factor(&clock, 2.9), 1.0);
         assert!((f.stiffness_factor(&clock, 3.25) - 2.5).abs() < 1e-12);

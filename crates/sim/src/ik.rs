@@ -6,14 +6,29 @@ use visforce_model::{forward_kinematics, tip_jacobian, Data, JointVector, Model}
 
 use crate::noise::Gaussian;
 
-/// Smallest normalised distance of `q` to a joint limit, in `[0, 0.5]`.
+/// Smallest normalised distance of `q` to a joint limit, in `[0, 0.5]` (a continuous joint
+/// counts as 0.5).
 pub fn limit_margin(model: &Model, q: &JointVector) -> f64 {
-    model
-        .links()
-        .iter()
-        .zip(q.iter())
-        .map(|(l, &x)| ((x - l.q_min).min(l.q_max - x)) / (l.q_max - l.q_min))
+    let (lower, upper) = (model.lower_limits(), model.upper_limits());
+    (0..model.dof())
+        .map(|i| {
+            let range = upper[i] - lower[i];
+            if range.is_finite() {
+                (q[i] - lower[i]).min(upper[i] - q[i]) / range
+            } else {
+                0.5
+            }
+        })
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The range seeds are drawn from for joint `i`: its limits, clipped to `±π`.
+fn seed_range(model: &Model, i: usize) -> (f64, f64) {
+    let pi = std::f64::consts::PI;
+    (
+        model.lower_limits()[i].max(-pi),
+        model.upper_limits()[i].min(pi),
+    )
 }
 
 /// Solves `tip(q) = (position, rotation)` from `seed`; `None` if it does not converge within
@@ -61,11 +76,13 @@ pub fn solve(
     let mut rng = Gaussian::new(0x1c, 0);
     let mut best: Option<(f64, JointVector)> = None;
     for _ in 0..48 {
-        let seed = JointVector::from_iterator(model.links().iter().map(|l| {
-            let mid = 0.5 * (l.q_min + l.q_max);
-            let half = 0.35 * (l.q_max - l.q_min);
-            rng.uniform(mid - half, mid + half)
-        }));
+        let mut seed = JointVector::zeros();
+        for i in 0..model.dof() {
+            let (lower, upper) = seed_range(model, i);
+            let mid = 0.5 * (lower + upper);
+            let half = 0.35 * (upper - lower);
+            seed[i] = rng.uniform(mid - half, mid + half);
+        }
         if let Some(q) = solve_from(model, &mut data, position, rotation, &seed) {
             let margin = limit_margin(model, &q);
             if best.is_none_or(|(m, _)| margin > m) {

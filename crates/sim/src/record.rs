@@ -35,22 +35,8 @@ pub struct Record {
 }
 
 impl Record {
-    /// Column names, in the order of [`Record::fields`].
-    pub const COLUMNS: [&'static str; 38] = [
-        "t",
-        "state",
-        "q1",
-        "q2",
-        "q3",
-        "q4",
-        "q5",
-        "q6",
-        "tau1",
-        "tau2",
-        "tau3",
-        "tau4",
-        "tau5",
-        "tau6",
+    /// Columns after the joint columns, in the order of [`Record::fields`].
+    const TASK_COLUMNS: [&'static str; 24] = [
         "tip_x",
         "tip_y",
         "tip_z",
@@ -77,17 +63,27 @@ impl Record {
         "k_true",
     ];
 
-    /// The row as text fields in [`Record::COLUMNS`] order (empty for absent values). Floats
-    /// use the shortest representation that round-trips.
-    pub fn fields(&self) -> [String; 38] {
+    /// Column names for an arm of `dof` joints, in the order of [`Record::fields`]:
+    /// `t, state, q1..qn, tau1..taun`, then the task columns.
+    pub fn columns(dof: usize) -> Vec<String> {
+        let mut columns = vec!["t".to_string(), "state".to_string()];
+        columns.extend((1..=dof).map(|i| format!("q{i}")));
+        columns.extend((1..=dof).map(|i| format!("tau{i}")));
+        columns.extend(Self::TASK_COLUMNS.iter().map(|c| c.to_string()));
+        columns
+    }
+
+    /// The row for an arm of `dof` joints as text fields in [`Record::columns`] order (empty for
+    /// absent values). Floats use the shortest representation that round-trips.
+    pub fn fields(&self, dof: usize) -> Vec<String> {
         let f = |x: f64| format!("{x}");
         let opt = |x: Option<f64>| x.map(f).unwrap_or_default();
         let v3 = |v: &Vector3<f64>| [f(v.x), f(v.y), f(v.z)];
-        let mut out: Vec<String> = Vec::with_capacity(38);
+        let mut out: Vec<String> = Vec::with_capacity(4 + 2 * dof + Self::TASK_COLUMNS.len());
         out.push(f(self.t));
         out.push(self.state.as_str().to_owned());
-        out.extend(self.q.iter().map(|x| f(*x)));
-        out.extend(self.tau.iter().map(|x| f(*x)));
+        out.extend(self.q.iter().take(dof).map(|x| f(*x)));
+        out.extend(self.tau.iter().take(dof).map(|x| f(*x)));
         out.extend(v3(&self.tip));
         out.extend(v3(&self.tip_desired));
         out.extend([f(self.lambda_true), f(self.lambda_est), f(self.lambda_d)]);
@@ -108,8 +104,7 @@ impl Record {
             opt(self.k_est),
             f(self.k_true),
         ]);
-        out.try_into()
-            .unwrap_or_else(|_| unreachable!("38 columns"))
+        out
     }
 }
 

@@ -202,7 +202,9 @@ mod tests {
     #[test]
     fn encoders_round_to_the_nearest_count() {
         let e = Encoders { resolution: 1e-4 };
-        let q = e.read(&JointVector::new(0.00014, -0.00016, 0.0, 1.0, 0.0, 0.0));
+        let q = e.read(&JointVector::from_column_slice(&[
+            0.00014, -0.00016, 0.0, 1.0, 0.0, 0.0, 0.0,
+        ]));
         assert!((q[0] - 1e-4).abs() < 1e-15 && (q[1] + 2e-4).abs() < 1e-15);
     }
 }

@@ -17,6 +17,8 @@ type ToolAndTarget = (Option<[f64; 2]>, Option<[f64; 2]>);
 /// in memory.
 pub(super) struct CsvSink {
     writer: csv::Writer<BufWriter<fs::File>>,
+    /// Joints of the arm: the number of `q`, `tau` columns.
+    dof: usize,
     rows: u64,
     pub(super) t: Vec<f64>,
     pub(super) lambda_true: Vec<f64>,
@@ -34,13 +36,14 @@ pub(super) struct CsvSink {
 }
 
 impl CsvSink {
-    pub(super) fn create(path: &Path, frames: Option<FrameOptions>) -> Result<Self> {
+    pub(super) fn create(path: &Path, dof: usize, frames: Option<FrameOptions>) -> Result<Self> {
         let file =
             fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut writer = csv::Writer::from_writer(BufWriter::new(file));
-        writer.write_record(Record::COLUMNS)?;
+        writer.write_record(Record::columns(dof))?;
         Ok(Self {
             writer,
+            dof,
             rows: 0,
             t: Vec::new(),
             lambda_true: Vec::new(),
@@ -121,7 +124,7 @@ impl Sink for CsvSink {
 
     fn record(&mut self, r: &Record) -> std::io::Result<()> {
         self.writer
-            .write_record(r.fields())
+            .write_record(r.fields(self.dof))
             .map_err(std::io::Error::other)?;
         self.rows += 1;
         if self.rows.is_multiple_of(100) {

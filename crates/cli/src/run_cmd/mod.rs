@@ -193,8 +193,12 @@ pub fn run_scenario(
         }
         outdir::write_marker(&frames.dir, Kind::Frames, &run_id).map_err(env)?;
     }
-    let mut sink =
-        CsvSink::create(&partial.join("log.csv"), prepared.output.frames.clone()).map_err(env)?;
+    let mut sink = CsvSink::create(
+        &partial.join("log.csv"),
+        sim.dof(),
+        prepared.output.frames.clone(),
+    )
+    .map_err(env)?;
     let mut progress = Progress::new(scenario.sim.max_duration_s, show_progress);
     progress.bar.set_prefix(label.to_owned());
     let result = sim.run(&mut sink, &mut |t| progress.update(t), interrupt.flag());

@@ -41,7 +41,7 @@ impl Controller {
     /// so `ε̂ = −g·τ_r / |g|²`; the tare follows it with time constant `1/bias_observer_rate`.
     pub(super) fn observe_force_bias(
         &mut self,
-        jacobian: &nalgebra::Matrix6<f64>,
+        jacobian: &visforce_model::TaskJacobian,
         base_rot_flange: &Matrix3<f64>,
         dt: f64,
     ) {
@@ -145,7 +145,7 @@ impl Controller {
     ) {
         let limits = self.params.safety;
         let mut reason = None;
-        for i in 0..tau.len() {
+        for i in 0..self.model.dof() {
             if tau[i].abs() > limits.torque[i] {
                 reason.get_or_insert(FailureReason::TorqueLimit {
                     joint: i + 1,

@@ -2,19 +2,19 @@
 //! encoder angles and the raw F/T wrench in, joint torques and telemetry out. It sees no
 //! simulator truth.
 
-use nalgebra::{Cholesky, Matrix3, Vector3, Vector6, U6};
+use nalgebra::{Cholesky, Const, Matrix3, Vector3, Vector6};
 use visforce_model::{
     crba, nonlinear_effects, point_bias_acceleration, tip_jacobian, AttachedPoint, Data,
-    JointVector, Model,
+    JointVector, Model, MAX_DOF,
 };
 
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
 use crate::guidance::{DoneCriteria, Guidance};
 use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
 use crate::law::{
-    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, scheduled_force_gains,
-    sigma_min_estimate, ForceGains, ForceSchedule, Gains, MotionReference, NormalFeedforward,
-    NormalLaw, TipState,
+    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, posture_torque,
+    scheduled_force_gains, sigma_min_estimate, ArmDynamics, ForceGains, ForceSchedule, Gains,
+    MotionReference, NormalFeedforward, NormalLaw, TipState,
 };
 use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
 use crate::recovery::RecoveryTurns;
@@ -41,7 +41,7 @@ mod transitions;
 mod types;
 
 pub use io::{Measurement, Output, Telemetry};
-pub use params::ControllerParams;
+pub use params::{ControllerParams, PostureParams};
 pub use types::{FailureReason, OrientationMode, SafetyLimits, TaskState};
 
 /// The motion paused while the F/T is silent.
@@ -80,6 +80,8 @@ pub struct Controller {
     /// The tip position of the last tick whose measurement was valid.
     last_tip: Option<Vector3<f64>>,
     sigma_vector: Vector6<f64>,
+    /// A redundant arm's posture `q₀` (the first tick's configuration unless configured).
+    posture_target: JointVector,
     /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
     pattern: Option<WaypointMove>,
@@ -140,6 +142,7 @@ impl Controller {
             safe_stop: None,
             last_tip: None,
             sigma_vector: Vector6::zeros(),
+            posture_target: JointVector::zeros(),
             pattern: None,
             pattern_on_surface: false,
             surface_offset: Vector3::zeros(),

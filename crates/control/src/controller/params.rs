@@ -77,6 +77,31 @@ pub struct ControllerParams {
     pub bias_observer_rate: f64,
     /// Encoder screening and the model-residual fault detection.
     pub joint_monitor: JointMonitorParams,
+    /// A redundant arm's posture task (issue 9): `τ₀ = D(K_p(q₀ − q) − K_d q̇)`, acting only in
+    /// the null space of the tip task.
+    pub posture: PostureParams,
+}
+
+/// The posture task of a redundant (7-joint) arm; unused on a 6-joint arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostureParams {
+    /// `K_p = ω²`, 1/s².
+    pub stiffness: f64,
+    /// `K_d = 2ζω`, 1/s.
+    pub damping: f64,
+    /// The posture `q₀`, rad; `None` holds the configuration of the first tick.
+    pub target: Option<JointVector>,
+}
+
+impl Default for PostureParams {
+    /// ω = 6 rad/s, critically damped: a 0.3 rad offset settles to 1 % in about 1.1 s.
+    fn default() -> Self {
+        Self {
+            stiffness: 36.0,
+            damping: 12.0,
+            target: None,
+        }
+    }
 }
 
 impl ControllerParams {
@@ -126,6 +151,7 @@ impl ControllerParams {
             ft_silence: SilenceParams::default(),
             bias_observer_rate: 0.5,
             joint_monitor: JointMonitorParams::default(),
+            posture: PostureParams::default(),
             sensing: ForceSensingParams {
                 tool_mass,
                 tool_com,

@@ -44,7 +44,7 @@ impl Controller {
         let jdot_qd = point_bias_acceleration(model, data, &q, &qd, &tip);
         let mass = *crba(model, data, &q);
         let bias = nonlinear_effects(model, data, &q, &qd);
-        let chol = Cholesky::<f64, U6>::new(mass)
+        let chol = Cholesky::<f64, Const<MAX_DOF>>::new(mass)
             .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
         // The model residual: a joint that does not move as its torque says stops the task.
         if self.velocity.method() == VelocityMethod::Observer {
@@ -68,7 +68,7 @@ impl Controller {
         };
         let sigma_min = sigma_min_estimate(&jacobian, &mut self.sigma_vector, 2);
         if let Some(vision) = self.guidance.vision_mut() {
-            let flange = self.data.base_from_frame[visforce_model::NJ];
+            let flange = self.data.flange_pose;
             let marker =
                 flange.translation.vector + base_rot_flange * vision.params().marker_in_flange;
             vision.record_kinematics(t, &tip_state.position, &marker);
@@ -76,6 +76,7 @@ impl Controller {
 
         self.last_tip = Some(tip_state.position);
         if first_tick {
+            self.posture_target = self.params.posture.target.unwrap_or(q);
             self.hold_position = tip_state.position;
             self.start_rotation = tip_state.rotation;
             self.state_since = t;
@@ -159,15 +160,30 @@ impl Controller {
             motion_control(&self.params.gains, &reference, &tip_state)
         };
 
-        let inner = feedback_linearisation(
-            &jacobian,
-            &mass,
-            &bias,
-            &jdot_qd,
-            &u,
-            sigma_min,
-            self.params.sigma_threshold,
-        );
+        let arm = ArmDynamics {
+            dof: self.model.dof(),
+            jacobian: &jacobian,
+            mass_matrix: &mass,
+            mass_cholesky: &chol,
+            bias: &bias,
+            jdot_qd: &jdot_qd,
+        };
+        let posture = if arm.dof > 6 {
+            let p = &self.params.posture;
+            posture_torque(
+                &mass,
+                &q,
+                &qd,
+                &self.posture_target,
+                p.stiffness,
+                p.damping,
+                arm.dof,
+            )
+        } else {
+            JointVector::zeros()
+        };
+        let inner =
+            feedback_linearisation(&arm, &u, &posture, sigma_min, self.params.sigma_threshold);
         let mut tau = inner.tau;
 
         self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);

@@ -165,7 +165,7 @@ pub struct SafetyLimits {
 impl Default for SafetyLimits {
     fn default() -> Self {
         Self {
-            torque: JointVector::new(150.0, 250.0, 120.0, 30.0, 30.0, 30.0),
+            torque: JointVector::from_column_slice(&[150.0, 250.0, 120.0, 30.0, 30.0, 30.0, 0.0]),
             joint_speed: 2.0,
             tip_speed: 0.25,
             force_factor: 5.0,

@@ -32,7 +32,7 @@ pub fn model() -> Model {
 
 /// A pose inside the joint limits, away from singularities, the tool pointing down.
 pub fn pose() -> JointVector {
-    JointVector::new(0.0, 0.8, -2.6, 0.0, -1.34, 0.0)
+    JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0])
 }
 
 /// The flange rotation and the tip position at `q`.

@@ -36,13 +36,22 @@ pub fn with_stylus(model: Model) -> Model {
 
 /// Joint angles uniformly inside the limits of `model`.
 pub fn joint_angles(model: &Model) -> impl Strategy<Value = JointVector> {
-    let ranges: Vec<_> = model.links().iter().map(|l| l.q_min..l.q_max).collect();
-    ranges.prop_map(|v| JointVector::from_column_slice(&v))
+    let (lower, upper) = (model.lower_limits(), model.upper_limits());
+    let ranges: Vec<_> = (0..model.dof()).map(|i| lower[i]..upper[i]).collect();
+    ranges.prop_map(|v| {
+        let mut q = JointVector::zeros();
+        q.rows_mut(0, v.len()).copy_from_slice(&v);
+        q
+    })
 }
 
 /// A joint vector with entries in `[-bound, bound]`.
 pub fn joint_vector(bound: f64) -> impl Strategy<Value = JointVector> {
-    proptest::array::uniform6(-bound..bound).prop_map(|v| JointVector::from_column_slice(&v))
+    proptest::array::uniform6(-bound..bound).prop_map(|v| {
+        let mut q = JointVector::zeros();
+        q.fixed_rows_mut::<6>(0).copy_from_slice(&v);
+        q
+    })
 }
 
 /// The rotation vector of a *small* rotation, `vee((R − Rᵀ)/2)`, exact to O(θ³). (An

@@ -145,6 +145,11 @@ impl<P: Plant> Simulation<P> {
         self.run.serve_estimates = on;
     }
 
+    /// Number of joints of the simulated arm.
+    pub fn dof(&self) -> usize {
+        self.sensor_model.dof()
+    }
+
     /// The scenario being run.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario

@@ -340,11 +340,11 @@ impl<P: Plant> Simulation<P> {
         let data = &mut self.sensor_data;
         let state = self.plant.state();
         let (q, qd, qdd) = (state.q, state.qd, state.qdd);
-        let com = AttachedPoint::on_flange(self.tool.com);
+        let com = AttachedPoint::on_flange(model, self.tool.com);
         let j = *point_jacobian(model, data, &q, &com);
         let rotation = *data.base_from_flange().rotation.matrix();
         let tip_jv = {
-            let tip = AttachedPoint::on_flange(self.tool.tip);
+            let tip = AttachedPoint::on_flange(model, self.tool.tip);
             let jt = *point_jacobian(model, data, &q, &tip);
             (
                 data.base_from_tip.translation.vector,
