@@ -8,7 +8,7 @@ mod common;
 use nalgebra::Vector6;
 use proptest::prelude::*;
 use visforce_control::{Measurement, TaskState};
-use visforce_model::{JointVector, GRAVITY};
+use visforce_model::GRAVITY;
 
 use common::{controller, flange_and_tip, model, pose, TOOL_MASS};
 
