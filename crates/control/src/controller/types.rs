@@ -162,6 +162,23 @@ pub struct SafetyLimits {
     pub force_factor: f64,
 }
 
+impl SafetyLimits {
+    /// The defaults with the torque and joint-speed limits of `model` (its actuators' effort
+    /// limits; the slowest joint's speed limit).
+    pub fn for_model(model: &visforce_model::Model) -> Self {
+        let speed = model
+            .velocity_limits()
+            .iter()
+            .take(model.dof())
+            .fold(f64::INFINITY, |a, &b| a.min(b));
+        Self {
+            torque: *model.effort_limits(),
+            joint_speed: speed,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for SafetyLimits {
     fn default() -> Self {
         Self {

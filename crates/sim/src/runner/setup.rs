@@ -116,7 +116,8 @@ pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
     check_reachable(&model, &lifted)?;
     let q0 = start_pose(task, &surface, &model, &lifted)?;
     let guidance = guidance_of(scenario)?;
-    let params = controller_params(scenario, &tool_inertia);
+    let mut params = controller_params(scenario, &tool_inertia);
+    params.safety = visforce_control::SafetyLimits::for_model(&model);
     let controller = Controller::new(model.clone(), params, guidance)?;
     let ft = ft_sensor_of(scenario);
     let true_path = TruePath::new(&task.markers, &surface).ok_or(SimError::MarkerOffSurface {
