@@ -32,9 +32,9 @@ fn show_full_prints_each_key_with_its_unit_and_range() {
         .lines()
         .filter(|l| !l.starts_with('#') && l.contains(" = ") && l.contains("  # "))
         .count();
-    // name, description and the four array keys are documented on the lines above.
+    // name, description and the eight array keys are documented on the lines above.
     assert!(
-        keys >= 55 && keys - documented == 6,
+        keys >= 55 && keys - documented == 10,
         "{documented} of {keys}\n{text}"
     );
 }

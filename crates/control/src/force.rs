@@ -41,6 +41,27 @@ pub struct ContactEstimate {
     pub moment_residual: f64,
 }
 
+/// How the tool's centre of mass accelerates (base frame) while a reading is taken:
+/// `a_c = a₀ + A f_c`, with `a₀` its acceleration under the applied torques without contact
+/// and `A = J_c D⁻¹ J_tipᵀ` (linear rows) how a contact force at the tip adds to it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolMotion {
+    /// `a₀`, m/s².
+    pub acceleration: Vector3<f64>,
+    /// `A`, m/s² per N.
+    pub admittance: Matrix3<f64>,
+}
+
+impl ToolMotion {
+    /// A tool at rest (or one whose inertial load is neglected).
+    pub fn at_rest() -> Self {
+        Self {
+            acceleration: Vector3::zeros(),
+            admittance: Matrix3::zeros(),
+        }
+    }
+}
+
 /// The force-sensing state: the tared bias and the filters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ForceSensing {
@@ -107,27 +128,37 @@ impl ForceSensing {
         }
     }
 
-    /// Processes one reading: `f̂_c = R(reading − b̂) − m g_B` (SPEC §3; the tool's inertial
-    /// term `m·a` is left out: at 1–2 cm/s it is below the sensor's noise), filtered; the
-    /// normal and its rate; `λ = n̂·f̂_c`; the moment residual.
+    /// Processes one reading: `f̂_c = R(reading − b̂) − m (g_B − a_c)` (SPEC §3 with the tool's
+    /// inertial term, which a heavy hand on a fast arm makes larger than the sensor's noise),
+    /// filtered; the normal and its rate; `λ = n̂·f̂_c`; the moment residual.
+    ///
+    /// The tool's acceleration depends on the contact force itself, `a_c = a₀ + A f_c`
+    /// ([`ToolMotion`]), so the force is solved for: `f̂_c = (I − m A)⁻¹ (R(reading − b̂) −
+    /// m (g_B − a₀))`.
     pub fn update(
         &mut self,
         reading: &Vector6<f64>,
         base_rot_flange: &Matrix3<f64>,
+        motion: &ToolMotion,
         dt: f64,
     ) -> ContactEstimate {
         let bias = self.bias.unwrap_or_else(Vector6::zeros);
         let corrected = reading - bias;
         let p = &self.params;
-        let weight_base = p.gravity * p.tool_mass;
+        // Newton on the tool: m a_c = m g + f_c − f_sensor, the sensor reading what the tool
+        // pushes on it.
         let sensor_force = base_rot_flange * Vector3::new(corrected[0], corrected[1], corrected[2]);
-        let raw_force = sensor_force - weight_base;
-        // Moment about the flange origin, base frame: m = c × m g + t_tip × f_c.
+        let free = sensor_force - (p.gravity - motion.acceleration) * p.tool_mass;
+        let coupling = Matrix3::identity() - motion.admittance * p.tool_mass;
+        let raw_force = coupling.lu().solve(&free).unwrap_or(free);
+        let a_c = motion.acceleration + motion.admittance * raw_force;
+        let load_base = (p.gravity - a_c) * p.tool_mass;
+        // Moment about the flange origin, base frame: m = c × m (g − a_c) + t_tip × f_c.
         let sensor_moment =
             base_rot_flange * Vector3::new(corrected[3], corrected[4], corrected[5]);
         let com_base = base_rot_flange * p.tool_com;
         let tip_base = base_rot_flange * p.tip;
-        let explained = com_base.cross(&weight_base) + tip_base.cross(&raw_force);
+        let explained = com_base.cross(&load_base) + tip_base.cross(&raw_force);
         let moment_residual = (sensor_moment - explained).norm();
 
         let force = self.force_filter.update(&raw_force, dt);
@@ -180,9 +211,13 @@ mod bias_tests {
         assert_eq!(sensing.bias(), None);
         sensing.add_tare_sample(&reading, &rotation);
         sensing.finish_tare();
-        let before = sensing.update(&reading, &rotation, 1e-3).force;
+        let before = sensing
+            .update(&reading, &rotation, &ToolMotion::at_rest(), 1e-3)
+            .force;
         sensing.adjust_force_bias(&Vector3::new(0.0, 0.0, 0.3));
-        let after = sensing.update(&reading, &rotation, 1e-3).force;
+        let after = sensing
+            .update(&reading, &rotation, &ToolMotion::at_rest(), 1e-3)
+            .force;
         assert!(((before - after).z - 0.3).abs() < 1e-12, "{before} {after}");
     }
 }
@@ -226,11 +261,47 @@ mod tests {
         let tilted = nalgebra::Rotation3::from_euler_angles(0.2, -0.1, 0.3).matrix() * tool_down;
         let n = Vector3::new(0.3, -0.2, 1.0).normalize();
         let contact = n * 2.942;
-        let est = fs.update(&reading(&tilted, &contact, &bias), &tilted, 0.001);
+        let est = fs.update(
+            &reading(&tilted, &contact, &bias),
+            &tilted,
+            &ToolMotion::at_rest(),
+            0.001,
+        );
         assert!((est.force - contact).norm() < 1e-12);
         assert!((est.lambda - 2.942).abs() < 1e-9);
         assert!((est.normal - n).norm() < 1e-9);
         assert!(est.moment_residual < 1e-12, "{}", est.moment_residual);
+    }
+
+    #[test]
+    fn the_tools_inertial_load_is_not_taken_for_contact() {
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, 0.2, -0.4).into_inner();
+        let tared = || {
+            let mut fs = ForceSensing::new(params(), Vector3::z());
+            fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+            fs.finish_tare();
+            fs
+        };
+        // The tool's centre of mass accelerates at a = a₀ + A f_c: the sensor carries
+        // m (g − a) + f_c, with its moment about the flange.
+        let motion = ToolMotion {
+            acceleration: Vector3::new(1.5, -2.0, 3.0),
+            admittance: Matrix3::new(0.4, 0.1, 0.0, 0.1, 0.3, -0.05, 0.0, -0.05, 0.5),
+        };
+        let p = params();
+        let contact = Vector3::new(0.2, 0.1, 4.0);
+        let a = motion.acceleration + motion.admittance * contact;
+        let load = (p.gravity - a) * p.tool_mass;
+        let f = rot.transpose() * (load + contact);
+        let m =
+            p.tool_com.cross(&(rot.transpose() * load)) + p.tip.cross(&(rot.transpose() * contact));
+        let r = Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z);
+        let est = tared().update(&r, &rot, &motion, 0.001);
+        assert!((est.force - contact).norm() < 1e-12, "{}", est.force);
+        assert!(est.moment_residual < 1e-12, "{}", est.moment_residual);
+        // Left out, the inertial load m a (0.2 kg × 4.3 m/s²) would be read as contact.
+        let wrong = tared().update(&r, &rot, &ToolMotion::at_rest(), 0.001);
+        assert!(((wrong.force - contact).norm() - 0.2 * a.norm()).abs() < 1e-9);
     }
 
     #[test]
@@ -241,7 +312,7 @@ mod tests {
         fs.finish_tare();
         let mut r = reading(&rot, &Vector3::new(0.0, 0.0, 3.0), &Vector6::zeros());
         r[3] += 0.1; // the force acts 33 mm off the tip
-        let est = fs.update(&r, &rot, 0.001);
+        let est = fs.update(&r, &rot, &ToolMotion::at_rest(), 0.001);
         assert!((est.moment_residual - 0.1).abs() < 1e-12);
     }
 
@@ -253,11 +324,17 @@ mod tests {
         fs.finish_tare();
         let n = Vector3::new(0.0, 0.6, 0.8);
         for _ in 0..500 {
-            fs.update(&reading(&rot, &(n * 2.0), &Vector6::zeros()), &rot, 0.001);
+            fs.update(
+                &reading(&rot, &(n * 2.0), &Vector6::zeros()),
+                &rot,
+                &ToolMotion::at_rest(),
+                0.001,
+            );
         }
         let est = fs.update(
             &reading(&rot, &(Vector3::x() * 0.2), &Vector6::zeros()),
             &rot,
+            &ToolMotion::at_rest(),
             0.001,
         );
         assert!((est.normal - n).norm() < 1e-3, "{}", est.normal);

@@ -2,6 +2,7 @@
 
 use thiserror::Error;
 use visforce_control::ControlError;
+use visforce_model::urdf::UrdfError;
 
 use crate::fmt::fmt_value;
 use crate::scenario::ScenarioError;
@@ -38,6 +39,16 @@ pub enum SimError {
         value: String,
         reason: &'static str,
     },
+    /// The `[robot]` section names an arm that cannot be built.
+    #[error("{key} = {value}: {reason}")]
+    Robot {
+        key: &'static str,
+        value: String,
+        reason: String,
+    },
+    /// The URDF file of `robot.model` is not a usable arm.
+    #[error("robot.model: {0}")]
+    Urdf(#[from] UrdfError),
     /// The controller refused its configuration.
     #[error("controller: {0}")]
     Control(#[from] ControlError),

@@ -3,6 +3,7 @@
 //! from TOML, and a runner that ticks plant, sensors and controller and reports ground-truth
 //! metrics (SPEC §6).
 
+pub mod arm;
 pub mod camera;
 pub mod camera_rig;
 pub mod catalogue;

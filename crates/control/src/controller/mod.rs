@@ -5,10 +5,10 @@
 use nalgebra::{Cholesky, Const, Matrix3, Vector3, Vector6};
 use visforce_model::{
     crba, nonlinear_effects, point_bias_acceleration, tip_jacobian, AttachedPoint, Data,
-    JointVector, Model, MAX_DOF,
+    JointVector, Model, TaskJacobian, MAX_DOF,
 };
 
-use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams};
+use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams, ToolMotion};
 use crate::guidance::{DoneCriteria, Guidance};
 use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
 use crate::law::{
@@ -96,6 +96,8 @@ pub struct Controller {
     plan_data: Data,
     /// The last wrench that passed validation (used while holding after a fault).
     last_wrench: Vector6<f64>,
+    /// The last tick's predicted joint accelerations (for the tool's inertial load).
+    last_qdd: JointVector,
     wrench_guard: WrenchGuard,
     silence: SilenceWatch,
     /// The last contact estimate from a fresh F/T sample and the tip position then.
@@ -151,6 +153,7 @@ impl Controller {
             q: JointVector::zeros(),
             plan_data,
             last_wrench: Vector6::zeros(),
+            last_qdd: JointVector::zeros(),
             wrench_guard: WrenchGuard::new(params.wrench_guard),
             silence: SilenceWatch::new(params.ft_silence),
             last_contact: None,

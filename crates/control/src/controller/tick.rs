@@ -95,7 +95,8 @@ impl Controller {
                 moment_residual: 0.0,
             }
         } else if fresh {
-            let c = self.sensing.update(&wrench, &base_rot_flange, dt);
+            let motion = self.tool_motion(&jacobian, &chol, &jdot_qd, &twist, &base_rot_flange);
+            let c = self.sensing.update(&wrench, &base_rot_flange, &motion, dt);
             self.last_contact = Some((c, tip_state.position));
             c
         } else {
@@ -196,6 +197,7 @@ impl Controller {
         let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
         let qdd_pred = chol.solve(&(tau + contact_torque - bias));
         if qdd_pred.iter().all(|v| v.is_finite()) {
+            self.last_qdd = qdd_pred;
             self.velocity.predict(&qdd_pred, dt);
             self.joints
                 .reckon(&qd, &qdd_pred, self.velocity.bandwidth(), dt);
@@ -309,6 +311,43 @@ impl Controller {
         NormalFeedforward {
             velocity: -rate / k,
             acceleration: -accel / k,
+        }
+    }
+}
+
+impl Controller {
+    /// How the tool's centre of mass accelerates, from the last tick's predicted `q̈` (the
+    /// plant is still under that torque when the reading is taken, and the prediction holds
+    /// the filtered contact force) plus the observer's unexplained acceleration `D⁻¹ τ_r`: `a_c = a_tip + α × r + ω × (ω × r)` with
+    /// `(a_tip; α) = J q̈ + J̇q̇` and `r` from the tip to the centre of mass.
+    ///
+    /// The admittance is left at zero: with the contact force already in `q̈`, the estimate
+    /// converges to the exact solve `(I − m A)⁻¹(…)` of [`ForceSensing::update`] over a few
+    /// ticks, without its amplification of the sensor's tick-to-tick noise (which on the
+    /// Panda, whose 0.76 kg hand hangs beyond the sensor, raised false encoder alarms).
+    fn tool_motion(
+        &self,
+        jacobian: &TaskJacobian,
+        chol: &Cholesky<f64, Const<MAX_DOF>>,
+        jdot_qd: &Vector6<f64>,
+        twist: &Vector6<f64>,
+        base_rot_flange: &Matrix3<f64>,
+    ) -> ToolMotion {
+        let sensing = &self.params.sensing;
+        let r = base_rot_flange * (sensing.tool_com - sensing.tip);
+        // The model's prediction corrected by what the observer saw it miss (the residual
+        // torque through D⁻¹): an arm held back by something the model does not know does not
+        // shake its tool.
+        let mut qdd = self.last_qdd;
+        if self.velocity.method() == VelocityMethod::Observer {
+            qdd += chol.solve(self.joints.residual());
+        }
+        let a = jacobian * qdd + jdot_qd;
+        let (a_tip, alpha) = (a.fixed_rows::<3>(0), a.fixed_rows::<3>(3));
+        let omega = twist.fixed_rows::<3>(3);
+        ToolMotion {
+            acceleration: a_tip + alpha.cross(&r) + omega.cross(&omega.cross(&r)),
+            admittance: Matrix3::zeros(),
         }
     }
 }

@@ -328,6 +328,17 @@ impl Urdf {
     /// joints only (or joints held at 0 off the chain): e.g. a tool frame past a sensor flange.
     pub fn fixed_pose(&self, from: &str, to: &str) -> Result<IsometryMatrix3<f64>, UrdfError> {
         let (from_index, to_index) = (self.find_link(from)?, self.find_link(to)?);
+        let beyond = self
+            .path_to_root(to_index)?
+            .iter()
+            .any(|&j| self.link_index[&self.description.joints[j].parent] == from_index);
+        if from_index != to_index && !beyond {
+            return Err(self.error(
+                self.description.links[to_index].at,
+                "link",
+                format!("link `{to}` is not beyond link `{from}`"),
+            ));
+        }
         let mut pose = IsometryMatrix3::identity();
         let mut current = to_index;
         while current != from_index {

@@ -8,7 +8,9 @@ use visforce_control::{
     CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
     PathGuidance,
 };
-use visforce_model::{puma560, Data, JointVector, Model, RigidBody, Tool};
+use visforce_model::{Data, JointVector, Model, RigidBody, Tool};
+
+use crate::arm::Arm;
 
 use super::MARKER_IN_FLANGE;
 use crate::contact::KelvinVoigt;
@@ -88,7 +90,7 @@ pub fn contact_law_of(scenario: &Scenario) -> KelvinVoigt {
 
 /// Everything a run starts from, built from a scenario.
 pub(super) struct Workcell {
-    /// The arm with the stylus.
+    /// The arm with its tool (hand and stylus): the plant's model.
     pub model: Model,
     pub tool: ToolInertia,
     pub surface: SurfaceShape,
@@ -102,19 +104,20 @@ pub(super) struct Workcell {
     pub true_path: TruePath,
 }
 
-/// Builds the workcell of `scenario`: checks every marker is on the surface and reachable,
+/// Builds the workcell of `scenario`: builds the arm of `[robot]`, checks every marker is on the surface and reachable,
 /// solves the start pose, and configures sensors and controller.
 pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
     scenario.validate()?;
     let task = &scenario.task;
-    let (tool_inertia, tool) = stylus();
-    let model = puma560()
-        .with_tool(tool)
-        .map_err(visforce_control::ControlError::from)?;
+    let Arm {
+        model,
+        tool: tool_inertia,
+        home,
+    } = Arm::of(&scenario.robot)?;
     let surface = surface_of(scenario);
     let lifted = lift_markers(task, &surface)?;
-    check_reachable(&model, &lifted)?;
-    let q0 = start_pose(task, &surface, &model, &lifted)?;
+    check_reachable(&model, &lifted, home.as_ref())?;
+    let q0 = start_pose(task, &surface, &model, &lifted, home.as_ref())?;
     let guidance = guidance_of(scenario)?;
     let mut params = controller_params(scenario, &tool_inertia);
     params.safety = visforce_control::SafetyLimits::for_model(&model);
@@ -155,10 +158,14 @@ fn lift_markers(task: &TaskConfig, surface: &SurfaceShape) -> Result<Vec<Vector3
 
 /// Every marker reachable with the tool down (continuation from the previous solution,
 /// restarts if that fails).
-fn check_reachable(model: &Model, lifted: &[Vector3<f64>]) -> Result<(), SimError> {
+fn check_reachable(
+    model: &Model,
+    lifted: &[Vector3<f64>],
+    home: Option<&JointVector>,
+) -> Result<(), SimError> {
     let down = tool_down();
     let mut data = Data::new(model);
-    let mut previous: Option<JointVector> = None;
+    let mut previous: Option<JointVector> = home.copied();
     for (index, p) in lifted.iter().enumerate() {
         let solution = previous
             .and_then(|seed| ik::solve_from(model, &mut data, p, &down, &seed))
@@ -185,6 +192,7 @@ fn start_pose(
     surface: &SurfaceShape,
     model: &Model,
     lifted: &[Vector3<f64>],
+    home: Option<&JointVector>,
 ) -> Result<JointVector, SimError> {
     let dir = Vector3::from(task.approach_dir).normalize();
     let start = lifted[0] - dir * task.start_height_m;
@@ -203,9 +211,11 @@ fn start_pose(
             range_m: range,
         });
     }
-    ik::solve(model, &start, &tool_down()).ok_or(SimError::UnreachableStart {
-        start: start.into(),
-    })
+    home.and_then(|seed| ik::solve_from(model, &mut Data::new(model), &start, &tool_down(), seed))
+        .or_else(|| ik::solve(model, &start, &tool_down()))
+        .ok_or(SimError::UnreachableStart {
+            start: start.into(),
+        })
 }
 
 /// The controller's motion reference: the known path, or the vision loop (SPEC §4).

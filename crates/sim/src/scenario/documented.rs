@@ -79,7 +79,10 @@ fn annotated(line: &str, key: &str) -> String {
             None if line.ends_with(" true") || line.ends_with(" false") => {
                 format!("{line}  # true or false\n")
             }
-            None => format!("{line}\n"),
+            None => match string_doc(key) {
+                Some(doc) => format!("{line}  # {doc}\n"),
+                None => format!("{line}\n"),
+            },
         },
         components => {
             let mut text = String::new();
@@ -100,6 +103,20 @@ fn annotated(line: &str, key: &str) -> String {
             text
         }
     }
+}
+
+/// What a free-text key takes.
+fn string_doc(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "robot.model" => "\"puma560\", \"ur5\", \"panda\" or the path of a URDF file",
+        "robot.tip_link" => {
+            "the link holding the stylus; empty: the built-in's (flange, tool0, panda_hand_tcp) or a file's only leaf"
+        }
+        "robot.sensor_link" => {
+            "the link the F/T sensor sits on; empty: the built-in's (flange, tool0, panda_link8) or the tip link"
+        }
+        _ => return None,
+    })
 }
 
 /// A TOML bare key: letters, digits, `_` and `-`.

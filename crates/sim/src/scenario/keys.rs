@@ -1,6 +1,7 @@
 //! Key-level checking of scenario TOML against the defaults' structure: unknown keys, wrong
 //! types and non-finite numbers are named by their dotted path before serde sees the table.
 
+use super::robot::NUMBER_LISTS;
 use super::ScenarioError;
 use crate::fmt::fmt_value;
 use toml::{Table, Value};
@@ -103,6 +104,13 @@ impl Checker<'_> {
                 }
                 _ => Ok(()),
             },
+            (Value::Array(_), Value::Array(items)) if NUMBER_LISTS.contains(&key) => {
+                let number = Value::Float(0.0);
+                for (i, item) in items.iter_mut().enumerate() {
+                    self.value(item, &number, &format!("{key}[{i}]"))?;
+                }
+                Ok(())
+            }
             (Value::Array(r), Value::Array(items)) if !is_list(r) && items.len() != r.len() => {
                 Err(self.wrong(key, reference, given))
             }
@@ -151,6 +159,7 @@ fn describe(reference: &Value, key: &str) -> String {
             }
             None => "a string".to_owned(),
         },
+        Value::Array(_) if NUMBER_LISTS.contains(&key) => "a list of numbers".to_owned(),
         Value::Array(items) => match items.first() {
             Some(first @ Value::Array(_)) => {
                 format!("a list, each {}", describe(first, key))

@@ -12,6 +12,7 @@ mod documented;
 mod error;
 mod keys;
 mod ranges;
+mod robot;
 mod validate;
 
 #[cfg(test)]
@@ -19,6 +20,7 @@ mod tests;
 
 pub use error::ScenarioError;
 pub use ranges::{range_of, KeyRange, RANGES};
+pub use robot::RobotConfig;
 /// The controller's own option enums, serialised as the scenario files spell them
 /// (`"projected"`/`"paper_w"`, `"observer"`/`"filtered_difference"`, `"constant"`/`"normal"`,
 /// `"tip"`/`"paper"`).
@@ -40,6 +42,8 @@ pub struct Scenario {
     pub description: String,
     /// Seed of every random stream of the run; the same seed gives a bit-identical log.
     pub seed: u64,
+    /// The arm, its base pose and where the sensor and the stylus sit on it.
+    pub robot: RobotConfig,
     /// The surface the tool presses on.
     pub surface: SurfaceConfig,
     /// The ceiling camera.
@@ -66,6 +70,7 @@ impl Default for Scenario {
             name: "custom".to_owned(),
             description: String::new(),
             seed: 1,
+            robot: RobotConfig::default(),
             surface: SurfaceConfig::default(),
             camera: CameraConfig::default(),
             ft_sensor: FtSensorConfig::default(),
@@ -553,6 +558,7 @@ const BUILTIN_NAMES: [&str; 4] = [BUILTINS[0].0, BUILTINS[1].0, BUILTINS[2].0, B
 /// keys because the seed, a `u64`, has no TOML form above `i64::MAX`.
 #[derive(Serialize)]
 struct Sections<'a> {
+    robot: &'a RobotConfig,
     surface: &'a SurfaceConfig,
     camera: &'a CameraConfig,
     ft_sensor: &'a FtSensorConfig,
@@ -567,6 +573,7 @@ struct Sections<'a> {
 impl<'a> Sections<'a> {
     fn of(scenario: &'a Scenario) -> Self {
         Self {
+            robot: &scenario.robot,
             surface: &scenario.surface,
             camera: &scenario.camera,
             ft_sensor: &scenario.ft_sensor,

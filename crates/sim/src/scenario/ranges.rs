@@ -7,6 +7,7 @@
 //! list (`task.vmax_m_s ≥ task.vmin_m_s`, the marker spacing, the plant rate being a multiple
 //! of the control rate) are in `validate.rs`; their `note` here says so.
 
+use super::robot::NUMBER_LISTS;
 use crate::fmt::fmt_value;
 
 /// The allowed interval of one numeric key (or one component of an array key).
@@ -167,6 +168,39 @@ pub const RANGES: &[KeyRange] = &[
         "",
         "an integer; TOML integers stop at 2^63 − 1",
     ),
+    // [robot]
+    closed(
+        "robot.armature[*]",
+        0.0,
+        10.0,
+        "kg·m²",
+        "one per movable joint; empty: the built-in's",
+    ),
+    closed(
+        "robot.home_deg[*]",
+        -720.0,
+        720.0,
+        "deg",
+        "one per movable joint, inside its limits; empty: the built-in's",
+    ),
+    closed("robot.base_xyz_m[0]", -2.0, 2.0, "m", ""),
+    closed("robot.base_xyz_m[1]", -2.0, 2.0, "m", ""),
+    closed("robot.base_xyz_m[2]", -2.0, 2.0, "m", ""),
+    closed(
+        "robot.base_rpy_deg[0]",
+        -180.0,
+        180.0,
+        "deg",
+        "roll about x",
+    ),
+    closed(
+        "robot.base_rpy_deg[1]",
+        -180.0,
+        180.0,
+        "deg",
+        "pitch about y",
+    ),
+    closed("robot.base_rpy_deg[2]", -180.0, 180.0, "deg", "yaw about z"),
     // [surface]
     closed(
         "surface.height_m",
@@ -448,6 +482,12 @@ pub(super) fn ranges_of_key(key: &str) -> impl Iterator<Item = &'static KeyRange
 /// `task.markers[4][0]` → `task.markers[*][0]`: an index followed by another index is a list
 /// position.
 fn list_pattern(path: &str) -> String {
+    if let Some(list) = NUMBER_LISTS.iter().find(|list| {
+        path.strip_prefix(**list)
+            .is_some_and(|i| i.starts_with('['))
+    }) {
+        return format!("{list}[*]");
+    }
     let mut out = String::with_capacity(path.len());
     let mut rest = path;
     while let Some(open) = rest.find('[') {

@@ -484,6 +484,10 @@ fn put(table: &mut Table, path: &str, x: f64) {
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<usize>().unwrap_or(0))
     {
+        // A list of numbers (`robot.armature`) is empty by default: give it the element.
+        if let Some(list) = slot.as_array_mut().filter(|a| a.len() == index) {
+            list.push(Value::Float(0.0));
+        }
         let Some(next) = slot.as_array_mut().and_then(|a| a.get_mut(index)) else {
             panic!("{path}: no element {index}");
         };
@@ -526,6 +530,8 @@ fn concrete(key: &str) -> String {
 fn every_numeric_key_has_a_range_and_every_range_a_key() {
     let mut scenario = Scenario::default();
     scenario.task.markers = vec![[0.5, 0.0], [0.6, 0.1], [0.7, 0.0]];
+    scenario.robot.armature = vec![0.1, 0.2, 0.3];
+    scenario.robot.home_deg = vec![0.0, 10.0, 20.0];
     let Ok(table) = scenario.to_table("test") else {
         panic!("no table");
     };
