@@ -113,6 +113,14 @@ impl ForceSensing {
         self.bias
     }
 
+    /// Forgets the normal measured so far: the filter restarts at `guess`, and the next force
+    /// above the contact threshold sets it (as before the first contact).
+    pub fn forget_normal(&mut self, guess: Vector3<f64>) {
+        self.normal_accepted = false;
+        self.last_raw_normal = guess;
+        self.normal_filter.reset(guess);
+    }
+
     /// The tared bias, once known.
     pub fn bias(&self) -> Option<&Vector6<f64>> {
         self.bias.as_ref()
@@ -302,6 +310,31 @@ mod tests {
         // Left out, the inertial load m a (0.2 kg × 4.3 m/s²) would be read as contact.
         let wrong = tared().update(&r, &rot, &ToolMotion::at_rest(), 0.001);
         assert!(((wrong.force - contact).norm() - 0.2 * a.norm()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_forgotten_normal_is_set_afresh_by_the_next_contact() {
+        let rot = Matrix3::identity();
+        let mut fs = ForceSensing::new(params(), Vector3::z());
+        fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+        fs.finish_tare();
+        let sideways = Vector3::new(1.0, 0.0, 0.0);
+        let press = |fs: &mut ForceSensing, f: &Vector3<f64>| {
+            fs.update(
+                &reading(&rot, f, &Vector6::zeros()),
+                &rot,
+                &ToolMotion::at_rest(),
+                1e-3,
+            )
+        };
+        press(&mut fs, &sideways);
+        let n = Vector3::new(0.0, 0.6, 0.8);
+        // Without forgetting, the filter turns from the old normal towards the new one.
+        let mut kept = fs.clone();
+        assert!((press(&mut kept, &(n * 3.0)).normal - n).norm() > 0.5);
+        fs.forget_normal(Vector3::z());
+        assert_eq!(press(&mut fs, &Vector3::zeros()).normal, Vector3::z());
+        assert!((press(&mut fs, &(n * 3.0)).normal - n).norm() < 1e-9);
     }
 
     #[test]

@@ -16,7 +16,7 @@ use crate::camera::{LensDistortion, TrueCamera};
 use crate::faults::FaultClock;
 use crate::noise::Gaussian;
 use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
-use crate::runner::{render_config, FRAME_DT, MARKER_IN_FLANGE};
+use crate::runner::{render_config, FRAME_DT, MARKER_FROM_TIP};
 use crate::scenario::{FaultsConfig, Scenario};
 use crate::surface::{Surface, SurfaceShape};
 
@@ -226,18 +226,13 @@ impl CameraRig {
     }
 }
 
-/// The stylus as the camera sees it, the tip at `base_from_tip` (the tip `tip_in_flange` in
-/// the flange frame): drawn from the tip up to the marker ([`MARKER_IN_FLANGE`]), which crowns
-/// it — seen from the ceiling the marker is the tool's top (the arm above it is not drawn).
-/// `p_flange = p_tip − R t_tip`, `p_mark = p_flange + R t_mark` (SPEC §1 Tool).
-pub fn stylus_seen(
-    base_from_tip: &IsometryMatrix3<f64>,
-    tip_in_flange: &Vector3<f64>,
-) -> ToolGeometry {
+/// The stylus as the camera sees it, the tip at `base_from_tip`: drawn from the tip up to the
+/// marker ([`MARKER_FROM_TIP`]), which crowns it — seen from the ceiling the marker is the
+/// tool's top (the hand and the arm above it are not drawn). `p_mark = p_tip − R t_mark`.
+pub fn stylus_seen(base_from_tip: &IsometryMatrix3<f64>) -> ToolGeometry {
     let rot = *base_from_tip.rotation.matrix();
     let tip = base_from_tip.translation.vector;
-    let flange = tip - rot * tip_in_flange;
-    let marker = flange + rot * MARKER_IN_FLANGE;
+    let marker = tip - rot * MARKER_FROM_TIP;
     ToolGeometry {
         tip,
         top: marker,

@@ -11,6 +11,11 @@ impl Controller {
         if state != self.state {
             self.end_probe();
         }
+        if state == TaskState::Approach && self.state != TaskState::Approach {
+            // Whatever pushed on the tool before (a calibration move's jerk) was not the
+            // surface: the first touch gives the normal afresh.
+            self.sensing.forget_normal(-self.approach_dir);
+        }
         self.state = state;
         self.state_since = t;
         self.lost_since = None;
@@ -130,7 +135,13 @@ impl Controller {
             Action::BeginRamp => {
                 self.ramp_from = contact.lambda;
                 self.integral = 0.0;
-                self.hold_position = tip.position;
+                // The ramp holds the point of the approach line level with the tip: on a
+                // frictionless slope the touch itself slides the tool down it by
+                // `f tan θ / (Λ k_p)` (0.8 mm on a 20° slope with the Panda's light arm), which
+                // the ramp then takes back.
+                let start = self.hold_position;
+                let along = (tip.position - start).dot(&self.approach_dir);
+                self.hold_position = start + self.approach_dir * along;
             }
             Action::FitStiffness => {
                 self.stiffness

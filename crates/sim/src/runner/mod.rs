@@ -32,8 +32,10 @@ pub const CONTROL_DT: f64 = 1e-3;
 /// The camera's frame period, s (SPEC §1: 30 Hz).
 pub const FRAME_DT: f64 = 1.0 / 30.0;
 
-/// The tool marker in the flange frame (SPEC §1 `t_mark`), m.
-pub const MARKER_IN_FLANGE: Vector3<f64> = Vector3::new(0.0, 0.0, 0.05);
+/// The tool marker, from the stylus tip back up the stylus (tip frame), m: SPEC §1's
+/// `t_mark = (0, 0, 0.05)` in the PUMA's flange, 0.10 m above the 0.15 m stylus's tip. Every
+/// arm carries the same stylus, so the camera sees the same tool whatever holds it.
+pub const MARKER_FROM_TIP: Vector3<f64> = Vector3::new(0.0, 0.0, 0.10);
 
 /// What a [`Simulation::step`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

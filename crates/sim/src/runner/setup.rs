@@ -12,7 +12,7 @@ use visforce_model::{Data, JointVector, Model, RigidBody, Tool};
 
 use crate::arm::Arm;
 
-use super::MARKER_IN_FLANGE;
+use super::MARKER_FROM_TIP;
 use crate::contact::KelvinVoigt;
 use crate::ik;
 use crate::metrics::TruePath;
@@ -118,7 +118,7 @@ pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
     let lifted = lift_markers(task, &surface)?;
     check_reachable(&model, &lifted, home.as_ref())?;
     let q0 = start_pose(task, &surface, &model, &lifted, home.as_ref())?;
-    let guidance = guidance_of(scenario)?;
+    let guidance = guidance_of(scenario, &tool_inertia)?;
     let mut params = controller_params(scenario, &tool_inertia);
     params.safety = visforce_control::SafetyLimits::for_model(&model);
     let controller = Controller::new(model.clone(), params, guidance)?;
@@ -219,7 +219,10 @@ fn start_pose(
 }
 
 /// The controller's motion reference: the known path, or the vision loop (SPEC §4).
-fn guidance_of(scenario: &Scenario) -> Result<Box<dyn ControlGuidance>, SimError> {
+fn guidance_of(
+    scenario: &Scenario,
+    tool: &ToolInertia,
+) -> Result<Box<dyn ControlGuidance>, SimError> {
     let task = &scenario.task;
     Ok(match task.guidance {
         Guidance::KnownPath => Box::new(PathGuidance::new(KnownPath::new(
@@ -230,7 +233,7 @@ fn guidance_of(scenario: &Scenario) -> Result<Box<dyn ControlGuidance>, SimError
         )?)),
         Guidance::Vision => {
             let mut params = VisionParams {
-                marker_in_flange: MARKER_IN_FLANGE,
+                marker_in_flange: tool.tip - MARKER_FROM_TIP,
                 tool_point: scenario.controller.tool_point,
                 ..VisionParams::default()
             };

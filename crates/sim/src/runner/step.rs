@@ -135,7 +135,7 @@ impl<P: Plant> Simulation<P> {
         })?;
         if rig.due(t) {
             let (base_from_tip, _) = self.plant.tip();
-            let tool = stylus_seen(&base_from_tip, &self.tool.tip);
+            let tool = stylus_seen(&base_from_tip);
             rig.capture(t, &tool, &self.run.clock);
         }
         Ok(())
