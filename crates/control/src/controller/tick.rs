@@ -3,6 +3,10 @@
 
 use super::*;
 
+/// A contact force estimate below this in free space is taken for the sensor's noise by the
+/// dead reckoning of a frozen encoder, N (3σ of the filtered estimate with SPEC's sensor).
+const FREE_SPACE_FORCE_NOISE: f64 = 0.1;
+
 impl Controller {
     pub(super) fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
         let dt = self.validate_input(input)?;
@@ -199,8 +203,24 @@ impl Controller {
         if qdd_pred.iter().all(|v| v.is_finite()) {
             self.last_qdd = qdd_pred;
             self.velocity.predict(&qdd_pred, dt);
+            // The dead reckoning of a frozen reading integrates twice: in free space a force
+            // within the sensor's noise (3σ) is noise, which would walk a light wrist joint's
+            // reckoning off its reading (the Panda's), so it is left out there.
+            let touching = matches!(
+                self.state,
+                TaskState::Ramp
+                    | TaskState::Track
+                    | TaskState::Done
+                    | TaskState::Lost
+                    | TaskState::Hold
+            );
+            let qdd_reckoned = if touching || contact.force.norm() > FREE_SPACE_FORCE_NOISE {
+                qdd_pred
+            } else {
+                chol.solve(&(tau - bias))
+            };
             self.joints
-                .reckon(&qd, &qdd_pred, self.velocity.bandwidth(), dt);
+                .reckon(&qd, &qdd_reckoned, self.velocity.bandwidth(), dt);
         }
 
         self.output = Output {
