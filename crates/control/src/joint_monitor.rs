@@ -42,6 +42,10 @@ pub struct JointMonitorParams {
     pub persist_s: f64,
     /// The residual is not judged for this long after the first reading (observer warm-up), s.
     pub warmup_s: f64,
+    /// How far the model may be off, as a fraction of each joint's commanded torque: the
+    /// actuator and stuck limits widen by `model_uncertainty·|τ|`, and the dead reckoning of
+    /// frozen readings is off (0: the model is exact).
+    pub model_uncertainty: f64,
 }
 
 impl Default for JointMonitorParams {
@@ -58,6 +62,7 @@ impl Default for JointMonitorParams {
             stuck_counts: 25.0,
             persist_s: 0.02,
             warmup_s: 0.02,
+            model_uncertainty: 0.0,
         }
     }
 }
@@ -109,6 +114,7 @@ pub struct JointMonitor {
     /// Since each joint's last reading change: its dead-reckoned rate and displacement.
     reckoned_rate: JointVector,
     reckoned_travel: JointVector,
+
     /// A reading changed this tick (the dead reckoning restarts in `update`).
     changed: [bool; NJ],
 }
@@ -207,7 +213,8 @@ impl JointMonitor {
 
     /// Updates the residual from the observer's `innovation` (reading minus prediction, of the
     /// screened reading) with the joint-space inertia `mass` and the observer bandwidth
-    /// `omega`; returns a fault once one has persisted. `τ_r = D ω² e`, low-passed.
+    /// `omega`; returns a fault once one has persisted. `τ_r = D ω² e`, low-passed; `torque`
+    /// is the torque last commanded (for [`JointMonitorParams::model_uncertainty`]).
     pub fn update(
         &mut self,
         t: f64,
@@ -215,6 +222,7 @@ impl JointMonitor {
         innovation: &JointVector,
         mass: &JointMatrix,
         omega: f64,
+        torque: &JointVector,
     ) -> Option<JointFault> {
         let unexplained = mass * (innovation * (omega * omega));
         let a = dt / (self.params.residual_time_constant + dt);
@@ -228,13 +236,14 @@ impl JointMonitor {
         for j in 0..NJ {
             let r = self.residual[j];
             let frozen_s = t - self.changed_at[j];
-            let stuck = frozen_s >= persist && r.abs() > self.params.stuck_limit;
+            let model_torque = self.params.model_uncertainty * torque[j].abs();
+            let stuck = frozen_s >= persist && r.abs() > self.params.stuck_limit + model_torque;
             self.stuck_since[j] = if stuck {
                 Some(self.stuck_since[j].unwrap_or(t))
             } else {
                 None
             };
-            let over = r.abs() > self.params.actuator_limit[j];
+            let over = r.abs() > self.params.actuator_limit[j] + model_torque;
             self.actuator_since[j] = if over {
                 Some(self.actuator_since[j].unwrap_or(t))
             } else {
@@ -247,7 +256,14 @@ impl JointMonitor {
             // (the estimate's noise and lag, ≈ 2 ω count): that much travel is allowed too.
             let reckoned = self.reckoned_travel[j].abs();
             let count = self.params.count_rad.max(1e-9);
-            let allowed = count * (self.params.stuck_counts + 2.0 * omega * frozen_s);
+            // A model trusted only to `model_uncertainty` cannot dead-reckon (its error in one
+            // joint's torque moves every joint through D⁻¹): a frozen reading is then caught by
+            // its residual alone.
+            let allowed = if self.params.model_uncertainty > 0.0 {
+                f64::INFINITY
+            } else {
+                count * (self.params.stuck_counts + 2.0 * omega * frozen_s)
+            };
             let residual_on_frozen = self.stuck_since[j].is_some_and(|since| t - since >= persist);
             if reckoned > allowed || residual_on_frozen {
                 fault = Some(JointFault::EncoderStuck {
@@ -312,7 +328,10 @@ mod tests {
             m.screen(t, &raw, Some(&raw));
             // Quantisation-sized innovations, alternating.
             let e = JointVector::repeat(if k % 2 == 0 { 3e-6 } else { -3e-6 });
-            assert_eq!(m.update(t, 1e-3, &e, &mass, 100.0), None);
+            assert_eq!(
+                m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()),
+                None
+            );
         }
         assert!(m.residual().amax() < 0.1);
     }
@@ -329,7 +348,7 @@ mod tests {
             // 10 N·m missing on joint 4 (limit 2): e = τ/(D ω²).
             let mut e = JointVector::zeros();
             e[3] = -10.0 / (2.0 * 1e4);
-            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0) {
+            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()) {
                 found = Some((t, f));
                 break;
             }
@@ -362,7 +381,7 @@ mod tests {
             if t > 0.2 {
                 e[1] = 1.0 / (2.0 * 1e4); // 1 N·m unexplained
             }
-            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0) {
+            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()) {
                 found = Some((t, f));
                 break;
             }
@@ -391,7 +410,14 @@ mod tests {
             raw[4] = (frozen / count).round() * count;
             m.screen(t, &raw, None);
             m.reckon(&JointVector::repeat(rate), &JointVector::zeros(), omega, dt);
-            if let Some(f) = m.update(t, dt, &JointVector::zeros(), &mass, omega) {
+            if let Some(f) = m.update(
+                t,
+                dt,
+                &JointVector::zeros(),
+                &mass,
+                omega,
+                &JointVector::zeros(),
+            ) {
                 found = Some((t, f));
                 break;
             }
@@ -425,7 +451,84 @@ mod tests {
             accels[0] = qdd;
             m.reckon(&rates, &accels, 100.0, 1e-3);
             assert_eq!(
-                m.update(t, 1e-3, &JointVector::zeros(), &mass, 100.0),
+                m.update(
+                    t,
+                    1e-3,
+                    &JointVector::zeros(),
+                    &mass,
+                    100.0,
+                    &JointVector::zeros()
+                ),
+                None,
+                "t = {t}"
+            );
+        }
+    }
+
+    /// Runs a monitor for 0.4 s with `missing` N·m unexplained on joint 4 (D = 2, every joint
+    /// moving) while `torque` is commanded; the fault found, if any.
+    fn run_with_torque(
+        params: JointMonitorParams,
+        missing: f64,
+        torque: f64,
+    ) -> Option<JointFault> {
+        let mut m = JointMonitor::new(params);
+        let mass = JointMatrix::identity() * 2.0;
+        for k in 0..400 {
+            let t = k as f64 * 1e-3;
+            m.screen(t, &JointVector::repeat(t), None);
+            let mut e = JointVector::zeros();
+            e[3] = -missing / (2.0 * 1e4);
+            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::repeat(torque)) {
+                return Some(f);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn a_model_trusted_to_a_fraction_widens_the_actuator_limit_by_that_fraction_of_the_torque() {
+        let exact = JointMonitorParams::default();
+        let trusted = JointMonitorParams {
+            model_uncertainty: 0.15,
+            ..exact
+        };
+        // Joint 4's limit is 0.5 N·m; 3 N·m unexplained under 30 N·m commanded.
+        assert!(matches!(
+            run_with_torque(exact, 3.0, 30.0),
+            Some(JointFault::ActuatorFault { joint: 4, .. })
+        ));
+        // 0.5 + 0.15 × 30 = 5 N·m: a 3 N·m model error passes, a 6 N·m fault does not.
+        assert_eq!(run_with_torque(trusted, 3.0, 30.0), None);
+        assert!(matches!(
+            run_with_torque(trusted, 6.0, 30.0),
+            Some(JointFault::ActuatorFault { joint: 4, .. })
+        ));
+    }
+
+    #[test]
+    fn a_model_trusted_to_a_fraction_does_not_dead_reckon() {
+        let params = JointMonitorParams {
+            model_uncertainty: 0.1,
+            ..JointMonitorParams::default()
+        };
+        let mut m = JointMonitor::new(params);
+        let mass = JointMatrix::identity();
+        for k in 0..1000 {
+            let t = k as f64 * 1e-3;
+            // Joint 5's reading is frozen while the model says it moves at 0.02 rad/s.
+            let mut raw = JointVector::repeat(t);
+            raw[4] = 0.0;
+            m.screen(t, &raw, None);
+            m.reckon(
+                &JointVector::repeat(0.02),
+                &JointVector::zeros(),
+                100.0,
+                1e-3,
+            );
+            let zero = JointVector::zeros();
+            assert_eq!(
+                m.update(t, 1e-3, &zero, &mass, 100.0, &zero),
                 None,
                 "t = {t}"
             );
@@ -441,7 +544,10 @@ mod tests {
         for k in 0..warmup_ticks {
             let t = k as f64 * 1e-3;
             m.screen(t, &JointVector::repeat(t), None);
-            assert_eq!(m.update(t, 1e-3, &e, &mass, 100.0), None);
+            assert_eq!(
+                m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()),
+                None
+            );
         }
     }
 }

@@ -205,6 +205,35 @@ impl Model {
         Ok(self)
     }
 
+    /// The same arm with every link's mass and inertia (not the tool's, nor the armature)
+    /// scaled by `factor`, the centres of mass unchanged: a model that is off by a known
+    /// amount, for robustness tests (a controller given masses ±10 %).
+    pub fn with_link_masses_scaled(mut self, factor: f64) -> Result<Self, ModelError> {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(ModelError::InvalidParameter {
+                body: "model".into(),
+                field: "mass scale",
+                value: factor,
+                requirement: "must be finite and > 0",
+            });
+        }
+        let scale = |body: &mut RigidBody| {
+            body.mass *= factor;
+            body.inertia_com *= factor;
+        };
+        for joint in &mut self.chain.joints {
+            scale(&mut joint.body);
+        }
+        scale(&mut self.chain.payload);
+        if let Some(dh) = self.dh.as_mut() {
+            for link in dh.iter_mut() {
+                scale(&mut link.body);
+            }
+        }
+        self.derive();
+        Ok(self)
+    }
+
     /// Attaches a tool to the flange (replacing any previous one).
     pub fn with_tool(mut self, tool: Tool) -> Result<Self, ModelError> {
         tool.body.validate("tool")?;
@@ -416,5 +445,35 @@ fn validate_pose(
             requirement: "must be finite",
         }),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{crba, gravity_torque, panda, puma560, Data, JointVector, RigidBody, Tool};
+    use nalgebra::Vector3;
+
+    #[test]
+    fn scaled_link_masses_scale_gravity_and_inertia_but_not_the_tool() {
+        let q = JointVector::from_column_slice(&[0.3, -0.5, 0.4, -1.9, 0.2, 1.5, 0.6]);
+        for model in [puma560().with_armature(false), panda().with_armature(false)] {
+            let scaled = model.clone().with_link_masses_scaled(1.1).unwrap();
+            let (mut a, mut b) = (Data::new(&model), Data::new(&scaled));
+            let g = *gravity_torque(&model, &mut a, &q);
+            let g_scaled = *gravity_torque(&scaled, &mut b, &q);
+            assert!((g_scaled - g * 1.1).norm() < 1e-12 * (1.0 + g.norm()));
+            let d = *crba(&model, &mut a, &q);
+            let d_scaled = *crba(&scaled, &mut b, &q);
+            let n = model.dof();
+            let block = |m: &crate::JointMatrix| m.view((0, 0), (n, n)).into_owned();
+            assert!((block(&d_scaled) - block(&d) * 1.1).norm() < 1e-12);
+            assert!((scaled.moving_mass() - 1.1 * model.moving_mass()).abs() < 1e-12);
+            // A tool attached afterwards keeps its own mass.
+            let tool = Tool::new(RigidBody::point_mass(0.5, Vector3::zeros()), Vector3::z());
+            let with_tool = scaled.with_tool(tool).unwrap();
+            assert!((with_tool.moving_mass() - 1.1 * model.moving_mass() - 0.5).abs() < 1e-12);
+        }
+        assert!(puma560().with_link_masses_scaled(0.0).is_err());
+        assert!(puma560().with_link_masses_scaled(f64::NAN).is_err());
     }
 }

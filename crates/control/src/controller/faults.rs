@@ -46,7 +46,10 @@ impl Controller {
         dt: f64,
     ) {
         let rate = self.params.bias_observer_rate;
-        if rate <= 0.0 || matches!(self.state, TaskState::Tare | TaskState::Failed) {
+        // A model trusted only to a fraction cannot tell a drifting sensor from its own error
+        // (a 10 % heavy arm's residual read as 3 N of sensor drift): no observer then.
+        let trusted = self.params.joint_monitor.model_uncertainty == 0.0;
+        if rate <= 0.0 || !trusted || matches!(self.state, TaskState::Tare | TaskState::Failed) {
             return;
         }
         let axis = base_rot_flange.column(2).into_owned();

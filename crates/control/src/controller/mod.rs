@@ -194,6 +194,18 @@ impl Controller {
         })
     }
 
+    /// The controller's model of the arm (which may differ from the plant's).
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Moves the posture the null-space task of a redundant arm holds (the first tick's
+    /// configuration unless [`PostureParams::target`] set one): the arm turns towards it
+    /// through its self-motion, the tip unaffected. No effect on a 6-joint arm.
+    pub fn set_posture_target(&mut self, q: JointVector) {
+        self.posture_target = q;
+    }
+
     /// The current task state.
     pub fn state(&self) -> TaskState {
         self.state

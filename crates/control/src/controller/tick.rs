@@ -53,10 +53,14 @@ impl Controller {
         // The model residual: a joint that does not move as its torque says stops the task.
         if self.velocity.method() == VelocityMethod::Observer {
             let omega = self.velocity.bandwidth();
-            if let Some(fault) = self
-                .joints
-                .update(t, dt, self.velocity.innovation(), &mass, omega)
-            {
+            if let Some(fault) = self.joints.update(
+                t,
+                dt,
+                self.velocity.innovation(),
+                &mass,
+                omega,
+                &self.output.tau,
+            ) {
                 self.fail(t, FailureReason::Joint(fault));
             }
             if fresh && self.joints.warmed_up(t) && self.sensing.bias().is_some() {

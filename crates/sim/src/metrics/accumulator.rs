@@ -4,7 +4,7 @@
 //! [`Summary`]. A new metric is a field here, its update and its line of the summary.
 
 use visforce_control::TaskState;
-use visforce_model::JointVector;
+use visforce_model::{JointVector, MAX_DOF};
 
 use super::summary::{GainReport, Summary};
 use super::Stat;
@@ -106,7 +106,8 @@ pub struct Metrics {
     sigma_min: f64,
     damped_ticks: u64,
     moment_residual: f64,
-    max_residual: [f64; 6],
+    max_residual: [f64; MAX_DOF],
+    dof: usize,
     peak_force: f64,
     ramp_peak: Option<f64>,
     ramp_end: Option<f64>,
@@ -119,6 +120,13 @@ pub struct Metrics {
 }
 
 impl Metrics {
+    /// The same metrics for an arm of `dof` joints (6 unless set): the residual has one value
+    /// per joint.
+    pub fn with_dof(mut self, dof: usize) -> Self {
+        self.dof = dof.min(MAX_DOF);
+        self
+    }
+
     /// Empty metrics for a run of `scenario`.
     pub fn new(scenario: &Scenario) -> Self {
         Self {
@@ -143,7 +151,8 @@ impl Metrics {
             sigma_min: f64::INFINITY,
             damped_ticks: 0,
             moment_residual: 0.0,
-            max_residual: [0.0; 6],
+            max_residual: [0.0; MAX_DOF],
+            dof: 6,
             peak_force: 0.0,
             ramp_peak: None,
             ramp_end: None,
@@ -314,7 +323,7 @@ impl Metrics {
             max_moment_residual_nm: self.moment_residual,
             ft_spikes_rejected: end.ft_spikes_rejected,
             encoder_glitches: end.encoder_glitches,
-            max_joint_residual_nm: self.max_residual,
+            max_joint_residual_nm: self.max_residual[..self.dof].to_vec(),
             peak_force_n: self.peak_force,
             faults_origin_s: end.faults_origin_s,
             failed_at_s: self.failed_since,
@@ -546,7 +555,7 @@ mod tests {
         assert_eq!(s.min_jacobian_sigma, 0.3);
         assert!(close(s.damped_least_squares_s.into(), 0.002));
         assert_eq!(s.max_moment_residual_nm, 0.3);
-        assert_eq!(s.max_joint_residual_nm, [0.7; 6]);
+        assert_eq!(s.max_joint_residual_nm, vec![0.7; 6]);
         // (100 + 150 + 200 + 300 + 400) / 5.
         assert!(
             (s.control_tick_ns - 230.0).abs() < 1e-9,

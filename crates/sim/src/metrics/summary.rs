@@ -69,7 +69,7 @@ pub struct Summary {
     pub encoder_glitches: u32,
     /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
     /// far the run stayed from the controller's joint-fault limits.
-    pub max_joint_residual_nm: [f64; 6],
+    pub max_joint_residual_nm: Vec<f64>,
     /// The largest true contact force of the whole run, N (the force metric's window aside:
     /// what a fault or a safe stop pressed with).
     pub peak_force_n: f64,

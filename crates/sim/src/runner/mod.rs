@@ -96,6 +96,7 @@ impl<P: Plant> Simulation<P> {
     ) -> Result<Self, SimError> {
         let cell = setup::workcell(scenario)?;
         let law = contact_law_of(scenario);
+        let run = RunState::new(scenario, law.stiffness, cell.model.dof());
         Ok(Self {
             scenario: scenario.clone(),
             plant: plant(cell.model.clone(), cell.q0),
@@ -114,7 +115,7 @@ impl<P: Plant> Simulation<P> {
                 .then(|| CameraRig::new(scenario, &cell.surface, &cell.lifted)),
             surface: cell.surface,
             poison_at_tick: None,
-            run: RunState::new(scenario, law.stiffness),
+            run,
         })
     }
 
@@ -133,6 +134,11 @@ impl<P: Plant> Simulation<P> {
         if let Some(rig) = &mut self.vision {
             rig.camera_mut().move_again(delay_s, &self.scenario.camera);
         }
+    }
+
+    /// The plant's model of the arm (with its tool): the true arm the controller drives.
+    pub fn plant_model(&self) -> &Model {
+        &self.sensor_model
     }
 
     /// The controller, to change what a scenario cannot set (tests, tools scripting a run).

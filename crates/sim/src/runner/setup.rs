@@ -121,7 +121,16 @@ pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
     let guidance = guidance_of(scenario, &tool_inertia)?;
     let mut params = controller_params(scenario, &tool_inertia);
     params.safety = visforce_control::SafetyLimits::for_model(&model);
-    let controller = Controller::new(model.clone(), params, guidance)?;
+    // The controller's own copy of the arm, off by `model_mass_scale` if asked (the plant
+    // keeps the true one).
+    let believed = match scenario.controller.model_mass_scale {
+        1.0 => model.clone(),
+        scale => model
+            .clone()
+            .with_link_masses_scaled(scale)
+            .map_err(visforce_control::ControlError::from)?,
+    };
+    let controller = Controller::new(believed, params, guidance)?;
     let ft = ft_sensor_of(scenario);
     let true_path = TruePath::new(&task.markers, &surface).ok_or(SimError::MarkerOffSurface {
         index: 0,
@@ -275,6 +284,7 @@ fn controller_params(scenario: &Scenario, tool: &ToolInertia) -> ControllerParam
     params.orientation = c.orientation;
     params.ft_range_force = scenario.ft_sensor.saturation_n;
     params.joint_monitor.count_rad = scenario.encoder.resolution_rad;
+    params.joint_monitor.model_uncertainty = c.model_uncertainty;
     params.vision_max_accel = task.max_accel_m_s2;
     params.ft_range_torque = scenario.ft_sensor.saturation_nm;
     params

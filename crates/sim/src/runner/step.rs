@@ -58,8 +58,9 @@ struct Acted {
 }
 
 impl RunState {
-    /// A run of `scenario` not yet started, on a surface of stiffness `base_stiffness`.
-    pub(super) fn new(scenario: &Scenario, base_stiffness: f64) -> Self {
+    /// A run of `scenario` not yet started, on a surface of stiffness `base_stiffness`, by an
+    /// arm of `dof` joints.
+    pub(super) fn new(scenario: &Scenario, base_stiffness: f64, dof: usize) -> Self {
         let faults = &scenario.faults;
         Self {
             started: false,
@@ -75,7 +76,7 @@ impl RunState {
             torque_limits: JointVector::zeros(),
             log_every: ((1.0 / scenario.log.rate_hz) / CONTROL_DT).round().max(1.0) as u64,
             max_ticks: (scenario.sim.max_duration_s / CONTROL_DT).ceil() as u64,
-            metrics: Metrics::new(scenario),
+            metrics: Metrics::new(scenario).with_dof(dof),
             diverged: None,
             end: None,
             estimate_due: None,

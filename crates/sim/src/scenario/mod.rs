@@ -380,6 +380,13 @@ pub struct ControllerConfig {
     /// Lead of the estimated normal, `n̂ + lead·ṅ`, s (SPEC §3 suggests `2/ω_c` = 0.1 s on
     /// curved surfaces; 0: none).
     pub normal_lead_s: f64,
+    /// The controller's model has every link's mass and inertia scaled by this (the plant
+    /// keeps the true arm): 1 is an exact model, 1.1 one 10 % heavy.
+    pub model_mass_scale: f64,
+    /// How far the controller may take its model to be off, as a fraction of each joint's
+    /// commanded torque: the actuator-fault limit of the model residual widens by that much
+    /// (0: the model is exact; set it with `model_mass_scale`, e.g. 0.15 for ±10 %).
+    pub model_uncertainty: f64,
 }
 
 impl Default for ControllerConfig {
@@ -403,6 +410,8 @@ impl Default for ControllerConfig {
             kpf_max: ControllerParams::KPF_MAX,
             estimate_latency_s: 0.05,
             normal_lead_s: 0.0,
+            model_mass_scale: 1.0,
+            model_uncertainty: 0.0,
         }
     }
 }

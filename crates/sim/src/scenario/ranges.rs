@@ -339,6 +339,20 @@ pub const RANGES: &[KeyRange] = &[
     ),
     closed("controller.kpf_max", 0.0, 20.0, "", ""),
     closed(
+        "controller.model_mass_scale",
+        0.5,
+        2.0,
+        "",
+        "the controller's link masses over the plant's; 1: exact",
+    ),
+    closed(
+        "controller.model_uncertainty",
+        0.0,
+        0.5,
+        "",
+        "fraction of each joint's torque the model may be off by; 0: exact",
+    ),
+    closed(
         "controller.normal_lead_s",
         0.0,
         0.5,
