@@ -90,17 +90,30 @@ impl ForceSensing {
         }
     }
 
-    /// The tool's gravity wrench at the sensor in the flange frame: `(Rᵀ m g; c × Rᵀ m g)`.
-    fn tool_gravity_in_flange(&self, base_rot_flange: &Matrix3<f64>) -> Vector6<f64> {
-        let weight = base_rot_flange.transpose() * (self.params.gravity * self.params.tool_mass);
-        let moment = self.params.tool_com.cross(&weight);
-        Vector6::new(weight.x, weight.y, weight.z, moment.x, moment.y, moment.z)
+    /// The tool's load on the sensor in the flange frame, its weight and its inertial force
+    /// while its centre of mass accelerates at `a` (base frame): `(Rᵀ m (g − a); c × Rᵀ m (g − a))`.
+    fn tool_load_in_flange(
+        &self,
+        base_rot_flange: &Matrix3<f64>,
+        a: &Vector3<f64>,
+    ) -> Vector6<f64> {
+        let load =
+            base_rot_flange.transpose() * ((self.params.gravity - a) * self.params.tool_mass);
+        let moment = self.params.tool_com.cross(&load);
+        Vector6::new(load.x, load.y, load.z, moment.x, moment.y, moment.z)
     }
 
-    /// Accumulates one free-space sample for the tare `b̂ = reading − m g(q_tare)` (SPEC §3:
-    /// the weight at the tare pose is removed so that it is not subtracted twice later).
-    pub fn add_tare_sample(&mut self, reading: &Vector6<f64>, base_rot_flange: &Matrix3<f64>) {
-        self.tare_sum += reading - self.tool_gravity_in_flange(base_rot_flange);
+    /// Accumulates one free-space sample for the tare `b̂ = reading − m (g − a_c)(q_tare)`
+    /// (SPEC §3: the weight at the tare pose is removed so that it is not subtracted twice
+    /// later; so is the inertial load of a tool that moves during the tare, as an arm whose
+    /// model is off sags while its disturbance observer learns).
+    pub fn add_tare_sample(
+        &mut self,
+        reading: &Vector6<f64>,
+        base_rot_flange: &Matrix3<f64>,
+        motion: &ToolMotion,
+    ) {
+        self.tare_sum += reading - self.tool_load_in_flange(base_rot_flange, &motion.acceleration);
         self.tare_count += 1;
     }
 
@@ -217,7 +230,7 @@ mod bias_tests {
         // Before the tare there is no bias to adjust.
         sensing.adjust_force_bias(&Vector3::repeat(1.0));
         assert_eq!(sensing.bias(), None);
-        sensing.add_tare_sample(&reading, &rotation);
+        sensing.add_tare_sample(&reading, &rotation, &ToolMotion::at_rest());
         sensing.finish_tare();
         let before = sensing
             .update(&reading, &rotation, &ToolMotion::at_rest(), 1e-3)
@@ -262,7 +275,11 @@ mod tests {
         let tool_down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
         let bias = Vector6::new(0.5, -0.5, 0.5, 0.02, -0.02, 0.02);
         let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(&reading(&tool_down, &Vector3::zeros(), &bias), &tool_down);
+        fs.add_tare_sample(
+            &reading(&tool_down, &Vector3::zeros(), &bias),
+            &tool_down,
+            &ToolMotion::at_rest(),
+        );
         let b = fs.finish_tare().unwrap();
         assert!((b - bias).norm() < 1e-12, "{b}");
         // Tilted tool, contact along a tilted normal.
@@ -286,7 +303,11 @@ mod tests {
         let rot = nalgebra::Rotation3::from_euler_angles(0.3, 0.2, -0.4).into_inner();
         let tared = || {
             let mut fs = ForceSensing::new(params(), Vector3::z());
-            fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+            fs.add_tare_sample(
+                &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
+                &rot,
+                &ToolMotion::at_rest(),
+            );
             fs.finish_tare();
             fs
         };
@@ -316,7 +337,11 @@ mod tests {
     fn a_forgotten_normal_is_set_afresh_by_the_next_contact() {
         let rot = Matrix3::identity();
         let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+        fs.add_tare_sample(
+            &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
+            &rot,
+            &ToolMotion::at_rest(),
+        );
         fs.finish_tare();
         let sideways = Vector3::new(1.0, 0.0, 0.0);
         let press = |fs: &mut ForceSensing, f: &Vector3<f64>| {
@@ -341,7 +366,11 @@ mod tests {
     fn a_contact_away_from_the_tip_shows_in_the_moment_residual() {
         let rot = Matrix3::identity();
         let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+        fs.add_tare_sample(
+            &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
+            &rot,
+            &ToolMotion::at_rest(),
+        );
         fs.finish_tare();
         let mut r = reading(&rot, &Vector3::new(0.0, 0.0, 3.0), &Vector6::zeros());
         r[3] += 0.1; // the force acts 33 mm off the tip
@@ -353,7 +382,11 @@ mod tests {
     fn small_forces_hold_the_last_normal() {
         let rot = Matrix3::identity();
         let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(&reading(&rot, &Vector3::zeros(), &Vector6::zeros()), &rot);
+        fs.add_tare_sample(
+            &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
+            &rot,
+            &ToolMotion::at_rest(),
+        );
         fs.finish_tare();
         let n = Vector3::new(0.0, 0.6, 0.8);
         for _ in 0..500 {

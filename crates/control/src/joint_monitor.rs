@@ -214,7 +214,10 @@ impl JointMonitor {
     /// Updates the residual from the observer's `innovation` (reading minus prediction, of the
     /// screened reading) with the joint-space inertia `mass` and the observer bandwidth
     /// `omega`; returns a fault once one has persisted. `τ_r = D ω² e`, low-passed; `torque`
-    /// is the torque last commanded (for [`JointMonitorParams::model_uncertainty`]).
+    /// is the torque last commanded and `accounted` the model error already predicted with
+    /// (a disturbance observer's, for [`JointMonitorParams::model_uncertainty`]): a fault is
+    /// judged on `τ_r + accounted`, so that the observer cannot learn it away.
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         t: f64,
@@ -223,6 +226,7 @@ impl JointMonitor {
         mass: &JointMatrix,
         omega: f64,
         torque: &JointVector,
+        accounted: &JointVector,
     ) -> Option<JointFault> {
         let unexplained = mass * (innovation * (omega * omega));
         let a = dt / (self.params.residual_time_constant + dt);
@@ -234,7 +238,7 @@ impl JointMonitor {
         let persist = self.params.persist_s;
         let mut fault = None;
         for j in 0..NJ {
-            let r = self.residual[j];
+            let r = self.residual[j] + accounted[j];
             let frozen_s = t - self.changed_at[j];
             let model_torque = self.params.model_uncertainty * torque[j].abs();
             let stuck = frozen_s >= persist && r.abs() > self.params.stuck_limit + model_torque;
@@ -329,7 +333,15 @@ mod tests {
             // Quantisation-sized innovations, alternating.
             let e = JointVector::repeat(if k % 2 == 0 { 3e-6 } else { -3e-6 });
             assert_eq!(
-                m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()),
+                m.update(
+                    t,
+                    1e-3,
+                    &e,
+                    &mass,
+                    100.0,
+                    &JointVector::zeros(),
+                    &JointVector::zeros()
+                ),
                 None
             );
         }
@@ -348,7 +360,15 @@ mod tests {
             // 10 N·m missing on joint 4 (limit 2): e = τ/(D ω²).
             let mut e = JointVector::zeros();
             e[3] = -10.0 / (2.0 * 1e4);
-            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()) {
+            if let Some(f) = m.update(
+                t,
+                1e-3,
+                &e,
+                &mass,
+                100.0,
+                &JointVector::zeros(),
+                &JointVector::zeros(),
+            ) {
                 found = Some((t, f));
                 break;
             }
@@ -381,7 +401,15 @@ mod tests {
             if t > 0.2 {
                 e[1] = 1.0 / (2.0 * 1e4); // 1 N·m unexplained
             }
-            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()) {
+            if let Some(f) = m.update(
+                t,
+                1e-3,
+                &e,
+                &mass,
+                100.0,
+                &JointVector::zeros(),
+                &JointVector::zeros(),
+            ) {
                 found = Some((t, f));
                 break;
             }
@@ -416,6 +444,7 @@ mod tests {
                 &JointVector::zeros(),
                 &mass,
                 omega,
+                &JointVector::zeros(),
                 &JointVector::zeros(),
             ) {
                 found = Some((t, f));
@@ -457,6 +486,7 @@ mod tests {
                     &JointVector::zeros(),
                     &mass,
                     100.0,
+                    &JointVector::zeros(),
                     &JointVector::zeros()
                 ),
                 None,
@@ -479,7 +509,15 @@ mod tests {
             m.screen(t, &JointVector::repeat(t), None);
             let mut e = JointVector::zeros();
             e[3] = -missing / (2.0 * 1e4);
-            if let Some(f) = m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::repeat(torque)) {
+            if let Some(f) = m.update(
+                t,
+                1e-3,
+                &e,
+                &mass,
+                100.0,
+                &JointVector::repeat(torque),
+                &JointVector::zeros(),
+            ) {
                 return Some(f);
             }
         }
@@ -507,6 +545,34 @@ mod tests {
     }
 
     #[test]
+    fn a_fault_the_disturbance_observer_has_learnt_is_still_a_fault() {
+        let params = JointMonitorParams {
+            model_uncertainty: 0.1,
+            ..JointMonitorParams::default()
+        };
+        let mut m = JointMonitor::new(params);
+        let mass = JointMatrix::identity();
+        let torque = JointVector::repeat(10.0);
+        let mut learnt = JointVector::zeros();
+        // Joint 4: 0.5 N·m limit + 0.1 × 10 N·m; the observer predicts with 1.2 (fine), then 3.
+        for (k, value) in [(0, 1.2), (200, 3.0)] {
+            learnt[3] = value;
+            let mut found = None;
+            for i in 0..200 {
+                let t = (k + i) as f64 * 1e-3;
+                m.screen(t, &JointVector::repeat(t), None);
+                let zero = JointVector::zeros();
+                found = found.or(m.update(t, 1e-3, &zero, &mass, 100.0, &torque, &learnt));
+            }
+            assert_eq!(
+                found.is_some(),
+                value > 1.5,
+                "{value} N·m learnt: {found:?}"
+            );
+        }
+    }
+
+    #[test]
     fn a_model_trusted_to_a_fraction_does_not_dead_reckon() {
         let params = JointMonitorParams {
             model_uncertainty: 0.1,
@@ -528,7 +594,7 @@ mod tests {
             );
             let zero = JointVector::zeros();
             assert_eq!(
-                m.update(t, 1e-3, &zero, &mass, 100.0, &zero),
+                m.update(t, 1e-3, &zero, &mass, 100.0, &zero, &JointVector::zeros()),
                 None,
                 "t = {t}"
             );
@@ -545,7 +611,15 @@ mod tests {
             let t = k as f64 * 1e-3;
             m.screen(t, &JointVector::repeat(t), None);
             assert_eq!(
-                m.update(t, 1e-3, &e, &mass, 100.0, &JointVector::zeros()),
+                m.update(
+                    t,
+                    1e-3,
+                    &e,
+                    &mass,
+                    100.0,
+                    &JointVector::zeros(),
+                    &JointVector::zeros()
+                ),
                 None
             );
         }

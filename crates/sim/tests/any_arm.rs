@@ -179,3 +179,21 @@ fn the_pandas_elbow_returns_to_its_posture_in_contact_while_the_force_holds() {
         "tip error {tip_error_mm} mm, before {baseline_mm} mm"
     );
 }
+
+#[test]
+fn a_controller_whose_arm_model_is_10_percent_off_meets_the_targets() {
+    // The disturbance observer of `controller.model_uncertainty` learns the model's error in
+    // free space (the tare waits for it) and, while pressing, all of it but what a normal
+    // force would explain.
+    for (arm, scale) in [("panda", "0.9"), ("puma560", "1.1")] {
+        let s = run(
+            "sloped",
+            &[
+                &format!("robot.model={arm}"),
+                &format!("controller.model_mass_scale={scale}"),
+                "controller.model_uncertainty=0.15",
+            ],
+        );
+        assert_paper_targets(&format!("{arm} with masses x{scale}"), &s);
+    }
+}

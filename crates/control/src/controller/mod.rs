@@ -98,6 +98,8 @@ pub struct Controller {
     last_wrench: Vector6<f64>,
     /// The last tick's predicted joint accelerations (for the tool's inertial load).
     last_qdd: JointVector,
+    /// The model error a model trusted only to a fraction has been found to make, N·m.
+    disturbance: JointVector,
     wrench_guard: WrenchGuard,
     silence: SilenceWatch,
     /// The last contact estimate from a fresh F/T sample and the tip position then.
@@ -112,14 +114,23 @@ pub struct Controller {
     output: Output,
 }
 
+/// The shortest tare of a model trusted only to a fraction, s: ten time constants of its
+/// disturbance observer.
+pub const UNCERTAIN_MODEL_TARE_S: f64 = 1.0;
+
 impl Controller {
     /// A controller for `model` (with its tool attached: the tool's inertia is in the model).
     pub fn new(
         model: Model,
-        params: ControllerParams,
+        mut params: ControllerParams,
         guidance: Box<dyn Guidance>,
     ) -> Result<Self, ControlError> {
         params.validate()?;
+        if params.joint_monitor.model_uncertainty > 0.0 {
+            // A model that is off sags the arm until the disturbance observer has learnt its
+            // error: the tare waits for that (its samples are its second half).
+            params.tare_s = params.tare_s.max(UNCERTAIN_MODEL_TARE_S);
+        }
         let approach_dir = params.approach_dir.normalize();
         let data = Data::new(&model);
         let plan_data = Data::new(&model);
@@ -154,6 +165,7 @@ impl Controller {
             plan_data,
             last_wrench: Vector6::zeros(),
             last_qdd: JointVector::zeros(),
+            disturbance: JointVector::zeros(),
             wrench_guard: WrenchGuard::new(params.wrench_guard),
             silence: SilenceWatch::new(params.ft_silence),
             last_contact: None,

@@ -7,6 +7,9 @@ use super::*;
 /// dead reckoning of a frozen encoder, N (3σ of the filtered estimate with SPEC's sensor).
 const FREE_SPACE_FORCE_NOISE: f64 = 0.1;
 
+/// Time constant of the disturbance observer of a model trusted only to a fraction, s.
+const DISTURBANCE_TIME_CONSTANT: f64 = 0.1;
+
 impl Controller {
     pub(super) fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
         let dt = self.validate_input(input)?;
@@ -60,6 +63,7 @@ impl Controller {
                 &mass,
                 omega,
                 &self.output.tau,
+                &self.disturbance,
             ) {
                 self.fail(t, FailureReason::Joint(fault));
             }
@@ -93,7 +97,9 @@ impl Controller {
         // Force sensing: tare in free space, then the contact estimate.
         let contact = if self.state == TaskState::Tare {
             if fresh && t - self.state_since >= 0.5 * self.params.tare_s {
-                self.sensing.add_tare_sample(&wrench, &base_rot_flange);
+                let motion = self.tool_motion(&jacobian, &chol, &jdot_qd, &twist, &base_rot_flange);
+                self.sensing
+                    .add_tare_sample(&wrench, &base_rot_flange, &motion);
             }
             ContactEstimate {
                 force: Vector3::zeros(),
@@ -194,6 +200,24 @@ impl Controller {
         let inner =
             feedback_linearisation(&arm, &u, &posture, sigma_min, self.params.sigma_threshold);
         let mut tau = inner.tau;
+        // A model trusted only to a fraction is completed by a disturbance observer: `d̂`
+        // integrates the residual the model leaves, the observer predicts with it and the law
+        // cancels it, `τ −= d̂`. While pressing, the part of the residual a normal force at the
+        // tip would explain, `J_vᵀn (nᵀJ_v D⁻¹ τ_r)/Φ`, is the contact estimate's error, not the
+        // model's, and is left out.
+        let disturbance_on = self.params.joint_monitor.model_uncertainty > 0.0
+            && self.velocity.method() == VelocityMethod::Observer;
+        if disturbance_on && self.state != TaskState::Failed {
+            if self.joints.warmed_up(t) {
+                let mut residual = *self.joints.residual();
+                if self.pressing() {
+                    let normal_force = w.dot(&residual) / phi;
+                    residual -= jv_t_n * normal_force;
+                }
+                self.disturbance += residual * (dt / DISTURBANCE_TIME_CONSTANT);
+            }
+            tau -= self.disturbance;
+        }
 
         self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);
         if !tau.iter().all(|v| v.is_finite()) {
@@ -203,7 +227,7 @@ impl Controller {
         }
         // Observer prediction with the torque actually applied and the measured contact force.
         let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
-        let qdd_pred = chol.solve(&(tau + contact_torque - bias));
+        let qdd_pred = chol.solve(&(tau + contact_torque + self.disturbance - bias));
         if qdd_pred.iter().all(|v| v.is_finite()) {
             self.last_qdd = qdd_pred;
             self.velocity.predict(&qdd_pred, dt);

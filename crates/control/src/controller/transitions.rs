@@ -95,6 +95,9 @@ impl Controller {
             Action::FinishTare => {
                 self.sensing.finish_tare();
             }
+            // Out of the tare the arm holds where it started, not where it is: a model that is
+            // off has sagged from there while its disturbance observer learned the error.
+            Action::HoldAtTip if self.state == TaskState::Tare => {}
             Action::HoldAtTip => self.hold_position = tip.position,
             Action::StartFreeSpacePass => self.start_free_space_pass(&tip.position),
             Action::StopCollecting => {
