@@ -6,6 +6,7 @@ use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
 use visforce_model::urdf::Urdf;
 use visforce_model::{BuiltinRobot, Chain, JointVector, Model, RigidBody, Tool, GRAVITY};
 
+use crate::ik::Preference;
 use crate::runner::stylus;
 use crate::scenario::RobotConfig;
 use crate::sensors::ToolInertia;
@@ -20,6 +21,8 @@ pub struct Arm {
     pub tool: ToolInertia,
     /// The configuration the start pose is solved from, if the arm has one.
     pub home: Option<JointVector>,
+    /// Without a home, which IK solution the start pose search keeps.
+    pub search: Preference,
 }
 
 /// Home configurations of the built-in URDF arms, deg: tool pointing down in front of the
@@ -78,7 +81,17 @@ impl Arm {
             ))
             .map_err(|e| invalid("robot.tip_link", &robot.tip_link, &e.to_string()))?;
         let home = home_of(robot, builtin, &model)?;
-        Ok(Arm { model, tool, home })
+        // The PUMA keeps SPEC §5's search; a file's arm may have nearly unlimited joints.
+        let search = match builtin {
+            Some(BuiltinRobot::Puma560) => Preference::LimitMargin,
+            _ => Preference::Conditioning,
+        };
+        Ok(Arm {
+            model,
+            tool,
+            home,
+            search,
+        })
     }
 }
 

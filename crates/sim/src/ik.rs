@@ -65,12 +65,33 @@ pub fn solve_from(
     None
 }
 
+/// Which of several IK solutions a search keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preference {
+    /// The largest distance to a joint limit (the PUMA's start pose, SPEC §5).
+    LimitMargin,
+    /// The best-conditioned tip Jacobian (largest σ_min) among those at least 5 % of each range
+    /// from the limits: an arm with nearly unlimited joints (a URDF's UR5) otherwise lands
+    /// anywhere, singular wrists included.
+    Conditioning,
+}
+
 /// Solves the IK from seeded random starts inside the limits and returns the solution with the
 /// largest limit margin.
 pub fn solve(
     model: &Model,
     position: &Vector3<f64>,
     rotation: &Matrix3<f64>,
+) -> Option<JointVector> {
+    solve_preferring(model, position, rotation, Preference::LimitMargin)
+}
+
+/// As [`solve`], keeping the solution `preference` likes best.
+pub fn solve_preferring(
+    model: &Model,
+    position: &Vector3<f64>,
+    rotation: &Matrix3<f64>,
+    preference: Preference,
 ) -> Option<JointVector> {
     let mut data = Data::new(model);
     let mut rng = Gaussian::new(0x1c, 0);
@@ -85,8 +106,25 @@ pub fn solve(
         }
         if let Some(q) = solve_from(model, &mut data, position, rotation, &seed) {
             let margin = limit_margin(model, &q);
-            if best.is_none_or(|(m, _)| margin > m) {
-                best = Some((margin, q));
+            let score = match preference {
+                Preference::LimitMargin => margin,
+                Preference::Conditioning => {
+                    let j = *tip_jacobian(model, &mut data, &q);
+                    let sigma = (j * j.transpose())
+                        .symmetric_eigenvalues()
+                        .min()
+                        .max(0.0)
+                        .sqrt();
+                    // Within 5 % of a limit ranks below every solution clear of them.
+                    if margin >= 0.05 {
+                        sigma
+                    } else {
+                        margin - 1.0
+                    }
+                }
+            };
+            if best.is_none_or(|(m, _)| score > m) {
+                best = Some((score, q));
             }
         }
     }
@@ -97,6 +135,33 @@ pub fn solve(
 mod tests {
     use super::*;
     use visforce_model::puma560;
+
+    fn sigma_min(model: &Model, q: &JointVector) -> f64 {
+        let j = *tip_jacobian(model, &mut Data::new(model), q);
+        (j * j.transpose()).symmetric_eigenvalues().min().sqrt()
+    }
+
+    #[test]
+    fn the_conditioning_preference_keeps_a_well_conditioned_solution() {
+        // The UR5's joints turn ±2π: by limit margin alone its start pose lands anywhere.
+        let model = visforce_model::ur5();
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let target = Vector3::new(0.52, -0.10, 0.22);
+        let by_margin = solve(&model, &target, &down).expect("reachable");
+        let conditioned =
+            solve_preferring(&model, &target, &down, Preference::Conditioning).expect("reachable");
+        let pose = *forward_kinematics(&model, &mut Data::new(&model), &conditioned);
+        assert!((pose.translation.vector - target).norm() < 1e-9);
+        assert!(limit_margin(&model, &conditioned) >= 0.05);
+        let (a, b) = (
+            sigma_min(&model, &conditioned),
+            sigma_min(&model, &by_margin),
+        );
+        assert!(
+            a >= b && a > 0.1,
+            "σ_min {a} (conditioning) vs {b} (margin)"
+        );
+    }
 
     #[test]
     fn tool_down_pose_above_the_table_is_reached_with_margin() {

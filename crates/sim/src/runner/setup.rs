@@ -113,11 +113,12 @@ pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
         model,
         tool: tool_inertia,
         home,
+        search,
     } = Arm::of(&scenario.robot)?;
     let surface = surface_of(scenario);
     let lifted = lift_markers(task, &surface)?;
-    check_reachable(&model, &lifted, home.as_ref())?;
-    let q0 = start_pose(task, &surface, &model, &lifted, home.as_ref())?;
+    check_reachable(&model, &lifted, home.as_ref(), search)?;
+    let q0 = start_pose(task, &surface, &model, &lifted, home.as_ref(), search)?;
     let guidance = guidance_of(scenario, &tool_inertia)?;
     let mut params = controller_params(scenario, &tool_inertia);
     params.safety = visforce_control::SafetyLimits::for_model(&model);
@@ -171,6 +172,7 @@ fn check_reachable(
     model: &Model,
     lifted: &[Vector3<f64>],
     home: Option<&JointVector>,
+    search: ik::Preference,
 ) -> Result<(), SimError> {
     let down = tool_down();
     let mut data = Data::new(model);
@@ -178,7 +180,7 @@ fn check_reachable(
     for (index, p) in lifted.iter().enumerate() {
         let solution = previous
             .and_then(|seed| ik::solve_from(model, &mut data, p, &down, &seed))
-            .or_else(|| ik::solve(model, p, &down));
+            .or_else(|| ik::solve_preferring(model, p, &down, search));
         match solution {
             Some(q) => previous = Some(q),
             None => {
@@ -202,6 +204,7 @@ fn start_pose(
     model: &Model,
     lifted: &[Vector3<f64>],
     home: Option<&JointVector>,
+    search: ik::Preference,
 ) -> Result<JointVector, SimError> {
     let dir = Vector3::from(task.approach_dir).normalize();
     let start = lifted[0] - dir * task.start_height_m;
@@ -221,7 +224,7 @@ fn start_pose(
         });
     }
     home.and_then(|seed| ik::solve_from(model, &mut Data::new(model), &start, &tool_down(), seed))
-        .or_else(|| ik::solve(model, &start, &tool_down()))
+        .or_else(|| ik::solve_preferring(model, &start, &tool_down(), search))
         .ok_or(SimError::UnreachableStart {
             start: start.into(),
         })
