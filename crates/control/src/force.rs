@@ -270,6 +270,18 @@ mod tests {
         Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z) + bias
     }
 
+    /// A pipeline tared at rest with the tool at `rot`, no bias.
+    fn tared_at(rot: &Matrix3<f64>) -> ForceSensing {
+        let mut fs = ForceSensing::new(params(), Vector3::z());
+        fs.add_tare_sample(
+            &reading(rot, &Vector3::zeros(), &Vector6::zeros()),
+            rot,
+            &ToolMotion::at_rest(),
+        );
+        fs.finish_tare();
+        fs
+    }
+
     #[test]
     fn tare_then_contact_recovers_the_contact_force_without_removing_weight_twice() {
         let tool_down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
@@ -301,16 +313,7 @@ mod tests {
     #[test]
     fn the_tools_inertial_load_is_not_taken_for_contact() {
         let rot = nalgebra::Rotation3::from_euler_angles(0.3, 0.2, -0.4).into_inner();
-        let tared = || {
-            let mut fs = ForceSensing::new(params(), Vector3::z());
-            fs.add_tare_sample(
-                &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
-                &rot,
-                &ToolMotion::at_rest(),
-            );
-            fs.finish_tare();
-            fs
-        };
+        let tared = || tared_at(&rot);
         // The tool's centre of mass accelerates at a = a₀ + A f_c: the sensor carries
         // m (g − a) + f_c, with its moment about the flange.
         let motion = ToolMotion {
@@ -336,13 +339,7 @@ mod tests {
     #[test]
     fn a_forgotten_normal_is_set_afresh_by_the_next_contact() {
         let rot = Matrix3::identity();
-        let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(
-            &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
-            &rot,
-            &ToolMotion::at_rest(),
-        );
-        fs.finish_tare();
+        let mut fs = tared_at(&rot);
         let sideways = Vector3::new(1.0, 0.0, 0.0);
         let press = |fs: &mut ForceSensing, f: &Vector3<f64>| {
             fs.update(
@@ -365,13 +362,7 @@ mod tests {
     #[test]
     fn a_contact_away_from_the_tip_shows_in_the_moment_residual() {
         let rot = Matrix3::identity();
-        let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(
-            &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
-            &rot,
-            &ToolMotion::at_rest(),
-        );
-        fs.finish_tare();
+        let mut fs = tared_at(&rot);
         let mut r = reading(&rot, &Vector3::new(0.0, 0.0, 3.0), &Vector6::zeros());
         r[3] += 0.1; // the force acts 33 mm off the tip
         let est = fs.update(&r, &rot, &ToolMotion::at_rest(), 0.001);
@@ -381,13 +372,7 @@ mod tests {
     #[test]
     fn small_forces_hold_the_last_normal() {
         let rot = Matrix3::identity();
-        let mut fs = ForceSensing::new(params(), Vector3::z());
-        fs.add_tare_sample(
-            &reading(&rot, &Vector3::zeros(), &Vector6::zeros()),
-            &rot,
-            &ToolMotion::at_rest(),
-        );
-        fs.finish_tare();
+        let mut fs = tared_at(&rot);
         let n = Vector3::new(0.0, 0.6, 0.8);
         for _ in 0..500 {
             fs.update(
