@@ -262,7 +262,7 @@ fn invalid(key: &'static str, value: &str, reason: &str) -> SimError {
 fn count_error(key: &'static str, given: usize, dof: usize) -> SimError {
     SimError::Robot {
         key,
-        value: format!("{given} values"),
+        value: format!("{given} value{}", if given == 1 { "" } else { "s" }),
         reason: format!("needs one value per movable joint: {dof}"),
     }
 }
