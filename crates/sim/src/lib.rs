@@ -13,6 +13,7 @@ pub mod faults;
 mod fmt;
 pub mod ik;
 pub mod metrics;
+pub mod mujoco;
 pub mod noise;
 pub mod plant;
 pub mod record;

@@ -1,0 +1,123 @@
+//! The built-in plant against MuJoCo 3.17.0 on the same arm description (issue 10, `mujoco`
+//! feature: `eval "$(bash scripts/setup-mujoco.sh --env)"` then
+//! `cargo test --release -p visforce-sim --features mujoco --test mujoco_agreement`).
+//!
+//! Free space: 2 s of gravity-compensated chirp torques. With the same integrator scheme
+//! (semi-implicit Euler) the joint trajectories differ only by how each engine solves the
+//! dynamics; against MuJoCo's RK4 by the built-in plant's own integration error, which halves
+//! as the step halves.
+#![cfg(feature = "mujoco")]
+
+use visforce_model::{gravity_torque, Data, JointVector, Model};
+use visforce_sim::contact::KelvinVoigt;
+use visforce_sim::mujoco::{MjcfOptions, MujocoPlant};
+use visforce_sim::plant::{Plant, RigidBodyPlant};
+use visforce_sim::runner::{stylus, surface_of};
+use visforce_sim::Scenario;
+
+/// Gravity compensation plus a chirp on every joint, 0.2 → 2 Hz over 2 s, amplitude
+/// `0.5 D_ii` N·m (≈ 0.5 rad/s² each).
+fn torque(
+    model: &Model,
+    data: &mut Data,
+    q: &JointVector,
+    t: f64,
+    scale: &JointVector,
+) -> JointVector {
+    let g = *gravity_torque(model, data, q);
+    let phase = std::f64::consts::TAU * (0.2 * t + 0.45 * t * t);
+    let mut tau = g;
+    for i in 0..model.dof() {
+        tau[i] += scale[i] * (phase + i as f64).sin();
+    }
+    tau
+}
+
+/// The largest joint-angle difference between the two plants over 2 s at time step `dt`.
+fn max_difference(
+    model: &Model,
+    q0: &JointVector,
+    dt: f64,
+    integrator: &'static str,
+    balance_inertia: bool,
+) -> f64 {
+    let scenario = Scenario::default();
+    let surface = surface_of(&scenario);
+    let law = KelvinVoigt {
+        stiffness: 0.0,
+        damping: 0.0,
+        friction: 0.0,
+    };
+    let mut builtin = RigidBodyPlant::new(model.clone(), *q0);
+    let options = MjcfOptions {
+        timestep: dt,
+        integrator,
+        balance_inertia,
+    };
+    let mut mujoco = MujocoPlant::new(model.clone(), *q0, &options).expect("MuJoCo loads the arm");
+    let (mut a, mut b) = (Data::new(model), Data::new(model));
+    let d = *visforce_model::crba(model, &mut a, q0);
+    let scale = JointVector::from_fn(|i, _| {
+        if i < model.dof() {
+            0.5 * d[(i, i)]
+        } else {
+            0.0
+        }
+    });
+    let steps = (2.0 / dt).round() as usize;
+    let mut worst: f64 = 0.0;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let tau_a = torque(model, &mut a, &builtin.state().q, t, &scale);
+        let tau_b = torque(model, &mut b, &mujoco.state().q, t, &scale);
+        builtin.step(&tau_a, &surface, &law, dt);
+        mujoco.step(&tau_b, &surface, &law, dt);
+        let diff = (builtin.state().q - mujoco.state().q).amax();
+        worst = worst.max(diff);
+    }
+    worst
+}
+
+#[test]
+fn both_plants_follow_the_same_free_space_trajectory() {
+    let (_, stylus) = stylus();
+    let arms = [
+        (
+            "puma560",
+            visforce_model::puma560().with_tool(stylus).unwrap(),
+            JointVector::from_column_slice(&[0.1, 0.7, -2.4, 0.2, 0.5, -0.3, 0.0]),
+        ),
+        (
+            "ur5",
+            visforce_model::ur5().with_tool(stylus).unwrap(),
+            JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, 0.0, 0.0]),
+        ),
+        (
+            "panda",
+            visforce_model::panda().with_tool(stylus).unwrap(),
+            JointVector::from_column_slice(&[0.0, -0.78, 0.0, -2.36, 0.0, 1.57, 0.78]),
+        ),
+    ];
+    for (name, model, q0) in arms {
+        // SPEC §8's PUMA link 3 is not a physical inertia: MuJoCo gets a balanced one, and the
+        // trajectories differ by what that changes (reported, not bounded).
+        let balance = name == "puma560";
+        let same = max_difference(&model, &q0, 5e-4, "Euler", balance);
+        // MuJoCo's RK4 against the built-in semi-implicit Euler: the difference is the
+        // built-in plant's first-order error, so it halves with the step.
+        let coarse = max_difference(&model, &q0, 5e-4, "RK4", balance);
+        let fine = max_difference(&model, &q0, 2.5e-4, "RK4", balance);
+        eprintln!(
+            "{name}: max |Δq| over 2 s: {same:.3e} rad (both semi-implicit Euler, 0.5 ms); against MuJoCo's RK4 {coarse:.3e} rad at 0.5 ms, {fine:.3e} at 0.25 ms (ratio {:.2})",
+            coarse / fine
+        );
+        if !balance {
+            // The same scheme agrees to round-off (issue 10 asks ≤ 1e-4 rad).
+            assert!(same < 1e-12, "{name}: {same:e}");
+            // Against RK4: the built-in plant's first-order error (3.7 mrad over this chirp at
+            // 2 kHz on the UR5), halving with the step.
+            let ratio = coarse / fine;
+            assert!((1.7..2.3).contains(&ratio), "{name}: ratio {ratio}");
+        }
+    }
+}
