@@ -42,8 +42,10 @@ pub struct ContactEstimate {
 }
 
 /// How the tool's centre of mass accelerates (base frame) while a reading is taken:
-/// `a_c = a₀ + A f_c`, with `a₀` its acceleration under the applied torques without contact
-/// and `A = J_c D⁻¹ J_tipᵀ` (linear rows) how a contact force at the tip adds to it.
+/// `a_c = a₀ + A f_c`, with `A = J_c D⁻¹ J_tipᵀ` (linear rows) how a contact force at the tip
+/// adds to it and `a₀` the rest. Either `a₀` excludes the contact and `A` is given (the exact
+/// solve), or `a₀` already holds an estimate of the contact's part and `A` is zero (what the
+/// controller does: its predicted `q̈` holds the filtered contact force).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolMotion {
     /// `a₀`, m/s².

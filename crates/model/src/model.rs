@@ -205,9 +205,9 @@ impl Model {
         Ok(self)
     }
 
-    /// The same arm with every link's mass and inertia (not the tool's, nor the armature)
-    /// scaled by `factor`, the centres of mass unchanged: a model that is off by a known
-    /// amount, for robustness tests (a controller given masses ±10 %).
+    /// The same arm with every link's mass and inertia, the chain's payload included (not the
+    /// tool's, nor the armature), scaled by `factor`, the centres of mass unchanged: a model
+    /// that is off by a known amount, for robustness tests (a controller given masses ±10 %).
     pub fn with_link_masses_scaled(mut self, factor: f64) -> Result<Self, ModelError> {
         if !(factor.is_finite() && factor > 0.0) {
             return Err(ModelError::InvalidParameter {

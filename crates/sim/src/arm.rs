@@ -79,7 +79,13 @@ impl Arm {
                 },
                 tool.tip,
             ))
-            .map_err(|e| invalid("robot.tip_link", &robot.tip_link, &e.to_string()))?;
+            .map_err(|e| {
+                invalid(
+                    "robot.model",
+                    &robot.model,
+                    &format!("the tool beyond the sensor: {e}"),
+                )
+            })?;
         let home = home_of(robot, builtin, &model)?;
         // The PUMA keeps SPEC §5's search; a file's arm may have nearly unlimited joints.
         let search = match builtin {
@@ -175,13 +181,17 @@ fn urdf_chain(
     };
     let sensor = if !robot.sensor_link.is_empty() {
         robot.sensor_link.clone()
-    } else if let Some(b) = builtin.filter(|_| robot.tip_link.is_empty()) {
+    } else if let Some(b) = builtin {
         b.sensor_link().to_owned()
     } else {
         tip.clone()
     };
-    let mut chain = urdf.chain(&sensor)?;
-    let sensor_from_tip = urdf.fixed_pose(&sensor, &tip)?;
+    let mut chain = urdf
+        .chain(&sensor)
+        .map_err(|e| invalid("robot.sensor_link", &sensor, &e.to_string()))?;
+    let sensor_from_tip = urdf
+        .fixed_pose(&sensor, &tip)
+        .map_err(|e| invalid("robot.tip_link", &tip, &e.to_string()))?;
     let axis = sensor_from_tip.rotation * Vector3::z();
     if (axis - Vector3::z()).norm() > 1e-9 {
         return Err(invalid(

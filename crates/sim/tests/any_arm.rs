@@ -123,8 +123,13 @@ fn the_pandas_elbow_returns_to_its_posture_in_contact_while_the_force_holds() {
         }
     };
     let q_now = sink.0.last().unwrap().q;
+    let mut nan = q_now;
+    nan[2] = f64::NAN;
+    assert!(sim.controller_mut().set_posture_target(nan).is_err());
     let target = self_motion(&model, &q_now, 0.3);
-    sim.controller_mut().set_posture_target(target);
+    sim.controller_mut()
+        .set_posture_target(target)
+        .expect("a posture inside the limits");
     let before = sink.0.len();
     while sink.0.last().unwrap().t < set_at + 2.0 {
         assert_eq!(sim.step(&mut sink).unwrap(), StepOutcome::Running);

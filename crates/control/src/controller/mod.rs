@@ -212,10 +212,14 @@ impl Controller {
     }
 
     /// Moves the posture the null-space task of a redundant arm holds (the first tick's
-    /// configuration unless [`PostureParams::target`] set one): the arm turns towards it
-    /// through its self-motion, the tip unaffected. No effect on a 6-joint arm.
-    pub fn set_posture_target(&mut self, q: JointVector) {
+    /// configuration unless [`PostureParams::target`] set one), before or during a run: the
+    /// arm turns towards it through its self-motion, the tip unaffected. No effect on a
+    /// 6-joint arm. A target that is not finite or outside the joint limits is refused.
+    pub fn set_posture_target(&mut self, q: JointVector) -> Result<(), ControlError> {
+        self.model.check_joint_limits(&q)?;
+        self.params.posture.target = Some(q);
         self.posture_target = q;
+        Ok(())
     }
 
     /// The current task state.

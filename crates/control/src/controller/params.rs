@@ -191,6 +191,10 @@ impl ControllerParams {
             ("kvo", g.kvo),
             ("kf", g.kf),
             ("kdn", g.kdn),
+            (
+                "joint_monitor.model_uncertainty",
+                self.joint_monitor.model_uncertainty,
+            ),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ControlError::InvalidParameter {

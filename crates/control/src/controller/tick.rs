@@ -207,8 +207,10 @@ impl Controller {
         // model's, and is left out.
         let disturbance_on = self.params.joint_monitor.model_uncertainty > 0.0
             && self.velocity.method() == VelocityMethod::Observer;
-        if disturbance_on && self.state != TaskState::Failed {
-            if self.joints.warmed_up(t) {
+        // Failed, it stops learning but still cancels what it learnt: the safe stop runs on
+        // the corrected model.
+        if disturbance_on {
+            if self.state != TaskState::Failed && self.joints.warmed_up(t) {
                 let mut residual = *self.joints.residual();
                 if self.pressing() {
                     let normal_force = w.dot(&residual) / phi;

@@ -142,9 +142,15 @@ impl Controller {
                 // frictionless slope the touch itself slides the tool down it by
                 // `f tan θ / (Λ k_p)` (0.8 mm on a 20° slope with the Panda's light arm), which
                 // the ramp then takes back.
-                let start = self.hold_position;
-                let along = (tip.position - start).dot(&self.approach_dir);
-                self.hold_position = start + self.approach_dir * along;
+                // (From a lost contact the tool came back along the normal, not the approach:
+                // there the ramp holds the tip.)
+                self.hold_position = if self.state == TaskState::Approach {
+                    let start = self.hold_position;
+                    let along = (tip.position - start).dot(&self.approach_dir);
+                    start + self.approach_dir * along
+                } else {
+                    tip.position
+                };
             }
             Action::FitStiffness => {
                 self.stiffness

@@ -42,6 +42,23 @@ fn the_pandas_sensor_carries_the_hand_and_the_stylus_between_the_fingers() {
 }
 
 #[test]
+fn naming_the_built_in_tip_keeps_the_built_in_sensor() {
+    let mut r = robot("panda");
+    r.tip_link = "panda_hand_tcp".into();
+    assert_eq!(
+        Arm::of(&r).unwrap().tool,
+        Arm::of(&robot("panda")).unwrap().tool
+    );
+    // A misspelt sensor link is blamed on its key.
+    r.sensor_link = "panda_link9".into();
+    let message = Arm::of(&r).unwrap_err().to_string();
+    assert!(
+        message.starts_with("robot.sensor_link = panda_link9: "),
+        "{message}"
+    );
+}
+
+#[test]
 fn the_built_in_homes_point_the_tool_down_inside_the_limits() {
     for name in ["ur5", "panda"] {
         let arm = Arm::of(&robot(name)).unwrap();
@@ -108,7 +125,10 @@ fn bad_robot_keys_are_refused_with_the_key_and_the_reason() {
     r.tip_link = "panda_link3".into();
     r.sensor_link = "panda_link8".into();
     let message = Arm::of(&r).unwrap_err().to_string();
-    assert!(message.starts_with("robot.model: panda:"), "{message}");
+    assert!(
+        message.starts_with("robot.tip_link = panda_link3: panda:"),
+        "{message}"
+    );
     assert!(
         message.contains("is not beyond link `panda_link8`"),
         "{message}"

@@ -384,8 +384,10 @@ pub struct ControllerConfig {
     /// keeps the true arm): 1 is an exact model, 1.1 one 10 % heavy.
     pub model_mass_scale: f64,
     /// How far the controller may take its model to be off, as a fraction of each joint's
-    /// commanded torque: the actuator-fault limit of the model residual widens by that much
-    /// (0: the model is exact; set it with `model_mass_scale`, e.g. 0.15 for ±10 %).
+    /// commanded torque (0: the model is exact; e.g. 0.15 with `model_mass_scale` ±10 %).
+    /// Above 0: a disturbance observer learns and cancels the model's error, the fault limits
+    /// of the model residual widen by that fraction of the torque, the dead reckoning of
+    /// frozen encoders and the F/T bias observer are off, and the tare lasts at least 1 s.
     pub model_uncertainty: f64,
 }
 

@@ -21,16 +21,17 @@ pub struct RobotConfig {
     /// `panda_hand_tcp`) or a file's only leaf link.
     pub tip_link: String,
     /// The link the F/T sensor is mounted on, between the last joint and `tip_link`; empty:
-    /// the built-in's (`flange`, `tool0`, `panda_link8`) or `tip_link` for a file.
+    /// the built-in's (`flange`, `tool0`, `panda_link8`, whatever `tip_link` says) or
+    /// `tip_link` for a file.
     pub sensor_link: String,
     /// Reflected motor inertia per movable joint, kg·m², in chain order; empty: the
     /// built-in's (the PUMA's per-joint values of SPEC §8; 0.1 on every joint of the UR5 and
     /// the Panda, MuJoCo Menagerie's value) or none for a file (URDF has no motor inertia).
     pub armature: Vec<f64>,
     /// The configuration the start pose is solved from, deg per movable joint; empty: the
-    /// built-in's home (the PUMA: the search of SPEC §5 for the largest joint-limit margin)
-    /// or that search for a file. With 7 joints it also picks the posture the null-space
-    /// task holds.
+    /// built-in's home, for the PUMA the search of SPEC §5 for the largest joint-limit margin,
+    /// for a file the best-conditioned tip Jacobian among seeded IK solutions clear of the
+    /// limits. With 7 joints it also picks the posture the null-space task holds.
     pub home_deg: Vec<f64>,
     /// Position of the root link's frame in B, m.
     pub base_xyz_m: [f64; 3],
