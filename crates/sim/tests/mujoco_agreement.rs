@@ -53,6 +53,7 @@ fn max_difference(
         timestep: dt,
         integrator,
         balance_inertia,
+        contact: None,
     };
     let mut mujoco = MujocoPlant::new(model.clone(), *q0, &options).expect("MuJoCo loads the arm");
     let (mut a, mut b) = (Data::new(model), Data::new(model));
@@ -119,5 +120,69 @@ fn both_plants_follow_the_same_free_space_trajectory() {
             let ratio = coarse / fine;
             assert!((1.7..2.3).contains(&ratio), "{name}: ratio {ratio}");
         }
+    }
+}
+
+/// The UR5 with the stylus pointing down, its tip at `tip` (IK), and that pose.
+fn ur5_tool_down_at(tip: &nalgebra::Vector3<f64>) -> (Model, JointVector) {
+    let (_, stylus) = stylus();
+    let model = visforce_model::ur5().with_tool(stylus).unwrap();
+    let home = JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, -1.57, 0.0]);
+    let q = visforce_sim::ik::solve_from(
+        &model,
+        &mut Data::new(&model),
+        tip,
+        &visforce_sim::runner::tool_down(),
+        &home,
+    )
+    .expect("reachable");
+    (model, q)
+}
+
+#[test]
+fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
+    let tip = nalgebra::Vector3::new(0.55, 0.0, 0.30);
+    let (model, q0) = ur5_tool_down_at(&tip);
+    let law = KelvinVoigt {
+        stiffness: 5e3,
+        damping: 30.0,
+        friction: 0.0,
+    };
+    let press = 3.0;
+    for impedance in [0.1, 0.5] {
+        let mut plant = MujocoPlant::on_plane(
+            model.clone(),
+            q0,
+            &MjcfOptions::default(),
+            tip,
+            nalgebra::Vector3::z(),
+            &law,
+            impedance,
+            1e-3,
+        )
+        .expect("MuJoCo loads the arm and the plane");
+        let surface = surface_of(&Scenario::default());
+        let mut data = Data::new(&model);
+        for _ in 0..6000 {
+            let state = plant.state();
+            let g = *gravity_torque(&model, &mut data, &state.q);
+            let j = *visforce_model::tip_jacobian(&model, &mut data, &state.q);
+            let push = j.fixed_rows::<3>(0).transpose() * nalgebra::Vector3::new(0.0, 0.0, -press);
+            let tau = g + push - state.qd * 2.0;
+            plant.step(&tau, &surface, &law, 5e-4);
+        }
+        let c = *plant.contact();
+        let stiffness = c.normal_force / c.penetration;
+        eprintln!(
+            "d = {impedance}: normal force {:.4} N at {:.4} mm: {stiffness:.1} N/m (SPEC k {})",
+            c.normal_force,
+            c.penetration * 1e3,
+            law.stiffness
+        );
+        assert!((c.normal_force - press).abs() < 0.01 * press, "{c:?}");
+        assert!(
+            (stiffness / law.stiffness - 1.0).abs() < 0.02,
+            "{stiffness}"
+        );
     }
 }

@@ -21,6 +21,29 @@ pub struct MjcfOptions {
     /// inertia whose principal moments break the triangle inequality, as SPEC §8's PUMA link 3
     /// does (0.066 + 0.0125 < 0.086 kg·m²). Off, such an arm is refused.
     pub balance_inertia: bool,
+    /// The stylus tip and the surface it may touch; `None`: free space (contact disabled).
+    pub contact: Option<ContactSpec>,
+}
+
+/// The contact MuJoCo computes: a sphere of `tip_radius` centred on the stylus tip against a
+/// plane moved `tip_radius` into the material, so that the sphere's penetration is the tip
+/// point's (SPEC §1's point contact); frictionless (`condim = 1`); a soft constraint with
+/// `solref = (−k_mj, −b_mj)` and a flat impedance `d` (`solimp = d d …`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactSpec {
+    /// The tip point in the last link's frame, m.
+    pub tip_in_last: Vector3<f64>,
+    /// Radius of the tip sphere, m.
+    pub tip_radius: f64,
+    /// A point of the surface plane and its outward unit normal, base frame.
+    pub plane_point: Vector3<f64>,
+    pub plane_normal: Vector3<f64>,
+    /// MuJoCo's stiffness and damping parameters `k_mj`, `b_mj` (not N/m and N·s/m: see
+    /// `MujocoPlant`'s mapping).
+    pub k_mj: f64,
+    pub b_mj: f64,
+    /// The constraint impedance `d`, flat over the penetration.
+    pub impedance: f64,
 }
 
 impl Default for MjcfOptions {
@@ -29,13 +52,14 @@ impl Default for MjcfOptions {
             timestep: 5e-4,
             integrator: "Euler",
             balance_inertia: false,
+            contact: None,
         }
     }
 }
 
 /// The arm of `model` (with its tool) as an MJCF document: one body per movable joint, nested
 /// root to flange, named `link1…linkN` with hinge joints `joint1…jointN`; no geoms and no
-/// contact (the surface is added by the caller), no joint limits or damping (the built-in
+/// contact unless `options.contact` adds the stylus tip and a plane, no joint limits or damping (the built-in
 /// plant has none), gravity the model's.
 pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
     let g = model.gravity();
@@ -51,9 +75,28 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
         "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"{} {} {}\">",
         options.timestep, options.integrator, g.x, g.y, g.z
     );
-    let _ = writeln!(xml, "    <flag contact=\"disable\"/>");
+    if options.contact.is_none() {
+        let _ = writeln!(xml, "    <flag contact=\"disable\"/>");
+    }
     let _ = writeln!(xml, "  </option>");
     let _ = writeln!(xml, "  <worldbody>");
+    let contact_attributes = options.contact.map(|c| {
+        format!(
+            "condim=\"1\" solref=\"{} {}\" solimp=\"{d} {d} 0.001 0.5 2\" margin=\"0\"",
+            -c.k_mj,
+            -c.b_mj,
+            d = c.impedance
+        )
+    });
+    if let (Some(c), Some(attributes)) = (options.contact, &contact_attributes) {
+        let p = c.plane_point - c.plane_normal * c.tip_radius;
+        let n = c.plane_normal;
+        let _ = writeln!(
+            xml,
+            "    <geom name=\"surface\" type=\"plane\" size=\"2 2 0.1\" pos=\"{} {} {}\" zaxis=\"{} {} {}\" {attributes}/>",
+            p.x, p.y, p.z, n.x, n.y, n.z
+        );
+    }
     let joints = model.joints();
     for (i, joint) in joints.iter().enumerate() {
         let indent = "  ".repeat(i + 2);
@@ -94,6 +137,18 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
             body.com.z,
             body.mass,
             full_inertia(&body.inertia_com)
+        );
+    }
+    if let (Some(c), Some(attributes)) = (options.contact, &contact_attributes) {
+        let t = c.tip_in_last;
+        let _ = writeln!(
+            xml,
+            "{}<geom name=\"tip\" type=\"sphere\" size=\"{}\" pos=\"{} {} {}\" mass=\"0\" {attributes}/>",
+            "  ".repeat(joints.len() + 2),
+            c.tip_radius,
+            t.x,
+            t.y,
+            t.z
         );
     }
     for i in (0..joints.len()).rev() {
@@ -178,6 +233,48 @@ mod tests {
             let armature: f64 = joint.attribute("armature").unwrap().parse().unwrap();
             assert_eq!(armature, model.armature()[model.dof() - 1]);
         }
+    }
+
+    #[test]
+    fn contact_adds_the_tip_sphere_and_the_plane_moved_into_the_material() {
+        let model = puma560();
+        let free = arm_mjcf(&model, &MjcfOptions::default());
+        assert!(free.contains("<flag contact=\"disable\"/>"));
+        let spec = ContactSpec {
+            tip_in_last: Vector3::new(0.0, 0.0, 0.15),
+            tip_radius: 1e-3,
+            plane_point: Vector3::new(0.6, 0.0, 0.2),
+            plane_normal: Vector3::z(),
+            k_mj: 123.0,
+            b_mj: 4.5,
+            impedance: 0.1,
+        };
+        let xml = arm_mjcf(
+            &model,
+            &MjcfOptions {
+                contact: Some(spec),
+                ..MjcfOptions::default()
+            },
+        );
+        assert!(!xml.contains("contact=\"disable\""));
+        let doc = roxmltree::Document::parse(&xml).unwrap();
+        let geom = |name: &str| {
+            doc.descendants()
+                .find(|n| n.attribute("name") == Some(name))
+                .unwrap()
+        };
+        let plane = geom("surface");
+        assert_eq!(plane.attribute("pos"), Some("0.6 0 0.199"));
+        assert_eq!(plane.attribute("solref"), Some("-123 -4.5"));
+        assert_eq!(plane.attribute("condim"), Some("1"));
+        let tip = geom("tip");
+        // On the last link, at the tip, massless (the link's <inertial> holds the tool).
+        assert_eq!(
+            tip.parent_element().unwrap().attribute("name"),
+            Some("link6")
+        );
+        assert_eq!(tip.attribute("pos"), Some("0 0 0.15"));
+        assert_eq!(tip.attribute("mass"), Some("0"));
     }
 
     #[test]

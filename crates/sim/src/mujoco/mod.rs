@@ -5,6 +5,6 @@ mod mjcf;
 #[cfg(feature = "mujoco")]
 mod plant;
 
-pub use mjcf::{arm_mjcf, MjcfOptions};
+pub use mjcf::{arm_mjcf, ContactSpec, MjcfOptions};
 #[cfg(feature = "mujoco")]
 pub use plant::MujocoPlant;

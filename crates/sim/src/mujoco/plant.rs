@@ -1,8 +1,8 @@
 //! MuJoCo as the arm's plant (issue 10, `mujoco` feature): the arm of [`super::arm_mjcf`],
 //! joint torques applied as `qfrc_applied`, one `mj_step` per plant step.
 //!
-//! So far free space only: the surface and MuJoCo's contact come next (the plant reports no
-//! contact), and `sim.engine` does not select it yet.
+//! Contact so far with a plane only ([`MujocoPlant::on_plane`]), and `sim.engine` does not
+//! select it yet.
 
 use std::sync::Arc;
 
@@ -10,7 +10,7 @@ use mujoco_rs::prelude::*;
 use nalgebra::{IsometryMatrix3, Vector3};
 use visforce_model::{tip_jacobian, Data, JointVector, Model};
 
-use super::mjcf::{arm_mjcf, MjcfOptions};
+use super::mjcf::{arm_mjcf, ContactSpec, MjcfOptions};
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, DIVERGED_JOINT_RATE};
 use crate::surface::SurfaceShape;
@@ -51,6 +51,78 @@ impl MujocoPlant {
         })
     }
 
+    /// As [`Self::new`], the stylus tip (a sphere of `tip_radius`) against the plane through
+    /// `point` with outward unit `normal`, with SPEC §1's Kelvin–Voigt `law` mapped onto
+    /// MuJoCo's soft contact at the flat impedance `d`.
+    ///
+    /// The mapping: at rest under a load, MuJoCo's constraint force is `a_ref / R` with the
+    /// regulariser `R = (1 − d)/d · Â` and `Â` the body's mean translational inverse inertia at
+    /// `qpos0` (`body_invweight0`), so a penetration `δ` holds `k_mj δ / ((1 − d) Â)`
+    /// (measured: exact on a slider, 1e5/2e5/1e6 N/m at d = 0.9/0.95/0.99 for k_mj = 5000,
+    /// m = 2 kg). So `k_mj = k (1 − d) Â`, and likewise `b_mj = b (1 − d) Â`. `R` also adds an
+    /// apparent normal mass `1/R`; a small `d` keeps it small.
+    #[allow(clippy::too_many_arguments)]
+    pub fn on_plane(
+        model: Model,
+        q: JointVector,
+        options: &MjcfOptions,
+        point: Vector3<f64>,
+        normal: Vector3<f64>,
+        law: &KelvinVoigt,
+        impedance: f64,
+        tip_radius: f64,
+    ) -> Result<Self, String> {
+        let arm = MjModel::from_xml_string(&arm_mjcf(&model, options))
+            .map_err(|e| format!("MuJoCo refused the arm: {e}"))?;
+        let a_hat = arm.body_invweight0()[model.dof()][0];
+        let scale = (1.0 - impedance) * a_hat;
+        let tip_in_last = (model.last_from_flange() * model.flange_from_tip())
+            .translation
+            .vector;
+        let with_contact = MjcfOptions {
+            contact: Some(ContactSpec {
+                tip_in_last,
+                tip_radius,
+                plane_point: point,
+                plane_normal: normal.normalize(),
+                k_mj: law.stiffness * scale,
+                b_mj: law.damping * scale,
+                impedance,
+            }),
+            ..*options
+        };
+        Self::new(model, q, &with_contact)
+    }
+
+    /// The contact of the last step, from MuJoCo's: the deepest contact's normal force
+    /// (`mj_contactForce`), its normal (from the surface to the tip) and penetration.
+    fn read_contact(&mut self) {
+        let deepest = self
+            .data
+            .contact()
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.dist.total_cmp(&b.1.dist));
+        self.contact = match deepest {
+            Some((i, c)) => {
+                let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
+                let f = self.data.contact_force(i)[0];
+                ContactState {
+                    force: normal * f,
+                    normal_force: f,
+                    penetration: -c.dist,
+                    normal,
+                }
+            }
+            None => ContactState {
+                force: Vector3::zeros(),
+                normal_force: 0.0,
+                penetration: -1.0,
+                normal: self.contact.normal,
+            },
+        };
+    }
+
     fn vector(values: &[f64]) -> JointVector {
         let mut v = JointVector::zeros();
         v.as_mut_slice()[..values.len()].copy_from_slice(values);
@@ -73,8 +145,8 @@ impl Plant for MujocoPlant {
         (self.kinematics.base_from_tip, j.fixed_rows::<3>(0) * qd)
     }
 
-    /// One `mj_step` with `tau` as the applied joint forces (free space: `surface` and `law`
-    /// are not used yet).
+    /// One `mj_step` with `tau` as the applied joint forces (the surface is the one the plant
+    /// was built with: `surface` and `law` are not read).
     fn step(&mut self, tau: &JointVector, _surface: &SurfaceShape, _law: &KelvinVoigt, dt: f64) {
         debug_assert!(
             (dt - self.timestep).abs() < 1e-12,
@@ -85,6 +157,7 @@ impl Plant for MujocoPlant {
         self.data.qfrc_applied_mut()[..n].copy_from_slice(&tau.as_slice()[..n]);
         self.data.step();
         self.qdd = Self::vector(self.data.qacc());
+        self.read_contact();
     }
 
     fn contact(&self) -> &ContactState {
