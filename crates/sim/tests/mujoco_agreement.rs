@@ -186,3 +186,60 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
         );
     }
 }
+
+/// Runs built-in `name` (with `overrides`) on MuJoCo: the same workcell, controller, sensors
+/// and metrics; the plant MuJoCo's arm against the scenario's plane.
+fn run_on_mujoco(name: &str, overrides: &[&str]) -> visforce_sim::Summary {
+    let mut scenario = Scenario::builtin(name).unwrap();
+    for o in overrides {
+        scenario.set(o).unwrap();
+    }
+    let visforce_sim::surface::SurfaceShape::Plane(plane) = surface_of(&scenario) else {
+        panic!("{name}: not a plane");
+    };
+    let law = visforce_sim::runner::contact_law_of(&scenario);
+    let rate = scenario.sim.plant_rate_hz;
+    let mut sim = visforce_sim::Simulation::with_plant(&scenario, |model, q| {
+        MujocoPlant::on_plane(
+            model,
+            q,
+            &MjcfOptions {
+                timestep: 1.0 / rate,
+                ..MjcfOptions::default()
+            },
+            plane.point,
+            plane.normal,
+            &law,
+            0.1,
+            1e-3,
+        )
+        .expect("MuJoCo loads the workcell")
+    })
+    .unwrap();
+    sim.run(
+        &mut visforce_sim::NullSink,
+        &mut |_| {},
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_paper_loop_meets_its_targets_on_mujocos_plane() {
+    // The controller, camera, sensors and metrics unchanged; MuJoCo the arm and the contact.
+    for (name, arm) in [("flat", "ur5"), ("sloped", "panda")] {
+        let s = run_on_mujoco(name, &[&format!("robot.model={arm}")]);
+        eprintln!(
+            "{arm} {name} on MuJoCo: completed {}, force RMS {:.3?} %, max {:.3?} %, path RMS {:.4?} mm, max {:.4?} mm, losses {}",
+            s.completed, s.force_rms_pct, s.force_max_pct, s.path_rms_mm, s.path_max_mm, s.contact_losses
+        );
+        assert!(s.completed, "{arm} {name}");
+        assert_eq!(s.contact_losses, 0, "{arm} {name}");
+        let missed = visforce_sim::targets::misses(
+            &s,
+            visforce_sim::targets::FORCE,
+            visforce_sim::targets::VISION_PATH,
+        );
+        assert!(missed.is_empty(), "{arm} {name}: {missed:?}");
+    }
+}
