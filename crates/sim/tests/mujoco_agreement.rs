@@ -149,7 +149,7 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
         friction: 0.0,
     };
     let press = 3.0;
-    for impedance in [0.1, 0.5] {
+    for impedance in [visforce_sim::mujoco::CONTACT_IMPEDANCE, 0.1, 0.5] {
         let mut plant = MujocoPlant::on_plane(
             model.clone(),
             q0,
@@ -210,8 +210,8 @@ fn run_on_mujoco(name: &str, overrides: &[&str]) -> visforce_sim::Summary {
             plane.point,
             plane.normal,
             &law,
-            0.1,
-            1e-3,
+            visforce_sim::mujoco::CONTACT_IMPEDANCE,
+            visforce_sim::mujoco::TIP_RADIUS_M,
         )
         .expect("MuJoCo loads the workcell")
     })
@@ -241,5 +241,69 @@ fn the_paper_loop_meets_its_targets_on_mujocos_plane() {
             visforce_sim::targets::VISION_PATH,
         );
         assert!(missed.is_empty(), "{arm} {name}: {missed:?}");
+    }
+}
+
+#[test]
+fn the_contact_is_a_kelvin_voigt_spring_and_damper_with_a_small_added_mass() {
+    // A 3 N ± 0.5 N press at 2 Hz on the plane; the contact force regressed on the penetration,
+    // its rate and its acceleration: f = k δ + b δ̇ + m δ̈ (m the apparent normal mass MuJoCo's
+    // regularisation adds).
+    let tip = nalgebra::Vector3::new(0.55, 0.0, 0.30);
+    let (model, q0) = ur5_tool_down_at(&tip);
+    let law = KelvinVoigt {
+        stiffness: 5e3,
+        damping: 30.0,
+        friction: 0.0,
+    };
+    let dt = 5e-4;
+    for impedance in [0.1, visforce_sim::mujoco::CONTACT_IMPEDANCE] {
+        let mut plant = MujocoPlant::on_plane(
+            model.clone(),
+            q0,
+            &MjcfOptions::default(),
+            tip,
+            nalgebra::Vector3::z(),
+            &law,
+            impedance,
+            1e-3,
+        )
+        .unwrap();
+        let surface = surface_of(&Scenario::default());
+        let mut data = Data::new(&model);
+        let mut samples = Vec::new();
+        for k in 0..6000 {
+            let t = k as f64 * dt;
+            let state = plant.state();
+            let g = *gravity_torque(&model, &mut data, &state.q);
+            let j = *visforce_model::tip_jacobian(&model, &mut data, &state.q);
+            let press = 3.0 + 0.5 * (std::f64::consts::TAU * 2.0 * t).sin();
+            let push = j.fixed_rows::<3>(0).transpose() * nalgebra::Vector3::new(0.0, 0.0, -press);
+            plant.step(&(g + push - state.qd * 2.0), &surface, &law, dt);
+            let c = plant.contact();
+            samples.push((c.penetration, c.normal_force));
+        }
+        // Rates by central differences, from 1 s on.
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atb = nalgebra::Vector3::<f64>::zeros();
+        let touching = samples[2000..].iter().filter(|s| s.0 > 0.0).count();
+        assert_eq!(touching, samples.len() - 2000, "the tip left the plane");
+        for w in samples[2000..].windows(3) {
+            let (d0, d1, d2) = (w[0].0, w[1].0, w[2].0);
+            let row = nalgebra::Vector3::new(
+                d1,
+                (d2 - d0) / (2.0 * dt),
+                (d2 - 2.0 * d1 + d0) / (dt * dt),
+            );
+            ata += row * row.transpose();
+            atb += row * w[1].1;
+        }
+        let fit = ata.lu().solve(&atb).unwrap();
+        eprintln!(
+        "MuJoCo contact at d = {impedance}: k {:.1} N/m (SPEC {}), b {:.2} N·s/m (SPEC {}), added normal mass {:.4} kg",
+        fit[0], law.stiffness, fit[1], law.damping, fit[2]
+    );
+        assert!((fit[0] / law.stiffness - 1.0).abs() < 0.02, "k {}", fit[0]);
+        assert!((fit[1] / law.damping - 1.0).abs() < 0.10, "b {}", fit[1]);
     }
 }

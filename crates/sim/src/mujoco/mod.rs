@@ -7,4 +7,4 @@ mod plant;
 
 pub use mjcf::{arm_mjcf, ContactSpec, MjcfOptions};
 #[cfg(feature = "mujoco")]
-pub use plant::MujocoPlant;
+pub use plant::{MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};

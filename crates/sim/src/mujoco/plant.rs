@@ -15,6 +15,13 @@ use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, DIVERGED_JOINT_RATE};
 use crate::surface::SurfaceShape;
 
+/// The contact impedance `d` visforce uses: MuJoCo's regulariser then adds an apparent normal
+/// mass of only ≈ 0.07 kg on the UR5 (0.82 kg at d = 0.1), measured by `mujoco_agreement`.
+pub const CONTACT_IMPEDANCE: f64 = 0.01;
+
+/// Radius of the stylus tip's sphere, m.
+pub const TIP_RADIUS_M: f64 = 1e-3;
+
 /// The MuJoCo plant: the simulation, and visforce's model of the same arm for the tip.
 pub struct MujocoPlant {
     data: MjData<Arc<MjModel>>,
@@ -59,8 +66,9 @@ impl MujocoPlant {
     /// regulariser `R = (1 − d)/d · Â` and `Â` the body's mean translational inverse inertia at
     /// `qpos0` (`body_invweight0`), so a penetration `δ` holds `k_mj δ / ((1 − d) Â)`
     /// (measured: exact on a slider, 1e5/2e5/1e6 N/m at d = 0.9/0.95/0.99 for k_mj = 5000,
-    /// m = 2 kg). So `k_mj = k (1 − d) Â`, and likewise `b_mj = b (1 − d) Â`. `R` also adds an
-    /// apparent normal mass `1/R`; a small `d` keeps it small.
+    /// m = 2 kg). So `k_mj = k (1 − d) Â`, and likewise `b_mj = b (1 − d) Â` (the UR5's contact
+    /// force regresses on δ, δ̇, δ̈ as exactly SPEC's k and b). `R` also adds an apparent normal
+    /// mass `1/R`: 0.068 kg on the UR5 at [`CONTACT_IMPEDANCE`].
     #[allow(clippy::too_many_arguments)]
     pub fn on_plane(
         model: Model,
