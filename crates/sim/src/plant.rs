@@ -30,6 +30,18 @@ pub trait Plant {
     fn step(&mut self, tau: &JointVector, surface: &SurfaceShape, law: &KelvinVoigt, dt: f64);
     /// The contact of the last step.
     fn contact(&self) -> &ContactState;
+    /// The contact the F/T sensor and the metrics see with the tip at `tip` moving at `v` (its
+    /// current state): by default SPEC §1's law evaluated there; a plant that computes its own
+    /// contact (MuJoCo) reports that one.
+    fn contact_at(
+        &self,
+        surface: &SurfaceShape,
+        law: &KelvinVoigt,
+        tip: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> ContactState {
+        law.evaluate(surface, tip, v)
+    }
     /// Why the state is no longer a physical one, or `None` while it is sane.
     fn divergence(&self) -> Option<String>;
     /// Test hook (fault injection): makes the state non-finite, as a diverging integrator

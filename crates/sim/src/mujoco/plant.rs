@@ -172,6 +172,17 @@ impl Plant for MujocoPlant {
         &self.contact
     }
 
+    /// MuJoCo's own contact (of the last step's start state), whatever SPEC's law would say.
+    fn contact_at(
+        &self,
+        _surface: &SurfaceShape,
+        _law: &KelvinVoigt,
+        _tip: &Vector3<f64>,
+        _v: &Vector3<f64>,
+    ) -> ContactState {
+        self.contact
+    }
+
     fn divergence(&self) -> Option<String> {
         let JointState { q, qd, .. } = self.state();
         for (name, values) in [("q", &q), ("qd", &qd)] {

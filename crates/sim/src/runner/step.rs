@@ -212,7 +212,9 @@ impl<P: Plant> Simulation<P> {
         let state = telemetry.state;
         let (tip_pose, tip_v) = self.plant.tip();
         let tip = tip_pose.translation.vector;
-        let contact = self.law.evaluate(&self.surface, &tip, &tip_v);
+        let contact = self
+            .plant
+            .contact_at(&self.surface, &self.law, &tip, &tip_v);
         let path_error = (state == TaskState::Track)
             .then(|| self.true_path.distance(&self.surface.project(&tip)));
         self.run.metrics.tick(&TickSample {
@@ -361,7 +363,9 @@ impl<P: Plant> Simulation<P> {
             angular_velocity: Vector3::new(w[3], w[4], w[5]),
             angular_acceleration: Vector3::new(a[3], a[4], a[5]),
         };
-        let contact = self.law.evaluate(&self.surface, &tip_jv.0, &tip_jv.1);
+        let contact = self
+            .plant
+            .contact_at(&self.surface, &self.law, &tip_jv.0, &tip_jv.1);
         let wrench = FtSensor::true_wrench(&self.tool, &motion, model.gravity(), &contact.force);
         self.ft.read_offset(&wrench, offset)
     }
