@@ -49,6 +49,9 @@ pub enum SimError {
     /// The URDF file of `robot.model` is not a usable arm.
     #[error("robot.model: {0}")]
     Urdf(#[from] UrdfError),
+    /// The engine of `sim.engine` could not build the plant.
+    #[error("sim.engine: {reason}")]
+    Engine { reason: String },
     /// The controller refused its configuration.
     #[error("controller: {0}")]
     Control(#[from] ControlError),

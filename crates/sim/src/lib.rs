@@ -8,6 +8,7 @@ pub mod camera;
 pub mod camera_rig;
 pub mod catalogue;
 pub mod contact;
+pub mod engine;
 mod error;
 pub mod faults;
 mod fmt;

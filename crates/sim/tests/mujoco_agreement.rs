@@ -187,35 +187,19 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
     }
 }
 
-/// Runs built-in `name` (with `overrides`) on MuJoCo: the same workcell, controller, sensors
-/// and metrics; the plant MuJoCo's arm against the scenario's plane.
+/// Runs built-in `name` (with `overrides`) with `sim.engine = "mujoco"`: the same workcell,
+/// controller, sensors and metrics; the plant MuJoCo's arm against the scenario's plane.
 fn run_on_mujoco(name: &str, overrides: &[&str]) -> visforce_sim::Summary {
     let mut scenario = Scenario::builtin(name).unwrap();
+    scenario.set("sim.engine=mujoco").unwrap();
     for o in overrides {
         scenario.set(o).unwrap();
     }
-    let visforce_sim::surface::SurfaceShape::Plane(plane) = surface_of(&scenario) else {
-        panic!("{name}: not a plane");
-    };
-    let law = visforce_sim::runner::contact_law_of(&scenario);
-    let rate = scenario.sim.plant_rate_hz;
-    let mut sim = visforce_sim::Simulation::with_plant(&scenario, |model, q| {
-        MujocoPlant::on_plane(
-            model,
-            q,
-            &MjcfOptions {
-                timestep: 1.0 / rate,
-                ..MjcfOptions::default()
-            },
-            plane.point,
-            plane.normal,
-            &law,
-            visforce_sim::mujoco::CONTACT_IMPEDANCE,
-            visforce_sim::mujoco::TIP_RADIUS_M,
-        )
-        .expect("MuJoCo loads the workcell")
-    })
-    .unwrap();
+    let mut sim = visforce_sim::Simulation::new(&scenario).unwrap();
+    assert!(matches!(
+        sim.plant(),
+        visforce_sim::engine::EnginePlant::Mujoco(_)
+    ));
     sim.run(
         &mut visforce_sim::NullSink,
         &mut |_| {},

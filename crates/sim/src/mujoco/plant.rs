@@ -22,6 +22,27 @@ pub const CONTACT_IMPEDANCE: f64 = 0.01;
 /// Radius of the stylus tip's sphere, m.
 pub const TIP_RADIUS_M: f64 = 1e-3;
 
+/// Every link past the first a physical inertia, unless MuJoCo is to balance them: MuJoCo's
+/// own message is cut short, so this one says which link and why.
+fn check_inertia(model: &Model, options: &MjcfOptions) -> Result<(), String> {
+    if options.balance_inertia {
+        return Ok(());
+    }
+    for i in 1..model.dof() {
+        let e = model.effective_body(i).inertia_com.symmetric_eigenvalues();
+        if e.sum() < 2.0 * e.max() - 1e-12 {
+            return Err(format!(
+                "link {}'s principal inertias ({:.4}, {:.4}, {:.4}) kg·m² break the triangle inequality (no mass distribution has them), which MuJoCo refuses",
+                i + 1,
+                e[0],
+                e[1],
+                e[2]
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The MuJoCo plant: the simulation, and visforce's model of the same arm for the tip.
 pub struct MujocoPlant {
     data: MjData<Arc<MjModel>>,
@@ -36,6 +57,7 @@ impl MujocoPlant {
     /// The arm of `model` at rest at `q`, integrated by MuJoCo as `options` say. The plant's
     /// step must be called with `dt` equal to `options.timestep`.
     pub fn new(model: Model, q: JointVector, options: &MjcfOptions) -> Result<Self, String> {
+        check_inertia(&model, options)?;
         let xml = arm_mjcf(&model, options);
         let mj =
             MjModel::from_xml_string(&xml).map_err(|e| format!("MuJoCo refused the arm: {e}"))?;
@@ -80,6 +102,7 @@ impl MujocoPlant {
         impedance: f64,
         tip_radius: f64,
     ) -> Result<Self, String> {
+        check_inertia(&model, options)?;
         let arm = MjModel::from_xml_string(&arm_mjcf(&model, options))
             .map_err(|e| format!("MuJoCo refused the arm: {e}"))?;
         let a_hat = arm.body_invweight0()[model.dof()][0];

@@ -17,6 +17,7 @@ pub use setup::{contact_law_of, render_config, stylus, surface_of, tool_down};
 
 use crate::camera_rig::CameraRig;
 use crate::contact::KelvinVoigt;
+use crate::engine::{check_engine, engine_plant, EnginePlant};
 use crate::metrics::{RunEnd, TruePath};
 use crate::plant::{Plant, RigidBodyPlant};
 use crate::record::{Sink, Summary};
@@ -50,9 +51,9 @@ pub enum StepOutcome {
     Diverged,
 }
 
-/// A ready-to-run workcell, the plant behind [`Plant`] (the built-in [`RigidBodyPlant`] by
-/// default).
-pub struct Simulation<P: Plant = RigidBodyPlant> {
+/// A ready-to-run workcell, the plant behind [`Plant`] (by default the one `sim.engine`
+/// names, [`EnginePlant`]).
+pub struct Simulation<P: Plant = EnginePlant> {
     scenario: Scenario,
     plant: P,
     sensor_model: Model,
@@ -80,9 +81,18 @@ impl<P: Plant> std::fmt::Debug for Simulation<P> {
 }
 
 impl Simulation {
-    /// Builds the workcell of `scenario` with the built-in plant: checks every marker is on
-    /// the surface and reachable, solves the start pose, and configures sensors and controller.
+    /// Builds the workcell of `scenario` with the plant of `sim.engine`: checks the engine can
+    /// run it and every marker is on the surface and reachable, solves the start pose, and
+    /// configures sensors and controller.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
+        check_engine(scenario)?;
+        Self::try_with_plant(scenario, |model, q| engine_plant(scenario, model, q))
+    }
+}
+
+impl Simulation<RigidBodyPlant> {
+    /// As [`Simulation::new`] with the built-in plant whatever `sim.engine` says.
+    pub fn builtin(scenario: &Scenario) -> Result<Self, SimError> {
         Self::with_plant(scenario, RigidBodyPlant::new)
     }
 }
@@ -94,12 +104,20 @@ impl<P: Plant> Simulation<P> {
         scenario: &Scenario,
         plant: impl FnOnce(Model, JointVector) -> P,
     ) -> Result<Self, SimError> {
+        Self::try_with_plant(scenario, |model, q| Ok(plant(model, q)))
+    }
+
+    /// As [`Self::with_plant`], for a plant that may fail to build.
+    pub fn try_with_plant(
+        scenario: &Scenario,
+        plant: impl FnOnce(Model, JointVector) -> Result<P, SimError>,
+    ) -> Result<Self, SimError> {
         let cell = setup::workcell(scenario)?;
         let law = contact_law_of(scenario);
         let run = RunState::new(scenario, law.stiffness, cell.model.dof());
         Ok(Self {
             scenario: scenario.clone(),
-            plant: plant(cell.model.clone(), cell.q0),
+            plant: plant(cell.model.clone(), cell.q0)?,
             sensor_data: Data::new(&cell.model),
             sensor_model: cell.model,
             tool: cell.tool,
@@ -134,6 +152,11 @@ impl<P: Plant> Simulation<P> {
         if let Some(rig) = &mut self.vision {
             rig.camera_mut().move_again(delay_s, &self.scenario.camera);
         }
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &P {
+        &self.plant
     }
 
     /// The plant's model of the arm (with its tool): the true arm the controller drives.

@@ -16,6 +16,7 @@ pub(super) fn enum_choices(key: &str) -> Option<&'static [&'static str]> {
         "controller.normal_law" => &["projected", "paper_w"],
         "controller.velocity_estimator" => &["observer", "filtered_difference"],
         "controller.orientation" => &["constant", "normal"],
+        "sim.engine" => &["builtin", "mujoco"],
         "faults.phase" => &[
             "run",
             "tare",

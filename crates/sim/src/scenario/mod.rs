@@ -418,6 +418,16 @@ impl Default for ControllerConfig {
     }
 }
 
+/// The physics engine of the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Engine {
+    /// visforce's own rigid-body plant and Kelvin–Voigt contact (`"builtin"`).
+    Builtin,
+    /// MuJoCo 3.17.0 (`"mujoco"`; a build with the `mujoco` feature, plane surfaces so far).
+    Mujoco,
+}
+
 /// Simulation settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -426,6 +436,8 @@ pub struct SimConfig {
     pub max_duration_s: f64,
     /// Plant integration rate, Hz: ≥ 2000 and a multiple of the 1 kHz control rate.
     pub plant_rate_hz: f64,
+    /// The plant's physics engine; the controller, camera, sensors and metrics are the same.
+    pub engine: Engine,
 }
 
 impl Default for SimConfig {
@@ -433,6 +445,7 @@ impl Default for SimConfig {
         Self {
             max_duration_s: 120.0,
             plant_rate_hz: 2000.0,
+            engine: Engine::Builtin,
         }
     }
 }

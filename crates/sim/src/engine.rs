@@ -1,0 +1,204 @@
+//! The plant of `sim.engine`: the built-in rigid-body plant or MuJoCo (issue 10). Keys MuJoCo
+//! cannot honour yet are refused before the run, naming the key and the engine.
+
+use nalgebra::{IsometryMatrix3, Vector3};
+use visforce_model::{JointVector, Model};
+
+use crate::contact::{ContactState, KelvinVoigt};
+use crate::plant::{JointState, Plant, RigidBodyPlant};
+use crate::scenario::{Engine, Scenario, SurfaceKind};
+use crate::surface::SurfaceShape;
+use crate::SimError;
+
+/// The plant a scenario's `sim.engine` names.
+// The built-in plant stays inline (it is the default, stepped 2000 times a simulated second);
+// only a MuJoCo build has the small boxed variant the lint compares it with.
+#[allow(clippy::large_enum_variant)]
+pub enum EnginePlant {
+    /// visforce's own.
+    Builtin(RigidBodyPlant),
+    /// MuJoCo's.
+    #[cfg(feature = "mujoco")]
+    Mujoco(Box<crate::mujoco::MujocoPlant>),
+}
+
+/// Why a build without the `mujoco` feature refuses `sim.engine = "mujoco"`.
+const NO_MUJOCO: &str =
+    "this build has no MuJoCo: build with `--features mujoco` after `scripts/setup-mujoco.sh` (README: MuJoCo)";
+
+/// Whether this build and `scenario` can run on its engine: `sim.engine = "mujoco"` needs the
+/// `mujoco` feature, a plane, no friction, no surface drop and no stiffness change.
+pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
+    if scenario.sim.engine == Engine::Builtin {
+        return Ok(());
+    }
+    let refuse = |key: &'static str, value: String, reason: &'static str| {
+        Err(SimError::Unsupported { key, value, reason })
+    };
+    if !cfg!(feature = "mujoco") {
+        return refuse("sim.engine", "\"mujoco\"".into(), NO_MUJOCO);
+    }
+    let s = &scenario.surface;
+    if s.kind != SurfaceKind::Plane {
+        return refuse(
+            "surface.kind",
+            format!("{:?}", s.kind).to_lowercase(),
+            "not yet with sim.engine = \"mujoco\" (planes only so far)",
+        );
+    }
+    if s.friction != 0.0 {
+        return refuse(
+            "surface.friction",
+            s.friction.to_string(),
+            "not yet with sim.engine = \"mujoco\" (frictionless, condim 1)",
+        );
+    }
+    if s.drop_m != 0.0 {
+        return refuse(
+            "surface.drop_m",
+            s.drop_m.to_string(),
+            "not yet with sim.engine = \"mujoco\" (the surface is a fixed geom)",
+        );
+    }
+    if scenario.faults.stiffness_factor != 1.0 {
+        return refuse(
+            "faults.stiffness_factor",
+            scenario.faults.stiffness_factor.to_string(),
+            "not yet with sim.engine = \"mujoco\" (the contact parameters are fixed)",
+        );
+    }
+    Ok(())
+}
+
+/// The plant of `scenario`'s engine for the arm `model` at rest at `q` (after
+/// [`check_engine`]).
+pub fn engine_plant(
+    scenario: &Scenario,
+    model: Model,
+    q: JointVector,
+) -> Result<EnginePlant, SimError> {
+    match scenario.sim.engine {
+        Engine::Builtin => Ok(EnginePlant::Builtin(RigidBodyPlant::new(model, q))),
+        #[cfg(feature = "mujoco")]
+        Engine::Mujoco => {
+            use crate::mujoco::{MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
+            let SurfaceShape::Plane(plane) = crate::runner::surface_of(scenario) else {
+                return Err(SimError::Unsupported {
+                    key: "surface.kind",
+                    value: format!("{:?}", scenario.surface.kind).to_lowercase(),
+                    reason: "not yet with sim.engine = \"mujoco\" (planes only so far)",
+                });
+            };
+            let options = MjcfOptions {
+                timestep: 1.0 / scenario.sim.plant_rate_hz,
+                ..MjcfOptions::default()
+            };
+            let law = crate::runner::contact_law_of(scenario);
+            MujocoPlant::on_plane(
+                model,
+                q,
+                &options,
+                plane.point,
+                plane.normal,
+                &law,
+                CONTACT_IMPEDANCE,
+                TIP_RADIUS_M,
+            )
+            .map(|p| EnginePlant::Mujoco(Box::new(p)))
+            .map_err(|reason| SimError::Engine { reason })
+        }
+        #[cfg(not(feature = "mujoco"))]
+        Engine::Mujoco => Err(SimError::Unsupported {
+            key: "sim.engine",
+            value: "\"mujoco\"".into(),
+            reason: NO_MUJOCO,
+        }),
+    }
+}
+
+macro_rules! each {
+    ($self:ident, $p:ident => $body:expr) => {
+        match $self {
+            EnginePlant::Builtin($p) => $body,
+            #[cfg(feature = "mujoco")]
+            EnginePlant::Mujoco($p) => $body,
+        }
+    };
+}
+
+impl Plant for EnginePlant {
+    fn state(&self) -> JointState {
+        each!(self, p => p.state())
+    }
+    fn tip(&mut self) -> (IsometryMatrix3<f64>, Vector3<f64>) {
+        each!(self, p => p.tip())
+    }
+    fn step(&mut self, tau: &JointVector, surface: &SurfaceShape, law: &KelvinVoigt, dt: f64) {
+        each!(self, p => p.step(tau, surface, law, dt))
+    }
+    fn contact(&self) -> &ContactState {
+        each!(self, p => p.contact())
+    }
+    fn contact_at(
+        &self,
+        surface: &SurfaceShape,
+        law: &KelvinVoigt,
+        tip: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> ContactState {
+        each!(self, p => p.contact_at(surface, law, tip, v))
+    }
+    fn divergence(&self) -> Option<String> {
+        each!(self, p => p.divergence())
+    }
+    fn poison(&mut self) {
+        each!(self, p => p.poison())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(sets: &[&str]) -> Scenario {
+        let mut s = Scenario::builtin("flat").unwrap();
+        for set in sets {
+            s.set(set).unwrap();
+        }
+        s
+    }
+
+    #[test]
+    fn the_builtin_engine_takes_every_scenario() {
+        assert!(check_engine(&scenario(&["surface.kind=bump", "surface.friction=0.3"])).is_ok());
+    }
+
+    #[cfg(not(feature = "mujoco"))]
+    #[test]
+    fn a_build_without_mujoco_refuses_it_naming_the_key() {
+        let e = check_engine(&scenario(&["sim.engine=mujoco"])).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("sim.engine = \"mujoco\": this build has no MuJoCo"),
+            "{e}"
+        );
+        assert!(e.is_input_error());
+        assert!(crate::Simulation::new(&scenario(&["sim.engine=mujoco"])).is_err());
+    }
+
+    #[cfg(feature = "mujoco")]
+    #[test]
+    fn mujoco_refuses_what_it_cannot_do_yet_naming_the_key() {
+        for (set, key) in [
+            ("surface.kind=cylinder", "surface.kind"),
+            ("surface.friction=0.2", "surface.friction"),
+            ("surface.drop_m=0.01", "surface.drop_m"),
+            ("faults.stiffness_factor=2", "faults.stiffness_factor"),
+        ] {
+            let e = check_engine(&scenario(&["sim.engine=mujoco", set])).unwrap_err();
+            assert!(e.to_string().starts_with(key), "{set}: {e}");
+            assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
+        }
+        assert!(check_engine(&scenario(&["sim.engine=mujoco"])).is_ok());
+    }
+}
