@@ -139,28 +139,44 @@ fn ur5_tool_down_at(tip: &nalgebra::Vector3<f64>) -> (Model, JointVector) {
     (model, q)
 }
 
+/// SPEC's foam: 5000 N/m, 30 N·s/m, frictionless.
+fn foam() -> KelvinVoigt {
+    KelvinVoigt {
+        stiffness: 5e3,
+        damping: 30.0,
+        friction: 0.0,
+    }
+}
+
+/// MuJoCo's `model` at rest at `q`, its tip on the horizontal plane through `tip`.
+fn on_horizontal_plane(
+    model: &Model,
+    q: &JointVector,
+    tip: &nalgebra::Vector3<f64>,
+    law: &KelvinVoigt,
+    impedance: f64,
+) -> MujocoPlant {
+    MujocoPlant::on_plane(
+        model.clone(),
+        *q,
+        &MjcfOptions::default(),
+        *tip,
+        nalgebra::Vector3::z(),
+        law,
+        impedance,
+        visforce_sim::mujoco::TIP_RADIUS_M,
+    )
+    .expect("MuJoCo loads the arm and the plane")
+}
+
 #[test]
 fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
     let tip = nalgebra::Vector3::new(0.55, 0.0, 0.30);
     let (model, q0) = ur5_tool_down_at(&tip);
-    let law = KelvinVoigt {
-        stiffness: 5e3,
-        damping: 30.0,
-        friction: 0.0,
-    };
+    let law = foam();
     let press = 3.0;
     for impedance in [visforce_sim::mujoco::CONTACT_IMPEDANCE, 0.1, 0.5] {
-        let mut plant = MujocoPlant::on_plane(
-            model.clone(),
-            q0,
-            &MjcfOptions::default(),
-            tip,
-            nalgebra::Vector3::z(),
-            &law,
-            impedance,
-            1e-3,
-        )
-        .expect("MuJoCo loads the arm and the plane");
+        let mut plant = on_horizontal_plane(&model, &q0, &tip, &law, impedance);
         let surface = surface_of(&Scenario::default());
         let mut data = Data::new(&model);
         for _ in 0..6000 {
@@ -235,24 +251,10 @@ fn the_contact_is_a_kelvin_voigt_spring_and_damper_with_a_small_added_mass() {
     // regularisation adds).
     let tip = nalgebra::Vector3::new(0.55, 0.0, 0.30);
     let (model, q0) = ur5_tool_down_at(&tip);
-    let law = KelvinVoigt {
-        stiffness: 5e3,
-        damping: 30.0,
-        friction: 0.0,
-    };
+    let law = foam();
     let dt = 5e-4;
     for impedance in [0.1, visforce_sim::mujoco::CONTACT_IMPEDANCE] {
-        let mut plant = MujocoPlant::on_plane(
-            model.clone(),
-            q0,
-            &MjcfOptions::default(),
-            tip,
-            nalgebra::Vector3::z(),
-            &law,
-            impedance,
-            1e-3,
-        )
-        .unwrap();
+        let mut plant = on_horizontal_plane(&model, &q0, &tip, &law, impedance);
         let surface = surface_of(&Scenario::default());
         let mut data = Data::new(&model);
         let mut samples = Vec::new();

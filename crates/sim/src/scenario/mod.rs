@@ -11,6 +11,7 @@
 mod documented;
 mod error;
 mod keys;
+mod range_table;
 mod ranges;
 mod robot;
 mod validate;
