@@ -1,12 +1,12 @@
 //! The plant of `sim.engine`: the built-in rigid-body plant or MuJoCo (issue 10). Keys MuJoCo
 //! cannot honour yet are refused before the run, naming the key and the engine.
 
-use nalgebra::{IsometryMatrix3, Vector3};
+use nalgebra::{IsometryMatrix3, Vector3, Vector6};
 use visforce_model::{JointVector, Model};
 
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, RigidBodyPlant};
-use crate::scenario::{Engine, Scenario, SurfaceKind};
+use crate::scenario::{Engine, Scenario};
 use crate::surface::SurfaceShape;
 use crate::SimError;
 
@@ -27,7 +27,7 @@ const NO_MUJOCO: &str =
     "this build has no MuJoCo: build with `--features mujoco` after `scripts/setup-mujoco.sh` (README: MuJoCo)";
 
 /// Whether this build and `scenario` can run on its engine: `sim.engine = "mujoco"` needs the
-/// `mujoco` feature, a plane, no friction, no surface drop and no stiffness change.
+/// `mujoco` feature and a frictionless surface.
 pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
     if scenario.sim.engine == Engine::Builtin {
         return Ok(());
@@ -39,13 +39,6 @@ pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
         return refuse("sim.engine", "\"mujoco\"".into(), NO_MUJOCO);
     }
     let s = &scenario.surface;
-    if s.kind != SurfaceKind::Plane {
-        return refuse(
-            "surface.kind",
-            format!("{:?}", s.kind).to_lowercase(),
-            "not yet with sim.engine = \"mujoco\" (planes only so far)",
-        );
-    }
     if s.friction != 0.0 {
         return refuse(
             "surface.friction",
@@ -53,21 +46,20 @@ pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
             "not yet with sim.engine = \"mujoco\" (frictionless, condim 1)",
         );
     }
-    if s.drop_m != 0.0 {
-        return refuse(
-            "surface.drop_m",
-            s.drop_m.to_string(),
-            "not yet with sim.engine = \"mujoco\" (the surface is a fixed geom)",
-        );
-    }
-    if scenario.faults.stiffness_factor != 1.0 {
-        return refuse(
-            "faults.stiffness_factor",
-            scenario.faults.stiffness_factor.to_string(),
-            "not yet with sim.engine = \"mujoco\" (the contact parameters are fixed)",
-        );
-    }
     Ok(())
+}
+
+/// Half-size of the square a bump's height field covers: every marker and the bump out to
+/// 5σ, with 5 cm to spare, m.
+pub fn bump_half_size(scenario: &Scenario) -> f64 {
+    let c = scenario.surface.center_m;
+    let reach = scenario
+        .task
+        .markers
+        .iter()
+        .map(|m| (m[0] - c[0]).abs().max((m[1] - c[1]).abs()))
+        .fold(5.0 * scenario.surface.bump_width_m, f64::max);
+    reach + 0.05
 }
 
 /// The plant of `scenario`'s engine for the arm `model` at rest at `q` (after
@@ -82,25 +74,18 @@ pub fn engine_plant(
         #[cfg(feature = "mujoco")]
         Engine::Mujoco => {
             use crate::mujoco::{MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
-            let SurfaceShape::Plane(plane) = crate::runner::surface_of(scenario) else {
-                return Err(SimError::Unsupported {
-                    key: "surface.kind",
-                    value: format!("{:?}", scenario.surface.kind).to_lowercase(),
-                    reason: "not yet with sim.engine = \"mujoco\" (planes only so far)",
-                });
-            };
             let options = MjcfOptions {
                 timestep: 1.0 / scenario.sim.plant_rate_hz,
+                nearest_physical_inertia: true,
                 ..MjcfOptions::default()
             };
-            let law = crate::runner::contact_law_of(scenario);
-            MujocoPlant::on_plane(
+            MujocoPlant::touching(
                 model,
                 q,
                 &options,
-                plane.point,
-                plane.normal,
-                &law,
+                &crate::runner::surface_of(scenario),
+                bump_half_size(scenario),
+                &crate::runner::contact_law_of(scenario),
                 CONTACT_IMPEDANCE,
                 TIP_RADIUS_M,
             )
@@ -148,6 +133,9 @@ impl Plant for EnginePlant {
     ) -> ContactState {
         each!(self, p => p.contact_at(surface, law, tip, v))
     }
+    fn ft_wrench(&self) -> Option<Vector6<f64>> {
+        each!(self, p => p.ft_wrench())
+    }
     fn divergence(&self) -> Option<String> {
         each!(self, p => p.divergence())
     }
@@ -188,17 +176,35 @@ mod tests {
 
     #[cfg(feature = "mujoco")]
     #[test]
-    fn mujoco_refuses_what_it_cannot_do_yet_naming_the_key() {
-        for (set, key) in [
-            ("surface.kind=cylinder", "surface.kind"),
-            ("surface.friction=0.2", "surface.friction"),
-            ("surface.drop_m=0.01", "surface.drop_m"),
-            ("faults.stiffness_factor=2", "faults.stiffness_factor"),
+    fn mujoco_refuses_friction_naming_the_key_and_takes_the_rest() {
+        let e =
+            check_engine(&scenario(&["sim.engine=mujoco", "surface.friction=0.2"])).unwrap_err();
+        assert!(e.to_string().starts_with("surface.friction"), "{e}");
+        assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
+        assert!(e.is_input_error());
+        for set in [
+            "surface.kind=cylinder",
+            "surface.kind=bump",
+            "surface.drop_m=0.01",
+            "faults.stiffness_factor=2",
         ] {
-            let e = check_engine(&scenario(&["sim.engine=mujoco", set])).unwrap_err();
-            assert!(e.to_string().starts_with(key), "{set}: {e}");
-            assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
+            assert!(
+                check_engine(&scenario(&["sim.engine=mujoco", set])).is_ok(),
+                "{set}"
+            );
         }
-        assert!(check_engine(&scenario(&["sim.engine=mujoco"])).is_ok());
+    }
+
+    #[test]
+    fn a_bump_field_covers_every_marker_and_the_bump() {
+        let s = scenario(&["surface.kind=bump", "surface.center_m=[0.6, 0.0, 0.2]"]);
+        let half = bump_half_size(&s);
+        for m in &s.task.markers {
+            assert!(
+                (m[0] - 0.6).abs() + 0.05 <= half && m[1].abs() + 0.05 <= half,
+                "{m:?}"
+            );
+        }
+        assert!(half >= 5.0 * s.surface.bump_width_m + 0.05);
     }
 }

@@ -2,7 +2,7 @@
 //! can stand in; [`RigidBodyPlant`] is the built-in one: the arm's rigid-body dynamics (ABA)
 //! with the contact force at the tool tip, integrated by semi-implicit (symplectic) Euler.
 
-use nalgebra::{IsometryMatrix3, Vector3};
+use nalgebra::{IsometryMatrix3, Vector3, Vector6};
 use visforce_model::{aba, tip_jacobian, Data, JointVector, Model};
 
 use crate::contact::{ContactState, KelvinVoigt};
@@ -41,6 +41,12 @@ pub trait Plant {
         v: &Vector3<f64>,
     ) -> ContactState {
         law.evaluate(surface, tip, v)
+    }
+    /// The wrench the tool exerts on the F/T sensor (flange frame, about the flange origin),
+    /// when the plant measures it itself (MuJoCo's sensors); `None`: the runner computes it
+    /// from the state, the tool and the contact (SPEC §1).
+    fn ft_wrench(&self) -> Option<Vector6<f64>> {
+        None
     }
     /// Why the state is no longer a physical one, or `None` while it is sane.
     fn divergence(&self) -> Option<String>;

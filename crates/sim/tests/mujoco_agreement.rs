@@ -13,6 +13,7 @@ use visforce_sim::contact::KelvinVoigt;
 use visforce_sim::mujoco::{MjcfOptions, MujocoPlant};
 use visforce_sim::plant::{Plant, RigidBodyPlant};
 use visforce_sim::runner::{stylus, surface_of};
+use visforce_sim::surface::{Plane, SurfaceShape};
 use visforce_sim::Scenario;
 
 /// Gravity compensation plus a chirp on every joint, 0.2 → 2 Hz over 2 s, amplitude
@@ -39,7 +40,7 @@ fn max_difference(
     q0: &JointVector,
     dt: f64,
     integrator: &'static str,
-    balance_inertia: bool,
+    nearest_physical_inertia: bool,
 ) -> f64 {
     let scenario = Scenario::default();
     let surface = surface_of(&scenario);
@@ -52,7 +53,7 @@ fn max_difference(
     let options = MjcfOptions {
         timestep: dt,
         integrator,
-        balance_inertia,
+        nearest_physical_inertia,
         contact: None,
     };
     let mut mujoco = MujocoPlant::new(model.clone(), *q0, &options).expect("MuJoCo loads the arm");
@@ -100,26 +101,38 @@ fn both_plants_follow_the_same_free_space_trajectory() {
         ),
     ];
     for (name, model, q0) in arms {
-        // SPEC §8's PUMA link 3 is not a physical inertia: MuJoCo gets a balanced one, and the
-        // trajectories differ by what that changes (reported, not bounded).
-        let balance = name == "puma560";
-        let same = max_difference(&model, &q0, 5e-4, "Euler", balance);
+        // SPEC §8's PUMA link 3 is not a physical inertia: MuJoCo gets the nearest physical
+        // one, and the trajectories differ by what that changes (reported, not bounded).
+        let puma = name == "puma560";
+        let same = max_difference(&model, &q0, 5e-4, "Euler", puma);
         // MuJoCo's RK4 against the built-in semi-implicit Euler: the difference is the
         // built-in plant's first-order error, so it halves with the step.
-        let coarse = max_difference(&model, &q0, 5e-4, "RK4", balance);
-        let fine = max_difference(&model, &q0, 2.5e-4, "RK4", balance);
+        let coarse = max_difference(&model, &q0, 5e-4, "RK4", puma);
+        let fine = max_difference(&model, &q0, 2.5e-4, "RK4", puma);
         eprintln!(
             "{name}: max |Δq| over 2 s: {same:.3e} rad (both semi-implicit Euler, 0.5 ms); against MuJoCo's RK4 {coarse:.3e} rad at 0.5 ms, {fine:.3e} at 0.25 ms (ratio {:.2})",
             coarse / fine
         );
-        if !balance {
-            // The same scheme agrees to round-off (issue 10 asks ≤ 1e-4 rad).
-            assert!(same < 1e-12, "{name}: {same:e}");
-            // Against RK4: the built-in plant's first-order error (3.7 mrad over this chirp at
-            // 2 kHz on the UR5), halving with the step.
-            let ratio = coarse / fine;
-            assert!((1.7..2.3).contains(&ratio), "{name}: ratio {ratio}");
+        if puma {
+            continue;
         }
+        // The same scheme agrees to round-off.
+        assert!(same < 1e-12, "{name}: {same:e}");
+        // Against RK4: the built-in plant's first-order error (3.7 mrad over this chirp at
+        // 2 kHz on the UR5), halving with the step.
+        let ratio = coarse / fine;
+        assert!((1.7..2.3).contains(&ratio), "{name}: ratio {ratio}");
+        // Issue 10's two conditions together — within 1e-4 rad, and halving as both steps
+        // halve — hold once the steps are small enough for the first-order error to be below
+        // 1e-4 rad: 10 µs and 5 µs.
+        let at_10us = max_difference(&model, &q0, 1e-5, "RK4", false);
+        let at_5us = max_difference(&model, &q0, 5e-6, "RK4", false);
+        eprintln!(
+            "{name}: against MuJoCo's RK4 {at_10us:.3e} rad at 10 µs, {at_5us:.3e} at 5 µs (ratio {:.2})",
+            at_10us / at_5us
+        );
+        assert!(at_10us < 1e-4, "{name}: {at_10us:e}");
+        assert!((1.8..2.2).contains(&(at_10us / at_5us)), "{name}");
     }
 }
 
@@ -148,6 +161,14 @@ fn foam() -> KelvinVoigt {
     }
 }
 
+/// The horizontal plane through `tip`.
+fn horizontal_plane(tip: &nalgebra::Vector3<f64>) -> SurfaceShape {
+    SurfaceShape::Plane(Plane {
+        point: *tip,
+        normal: nalgebra::Vector3::z(),
+    })
+}
+
 /// MuJoCo's `model` at rest at `q`, its tip on the horizontal plane through `tip`.
 fn on_horizontal_plane(
     model: &Model,
@@ -156,12 +177,13 @@ fn on_horizontal_plane(
     law: &KelvinVoigt,
     impedance: f64,
 ) -> MujocoPlant {
-    MujocoPlant::on_plane(
+    let plane = horizontal_plane(tip);
+    MujocoPlant::touching(
         model.clone(),
         *q,
         &MjcfOptions::default(),
-        *tip,
-        nalgebra::Vector3::z(),
+        &plane,
+        0.0,
         law,
         impedance,
         visforce_sim::mujoco::TIP_RADIUS_M,
@@ -177,7 +199,7 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
     let press = 3.0;
     for impedance in [visforce_sim::mujoco::CONTACT_IMPEDANCE, 0.1, 0.5] {
         let mut plant = on_horizontal_plane(&model, &q0, &tip, &law, impedance);
-        let surface = surface_of(&Scenario::default());
+        let surface = horizontal_plane(&tip);
         let mut data = Data::new(&model);
         for _ in 0..6000 {
             let state = plant.state();
@@ -255,7 +277,7 @@ fn the_contact_is_a_kelvin_voigt_spring_and_damper_with_a_small_added_mass() {
     let dt = 5e-4;
     for impedance in [0.1, visforce_sim::mujoco::CONTACT_IMPEDANCE] {
         let mut plant = on_horizontal_plane(&model, &q0, &tip, &law, impedance);
-        let surface = surface_of(&Scenario::default());
+        let surface = horizontal_plane(&tip);
         let mut data = Data::new(&model);
         let mut samples = Vec::new();
         for k in 0..6000 {

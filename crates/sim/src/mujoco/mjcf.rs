@@ -1,43 +1,46 @@
 //! MJCF for MuJoCo from visforce's own arm description (issue 10): the same chain the
 //! built-in plant integrates — each joint's placement, axis and armature, each link's mass
-//! and inertia with the payload and the tool merged into the last link — so that both plants
-//! are built from one description. Pure text: compiled and tested without the `mujoco`
-//! feature.
+//! and inertia with the payload merged into the last link — and the tool as a body welded to
+//! the flange, carrying the F/T sensor's site and the stylus tip, so that both plants are
+//! built from one description. Pure text: compiled and tested without the `mujoco` feature.
 
 use std::fmt::Write;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use visforce_model::{Model, RigidBody};
 
+use super::hfield::{HeightField, HFIELD_RESOLUTION_M};
+use crate::surface::{Cylinder, Plane, SurfaceShape};
+
 /// How MuJoCo integrates the arm.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MjcfOptions {
     /// Time step, s.
     pub timestep: f64,
     /// MuJoCo's integrator: `"Euler"` (semi-implicit, as the built-in plant), `"RK4"`,
     /// `"implicitfast"`.
     pub integrator: &'static str,
-    /// Let MuJoCo make each link's inertia a physical one (`balanceinertia`): MuJoCo refuses an
-    /// inertia whose principal moments break the triangle inequality, as SPEC §8's PUMA link 3
-    /// does (0.066 + 0.0125 < 0.086 kg·m²). Off, such an arm is refused.
-    pub balance_inertia: bool,
+    /// Give MuJoCo the nearest physical inertia of a link whose principal moments break the
+    /// triangle inequality, as SPEC §8's PUMA link 3 does (0.066 + 0.0125 < 0.086 kg·m²),
+    /// which MuJoCo refuses ([`physical_inertia`]). Off, such an arm is refused.
+    pub nearest_physical_inertia: bool,
     /// The stylus tip and the surface it may touch; `None`: free space (contact disabled).
     pub contact: Option<ContactSpec>,
 }
 
-/// The contact MuJoCo computes: a sphere of `tip_radius` centred on the stylus tip against a
-/// plane moved `tip_radius` into the material, so that the sphere's penetration is the tip
-/// point's (SPEC §1's point contact); frictionless (`condim = 1`); a soft constraint with
-/// `solref = (−k_mj, −b_mj)` and a flat impedance `d` (`solimp = d d …`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The contact MuJoCo computes: a sphere of `tip_radius` centred on the stylus tip against
+/// the surface moved `tip_radius` into the material along its normal (a plane shifted, a
+/// cylinder's radius shrunk, a height field sampling the inner offset surface), so that the
+/// sphere's penetration is the tip point's (SPEC §1's point contact); frictionless
+/// (`condim = 1`); a soft constraint with `solref = (−k_mj, −b_mj)` and a flat impedance `d`
+/// (`solimp = d d …`). The surface is a geom of a mocap body `surface_mount` at the origin, so that
+/// a run can move it (`surface.drop_m`).
+#[derive(Debug, Clone, PartialEq)]
 pub struct ContactSpec {
-    /// The tip point in the last link's frame, m.
-    pub tip_in_last: Vector3<f64>,
     /// Radius of the tip sphere, m.
     pub tip_radius: f64,
-    /// A point of the surface plane and its outward unit normal, base frame.
-    pub plane_point: Vector3<f64>,
-    pub plane_normal: Vector3<f64>,
+    /// The surface's geom.
+    pub surface: SurfaceGeom,
     /// MuJoCo's stiffness and damping parameters `k_mj`, `b_mj` (not N/m and N·s/m: see
     /// `MujocoPlant`'s mapping).
     pub k_mj: f64,
@@ -46,30 +49,112 @@ pub struct ContactSpec {
     pub impedance: f64,
 }
 
+/// SPEC's surface as MuJoCo's geom: a plane, a cylinder or a height field, base frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SurfaceGeom {
+    Plane(Plane),
+    Cylinder(Cylinder),
+    /// A bump's inner offset surface (already moved in by the tip radius).
+    HeightField(HeightField),
+}
+
+impl SurfaceGeom {
+    /// The geom of `surface`; a bump is sampled every [`HFIELD_RESOLUTION_M`] over the
+    /// square of half-size `bump_half` m around its centre.
+    pub fn of(surface: &SurfaceShape, tip_radius: f64, bump_half: f64) -> Self {
+        match surface {
+            SurfaceShape::Plane(p) => SurfaceGeom::Plane(*p),
+            SurfaceShape::Cylinder(c) => SurfaceGeom::Cylinder(*c),
+            SurfaceShape::Bump(b) => SurfaceGeom::HeightField(HeightField::of_bump(
+                b,
+                tip_radius,
+                bump_half,
+                HFIELD_RESOLUTION_M,
+            )),
+        }
+    }
+}
+
+/// Half the length of the cylinder geom standing for SPEC's infinite cylinder, m.
+pub const CYLINDER_HALF_LENGTH_M: f64 = 2.0;
+
 impl Default for MjcfOptions {
     fn default() -> Self {
         Self {
             timestep: 5e-4,
             integrator: "Euler",
-            balance_inertia: false,
+            nearest_physical_inertia: false,
             contact: None,
         }
     }
 }
 
+/// A body's inertia made physical with the least change (Frobenius): its principal moments
+/// `e₁ ≤ e₂ ≤ e₃` projected onto `e₁ + e₂ ≥ e₃` (each moved by a third of the deficit), the
+/// axes kept. `None` when it already is physical.
+pub fn physical_inertia(body: &RigidBody) -> Option<RigidBody> {
+    let eigen = body.inertia_com.symmetric_eigen();
+    let e = eigen.eigenvalues;
+    let (big, _) = e.argmax();
+    let deficit = 2.0 * e[big] - e.sum();
+    if deficit <= 0.0 {
+        return None;
+    }
+    let step = deficit / 3.0;
+    let moved = Vector3::from_fn(|i, _| if i == big { e[i] - step } else { e[i] + step });
+    let v = eigen.eigenvectors;
+    Some(RigidBody {
+        inertia_com: v * Matrix3::from_diagonal(&moved) * v.transpose(),
+        ..*body
+    })
+}
+
+/// The links' bodies as MuJoCo gets them (the tool not merged, the first link made a body
+/// MuJoCo takes), with a sentence for each link whose inertia was made physical.
+pub fn mujoco_bodies(model: &Model, options: &MjcfOptions) -> (Vec<RigidBody>, Vec<String>) {
+    let bare = model.clone().without_tool();
+    let mut changes = Vec::new();
+    let bodies = (0..model.dof())
+        .map(|i| {
+            let body = if i == 0 {
+                first_link_body(bare.effective_body(0), &model.joints()[0].axis.normalize())
+            } else {
+                *bare.effective_body(i)
+            };
+            match physical_inertia(&body).filter(|_| options.nearest_physical_inertia) {
+                Some(made) => {
+                    let (from, to) = (principal(&body), principal(&made));
+                    changes.push(format!(
+                        "link {}'s principal inertias ({:.4}, {:.4}, {:.4}) kg·m² break the triangle inequality; MuJoCo gets the nearest physical ones ({:.4}, {:.4}, {:.4})",
+                        i + 1, from[0], from[1], from[2], to[0], to[1], to[2]
+                    ));
+                    made
+                }
+                None => body,
+            }
+        })
+        .collect();
+    (bodies, changes)
+}
+
+/// Principal moments, ascending.
+fn principal(body: &RigidBody) -> [f64; 3] {
+    let mut e: [f64; 3] = body.inertia_com.symmetric_eigenvalues().into();
+    e.sort_by(f64::total_cmp);
+    e
+}
+
 /// The arm of `model` (with its tool) as an MJCF document: one body per movable joint, nested
-/// root to flange, named `link1…linkN` with hinge joints `joint1…jointN`; no geoms and no
-/// contact unless `options.contact` adds the stylus tip and a plane, no joint limits or damping (the built-in
-/// plant has none), gravity the model's.
+/// root to flange, named `link1…linkN` with hinge joints `joint1…jointN`; the tool a body
+/// `tool` welded at the flange with the F/T sensor's site `ft` at the flange origin and
+/// MuJoCo's `force` and `torque` sensors on it; no geoms and no contact unless
+/// `options.contact` adds the stylus tip and the surface; no joint limits or damping (the
+/// built-in plant has none); gravity the model's.
 pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
     let g = model.gravity();
     let mut xml = String::new();
     let _ = writeln!(xml, "<mujoco model=\"visforce\">");
-    let _ = writeln!(
-        xml,
-        "  <compiler angle=\"radian\" autolimits=\"true\" balanceinertia=\"{}\"/>",
-        options.balance_inertia
-    );
+    let _ = writeln!(xml, "  <compiler angle=\"radian\" autolimits=\"true\"/>");
     let _ = writeln!(
         xml,
         "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"{} {} {}\">",
@@ -79,8 +164,15 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
         let _ = writeln!(xml, "    <flag contact=\"disable\"/>");
     }
     let _ = writeln!(xml, "  </option>");
+    if let Some(ContactSpec {
+        surface: SurfaceGeom::HeightField(field),
+        ..
+    }) = &options.contact
+    {
+        let _ = writeln!(xml, "  <asset>\n    {}\n  </asset>", field.asset("surface"));
+    }
     let _ = writeln!(xml, "  <worldbody>");
-    let contact_attributes = options.contact.map(|c| {
+    let contact_attributes = options.contact.as_ref().map(|c| {
         format!(
             "condim=\"1\" solref=\"{} {}\" solimp=\"{d} {d} 0.001 0.5 2\" margin=\"0\"",
             -c.k_mj,
@@ -88,37 +180,21 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
             d = c.impedance
         )
     });
-    if let (Some(c), Some(attributes)) = (options.contact, &contact_attributes) {
-        let p = c.plane_point - c.plane_normal * c.tip_radius;
-        let n = c.plane_normal;
-        let _ = writeln!(
-            xml,
-            "    <geom name=\"surface\" type=\"plane\" size=\"2 2 0.1\" pos=\"{} {} {}\" zaxis=\"{} {} {}\" {attributes}/>",
-            p.x, p.y, p.z, n.x, n.y, n.z
-        );
+    if let (Some(c), Some(attributes)) = (&options.contact, &contact_attributes) {
+        let _ = writeln!(xml, "    <body name=\"surface_mount\" mocap=\"true\">");
+        let _ = writeln!(xml, "      {} {attributes}/>", surface_geom(c));
+        let _ = writeln!(xml, "    </body>");
     }
     let joints = model.joints();
-    for (i, joint) in joints.iter().enumerate() {
+    let (bodies, _) = mujoco_bodies(model, options);
+    for (i, (joint, body)) in joints.iter().zip(&bodies).enumerate() {
         let indent = "  ".repeat(i + 2);
-        let p = joint.placement.translation.vector;
-        let q = UnitQuaternion::from_rotation_matrix(&joint.placement.rotation);
         let a = joint.axis.normalize();
-        let body = if i == 0 {
-            first_link_body(model.effective_body(0), &a)
-        } else {
-            *model.effective_body(i)
-        };
         let _ = writeln!(
             xml,
-            "{indent}<body name=\"link{}\" pos=\"{} {} {}\" quat=\"{} {} {} {}\">",
+            "{indent}<body name=\"link{}\" {}>",
             i + 1,
-            p.x,
-            p.y,
-            p.z,
-            q.w,
-            q.i,
-            q.j,
-            q.k
+            pose(&joint.placement)
         );
         let _ = writeln!(
             xml,
@@ -129,34 +205,92 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
             a.z,
             model.armature()[i]
         );
+        let _ = writeln!(xml, "{indent}  {}", inertial(body));
+    }
+    let indent = "  ".repeat(joints.len() + 2);
+    let _ = writeln!(
+        xml,
+        "{indent}<body name=\"tool\" {}>",
+        pose(model.last_from_flange())
+    );
+    if let Some(tool) = model.tool() {
+        let _ = writeln!(xml, "{indent}  {}", inertial(&tool.body));
+    }
+    let _ = writeln!(xml, "{indent}  <site name=\"ft\"/>");
+    if let (Some(c), Some(attributes)) = (&options.contact, &contact_attributes) {
+        let t = model.flange_from_tip().translation.vector;
         let _ = writeln!(
             xml,
-            "{indent}  <inertial pos=\"{} {} {}\" mass=\"{}\" fullinertia=\"{}\"/>",
-            body.com.x,
-            body.com.y,
-            body.com.z,
-            body.mass,
-            full_inertia(&body.inertia_com)
+            "{indent}  <geom name=\"tip\" type=\"sphere\" size=\"{}\" pos=\"{} {} {}\" mass=\"0\" {attributes}/>",
+            c.tip_radius, t.x, t.y, t.z
         );
     }
-    if let (Some(c), Some(attributes)) = (options.contact, &contact_attributes) {
-        let t = c.tip_in_last;
-        let _ = writeln!(
-            xml,
-            "{}<geom name=\"tip\" type=\"sphere\" size=\"{}\" pos=\"{} {} {}\" mass=\"0\" {attributes}/>",
-            "  ".repeat(joints.len() + 2),
-            c.tip_radius,
-            t.x,
-            t.y,
-            t.z
-        );
-    }
+    let _ = writeln!(xml, "{indent}</body>");
     for i in (0..joints.len()).rev() {
         let _ = writeln!(xml, "{}</body>", "  ".repeat(i + 2));
     }
     let _ = writeln!(xml, "  </worldbody>");
+    let _ = writeln!(
+        xml,
+        "  <sensor>\n    <force name=\"ft_force\" site=\"ft\"/>\n    <torque name=\"ft_torque\" site=\"ft\"/>\n  </sensor>"
+    );
     let _ = writeln!(xml, "</mujoco>");
     xml
+}
+
+/// The surface's geom (its opening tag, attributes but the contact's), moved `tip_radius`
+/// into the material.
+fn surface_geom(c: &ContactSpec) -> String {
+    let r = c.tip_radius;
+    match &c.surface {
+        SurfaceGeom::HeightField(field) => {
+            let p = field.geom_pos();
+            format!(
+                "<geom name=\"surface\" type=\"hfield\" hfield=\"surface\" pos=\"{} {} {}\"",
+                p.x, p.y, p.z
+            )
+        }
+        SurfaceGeom::Plane(plane) => {
+            let n = plane.normal.normalize();
+            let p = plane.point - n * r;
+            format!(
+                "<geom name=\"surface\" type=\"plane\" size=\"2 2 0.1\" pos=\"{} {} {}\" zaxis=\"{} {} {}\"",
+                p.x, p.y, p.z, n.x, n.y, n.z
+            )
+        }
+        SurfaceGeom::Cylinder(cylinder) => {
+            let p = cylinder.axis_point;
+            format!(
+                "<geom name=\"surface\" type=\"cylinder\" size=\"{} {CYLINDER_HALF_LENGTH_M}\" pos=\"{} {} {}\" zaxis=\"0 1 0\"",
+                cylinder.radius - r,
+                p.x,
+                p.y,
+                p.z
+            )
+        }
+    }
+}
+
+/// `pos` and `quat` of a body placed at `pose` in its parent.
+fn pose(pose: &nalgebra::IsometryMatrix3<f64>) -> String {
+    let p = pose.translation.vector;
+    let q = UnitQuaternion::from_rotation_matrix(&pose.rotation);
+    format!(
+        "pos=\"{} {} {}\" quat=\"{} {} {} {}\"",
+        p.x, p.y, p.z, q.w, q.i, q.j, q.k
+    )
+}
+
+/// A body's `<inertial>` element.
+fn inertial(body: &RigidBody) -> String {
+    format!(
+        "<inertial pos=\"{} {} {}\" mass=\"{}\" fullinertia=\"{}\"/>",
+        body.com.x,
+        body.com.y,
+        body.com.z,
+        body.mass,
+        full_inertia(&body.inertia_com)
+    )
 }
 
 /// The first link as MuJoCo takes it. It only ever turns about its joint's axis, so only its
@@ -187,101 +321,234 @@ fn full_inertia(i: &Matrix3<f64>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use visforce_model::{panda, puma560};
+    use crate::surface::Bump;
+    use visforce_model::{panda, puma560, Tool};
+
+    fn with_stylus(model: Model) -> Model {
+        let body = RigidBody::new(
+            0.2,
+            Vector3::new(0.0, 0.0, 0.05),
+            Vector3::new(1e-4, 1e-4, 2e-5),
+        );
+        model
+            .with_tool(Tool::new(body, Vector3::new(0.0, 0.0, 0.15)))
+            .unwrap()
+    }
+
+    fn parse(xml: &str) -> roxmltree::Document<'_> {
+        roxmltree::Document::parse(xml).expect("well-formed")
+    }
+
+    fn named<'a>(doc: &'a roxmltree::Document<'a>, name: &str) -> roxmltree::Node<'a, 'a> {
+        doc.descendants()
+            .find(|n| n.attribute("name") == Some(name))
+            .unwrap_or_else(|| panic!("no element named {name}"))
+    }
+
+    fn numbers(text: &str) -> Vec<f64> {
+        text.split(' ').map(|v| v.parse().unwrap()).collect()
+    }
 
     #[test]
-    fn every_joint_becomes_a_nested_body_with_its_axis_armature_and_inertia() {
-        for model in [puma560(), panda()] {
-            let xml = arm_mjcf(&model, &MjcfOptions::default());
+    fn every_joint_becomes_a_nested_body_and_the_tool_a_welded_one_with_the_sensor() {
+        for model in [with_stylus(puma560()), with_stylus(panda())] {
+            let options = MjcfOptions {
+                nearest_physical_inertia: true,
+                ..MjcfOptions::default()
+            };
+            let xml = arm_mjcf(&model, &options);
+            let (bodies, _) = mujoco_bodies(&model, &options);
             // Every body's inertia is a physical one, as MuJoCo requires.
-            for i in 0..model.dof() {
-                let b = if i == 0 {
-                    first_link_body(model.effective_body(0), &model.joints()[0].axis)
-                } else {
-                    *model.effective_body(i)
-                };
+            for (i, b) in bodies.iter().enumerate() {
                 let e = b.inertia_com.symmetric_eigenvalues();
                 assert!(b.mass > 0.0 && e.min() > 0.0, "link {}: {e}", i + 1);
-                // SPEC §8's PUMA link 3 breaks the triangle inequality (MuJoCo refuses it
-                // unless `balance_inertia`); every other link keeps it.
-                let physical = e.sum() - 2.0 * e.max() >= -1e-12;
-                assert_eq!(
-                    physical,
-                    !(model.dof() == 6 && i == 2),
-                    "link {}: {e}",
-                    i + 1
-                );
+                assert!(e.sum() - 2.0 * e.max() >= -1e-12, "link {}: {e}", i + 1);
             }
-            let doc = roxmltree::Document::parse(&xml).expect("well-formed");
-            let bodies: Vec<_> = doc
+            let doc = parse(&xml);
+            let nodes: Vec<_> = doc
                 .descendants()
                 .filter(|n| n.has_tag_name("body"))
                 .collect();
-            assert_eq!(bodies.len(), model.dof());
-            // Nested: each body's parent is the previous one.
-            for pair in bodies.windows(2) {
+            assert_eq!(nodes.len(), model.dof() + 1);
+            // Nested: each body's parent is the previous one; the tool is last.
+            for pair in nodes.windows(2) {
                 assert_eq!(pair[1].parent_element(), Some(pair[0]));
             }
-            let last = bodies[model.dof() - 1];
-            let inertial = last
+            let n = model.dof();
+            let mass = |node: roxmltree::Node| -> f64 {
+                let inertial = node
+                    .children()
+                    .find(|c| c.has_tag_name("inertial"))
+                    .unwrap();
+                inertial.attribute("mass").unwrap().parse().unwrap()
+            };
+            // The links and the tool together weigh what the model's links do.
+            let total: f64 = nodes[1..].iter().map(|&b| mass(b)).sum();
+            let expected: f64 = (1..n).map(|i| model.effective_body(i).mass).sum();
+            assert!((total - expected).abs() < 1e-12, "{total} vs {expected}");
+            assert_eq!(mass(nodes[n]), 0.2);
+            assert_eq!(nodes[n].attribute("name"), Some("tool"));
+            let joint = nodes[n - 1]
                 .children()
-                .find(|n| n.has_tag_name("inertial"))
+                .find(|c| c.has_tag_name("joint"))
                 .unwrap();
-            let mass: f64 = inertial.attribute("mass").unwrap().parse().unwrap();
-            assert_eq!(mass, model.effective_body(model.dof() - 1).mass);
-            let joint = last.children().find(|n| n.has_tag_name("joint")).unwrap();
             let armature: f64 = joint.attribute("armature").unwrap().parse().unwrap();
-            assert_eq!(armature, model.armature()[model.dof() - 1]);
+            assert_eq!(armature, model.armature()[n - 1]);
+            // The F/T sensor's site is the tool body's origin: the flange.
+            let site = named(&doc, "ft");
+            assert_eq!(site.parent_element(), Some(nodes[n]));
+            assert_eq!(named(&doc, "ft_force").attribute("site"), Some("ft"));
+            assert_eq!(named(&doc, "ft_torque").attribute("site"), Some("ft"));
         }
     }
 
     #[test]
-    fn contact_adds_the_tip_sphere_and_the_plane_moved_into_the_material() {
-        let model = puma560();
-        let free = arm_mjcf(&model, &MjcfOptions::default());
-        assert!(free.contains("<flag contact=\"disable\"/>"));
+    fn the_nearest_physical_inertia_meets_the_triangle_inequality_with_the_least_change() {
+        // SPEC §8's PUMA link 3: (0.066, 0.0125, 0.086) kg·m², each moved by 0.0025.
+        let body = RigidBody::new(17.4, Vector3::zeros(), Vector3::new(0.066, 0.0125, 0.086));
+        let made = physical_inertia(&body).expect("not physical");
+        let e = made.inertia_com.symmetric_eigenvalues();
+        let mut e: Vec<f64> = e.iter().copied().collect();
+        e.sort_by(f64::total_cmp);
+        for (got, want) in e.iter().zip([0.015, 0.0685, 0.0835]) {
+            assert!((got - want).abs() < 1e-12, "{e:?}");
+        }
+        // The axes are kept: still diagonal.
+        assert!(made.inertia_com[(0, 1)].abs() < 1e-12);
+        assert_eq!(made.mass, body.mass);
+        // Made physical, it stays as it is.
+        let fixed_again = physical_inertia(&made);
+        assert!(
+            fixed_again.is_none()
+                || (fixed_again.unwrap().inertia_com - made.inertia_com).norm() < 1e-12
+        );
+        // A physical one is left alone.
+        let fine = RigidBody::new(1.0, Vector3::zeros(), Vector3::new(0.01, 0.02, 0.025));
+        assert!(physical_inertia(&fine).is_none());
+        // The PUMA's link 3 is the only change, and says so.
+        let options = MjcfOptions {
+            nearest_physical_inertia: true,
+            ..MjcfOptions::default()
+        };
+        let (_, changes) = mujoco_bodies(&puma560(), &options);
+        assert_eq!(changes.len(), 1, "{changes:?}");
+        assert!(
+            changes[0].starts_with("link 3's principal inertias (0.0125, 0.0660, 0.0860)"),
+            "{}",
+            changes[0]
+        );
+        assert!(
+            changes[0].ends_with("(0.0150, 0.0685, 0.0835)"),
+            "{}",
+            changes[0]
+        );
+        let (_, none) = mujoco_bodies(&puma560(), &MjcfOptions::default());
+        assert!(none.is_empty());
+    }
+
+    fn with_contact(model: &Model, surface: SurfaceGeom) -> String {
         let spec = ContactSpec {
-            tip_in_last: Vector3::new(0.0, 0.0, 0.15),
             tip_radius: 1e-3,
-            plane_point: Vector3::new(0.6, 0.0, 0.2),
-            plane_normal: Vector3::z(),
+            surface,
             k_mj: 123.0,
             b_mj: 4.5,
             impedance: 0.1,
         };
-        let xml = arm_mjcf(
-            &model,
+        arm_mjcf(
+            model,
             &MjcfOptions {
                 contact: Some(spec),
                 ..MjcfOptions::default()
             },
-        );
-        assert!(!xml.contains("contact=\"disable\""));
-        let doc = roxmltree::Document::parse(&xml).unwrap();
-        let geom = |name: &str| {
-            doc.descendants()
-                .find(|n| n.attribute("name") == Some(name))
-                .unwrap()
+        )
+    }
+
+    #[test]
+    fn contact_adds_the_tip_sphere_and_the_plane_moved_into_the_material() {
+        let model = with_stylus(puma560());
+        let free = arm_mjcf(&model, &MjcfOptions::default());
+        assert!(free.contains("<flag contact=\"disable\"/>"));
+        let plane = Plane {
+            point: Vector3::new(0.6, 0.0, 0.2),
+            normal: Vector3::z(),
         };
-        let plane = geom("surface");
-        assert_eq!(plane.attribute("pos"), Some("0.6 0 0.199"));
-        assert_eq!(plane.attribute("solref"), Some("-123 -4.5"));
-        assert_eq!(plane.attribute("condim"), Some("1"));
-        let tip = geom("tip");
-        // On the last link, at the tip, massless (the link's <inertial> holds the tool).
+        let xml = with_contact(&model, SurfaceGeom::Plane(plane));
+        assert!(!xml.contains("contact=\"disable\""));
+        let doc = parse(&xml);
+        let geom = named(&doc, "surface");
+        assert_eq!(geom.attribute("type"), Some("plane"));
+        assert_eq!(geom.attribute("pos"), Some("0.6 0 0.199"));
+        assert_eq!(geom.attribute("solref"), Some("-123 -4.5"));
+        assert_eq!(geom.attribute("condim"), Some("1"));
+        // The surface is a mocap body's, so that a run can move it.
+        let holder = geom.parent_element().unwrap();
+        assert_eq!(holder.attribute("mocap"), Some("true"));
+        let tip = named(&doc, "tip");
+        // On the tool, at the tip, massless (the tool's <inertial> holds its mass).
         assert_eq!(
             tip.parent_element().unwrap().attribute("name"),
-            Some("link6")
+            Some("tool")
         );
         assert_eq!(tip.attribute("pos"), Some("0 0 0.15"));
         assert_eq!(tip.attribute("mass"), Some("0"));
     }
 
     #[test]
+    fn a_cylinder_is_a_cylinder_geom_along_y_shrunk_by_the_tip_radius() {
+        let cylinder = Cylinder {
+            axis_point: Vector3::new(0.6, 0.0, 0.05),
+            radius: 0.15,
+        };
+        let xml = with_contact(&with_stylus(puma560()), SurfaceGeom::Cylinder(cylinder));
+        let doc = parse(&xml);
+        let geom = named(&doc, "surface");
+        assert_eq!(geom.attribute("type"), Some("cylinder"));
+        assert_eq!(
+            numbers(geom.attribute("size").unwrap()),
+            [0.149, CYLINDER_HALF_LENGTH_M]
+        );
+        assert_eq!(geom.attribute("zaxis"), Some("0 1 0"));
+        assert_eq!(geom.attribute("pos"), Some("0.6 0 0.05"));
+    }
+
+    #[test]
+    fn a_bump_is_a_height_field_asset_and_geom() {
+        let bump = SurfaceShape::Bump(Bump {
+            center_xy: [0.6, 0.0],
+            base: 0.2,
+            height: 0.02,
+            width: 0.05,
+        });
+        let surface = SurfaceGeom::of(&bump, 1e-3, 0.05);
+        let SurfaceGeom::HeightField(field) = &surface else {
+            panic!("{surface:?}")
+        };
+        assert_eq!(field.n, 51);
+        let xml = with_contact(&with_stylus(puma560()), surface.clone());
+        let doc = parse(&xml);
+        let asset = named(&doc, "surface");
+        assert_eq!(asset.tag_name().name(), "hfield");
+        assert_eq!(
+            numbers(asset.attribute("elevation").unwrap()).len(),
+            51 * 51
+        );
+        let geom = doc
+            .descendants()
+            .find(|n| n.has_tag_name("geom") && n.attribute("name") == Some("surface"))
+            .unwrap();
+        assert_eq!(geom.attribute("hfield"), Some("surface"));
+        let pos = numbers(geom.attribute("pos").unwrap());
+        // Centred on the bump, at the height of its lowest sample (a corner, 1σ out in x and y).
+        assert_eq!(pos[..2], [0.6, 0.0]);
+        assert_eq!(pos[2], field.heights[0]);
+        assert!(field.heights.iter().all(|&z| z >= pos[2]));
+    }
+
+    #[test]
     fn numbers_are_written_to_round_trip() {
         let model = puma560();
         let xml = arm_mjcf(&model, &MjcfOptions::default());
-        let doc = roxmltree::Document::parse(&xml).unwrap();
+        let doc = parse(&xml);
         let body = doc
             .descendants()
             .filter(|n| n.has_tag_name("body"))
@@ -291,12 +558,7 @@ mod tests {
             .children()
             .find(|n| n.has_tag_name("inertial"))
             .unwrap();
-        let com: Vec<f64> = inertial
-            .attribute("pos")
-            .unwrap()
-            .split(' ')
-            .map(|v| v.parse().unwrap())
-            .collect();
+        let com = numbers(inertial.attribute("pos").unwrap());
         assert_eq!(com.as_slice(), model.effective_body(1).com.as_slice());
     }
 }

@@ -1,10 +1,15 @@
-//! MuJoCo as a second plant (issue 10): the MJCF of visforce's arm description, and with the
-//! `mujoco` feature the plant itself.
+//! MuJoCo as a second plant (issue 10): the MJCF of visforce's arm description and its
+//! surfaces, and with the `mujoco` feature the plant itself.
 
+mod hfield;
 mod mjcf;
 #[cfg(feature = "mujoco")]
 mod plant;
 
-pub use mjcf::{arm_mjcf, ContactSpec, MjcfOptions};
+pub use hfield::{HeightField, HFIELD_RESOLUTION_M};
+pub use mjcf::{
+    arm_mjcf, mujoco_bodies, physical_inertia, ContactSpec, MjcfOptions, SurfaceGeom,
+    CYLINDER_HALF_LENGTH_M,
+};
 #[cfg(feature = "mujoco")]
 pub use plant::{MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};

@@ -1,16 +1,14 @@
 //! MuJoCo as the arm's plant (issue 10, `mujoco` feature): the arm of [`super::arm_mjcf`],
-//! joint torques applied as `qfrc_applied`, one `mj_step` per plant step.
-//!
-//! Contact so far with a plane only ([`MujocoPlant::on_plane`]), and `sim.engine` does not
-//! select it yet.
-
-use std::sync::Arc;
+//! joint torques applied as `qfrc_applied`, one `mj_step` per plant step; the contact, the
+//! F/T sensor's wrench and the joint state are MuJoCo's.
 
 use mujoco_rs::prelude::*;
-use nalgebra::{IsometryMatrix3, Vector3};
+use nalgebra::{IsometryMatrix3, Vector3, Vector6};
 use visforce_model::{tip_jacobian, Data, JointVector, Model};
 
-use super::mjcf::{arm_mjcf, ContactSpec, MjcfOptions};
+use super::mjcf::{
+    arm_mjcf, mujoco_bodies, physical_inertia, ContactSpec, MjcfOptions, SurfaceGeom,
+};
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, DIVERGED_JOINT_RATE};
 use crate::surface::SurfaceShape;
@@ -22,15 +20,15 @@ pub const CONTACT_IMPEDANCE: f64 = 0.01;
 /// Radius of the stylus tip's sphere, m.
 pub const TIP_RADIUS_M: f64 = 1e-3;
 
-/// Every link past the first a physical inertia, unless MuJoCo is to balance them: MuJoCo's
-/// own message is cut short, so this one says which link and why.
+/// Every link past the first a physical inertia, unless MuJoCo is to get the nearest physical
+/// ones: MuJoCo's own message is cut short, so this one says which link and why.
 fn check_inertia(model: &Model, options: &MjcfOptions) -> Result<(), String> {
-    if options.balance_inertia {
+    if options.nearest_physical_inertia {
         return Ok(());
     }
     for i in 1..model.dof() {
-        let e = model.effective_body(i).inertia_com.symmetric_eigenvalues();
-        if e.sum() < 2.0 * e.max() - 1e-12 {
+        if physical_inertia(model.effective_body(i)).is_some() {
+            let e = model.effective_body(i).inertia_com.symmetric_eigenvalues();
             return Err(format!(
                 "link {}'s principal inertias ({:.4}, {:.4}, {:.4}) kg·m² break the triangle inequality (no mass distribution has them), which MuJoCo refuses",
                 i + 1,
@@ -43,14 +41,26 @@ fn check_inertia(model: &Model, options: &MjcfOptions) -> Result<(), String> {
     Ok(())
 }
 
+/// The surface MuJoCo's geom stands for, and where the run has moved it.
+struct Touched {
+    /// SPEC's surface as the geom was built.
+    built: SurfaceShape,
+    /// The mapping from SPEC's `k`, `b` to MuJoCo's `k_mj`, `b_mj`.
+    scale: f64,
+    /// The law the contact now follows.
+    law: KelvinVoigt,
+}
+
 /// The MuJoCo plant: the simulation, and visforce's model of the same arm for the tip.
 pub struct MujocoPlant {
-    data: MjData<Arc<MjModel>>,
+    data: MjData<Box<MjModel>>,
     timestep: f64,
     model: Model,
     kinematics: Data,
     qdd: JointVector,
     contact: ContactState,
+    touched: Option<Touched>,
+    notes: Vec<String>,
 }
 
 impl MujocoPlant {
@@ -61,10 +71,11 @@ impl MujocoPlant {
         let xml = arm_mjcf(&model, options);
         let mj =
             MjModel::from_xml_string(&xml).map_err(|e| format!("MuJoCo refused the arm: {e}"))?;
-        let mut data = MjData::new(Arc::new(mj));
+        let mut data = MjData::new(Box::new(mj));
         let n = model.dof();
         data.qpos_mut()[..n].copy_from_slice(&q.as_slice()[..n]);
         data.forward();
+        let (_, notes) = mujoco_bodies(&model, options);
         Ok(Self {
             data,
             timestep: options.timestep,
@@ -77,12 +88,15 @@ impl MujocoPlant {
                 penetration: -1.0,
                 normal: Vector3::z(),
             },
+            touched: None,
+            notes,
         })
     }
 
-    /// As [`Self::new`], the stylus tip (a sphere of `tip_radius`) against the plane through
-    /// `point` with outward unit `normal`, with SPEC §1's Kelvin–Voigt `law` mapped onto
-    /// MuJoCo's soft contact at the flat impedance `d`.
+    /// As [`Self::new`], the stylus tip (a sphere of `tip_radius`) against `surface` (a bump as
+    /// a height field over the square of half-size `bump_half` m around its centre), with
+    /// SPEC §1's Kelvin–Voigt `law` mapped onto MuJoCo's soft contact at the flat impedance
+    /// `d`.
     ///
     /// The mapping: at rest under a load, MuJoCo's constraint force is `a_ref / R` with the
     /// regulariser `R = (1 − d)/d · Â` and `Â` the body's mean translational inverse inertia at
@@ -92,56 +106,91 @@ impl MujocoPlant {
     /// force regresses on δ, δ̇, δ̈ as exactly SPEC's k and b). `R` also adds an apparent normal
     /// mass `1/R`: 0.068 kg on the UR5 at [`CONTACT_IMPEDANCE`].
     #[allow(clippy::too_many_arguments)]
-    pub fn on_plane(
+    pub fn touching(
         model: Model,
         q: JointVector,
         options: &MjcfOptions,
-        point: Vector3<f64>,
-        normal: Vector3<f64>,
+        surface: &SurfaceShape,
+        bump_half: f64,
         law: &KelvinVoigt,
         impedance: f64,
         tip_radius: f64,
     ) -> Result<Self, String> {
-        check_inertia(&model, options)?;
-        let arm = MjModel::from_xml_string(&arm_mjcf(&model, options))
-            .map_err(|e| format!("MuJoCo refused the arm: {e}"))?;
-        let a_hat = arm.body_invweight0()[model.dof()][0];
+        // The scale needs MuJoCo's Â of the body the tip is on, the tool (welded to the last
+        // link: body `dof + 1` after the world and the links).
+        let free = Self::new(model.clone(), q, options)?;
+        let a_hat = free.data.model().body_invweight0()[model.dof() + 1][0];
         let scale = (1.0 - impedance) * a_hat;
-        let tip_in_last = (model.last_from_flange() * model.flange_from_tip())
-            .translation
-            .vector;
         let with_contact = MjcfOptions {
             contact: Some(ContactSpec {
-                tip_in_last,
                 tip_radius,
-                plane_point: point,
-                plane_normal: normal.normalize(),
+                surface: SurfaceGeom::of(surface, tip_radius, bump_half),
                 k_mj: law.stiffness * scale,
                 b_mj: law.damping * scale,
                 impedance,
             }),
-            ..*options
+            ..options.clone()
         };
-        Self::new(model, q, &with_contact)
+        let mut plant = Self::new(model, q, &with_contact)?;
+        plant.touched = Some(Touched {
+            built: *surface,
+            scale,
+            law: *law,
+        });
+        Ok(plant)
     }
 
-    /// The contact of the last step, from MuJoCo's: the deepest contact's normal force
-    /// (`mj_contactForce`), its normal (from the surface to the tip) and penetration.
+    /// What MuJoCo's arm differs in from the model (a non-physical inertia made physical).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// Moves the surface geom to where the run has moved `surface` (a rigid translation of the
+    /// one it was built with: `surface.drop_m`) and its contact to `law`'s stiffness and
+    /// damping (`faults.stiffness_*`), through MuJoCo's contact override.
+    fn follow(&mut self, surface: &SurfaceShape, law: &KelvinVoigt) {
+        let Some(touched) = &mut self.touched else {
+            return;
+        };
+        if *surface != touched.built {
+            let d = translation(&touched.built, surface);
+            self.data.mocap_pos_mut()[0] = [d.x, d.y, d.z];
+        }
+        if law.stiffness != touched.law.stiffness || law.damping != touched.law.damping {
+            touched.law = *law;
+            let (k, b) = (law.stiffness * touched.scale, law.damping * touched.scale);
+            let solimp = self.data.model().geom_solimp()[0];
+            let opt = self.data.model_opt_mut();
+            opt.enableflags |= MjtEnableBit::mjENBL_OVERRIDE as i32;
+            opt.o_solref = [-k, -b];
+            opt.o_solimp = solimp;
+            opt.o_margin = 0.0;
+        }
+    }
+
+    /// The contact of the last step, from MuJoCo's: the deepest contact's normal (from the
+    /// surface to the tip), its penetration, and the sum of every contact's normal force along
+    /// it (a sphere on a height field can touch several prisms at once).
     fn read_contact(&mut self) {
-        let deepest = self
-            .data
-            .contact()
+        let contacts = self.data.contact();
+        let deepest = contacts
             .iter()
             .enumerate()
             .min_by(|a, b| a.1.dist.total_cmp(&b.1.dist));
         self.contact = match deepest {
-            Some((i, c)) => {
+            Some((_, c)) => {
                 let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
-                let f = self.data.contact_force(i)[0];
+                let dist = c.dist;
+                let force = (0..contacts.len())
+                    .map(|i| {
+                        let frame = self.data.contact()[i].frame;
+                        Vector3::new(frame[0], frame[1], frame[2]) * self.data.contact_force(i)[0]
+                    })
+                    .fold(Vector3::zeros(), |a, b| a + b);
                 ContactState {
-                    force: normal * f,
-                    normal_force: f,
-                    penetration: -c.dist,
+                    force,
+                    normal_force: force.dot(&normal),
+                    penetration: -dist,
                     normal,
                 }
             }
@@ -161,6 +210,20 @@ impl MujocoPlant {
     }
 }
 
+/// How far `now` is moved from `built` (both the same surface up to a translation).
+fn translation(built: &SurfaceShape, now: &SurfaceShape) -> Vector3<f64> {
+    match (built, now) {
+        (SurfaceShape::Plane(a), SurfaceShape::Plane(b)) => b.point - a.point,
+        (SurfaceShape::Cylinder(a), SurfaceShape::Cylinder(b)) => b.axis_point - a.axis_point,
+        (SurfaceShape::Bump(a), SurfaceShape::Bump(b)) => Vector3::new(
+            b.center_xy[0] - a.center_xy[0],
+            b.center_xy[1] - a.center_xy[1],
+            b.base - a.base,
+        ),
+        _ => Vector3::zeros(),
+    }
+}
+
 impl Plant for MujocoPlant {
     fn state(&self) -> JointState {
         JointState {
@@ -176,14 +239,15 @@ impl Plant for MujocoPlant {
         (self.kinematics.base_from_tip, j.fixed_rows::<3>(0) * qd)
     }
 
-    /// One `mj_step` with `tau` as the applied joint forces (the surface is the one the plant
-    /// was built with: `surface` and `law` are not read).
-    fn step(&mut self, tau: &JointVector, _surface: &SurfaceShape, _law: &KelvinVoigt, dt: f64) {
+    /// One `mj_step` with `tau` as the applied joint forces, the surface geom where `surface`
+    /// is and its contact following `law`.
+    fn step(&mut self, tau: &JointVector, surface: &SurfaceShape, law: &KelvinVoigt, dt: f64) {
         debug_assert!(
             (dt - self.timestep).abs() < 1e-12,
             "dt {dt} vs timestep {}",
             self.timestep
         );
+        self.follow(surface, law);
         let n = self.model.dof();
         self.data.qfrc_applied_mut()[..n].copy_from_slice(&tau.as_slice()[..n]);
         self.data.step();
@@ -204,6 +268,14 @@ impl Plant for MujocoPlant {
         _v: &Vector3<f64>,
     ) -> ContactState {
         self.contact
+    }
+
+    /// MuJoCo's `force` and `torque` sensors at the flange (of the last step's start state),
+    /// negated: MuJoCo reports the force the flange exerts on the tool, SPEC §1 the tool's on
+    /// the sensor.
+    fn ft_wrench(&self) -> Option<Vector6<f64>> {
+        let s = self.data.sensordata();
+        Some(-Vector6::from_column_slice(&s[..6]))
     }
 
     fn divergence(&self) -> Option<String> {

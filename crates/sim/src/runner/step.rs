@@ -339,6 +339,9 @@ impl<P: Plant> Simulation<P> {
     /// The F/T reading of the current plant state, with `offset` (an injected drift or spike)
     /// added inside the sensor.
     fn read_wrench(&mut self, offset: &Vector6<f64>) -> Vector6<f64> {
+        if let Some(wrench) = self.plant.ft_wrench() {
+            return self.ft.read_offset(&wrench, offset);
+        }
         let model = &self.sensor_model;
         let data = &mut self.sensor_data;
         let state = self.plant.state();
