@@ -6,7 +6,7 @@ use visforce_model::{JointVector, Model};
 
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, RigidBodyPlant};
-use crate::scenario::{Engine, Scenario};
+use crate::scenario::{Engine, Scenario, SurfaceKind};
 use crate::surface::SurfaceShape;
 use crate::SimError;
 
@@ -27,7 +27,7 @@ const NO_MUJOCO: &str =
     "this build has no MuJoCo: build with `--features mujoco` after `scripts/setup-mujoco.sh` (README: MuJoCo)";
 
 /// Whether this build and `scenario` can run on its engine: `sim.engine = "mujoco"` needs the
-/// `mujoco` feature and a frictionless surface.
+/// `mujoco` feature, a frictionless surface, and a plane or a cylinder.
 pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
     if scenario.sim.engine == Engine::Builtin {
         return Ok(());
@@ -39,6 +39,13 @@ pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
         return refuse("sim.engine", "\"mujoco\"".into(), NO_MUJOCO);
     }
     let s = &scenario.surface;
+    if s.kind == SurfaceKind::Bump {
+        return refuse(
+            "surface.kind",
+            "\"bump\"".into(),
+            "not yet with sim.engine = \"mujoco\": MuJoCo's height-field contact touches 4 to 7 prisms at once and its stiffness changes with the load (1.0–1.9 × k from 1 to 4 N; tests/mujoco_world.rs)",
+        );
+    }
     if s.friction != 0.0 {
         return refuse(
             "surface.friction",
@@ -136,6 +143,9 @@ impl Plant for EnginePlant {
     fn ft_wrench(&self) -> Option<Vector6<f64>> {
         each!(self, p => p.ft_wrench())
     }
+    fn notes(&self) -> Vec<String> {
+        each!(self, p => p.notes())
+    }
     fn divergence(&self) -> Option<String> {
         each!(self, p => p.divergence())
     }
@@ -176,15 +186,18 @@ mod tests {
 
     #[cfg(feature = "mujoco")]
     #[test]
-    fn mujoco_refuses_friction_naming_the_key_and_takes_the_rest() {
-        let e =
-            check_engine(&scenario(&["sim.engine=mujoco", "surface.friction=0.2"])).unwrap_err();
-        assert!(e.to_string().starts_with("surface.friction"), "{e}");
-        assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
-        assert!(e.is_input_error());
+    fn mujoco_refuses_friction_and_the_bump_naming_the_key_and_takes_the_rest() {
+        for (set, key) in [
+            ("surface.friction=0.2", "surface.friction"),
+            ("surface.kind=bump", "surface.kind"),
+        ] {
+            let e = check_engine(&scenario(&["sim.engine=mujoco", set])).unwrap_err();
+            assert!(e.to_string().starts_with(key), "{e}");
+            assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
+            assert!(e.is_input_error());
+        }
         for set in [
             "surface.kind=cylinder",
-            "surface.kind=bump",
             "surface.drop_m=0.01",
             "faults.stiffness_factor=2",
         ] {

@@ -48,6 +48,10 @@ pub trait Plant {
     fn ft_wrench(&self) -> Option<Vector6<f64>> {
         None
     }
+    /// Where the plant's arm differs from the model it was built from (a sentence each).
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
     /// Why the state is no longer a physical one, or `None` while it is sane.
     fn divergence(&self) -> Option<String>;
     /// Test hook (fault injection): makes the state non-finite, as a diverging integrator

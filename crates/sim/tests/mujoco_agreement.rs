@@ -225,19 +225,19 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
     }
 }
 
-/// Runs built-in `name` (with `overrides`) with `sim.engine = "mujoco"`: the same workcell,
-/// controller, sensors and metrics; the plant MuJoCo's arm against the scenario's plane.
-fn run_on_mujoco(name: &str, overrides: &[&str]) -> visforce_sim::Summary {
+/// Runs built-in `name` (with `overrides`) on `engine`: the same workcell, controller,
+/// sensors and metrics; the plant the engine's arm against the scenario's surface.
+fn run_on(engine: &str, name: &str, overrides: &[&str]) -> visforce_sim::Summary {
     let mut scenario = Scenario::builtin(name).unwrap();
-    scenario.set("sim.engine=mujoco").unwrap();
+    scenario.set(&format!("sim.engine={engine}")).unwrap();
     for o in overrides {
         scenario.set(o).unwrap();
     }
     let mut sim = visforce_sim::Simulation::new(&scenario).unwrap();
-    assert!(matches!(
-        sim.plant(),
-        visforce_sim::engine::EnginePlant::Mujoco(_)
-    ));
+    assert_eq!(
+        matches!(sim.plant(), visforce_sim::engine::EnginePlant::Mujoco(_)),
+        engine == "mujoco"
+    );
     sim.run(
         &mut visforce_sim::NullSink,
         &mut |_| {},
@@ -247,22 +247,35 @@ fn run_on_mujoco(name: &str, overrides: &[&str]) -> visforce_sim::Summary {
 }
 
 #[test]
-fn the_paper_loop_meets_its_targets_on_mujocos_plane() {
-    // The controller, camera, sensors and metrics unchanged; MuJoCo the arm and the contact.
-    for (name, arm) in [("flat", "ur5"), ("sloped", "panda")] {
-        let s = run_on_mujoco(name, &[&format!("robot.model={arm}")]);
-        eprintln!(
-            "{arm} {name} on MuJoCo: completed {}, force RMS {:.3?} %, max {:.3?} %, path RMS {:.4?} mm, max {:.4?} mm, losses {}",
-            s.completed, s.force_rms_pct, s.force_max_pct, s.path_rms_mm, s.path_max_mm, s.contact_losses
-        );
-        assert!(s.completed, "{arm} {name}");
-        assert_eq!(s.contact_losses, 0, "{arm} {name}");
-        let missed = visforce_sim::targets::misses(
-            &s,
-            visforce_sim::targets::FORCE,
-            visforce_sim::targets::VISION_PATH,
-        );
-        assert!(missed.is_empty(), "{arm} {name}: {missed:?}");
+fn the_paper_loop_meets_its_targets_on_both_plants() {
+    // The controller, camera, sensors and metrics unchanged; the arm and the contact each
+    // engine's. Sloped on both (issue 10), and a plane and the cylinder on the other arms.
+    for (name, arm) in [("sloped", "panda"), ("flat", "ur5"), ("curved", "puma560")] {
+        for engine in ["builtin", "mujoco"] {
+            if engine == "builtin" && name != "sloped" {
+                continue;
+            }
+            let s = run_on(engine, name, &[&format!("robot.model={arm}")]);
+            eprintln!(
+                "{arm} {name} on {engine}: completed {}, force RMS {:.3?} %, max {:.3?} %, path RMS {:.4?} mm, max {:.4?} mm, losses {}, {:?}",
+                s.completed, s.force_rms_pct, s.force_max_pct, s.path_rms_mm, s.path_max_mm, s.contact_losses, s.plant_notes
+            );
+            assert!(s.completed, "{arm} {name} {engine}");
+            assert_eq!(s.contact_losses, 0, "{arm} {name} {engine}");
+            let missed = visforce_sim::targets::misses(
+                &s,
+                visforce_sim::targets::FORCE,
+                visforce_sim::targets::VISION_PATH,
+            );
+            assert!(missed.is_empty(), "{arm} {name} {engine}: {missed:?}");
+            // SPEC §8's PUMA link 3 is the one arm MuJoCo gets changed, and the run says so.
+            assert_eq!(
+                s.plant_notes.len(),
+                usize::from(engine == "mujoco" && arm == "puma560"),
+                "{:?}",
+                s.plant_notes
+            );
+        }
     }
 }
 

@@ -85,6 +85,9 @@ pub fn summary_text(s: &Summary) -> String {
     for (k, v) in rows {
         let _ = writeln!(out, "  {k:<16} {v}");
     }
+    for note in &s.plant_notes {
+        let _ = writeln!(out, "  {:<16} {note}", "plant");
+    }
     if let Some(reason) = &s.failure_reason {
         let _ = writeln!(out, "  {:<16} {reason}", "reason");
     }

@@ -324,6 +324,7 @@ impl Metrics {
             ft_spikes_rejected: end.ft_spikes_rejected,
             encoder_glitches: end.encoder_glitches,
             max_joint_residual_nm: self.max_residual[..self.dof].to_vec(),
+            plant_notes: Vec::new(),
             peak_force_n: self.peak_force,
             faults_origin_s: end.faults_origin_s,
             failed_at_s: self.failed_since,

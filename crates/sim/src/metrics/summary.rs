@@ -70,6 +70,10 @@ pub struct Summary {
     /// Largest model residual per joint after the first 0.1 s (unexplained torque, N·m): how
     /// far the run stayed from the controller's joint-fault limits.
     pub max_joint_residual_nm: Vec<f64>,
+    /// Where the plant's arm differs from the scenario's (MuJoCo: a non-physical link inertia
+    /// made physical); empty on the built-in plant.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub plant_notes: Vec<String>,
     /// The largest true contact force of the whole run, N (the force metric's window aside:
     /// what a fault or a safe stop pressed with).
     pub peak_force_n: f64,

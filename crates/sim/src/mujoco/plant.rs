@@ -6,9 +6,8 @@ use mujoco_rs::prelude::*;
 use nalgebra::{IsometryMatrix3, Vector3, Vector6};
 use visforce_model::{tip_jacobian, Data, JointVector, Model};
 
-use super::mjcf::{
-    arm_mjcf, mujoco_bodies, physical_inertia, ContactSpec, MjcfOptions, SurfaceGeom,
-};
+use super::bodies::{mujoco_bodies, physical_inertia};
+use super::mjcf::{arm_mjcf, ContactSpec, MjcfOptions, SurfaceGeom};
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, DIVERGED_JOINT_RATE};
 use crate::surface::SurfaceShape;
@@ -60,6 +59,8 @@ pub struct MujocoPlant {
     qdd: JointVector,
     contact: ContactState,
     touched: Option<Touched>,
+    /// MuJoCo's id of the tip sphere (`-1` without contact).
+    tip_geom: i32,
     notes: Vec<String>,
 }
 
@@ -76,6 +77,10 @@ impl MujocoPlant {
         data.qpos_mut()[..n].copy_from_slice(&q.as_slice()[..n]);
         data.forward();
         let (_, notes) = mujoco_bodies(&model, options);
+        let tip_geom = data
+            .model()
+            .name_to_id(MjtObjBase::mjOBJ_GEOM, "tip")
+            .map_or(-1, |id| id as i32);
         Ok(Self {
             data,
             timestep: options.timestep,
@@ -89,6 +94,7 @@ impl MujocoPlant {
                 normal: Vector3::z(),
             },
             touched: None,
+            tip_geom,
             notes,
         })
     }
@@ -140,9 +146,10 @@ impl MujocoPlant {
         Ok(plant)
     }
 
-    /// What MuJoCo's arm differs in from the model (a non-physical inertia made physical).
-    pub fn notes(&self) -> &[String] {
-        &self.notes
+    /// How many contacts MuJoCo found in the last step (a sphere on a height field may touch
+    /// several prisms at once).
+    pub fn contact_count(&self) -> usize {
+        self.data.contact().len()
     }
 
     /// Moves the surface geom to where the run has moved `surface` (a rigid translation of the
@@ -168,32 +175,32 @@ impl MujocoPlant {
         }
     }
 
-    /// The contact of the last step, from MuJoCo's: the deepest contact's normal (from the
-    /// surface to the tip), its penetration, and the sum of every contact's normal force along
-    /// it (a sphere on a height field can touch several prisms at once).
+    /// The contact of the last step, from MuJoCo's: the deepest contact's normal (turned to
+    /// point from the surface to the tip: MuJoCo's points from its first geom to its second),
+    /// its penetration, and the sum of every contact's normal force on the tip (a sphere on a
+    /// height field touches several prisms at once).
     fn read_contact(&mut self) {
-        let contacts = self.data.contact();
-        let deepest = contacts
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.dist.total_cmp(&b.1.dist));
-        self.contact = match deepest {
-            Some((_, c)) => {
-                let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
-                let dist = c.dist;
-                let force = (0..contacts.len())
-                    .map(|i| {
-                        let frame = self.data.contact()[i].frame;
-                        Vector3::new(frame[0], frame[1], frame[2]) * self.data.contact_force(i)[0]
-                    })
-                    .fold(Vector3::zeros(), |a, b| a + b);
-                ContactState {
-                    force,
-                    normal_force: force.dot(&normal),
-                    penetration: -dist,
-                    normal,
-                }
+        let mut deepest: Option<(f64, Vector3<f64>)> = None;
+        let mut force = Vector3::zeros();
+        for (i, c) in self.data.contact().iter().enumerate() {
+            let sign = if c.geom[0] == self.tip_geom {
+                -1.0
+            } else {
+                1.0
+            };
+            let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]) * sign;
+            force += normal * self.data.contact_force(i)[0];
+            if deepest.is_none_or(|(dist, _)| c.dist < dist) {
+                deepest = Some((c.dist, normal));
             }
+        }
+        self.contact = match deepest {
+            Some((dist, normal)) => ContactState {
+                force,
+                normal_force: force.dot(&normal),
+                penetration: -dist,
+                normal,
+            },
             None => ContactState {
                 force: Vector3::zeros(),
                 normal_force: 0.0,
@@ -276,6 +283,11 @@ impl Plant for MujocoPlant {
     fn ft_wrench(&self) -> Option<Vector6<f64>> {
         let s = self.data.sensordata();
         Some(-Vector6::from_column_slice(&s[..6]))
+    }
+
+    /// What MuJoCo's arm differs in from the model (a non-physical inertia made physical).
+    fn notes(&self) -> Vec<String> {
+        self.notes.clone()
     }
 
     fn divergence(&self) -> Option<String> {

@@ -244,7 +244,7 @@ impl<P: Plant> Simulation<P> {
         let t = self.run.t;
         let vision = self.controller.vision();
         let telemetry = &self.controller.output().telemetry;
-        self.run.metrics.finish(RunEnd {
+        let mut summary = self.run.metrics.finish(RunEnd {
             duration_s: t,
             wall_s,
             interrupted,
@@ -273,7 +273,9 @@ impl<P: Plant> Simulation<P> {
                 .windows(2)
                 .map(|w| (w[1] - w[0]).norm())
                 .sum(),
-        })
+        });
+        summary.plant_notes = self.plant.notes();
+        summary
     }
 }
 
