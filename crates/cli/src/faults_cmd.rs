@@ -27,6 +27,10 @@ pub struct FaultsArgs {
     /// Run only these cases (comma separated names; `visforce faults --list` shows them).
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
+    /// Override a key in every case (repeatable) before the case's own assignments, e.g.
+    /// `--set robot.model=ur5` or `--set sim.engine=mujoco`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
     /// List the cases and exit.
     #[arg(long)]
     pub list: bool,
@@ -69,7 +73,9 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
         )));
     }
     for case in &cases {
-        visforce_sim::catalogue::scenario_of(case, args.seed)
+        let scenario = visforce_sim::catalogue::scenario_with(case, args.seed, &args.sets)
+            .map_err(|e| Failure::input(anyhow::Error::new(e).context(case.name)))?;
+        visforce_sim::engine::check_engine(&scenario)
             .map_err(|e| Failure::input(anyhow::Error::new(e).context(case.name)))?;
     }
     let suite = SuiteOutput::prepare(&args.out)?;
@@ -77,7 +83,7 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
 
     let started = Instant::now();
     let interrupt = signals::install();
-    let done = run_all(&cases, args.seed, &interrupt)?;
+    let done = run_all(&cases, args.seed, &args.sets, &interrupt)?;
     let interrupted = interrupt.is_set() || done.iter().any(|d| d.outcome.summary.interrupted);
     let wall = started.elapsed().as_secs_f64();
     let table = report_table(&done);
@@ -101,6 +107,13 @@ pub fn run(args: FaultsArgs) -> Result<u8, Failure> {
         args.seed,
         done.len()
     );
+    if !args.sets.is_empty() {
+        let _ = writeln!(
+            report,
+            "Every case with `{}` (before the case's own assignments).\n",
+            args.sets.join("`, `")
+        );
+    }
     report.push_str(&table);
     let shortfalls: Vec<&Done> = done.iter().filter(|d| d.case.shortfall.is_some()).collect();
     if !shortfalls.is_empty() {
@@ -172,11 +185,12 @@ fn result_cell(pass: bool, shortfall: bool) -> &'static str {
 fn run_all(
     cases: &[&'static FaultCase],
     seed: u64,
+    sets: &[String],
     interrupt: &Interrupt,
 ) -> Result<Vec<Done>, Failure> {
     let slots = on_all_cores(cases.len(), interrupt, |i| {
         let case = cases[i];
-        let (outcome, verdict) = run_case(case, seed, interrupt.flag())
+        let (outcome, verdict) = run_case(case, seed, sets, interrupt.flag())
             .map_err(|e| Failure::environment(anyhow::Error::new(e).context(case.name)))?;
         eprintln!(
             "{} {}: {}",

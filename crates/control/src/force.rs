@@ -74,6 +74,8 @@ pub struct ForceSensing {
     force_filter: LowPass3,
     normal_filter: SecondOrder3,
     normal_accepted: bool,
+    /// A lost contact holds the normal ([`ForceSensing::hold_normal`]).
+    normal_held: bool,
     last_raw_normal: Vector3<f64>,
 }
 
@@ -88,8 +90,30 @@ impl ForceSensing {
             force_filter: LowPass3::new(params.force_time_constant),
             normal_filter: SecondOrder3::new(params.normal_bandwidth, initial_normal),
             normal_accepted: false,
+            normal_held: false,
             last_raw_normal: initial_normal,
         }
+    }
+
+    /// Holds the normal as it now is until [`Self::release_normal`]: with the contact lost,
+    /// SPEC §3 presses along the last normal, and what the sensor reads meanwhile (the tool's
+    /// inertial force the model does not explain, the release's ringing) is not the surface.
+    pub fn hold_normal(&mut self) {
+        if !self.normal_held {
+            let n = self
+                .normal_filter
+                .value()
+                .try_normalize(1e-9)
+                .unwrap_or(self.last_raw_normal);
+            self.normal_filter.reset(n);
+            self.last_raw_normal = n;
+            self.normal_held = true;
+        }
+    }
+
+    /// Lets readings turn the normal again (contact regained).
+    pub fn release_normal(&mut self) {
+        self.normal_held = false;
     }
 
     /// The tool's load on the sensor in the flange frame, its weight and its inertial force
@@ -186,8 +210,11 @@ impl ForceSensing {
 
         let force = self.force_filter.update(&raw_force, dt);
         let magnitude = force.norm();
-        if magnitude > p.normal_min_force {
-            let raw = force / magnitude;
+        // A surface pushes; a force more than 90° from the normal it has been giving is not its
+        // (once one is accepted).
+        let raw = force / magnitude.max(f64::MIN_POSITIVE);
+        let plausible = !self.normal_accepted || raw.dot(&self.last_raw_normal) > 0.0;
+        if magnitude > p.normal_min_force && !self.normal_held && plausible {
             if !self.normal_accepted {
                 self.normal_accepted = true;
                 self.normal_filter.reset(raw);
@@ -391,5 +418,37 @@ mod tests {
             0.001,
         );
         assert!((est.normal - n).norm() < 1e-3, "{}", est.normal);
+    }
+
+    #[test]
+    fn a_held_normal_ignores_every_force_until_released_and_a_pull_never_turns_it() {
+        let rot = Matrix3::identity();
+        let mut fs = tared_at(&rot);
+        let n = Vector3::new(0.0, 0.6, 0.8);
+        let feed = |fs: &mut ForceSensing, f: Vector3<f64>, ticks: usize| {
+            let mut est = None;
+            for _ in 0..ticks {
+                est = Some(fs.update(
+                    &reading(&rot, &f, &Vector6::zeros()),
+                    &rot,
+                    &ToolMotion::at_rest(),
+                    0.001,
+                ));
+            }
+            est.unwrap()
+        };
+        feed(&mut fs, n * 2.0, 500);
+        // A force pulling the tool into the surface is not a contact's: the normal stays.
+        let pulled = feed(&mut fs, -n * 2.0, 200);
+        assert!((pulled.normal - n).norm() < 1e-3, "{}", pulled.normal);
+        // Held, not even a large sideways force turns it.
+        fs.hold_normal();
+        let sideways = feed(&mut fs, Vector3::x() * 3.0, 300);
+        assert!((sideways.normal - n).norm() < 1e-3, "{}", sideways.normal);
+        // Released, a push along a new normal is followed.
+        fs.release_normal();
+        let m = Vector3::new(0.3, 0.0, 1.0).normalize();
+        let turned = feed(&mut fs, m * 3.0, 500);
+        assert!((turned.normal - m).norm() < 1e-3, "{}", turned.normal);
     }
 }

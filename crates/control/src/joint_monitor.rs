@@ -15,7 +15,8 @@
 //! change of a joint's reading, the joint's displacement is dead-reckoned from its estimated
 //! rate then and the model's accelerations since (`Δq = ∫(q̇₀ + ∫q̈_model)`); a reading that
 //! has not moved while the model says the joint has moved `stuck_counts` counts (plus the
-//! reckoning's own error, `2 ω · count` per second frozen) is stuck.
+//! reckoning's own error, `2 ω · count` per second frozen, and the travel a small torque error
+//! `δτ` causes, `½ (δτ/D_jj) t²`) is stuck.
 
 use visforce_model::{JointMatrix, JointVector, MAX_DOF as NJ};
 
@@ -38,6 +39,10 @@ pub struct JointMonitorParams {
     /// Dead-reckoned displacement, in counts, of a joint whose reading has not changed,
     /// beyond which its encoder is stuck.
     pub stuck_counts: f64,
+    /// A torque error the model may make on any joint even when exact to the arm (its
+    /// contact force is measured, a second plant's contact carries a little mass), N·m: the
+    /// dead reckoning of a frozen reading allows the travel it causes, `½ (δτ/D_jj) t²`.
+    pub reckoning_torque_error_nm: f64,
     /// How long a residual must persist, s.
     pub persist_s: f64,
     /// The residual is not judged for this long after the first reading (observer warm-up), s.
@@ -60,6 +65,10 @@ impl Default for JointMonitorParams {
             stuck_limit: 0.5,
             count_rad: 6e-6,
             stuck_counts: 25.0,
+            // MuJoCo's Panda, sitting still in contact within one count of joint 5 for 0.135
+            // s, dead-reckoned 25 counts from a model bias of ≈ 1 mN·m; ten times that is
+            // allowed.
+            reckoning_torque_error_nm: 0.01,
             persist_s: 0.02,
             warmup_s: 0.02,
             model_uncertainty: 0.0,
@@ -263,10 +272,15 @@ impl JointMonitor {
             // A model trusted only to `model_uncertainty` cannot dead-reckon (its error in one
             // joint's torque moves every joint through D⁻¹): a frozen reading is then caught by
             // its residual alone.
+            // A small torque error the model makes (δτ) moves a light joint's reckoning too:
+            // quadratically in the time frozen.
+            let drift = 0.5 * self.params.reckoning_torque_error_nm / mass[(j, j)].max(1e-9)
+                * frozen_s
+                * frozen_s;
             let allowed = if self.params.model_uncertainty > 0.0 {
                 f64::INFINITY
             } else {
-                count * (self.params.stuck_counts + 2.0 * omega * frozen_s)
+                count * (self.params.stuck_counts + 2.0 * omega * frozen_s) + drift
             };
             let residual_on_frozen = self.stuck_since[j].is_some_and(|since| t - since >= persist);
             if reckoned > allowed || residual_on_frozen {
@@ -458,6 +472,44 @@ mod tests {
         );
         // 25 counts at 0.02 rad/s: 7.5 ms after the freeze.
         assert!((0.505..0.52).contains(&t), "at {t}");
+    }
+
+    /// Joint 5 of mass `d` sits still (its reading never changes) while the model predicts
+    /// `accel` rad/s² for it: the time a stuck encoder is declared, if within 1 s.
+    fn still_joint_declared_stuck_at(d: f64, accel: f64) -> Option<f64> {
+        let mut m = monitor();
+        let mut mass = JointMatrix::identity();
+        mass[(4, 4)] = d;
+        let mut accels = JointVector::zeros();
+        accels[4] = accel;
+        for k in 0..1000 {
+            let t = k as f64 * 1e-3;
+            m.screen(t, &JointVector::zeros(), None);
+            m.reckon(&JointVector::zeros(), &accels, 100.0, 1e-3);
+            let fault = m.update(
+                t,
+                1e-3,
+                &JointVector::zeros(),
+                &mass,
+                100.0,
+                &JointVector::zeros(),
+                &JointVector::zeros(),
+            );
+            if fault.is_some() {
+                return Some(t);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn a_small_model_error_on_a_light_still_joint_is_not_a_stuck_encoder() {
+        // 1 mN·m of model error on a 0.05 kg·m² joint: 0.02 rad/s², which alone would have
+        // dead-reckoned 25 counts (plus the rate noise) in ≈ 0.15 s.
+        assert_eq!(still_joint_declared_stuck_at(0.05, 0.001 / 0.05), None);
+        // A joint the model sees driven, 20 times that (0.4 rad/s²: 20 mN·m), is caught.
+        let t = still_joint_declared_stuck_at(0.05, 0.4).expect("not detected");
+        assert!(t < 0.2, "at {t}");
     }
 
     #[test]

@@ -18,7 +18,7 @@ fn every_fault_in_the_catalogue_gets_its_required_reaction() {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 let Some(case) = CATALOGUE.get(i) else { break };
                 let (outcome, verdict) =
-                    run_case(case, 1, &never).unwrap_or_else(|e| panic!("{}: {e}", case.name));
+                    run_case(case, 1, &[], &never).unwrap_or_else(|e| panic!("{}: {e}", case.name));
                 eprintln!(
                     "{} {}: {}",
                     if verdict.pass { "pass" } else { "FAIL" },

@@ -266,3 +266,29 @@ fn the_surface_drops_and_stiffens_as_the_run_says() {
     assert_eq!(plant.contact().normal_force, 0.0, "{:?}", plant.contact());
     assert_eq!(plant.contact_count(), 0);
 }
+
+#[test]
+fn a_state_mujoco_resets_is_a_divergence_not_a_sane_state() {
+    let law = foam();
+    let tip = Vector3::new(0.55, 0.05, 0.25);
+    let (model, _, q) = arm_at("ur5", &tip);
+    let far = SurfaceShape::Plane(Plane {
+        point: Vector3::new(0.0, 0.0, -1.0),
+        normal: Vector3::z(),
+    });
+    let mut plant = plant_on(&model, &q, &far, &law);
+    hold(&mut plant, &model, &far, &law, 0.0, &Vector3::z(), 0.01);
+    assert_eq!(plant.divergence(), None);
+    // A torque MuJoCo's acceleration check refuses: it resets the state to qpos0 (all
+    // finite) and warns; the plant must report it.
+    let mut tau = JointVector::zeros();
+    tau[1] = 1e30;
+    plant.step(&tau, &far, &law, DT);
+    let state = plant.state();
+    assert!(state.q.iter().all(|v| v.is_finite()), "{:?}", state.q);
+    let why = plant
+        .divergence()
+        .expect("a reset state passed for a sane one");
+    eprintln!("{why}");
+    assert!(why.starts_with("MuJoCo found a bad acceleration"), "{why}");
+}

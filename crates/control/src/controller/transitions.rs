@@ -16,6 +16,13 @@ impl Controller {
             // surface: the first touch gives the normal afresh.
             self.sensing.forget_normal(-self.approach_dir);
         }
+        // Lost, the search presses along the last normal (SPEC §3); contact regained, the
+        // readings give it again.
+        if state == TaskState::Lost {
+            self.sensing.hold_normal();
+        } else if self.state == TaskState::Lost {
+            self.sensing.release_normal();
+        }
         self.state = state;
         self.state_since = t;
         self.lost_since = None;

@@ -3,7 +3,7 @@
 use visforce_control::probe::ProbeParams;
 use visforce_control::TaskState;
 
-use super::{scenario_of, FaultCase, Outcome, Verdict};
+use super::{FaultCase, Outcome, Verdict};
 use crate::record::Summary;
 use crate::targets::{self, ForceTarget, FORCE, VISION_PATH_TODAY};
 
@@ -283,12 +283,11 @@ pub(super) fn check_stiffness(case: &FaultCase, o: &Outcome) -> Verdict {
     // The ramp of the step lasts 0.5 s (the default `faults.stiffness_ramp_s`).
     let settle = settle_time(o, at + 0.5, 3.0, 0.05);
     let s = &o.summary;
-    let (k_true, force) = scenario_of(case, s.seed).map_or((f64::NAN, f64::NAN), |c| {
-        (
-            c.surface.stiffness_n_per_m * c.faults.stiffness_factor,
-            c.task.force_n,
-        )
-    });
+    let c = &o.scenario;
+    let (k_true, force) = (
+        c.surface.stiffness_n_per_m * c.faults.stiffness_factor,
+        c.task.force_n,
+    );
     // The estimate must follow where the probe's bump moves the tip enough to measure: its
     // travel `a·λ_d/k` at least 10 µm (a few encoder counts at the tip).
     let k_hat = s.gains.stiffness_estimate_n_per_m.unwrap_or(f64::NAN);

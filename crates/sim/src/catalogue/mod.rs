@@ -19,6 +19,8 @@ use crate::{Scenario, SimError, Simulation};
 /// What a run of a case left to judge.
 #[derive(Debug, Clone)]
 pub struct Outcome {
+    /// The scenario the case ran.
+    pub scenario: Scenario,
     pub summary: Summary,
     pub records: Vec<Record>,
 }
@@ -56,25 +58,38 @@ pub struct FaultCase {
 
 /// The scenario of `case` with `seed`.
 pub fn scenario_of(case: &FaultCase, seed: u64) -> Result<Scenario, SimError> {
+    scenario_with(case, seed, &[])
+}
+
+/// The scenario of `case` with `seed`, `extra` assignments applied before the case's own (so
+/// that the fault stays the case's): another arm, another engine, other gains.
+pub fn scenario_with(case: &FaultCase, seed: u64, extra: &[String]) -> Result<Scenario, SimError> {
     let mut scenario = Scenario::builtin(case.scenario)?;
     scenario.seed = seed;
     scenario.set("log.rate_hz=1000")?;
+    for assignment in extra {
+        scenario.set(assignment)?;
+    }
     for assignment in case.sets {
         scenario.set(assignment)?;
     }
     Ok(scenario)
 }
 
-/// Runs `case` with `seed` (records kept in memory) and judges it.
+/// Runs `case` with `seed` and the `extra` assignments ([`scenario_with`]; records kept in
+/// memory) and judges it.
 pub fn run_case(
     case: &FaultCase,
     seed: u64,
+    extra: &[String],
     interrupt: &AtomicBool,
 ) -> Result<(Outcome, Verdict), SimError> {
-    let mut sim = Simulation::new(&scenario_of(case, seed)?)?;
+    let scenario = scenario_with(case, seed, extra)?;
+    let mut sim = Simulation::new(&scenario)?;
     let mut sink = VecSink::default();
     let summary = sim.run(&mut sink, &mut |_| {}, interrupt)?;
     let outcome = Outcome {
+        scenario,
         summary,
         records: sink.0,
     };

@@ -290,7 +290,24 @@ impl Plant for MujocoPlant {
         self.notes.clone()
     }
 
+    /// As the built-in plant's, and first whether MuJoCo has found a bad position, velocity or
+    /// acceleration: it then resets its state to `qpos0` (finite, and wrong) with only a
+    /// warning, which must not pass for a sane state.
     fn divergence(&self) -> Option<String> {
+        let warnings = self.data.warning();
+        for (kind, what) in [
+            (MjtWarning::mjWARN_BADQPOS, "position"),
+            (MjtWarning::mjWARN_BADQVEL, "velocity"),
+            (MjtWarning::mjWARN_BADQACC, "acceleration"),
+        ] {
+            let w = &warnings[kind as usize];
+            if w.number > 0 {
+                return Some(format!(
+                    "MuJoCo found a bad {what} (NaN or beyond 1e10) at joint {} and reset its state",
+                    w.lastinfo + 1
+                ));
+            }
+        }
         let JointState { q, qd, .. } = self.state();
         for (name, values) in [("q", &q), ("qd", &qd)] {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
