@@ -6,7 +6,7 @@ use visforce_model::{JointVector, Model};
 
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, RigidBodyPlant};
-use crate::scenario::{Engine, Scenario, SurfaceKind};
+use crate::scenario::{Engine, Scenario};
 use crate::surface::SurfaceShape;
 use crate::SimError;
 
@@ -27,7 +27,7 @@ const NO_MUJOCO: &str =
     "this build has no MuJoCo: build with `--features mujoco` after `scripts/setup-mujoco.sh` (README: MuJoCo)";
 
 /// Whether this build and `scenario` can run on its engine: `sim.engine = "mujoco"` needs the
-/// `mujoco` feature, a frictionless surface, and a plane or a cylinder.
+/// `mujoco` feature and a frictionless surface.
 pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
     if scenario.sim.engine == Engine::Builtin {
         return Ok(());
@@ -39,34 +39,14 @@ pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
         return refuse("sim.engine", "\"mujoco\"".into(), NO_MUJOCO);
     }
     let s = &scenario.surface;
-    if s.kind == SurfaceKind::Bump {
-        return refuse(
-            "surface.kind",
-            "\"bump\"".into(),
-            "not yet with sim.engine = \"mujoco\": MuJoCo's height-field contact touches 4 to 7 prisms at once and its stiffness changes with the load (1.0–1.9 × k from 1 to 4 N; tests/mujoco_world.rs)",
-        );
-    }
     if s.friction != 0.0 {
         return refuse(
             "surface.friction",
             s.friction.to_string(),
-            "not yet with sim.engine = \"mujoco\" (frictionless, condim 1)",
+            "not with sim.engine = \"mujoco\": MuJoCo's soft friction at visforce's contact impedance is viscous below μ f_n / b, and made steep it lifts the sliding tip (scripts/mujoco-friction-probe.py)",
         );
     }
     Ok(())
-}
-
-/// Half-size of the square a bump's height field covers: every marker and the bump out to
-/// 5σ, with 5 cm to spare, m.
-pub fn bump_half_size(scenario: &Scenario) -> f64 {
-    let c = scenario.surface.center_m;
-    let reach = scenario
-        .task
-        .markers
-        .iter()
-        .map(|m| (m[0] - c[0]).abs().max((m[1] - c[1]).abs()))
-        .fold(5.0 * scenario.surface.bump_width_m, f64::max);
-    reach + 0.05
 }
 
 /// The plant of `scenario`'s engine for the arm `model` at rest at `q` (after
@@ -80,7 +60,9 @@ pub fn engine_plant(
         Engine::Builtin => Ok(EnginePlant::Builtin(RigidBodyPlant::new(model, q))),
         #[cfg(feature = "mujoco")]
         Engine::Mujoco => {
-            use crate::mujoco::{MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
+            use crate::mujoco::{
+                BumpGeom, MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M,
+            };
             let options = MjcfOptions {
                 timestep: 1.0 / scenario.sim.plant_rate_hz,
                 nearest_physical_inertia: true,
@@ -91,7 +73,7 @@ pub fn engine_plant(
                 q,
                 &options,
                 &crate::runner::surface_of(scenario),
-                bump_half_size(scenario),
+                BumpGeom::TangentPlane,
                 &crate::runner::contact_law_of(scenario),
                 CONTACT_IMPEDANCE,
                 TIP_RADIUS_M,
@@ -186,18 +168,15 @@ mod tests {
 
     #[cfg(feature = "mujoco")]
     #[test]
-    fn mujoco_refuses_friction_and_the_bump_naming_the_key_and_takes_the_rest() {
-        for (set, key) in [
-            ("surface.friction=0.2", "surface.friction"),
-            ("surface.kind=bump", "surface.kind"),
-        ] {
-            let e = check_engine(&scenario(&["sim.engine=mujoco", set])).unwrap_err();
-            assert!(e.to_string().starts_with(key), "{e}");
-            assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
-            assert!(e.is_input_error());
-        }
+    fn mujoco_refuses_friction_naming_the_key_and_takes_the_rest() {
+        let e =
+            check_engine(&scenario(&["sim.engine=mujoco", "surface.friction=0.2"])).unwrap_err();
+        assert!(e.to_string().starts_with("surface.friction"), "{e}");
+        assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
+        assert!(e.is_input_error());
         for set in [
             "surface.kind=cylinder",
+            "surface.kind=bump",
             "surface.drop_m=0.01",
             "faults.stiffness_factor=2",
         ] {
@@ -206,18 +185,5 @@ mod tests {
                 "{set}"
             );
         }
-    }
-
-    #[test]
-    fn a_bump_field_covers_every_marker_and_the_bump() {
-        let s = scenario(&["surface.kind=bump", "surface.center_m=[0.6, 0.0, 0.2]"]);
-        let half = bump_half_size(&s);
-        for m in &s.task.markers {
-            assert!(
-                (m[0] - 0.6).abs() + 0.05 <= half && m[1].abs() + 0.05 <= half,
-                "{m:?}"
-            );
-        }
-        assert!(half >= 5.0 * s.surface.bump_width_m + 0.05);
     }
 }

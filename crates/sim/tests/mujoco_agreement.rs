@@ -183,7 +183,7 @@ fn on_horizontal_plane(
         *q,
         &MjcfOptions::default(),
         &plane,
-        0.0,
+        visforce_sim::mujoco::BumpGeom::TangentPlane,
         law,
         impedance,
         visforce_sim::mujoco::TIP_RADIUS_M,
@@ -249,15 +249,23 @@ fn run_on(engine: &str, name: &str, overrides: &[&str]) -> visforce_sim::Summary
 #[test]
 fn the_paper_loop_meets_its_targets_on_both_plants() {
     // The controller, camera, sensors and metrics unchanged; the arm and the contact each
-    // engine's. Sloped on both (issue 10), and a plane and the cylinder on the other arms.
-    for (name, arm) in [("sloped", "panda"), ("flat", "ur5"), ("curved", "puma560")] {
+    // engine's. Sloped on both (issue 10); a plane, the cylinder and the bump (its tangent
+    // plane) on MuJoCo.
+    for (name, arm, kind) in [
+        ("sloped", "panda", "plane"),
+        ("flat", "ur5", "plane"),
+        ("curved", "puma560", "cylinder"),
+        ("flat", "panda", "bump"),
+    ] {
         for engine in ["builtin", "mujoco"] {
             if engine == "builtin" && name != "sloped" {
                 continue;
             }
-            let s = run_on(engine, name, &[&format!("robot.model={arm}")]);
+            let model = format!("robot.model={arm}");
+            let surface = format!("surface.kind={kind}");
+            let s = run_on(engine, name, &[&model, &surface]);
             eprintln!(
-                "{arm} {name} on {engine}: completed {}, force RMS {:.3?} %, max {:.3?} %, path RMS {:.4?} mm, max {:.4?} mm, losses {}, {:?}",
+                "{arm} {name} ({kind}) on {engine}: completed {}, force RMS {:.3?} %, max {:.3?} %, path RMS {:.4?} mm, max {:.4?} mm, losses {}, {:?}",
                 s.completed, s.force_rms_pct, s.force_max_pct, s.path_rms_mm, s.path_max_mm, s.contact_losses, s.plant_notes
             );
             assert!(s.completed, "{arm} {name} {engine}");

@@ -9,7 +9,7 @@ use nalgebra::{Vector3, Vector6};
 use visforce_model::{gravity_torque, tip_jacobian, Data, JointVector, Model};
 use visforce_sim::arm::Arm;
 use visforce_sim::contact::KelvinVoigt;
-use visforce_sim::mujoco::{MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
+use visforce_sim::mujoco::{BumpGeom, MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
 use visforce_sim::plant::Plant;
 use visforce_sim::runner::tool_down;
 use visforce_sim::sensors::{FlangeMotion, FtSensor, ToolInertia};
@@ -52,6 +52,16 @@ fn plant_on(
     surface: &SurfaceShape,
     law: &KelvinVoigt,
 ) -> MujocoPlant {
+    plant_with(model, q, surface, BumpGeom::TangentPlane, law)
+}
+
+fn plant_with(
+    model: &Model,
+    q: &JointVector,
+    surface: &SurfaceShape,
+    bump: BumpGeom,
+    law: &KelvinVoigt,
+) -> MujocoPlant {
     let options = MjcfOptions {
         nearest_physical_inertia: true,
         ..MjcfOptions::default()
@@ -61,7 +71,7 @@ fn plant_on(
         *q,
         &options,
         surface,
-        0.15,
+        bump,
         law,
         CONTACT_IMPEDANCE,
         TIP_RADIUS_M,
@@ -154,10 +164,15 @@ fn the_ft_sensor_reads_the_tools_weight_and_the_contact_as_spec_says() {
 /// Presses 3 N along the normal at `tip` on `surface` for 3 s on the UR5: the contact MuJoCo
 /// settles to, its stiffness against SPEC's penetration at the final tip, how far its normal is
 /// from SPEC's there, and how many contacts MuJoCo has.
-fn press_at(surface: &SurfaceShape, tip: &Vector3<f64>, press: f64) -> (f64, f64, f64, usize) {
+fn press_at(
+    surface: &SurfaceShape,
+    bump: BumpGeom,
+    tip: &Vector3<f64>,
+    press: f64,
+) -> (f64, f64, f64, usize) {
     let law = foam();
     let (model, _, q) = arm_at("ur5", tip);
-    let mut plant = plant_on(&model, &q, surface, &law);
+    let mut plant = plant_with(&model, &q, surface, bump, &law);
     let n = surface.normal(tip);
     hold(&mut plant, &model, surface, &law, press, &n, 3.0);
     let (pose, _) = plant.tip();
@@ -184,7 +199,7 @@ fn the_cylinder_holds_the_specs_stiffness_along_its_radial_normal() {
         let a = angle_deg.to_radians();
         let tip = cylinder.axis_point + Vector3::new(a.sin(), 0.05, a.cos()) * 0.2;
         let tip = Vector3::new(tip.x, 0.05, tip.z);
-        let (force, stiffness, off, count) = press_at(&surface, &tip, 3.0);
+        let (force, stiffness, off, count) = press_at(&surface, BumpGeom::TangentPlane, &tip, 3.0);
         eprintln!(
             "cylinder at {angle_deg}°: {force:.4} N, {stiffness:.1} N/m, normal {off:.1e} from the radial, {count} contact(s)"
         );
@@ -195,12 +210,44 @@ fn the_cylinder_holds_the_specs_stiffness_along_its_radial_normal() {
     }
 }
 
-/// Why `sim.engine = "mujoco"` refuses `surface.kind = "bump"`: MuJoCo's height-field contact
+#[test]
+fn the_bump_as_a_tangent_plane_holds_the_specs_stiffness_and_normal_everywhere() {
+    let bump = Bump {
+        center_xy: [0.55, 0.05],
+        base: 0.2,
+        height: 0.02,
+        width: 0.05,
+    };
+    let surface = SurfaceShape::Bump(bump);
+    for (x, y) in [
+        (0.55, 0.05),
+        (0.58, 0.0503),
+        (0.6, 0.05),
+        (0.57, 0.071),
+        (0.68, 0.14),
+    ] {
+        let tip = Vector3::new(x, y, bump.height_at(x, y).unwrap());
+        for press in [1.0, 3.0, 12.0] {
+            let (force, stiffness, off, count) =
+                press_at(&surface, BumpGeom::TangentPlane, &tip, press);
+            eprintln!(
+                "bump (tangent plane) at ({x}, {y}), slope {:.1}°, {press} N: {force:.4} N, {stiffness:.1} N/m, normal {off:.1e} off, {count} contact(s)",
+                surface.normal(&tip).z.acos().to_degrees()
+            );
+            assert_eq!(count, 1);
+            assert!((stiffness / 5e3 - 1.0).abs() < 0.02, "{stiffness}");
+            assert!(off < 1e-3, "{off}");
+        }
+    }
+}
+
+/// Why `sim.engine = "mujoco"` stands for a bump by a tangent plane, not MuJoCo's height
+/// field (the suggestion): its contact
 /// (the bump sampled every 2 mm, the 1 mm tip sphere, each prism a contact of SPEC's `k`) is
 /// not one Kelvin–Voigt surface. On the field's flat part the sphere touches 4 to 7 prisms at
 /// once, the stiffness changes with the load (≈ 1.0 k at 1 N, 1.5 k at 2 N, 1.9 k at 4 N),
 /// and pressed harder the sphere passes through. This test holds while that is so; when a
-/// MuJoCo release makes it fail, the bump can be allowed.
+/// MuJoCo release makes it fail, the height field can be used.
 #[test]
 fn a_bump_as_a_height_field_is_not_yet_a_kelvin_voigt_surface() {
     let bump = Bump {
@@ -214,7 +261,8 @@ fn a_bump_as_a_height_field_is_not_yet_a_kelvin_voigt_surface() {
     let tip = Vector3::new(x, y, bump.height_at(x, y).unwrap());
     let mut ratios = Vec::new();
     for press in [1.0, 2.0, 4.0, 12.0] {
-        let (force, stiffness, off, count) = press_at(&surface, &tip, press);
+        let (force, stiffness, off, count) =
+            press_at(&surface, BumpGeom::HeightField { half: 0.15 }, &tip, press);
         eprintln!(
             "bump's flat part pressed {press} N: {force:.4} N, {stiffness:.1} N/m ({:.3} k), {count} contact(s), normal {off:.1e} off",
             stiffness / 5e3

@@ -57,21 +57,32 @@ pub enum SurfaceGeom {
     Cylinder(Cylinder),
     /// A bump's inner offset surface (already moved in by the tip radius).
     HeightField(HeightField),
+    /// A plane the plant keeps tangent to the surface under the tip, moved in by the tip
+    /// radius (its mocap body posed every step; the geom itself at the body's origin).
+    TangentPlane,
+}
+
+/// How MuJoCo stands for a bump.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BumpGeom {
+    /// A plane tangent to the bump at the point under the tip, posed every step (what
+    /// `sim.engine = "mujoco"` uses).
+    TangentPlane,
+    /// MuJoCo's height field, sampled every [`HFIELD_RESOLUTION_M`] over the square of
+    /// half-size `half` m around the bump's centre (measured and not used: README, MuJoCo).
+    HeightField { half: f64 },
 }
 
 impl SurfaceGeom {
-    /// The geom of `surface`; a bump is sampled every [`HFIELD_RESOLUTION_M`] over the
-    /// square of half-size `bump_half` m around its centre.
-    pub fn of(surface: &SurfaceShape, tip_radius: f64, bump_half: f64) -> Self {
-        match surface {
-            SurfaceShape::Plane(p) => SurfaceGeom::Plane(*p),
-            SurfaceShape::Cylinder(c) => SurfaceGeom::Cylinder(*c),
-            SurfaceShape::Bump(b) => SurfaceGeom::HeightField(HeightField::of_bump(
-                b,
-                tip_radius,
-                bump_half,
-                HFIELD_RESOLUTION_M,
-            )),
+    /// The geom of `surface`, a bump as `bump` says.
+    pub fn of(surface: &SurfaceShape, tip_radius: f64, bump: BumpGeom) -> Self {
+        match (surface, bump) {
+            (SurfaceShape::Plane(p), _) => SurfaceGeom::Plane(*p),
+            (SurfaceShape::Cylinder(c), _) => SurfaceGeom::Cylinder(*c),
+            (SurfaceShape::Bump(_), BumpGeom::TangentPlane) => SurfaceGeom::TangentPlane,
+            (SurfaceShape::Bump(b), BumpGeom::HeightField { half }) => SurfaceGeom::HeightField(
+                HeightField::of_bump(b, tip_radius, half, HFIELD_RESOLUTION_M),
+            ),
         }
     }
 }
@@ -203,6 +214,9 @@ fn surface_geom(c: &ContactSpec) -> String {
                 "<geom name=\"surface\" type=\"plane\" size=\"2 2 0.1\" pos=\"{} {} {}\" zaxis=\"{} {} {}\"",
                 p.x, p.y, p.z, n.x, n.y, n.z
             )
+        }
+        SurfaceGeom::TangentPlane => {
+            "<geom name=\"surface\" type=\"plane\" size=\"2 2 0.1\"".to_string()
         }
         SurfaceGeom::Cylinder(cylinder) => {
             let p = cylinder.axis_point;
@@ -386,7 +400,11 @@ mod tests {
             height: 0.02,
             width: 0.05,
         });
-        let surface = SurfaceGeom::of(&bump, 1e-3, 0.05);
+        assert_eq!(
+            SurfaceGeom::of(&bump, 1e-3, BumpGeom::TangentPlane),
+            SurfaceGeom::TangentPlane
+        );
+        let surface = SurfaceGeom::of(&bump, 1e-3, BumpGeom::HeightField { half: 0.05 });
         let SurfaceGeom::HeightField(field) = &surface else {
             panic!("{surface:?}")
         };

@@ -9,6 +9,6 @@ mod plant;
 
 pub use bodies::{mujoco_bodies, physical_inertia};
 pub use hfield::{HeightField, HFIELD_RESOLUTION_M};
-pub use mjcf::{arm_mjcf, ContactSpec, MjcfOptions, SurfaceGeom, CYLINDER_HALF_LENGTH_M};
+pub use mjcf::{arm_mjcf, BumpGeom, ContactSpec, MjcfOptions, SurfaceGeom, CYLINDER_HALF_LENGTH_M};
 #[cfg(feature = "mujoco")]
 pub use plant::{MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};

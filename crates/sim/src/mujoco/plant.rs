@@ -3,14 +3,14 @@
 //! F/T sensor's wrench and the joint state are MuJoCo's.
 
 use mujoco_rs::prelude::*;
-use nalgebra::{IsometryMatrix3, Vector3, Vector6};
+use nalgebra::{IsometryMatrix3, UnitQuaternion, Vector3, Vector6};
 use visforce_model::{tip_jacobian, Data, JointVector, Model};
 
 use super::bodies::{mujoco_bodies, physical_inertia};
-use super::mjcf::{arm_mjcf, ContactSpec, MjcfOptions, SurfaceGeom};
+use super::mjcf::{arm_mjcf, BumpGeom, ContactSpec, MjcfOptions, SurfaceGeom};
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::plant::{JointState, Plant, DIVERGED_JOINT_RATE};
-use crate::surface::SurfaceShape;
+use crate::surface::{Surface, SurfaceShape};
 
 /// The contact impedance `d` visforce uses: MuJoCo's regulariser then adds an apparent normal
 /// mass of only ≈ 0.07 kg on the UR5 (0.82 kg at d = 0.1), measured by `mujoco_agreement`.
@@ -48,6 +48,8 @@ struct Touched {
     scale: f64,
     /// The law the contact now follows.
     law: KelvinVoigt,
+    /// The tip radius, when the geom is a plane kept tangent under the tip.
+    tangent: Option<f64>,
 }
 
 /// The MuJoCo plant: the simulation, and visforce's model of the same arm for the tip.
@@ -100,7 +102,7 @@ impl MujocoPlant {
     }
 
     /// As [`Self::new`], the stylus tip (a sphere of `tip_radius`) against `surface` (a bump as
-    /// a height field over the square of half-size `bump_half` m around its centre), with
+    /// `bump` says), with
     /// SPEC §1's Kelvin–Voigt `law` mapped onto MuJoCo's soft contact at the flat impedance
     /// `d`.
     ///
@@ -117,7 +119,7 @@ impl MujocoPlant {
         q: JointVector,
         options: &MjcfOptions,
         surface: &SurfaceShape,
-        bump_half: f64,
+        bump: BumpGeom,
         law: &KelvinVoigt,
         impedance: f64,
         tip_radius: f64,
@@ -130,7 +132,7 @@ impl MujocoPlant {
         let with_contact = MjcfOptions {
             contact: Some(ContactSpec {
                 tip_radius,
-                surface: SurfaceGeom::of(surface, tip_radius, bump_half),
+                surface: SurfaceGeom::of(surface, tip_radius, bump),
                 k_mj: law.stiffness * scale,
                 b_mj: law.damping * scale,
                 impedance,
@@ -142,7 +144,14 @@ impl MujocoPlant {
             built: *surface,
             scale,
             law: *law,
+            tangent: matches!(
+                (surface, bump),
+                (SurfaceShape::Bump(_), BumpGeom::TangentPlane)
+            )
+            .then_some(tip_radius),
         });
+        plant.follow(surface, law);
+        plant.data.forward();
         Ok(plant)
     }
 
@@ -159,7 +168,17 @@ impl MujocoPlant {
         let Some(touched) = &mut self.touched else {
             return;
         };
-        if *surface != touched.built {
+        if let Some(r) = touched.tangent {
+            let q = Self::vector(self.data.qpos());
+            visforce_model::forward_kinematics(&self.model, &mut self.kinematics, &q);
+            let (point, normal) =
+                tangent_at(surface, &self.kinematics.base_from_tip.translation.vector);
+            let p = point - normal * r;
+            let turn = UnitQuaternion::rotation_between(&Vector3::z(), &normal)
+                .unwrap_or_else(UnitQuaternion::identity);
+            self.data.mocap_pos_mut()[0] = [p.x, p.y, p.z];
+            self.data.mocap_quat_mut()[0] = [turn.w, turn.i, turn.j, turn.k];
+        } else if *surface != touched.built {
             let d = translation(&touched.built, surface);
             self.data.mocap_pos_mut()[0] = [d.x, d.y, d.z];
         }
@@ -215,6 +234,13 @@ impl MujocoPlant {
         v.as_mut_slice()[..values.len()].copy_from_slice(values);
         v
     }
+}
+
+/// The plane SPEC §1's law sees at `tip`: through the tip's projection along the surface
+/// normal there, with that normal; the tip's distance to it is the surface's signed distance,
+/// so a sphere on it, moved in by its radius, penetrates as SPEC's point contact does.
+fn tangent_at(surface: &SurfaceShape, tip: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    (surface.project(tip), surface.normal(tip))
 }
 
 /// How far `now` is moved from `built` (both the same surface up to a translation).
