@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench_cmd;
 mod faults_cmd;
 mod frame_plot;
 mod model_cmd;
@@ -32,6 +33,8 @@ enum Command {
     Paper(paper_cmd::PaperArgs),
     /// The fault catalogue: every injected fault and its required reaction → out/faults/report.md.
     Faults(faults_cmd::FaultsArgs),
+    /// What this machine does: the algorithms per call and a whole run's real-time factor.
+    Bench(bench_cmd::BenchArgs),
     /// Run one scenario: log.csv, summary.json, force and path figures in out/NAME/.
     Run(run_cmd::RunArgs),
     /// List or print the built-in scenarios.
@@ -156,6 +159,7 @@ fn main() -> ExitCode {
         Command::Model(cmd) => model_cmd::run(cmd).map(|()| 0).map_err(model_failure),
         Command::Paper(args) => paper_cmd::run(args),
         Command::Faults(args) => faults_cmd::run(args),
+        Command::Bench(args) => bench_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Scenario(cmd) => scenario_cmd::run(cmd),
     };

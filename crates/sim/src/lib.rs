@@ -4,6 +4,7 @@
 //! metrics (SPEC §6).
 
 pub mod arm;
+pub mod bench;
 pub mod camera;
 pub mod camera_rig;
 pub mod catalogue;

@@ -3,7 +3,7 @@
 
 mod csv_sink;
 mod outputs;
-mod progress;
+pub(crate) mod progress;
 mod text;
 
 use std::fs;

@@ -7,15 +7,15 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// A progress bar on stderr that appears only when the run has lasted a second and stderr is
 /// a terminal.
-pub(super) struct Progress {
-    pub(super) bar: ProgressBar,
+pub(crate) struct Progress {
+    pub(crate) bar: ProgressBar,
     started: Instant,
     enabled: bool,
     shown: bool,
 }
 
 impl Progress {
-    pub(super) fn new(total_s: f64, enabled: bool) -> Self {
+    pub(crate) fn new(total_s: f64, enabled: bool) -> Self {
         let bar = ProgressBar::with_draw_target(
             Some((total_s * 10.0) as u64),
             ProgressDrawTarget::hidden(),
@@ -33,7 +33,7 @@ impl Progress {
         }
     }
 
-    pub(super) fn update(&mut self, t: f64) {
+    pub(crate) fn update(&mut self, t: f64) {
         if self.enabled && !self.shown && self.started.elapsed() > Duration::from_secs(1) {
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
             self.shown = true;
@@ -42,7 +42,7 @@ impl Progress {
         self.bar.set_message(format!("t = {t:.1} s"));
     }
 
-    pub(super) fn finish(&self) {
+    pub(crate) fn finish(&self) {
         self.bar.finish_and_clear();
     }
 }

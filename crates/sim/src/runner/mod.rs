@@ -14,6 +14,7 @@ use visforce_control::Controller;
 use visforce_model::{Data, JointVector, Model};
 
 pub use setup::{contact_law_of, render_config, stylus, surface_of, tool_down};
+pub use step::StepTiming;
 
 use crate::camera_rig::CameraRig;
 use crate::contact::KelvinVoigt;
@@ -152,6 +153,11 @@ impl<P: Plant> Simulation<P> {
         if let Some(rig) = &mut self.vision {
             rig.camera_mut().move_again(delay_s, &self.scenario.camera);
         }
+    }
+
+    /// Where the last [`Self::step`] spent its wall time (control, plant, render, perception).
+    pub fn last_timing(&self) -> StepTiming {
+        self.run.timing
     }
 
     /// The plant.

@@ -45,6 +45,22 @@ pub(super) struct RunState {
     /// run serves the controller's estimate requests (or leaves them to the caller).
     pub(super) estimate_due: Option<(f64, EstimateResult)>,
     pub(super) serve_estimates: bool,
+    /// Where the last step's wall time went.
+    pub(super) timing: StepTiming,
+}
+
+/// The wall time the last [`Simulation::step`] spent in each part, ns; 0 where the part did
+/// not run in that step (`visforce bench` takes their medians over a run).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTiming {
+    /// The controller's step.
+    pub control_ns: f64,
+    /// One plant step (the mean of the tick's substeps).
+    pub plant_ns: f64,
+    /// Rendering one camera frame.
+    pub render_ns: f64,
+    /// The controller's perception of one delivered frame (the mean, if several arrived).
+    pub perception_ns: f64,
 }
 
 /// What the controller did at a tick: on the true joint angles `q`, its output, the torques
@@ -81,6 +97,7 @@ impl RunState {
             end: None,
             estimate_due: None,
             serve_estimates: true,
+            timing: StepTiming::default(),
         }
     }
 }
@@ -94,6 +111,7 @@ impl<P: Plant> Simulation<P> {
         if let Some(end) = self.run.end {
             return Ok(end);
         }
+        self.run.timing = StepTiming::default();
         if !self.run.started {
             self.start(sink)?;
         } else if self.advance_plant(sink)? {
@@ -130,14 +148,23 @@ impl<P: Plant> Simulation<P> {
             return Ok(());
         };
         let controller = &mut self.controller;
+        let (mut perceived, mut perception_ns) = (0u32, 0.0);
         rig.deliver(t, |capture_t, frame| {
+            let started = Instant::now();
             let refused = controller.on_frame(frame, capture_t).err();
+            perception_ns += started.elapsed().as_nanos() as f64;
+            perceived += 1;
             sink.frame(capture_t, frame).map(|()| refused)
         })?;
+        if perceived > 0 {
+            self.run.timing.perception_ns = perception_ns / f64::from(perceived);
+        }
         if rig.due(t) {
+            let started = Instant::now();
             let (base_from_tip, _) = self.plant.tip();
             let tool = stylus_seen(&base_from_tip);
             rig.capture(t, &tool, &self.run.clock);
+            self.run.timing.render_ns = started.elapsed().as_nanos() as f64;
         }
         Ok(())
     }
@@ -172,6 +199,7 @@ impl<P: Plant> Simulation<P> {
             *self.controller.output()
         };
         let control_ns = started.elapsed().as_nanos() as f64;
+        run.timing.control_ns = control_ns;
         // The camera estimate, off the tick: solved now (deterministic), delivered after
         // `controller.estimate_latency_s`, as a worker thread would hand it over.
         let serve = run.serve_estimates;
@@ -288,6 +316,7 @@ impl<P: Plant> Simulation<P> {
         let (late_next, runs_next) = run.injector.next_tick();
         let plant_dt = (CONTROL_DT + late_next - run.late) / self.substeps as f64;
         (run.late, run.runs) = (late_next, runs_next);
+        let started = Instant::now();
         for _ in 0..self.substeps {
             self.plant
                 .step(&applied, &self.surface, &self.law, plant_dt);
@@ -304,6 +333,7 @@ impl<P: Plant> Simulation<P> {
             run.metrics
                 .contact(t, self.plant.contact().normal_force > 0.0);
         }
+        run.timing.plant_ns = started.elapsed().as_nanos() as f64 / self.substeps as f64;
         if run.diverged.is_none() {
             return Ok(false);
         }
