@@ -14,6 +14,7 @@ use visforce_model::{
 };
 use visforce_sim::fmt_value;
 
+mod export;
 mod info;
 use info::info_table;
 
@@ -46,10 +47,34 @@ pub enum ModelCommand {
         #[arg(long)]
         armature: bool,
     },
+    /// Print the arm `model eval` evaluates as one JSON object: each joint's placement, axis,
+    /// armature and body, the tip's placement, gravity (for another library to build the same
+    /// arm: `bench/peers/`).
+    Export {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Include the reflected motor inertia, as `model eval --armature`.
+        #[arg(long)]
+        armature: bool,
+    },
 }
 
 pub fn run(cmd: ModelCommand) -> Result<()> {
     match cmd {
+        ModelCommand::Export { robot, armature } => {
+            let arm = load(&robot)?;
+            if armature && arm.builtin.is_none() {
+                return Err(anyhow!(
+                    "--armature: {} is a URDF file, which has no motor inertia",
+                    robot.robot
+                ));
+            }
+            let json = export::export_json(&arm.model.with_armature(armature))?;
+            let mut out = io::stdout().lock();
+            writeln!(out, "{json}")
+                .and_then(|()| out.flush())
+                .context("writing to stdout")
+        }
         ModelCommand::Info { robot } => {
             let arm = load(&robot)?;
             let mut out = io::stdout().lock();
