@@ -3,8 +3,9 @@
 
 use divan::{black_box, Bencher};
 use visforce_model::{
-    aba, crba, forward_dynamics_cholesky, forward_kinematics, point_bias_acceleration, rnea,
-    tip_jacobian, AttachedPoint, BuiltinRobot, Data, JointVector, Model, RigidBody, Tool,
+    aba, crba, forward_dynamics_cholesky, forward_kinematics, nonlinear_effects,
+    point_bias_acceleration, rnea, tick_terms, tip_jacobian, AttachedPoint, BuiltinRobot, Data,
+    JointVector, Model, RigidBody, Tool,
 };
 
 fn main() {
@@ -71,5 +72,27 @@ fn crba_cholesky_forward_dynamics(b: Bencher, arm: &str) {
     let (model, mut data, q, qd, tau) = setup(arm);
     b.bench_local(|| {
         *forward_dynamics_cholesky(&model, &mut data, black_box(&q), &qd, &tau).expect("SPD")
+    });
+}
+
+/// What the controller tick needs (tip J, J̇q̇, D, c + p) from one kinematics pass.
+#[divan::bench(args = ARMS)]
+fn tick_terms_one_pass(b: Bencher, arm: &str) {
+    let (model, mut data, q, qd, _) = setup(arm);
+    b.bench_local(|| tick_terms(&model, &mut data, black_box(&q), &qd));
+}
+
+/// The same four terms by the four algorithms, each with its own kinematics (the tick before
+/// issue 11).
+#[divan::bench(args = ARMS)]
+fn tick_terms_four_passes(b: Bencher, arm: &str) {
+    let (model, mut data, q, qd, _) = setup(arm);
+    let tip = AttachedPoint::tip(&model);
+    b.bench_local(|| {
+        let j = *tip_jacobian(&model, &mut data, black_box(&q));
+        let a = point_bias_acceleration(&model, &mut data, &q, &qd, &tip);
+        let m = *crba(&model, &mut data, &q);
+        let c = nonlinear_effects(&model, &mut data, &q, &qd);
+        (j, a, m, c)
     });
 }

@@ -20,8 +20,13 @@ pub(crate) fn update_motion_axes(model: &Model, data: &mut Data) {
 /// `D(q)` of (3.1), SPEC §8. Runs forward kinematics; result (full, symmetric, the identity
 /// past `n`) in `data.mass_matrix`.
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &JointVector) -> &'a JointMatrix {
-    let n = model.dof();
     forward_kinematics(model, data, q);
+    crba_from_frames(model, data)
+}
+
+/// [`crba`] on the link frames already in `data` (after forward kinematics).
+pub(crate) fn crba_from_frames<'a>(model: &Model, data: &'a mut Data) -> &'a JointMatrix {
+    let n = model.dof();
     update_motion_axes(model, data);
     for i in 0..n {
         let frame = &data.link_pose[i];

@@ -53,6 +53,15 @@ pub fn point_jacobian<'a>(
     );
     update_local_transforms(model, data, q);
     compose_frames(model, data);
+    point_jacobian_from_frames(model, data, point)
+}
+
+/// [`point_jacobian`] on the link frames already in `data` (after forward kinematics).
+pub(crate) fn point_jacobian_from_frames<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    point: &AttachedPoint,
+) -> &'a TaskJacobian {
     let frame = &data.link_pose[point.link - 1];
     let p = frame.translation.vector + frame.rotation.matrix() * point.offset;
     data.jacobian = TaskJacobian::zeros();
@@ -91,6 +100,17 @@ pub fn point_bias_acceleration(
     );
     update_local_transforms(model, data, q);
     compose_frames(model, data);
+    point_bias_from_frames(model, data, qd, point)
+}
+
+/// [`point_bias_acceleration`] on the link frames already in `data` (after forward
+/// kinematics).
+pub(crate) fn point_bias_from_frames(
+    model: &Model,
+    data: &mut Data,
+    qd: &JointVector,
+    point: &AttachedPoint,
+) -> Vector6<f64> {
     forward_pass(model, data, qd, &JointVector::zeros(), &Vector3::zeros());
     let k = point.link - 1;
     let (w, wd, r) = (data.omega[k], data.omega_dot[k], point.offset);

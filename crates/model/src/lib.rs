@@ -38,6 +38,7 @@ mod puma560;
 mod rnea;
 mod robots;
 mod spatial;
+mod terms;
 pub mod urdf;
 
 pub use aba::aba;
@@ -56,3 +57,4 @@ pub use model::{Dh, JointMatrix, JointVector, Link, Model, TaskJacobian, Tool, M
 pub use puma560::{puma560, puma560_links, GRAVITY, PUMA560_EFFORT, PUMA560_VELOCITY};
 pub use rnea::{coriolis_torque, gravity_torque, nonlinear_effects, rnea};
 pub use robots::{panda, ur5, BuiltinRobot, MENAGERIE_ARMATURE, PANDA_URDF, UR5_URDF};
+pub use terms::{tick_terms, TickTerms};

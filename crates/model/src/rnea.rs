@@ -41,7 +41,12 @@ pub(crate) fn forward_pass(
 ///
 /// `Fᵢ = mᵢ a_cᵢ`, `Nᵢ = Iᵢω̇ᵢ + ωᵢ × Iᵢωᵢ`, `fᵢ = Fᵢ + Rᵢ₊₁fᵢ₊₁`,
 /// `nᵢ = Nᵢ + rᵢ × Fᵢ + Rᵢ₊₁nᵢ₊₁ + pᵢ₊₁ × Rᵢ₊₁fᵢ₊₁`.
-fn backward_pass(model: &Model, data: &mut Data, qdd: &JointVector, tau: &mut JointVector) {
+pub(crate) fn backward_pass(
+    model: &Model,
+    data: &mut Data,
+    qdd: &JointVector,
+    tau: &mut JointVector,
+) {
     let n_dof = model.dof();
     for i in 0..n_dof {
         let body = &model.bodies[i];

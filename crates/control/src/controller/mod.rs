@@ -3,10 +3,7 @@
 //! simulator truth.
 
 use nalgebra::{Cholesky, Const, Matrix3, Vector3, Vector6};
-use visforce_model::{
-    crba, nonlinear_effects, point_bias_acceleration, tip_jacobian, AttachedPoint, Data,
-    JointVector, Model, TaskJacobian, MAX_DOF,
-};
+use visforce_model::{tick_terms, Data, JointVector, Model, TaskJacobian, TickTerms, MAX_DOF};
 
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams, ToolMotion};
 use crate::guidance::{DoneCriteria, Guidance};

@@ -44,13 +44,15 @@ impl Controller {
         let (_, qd) = self.velocity.correct(&q, dt);
         let model = &self.model;
         let data = &mut self.data;
-        let jacobian = *tip_jacobian(model, data, &q);
+        // The tip's J and J̇q̇, D(q) and c + p from one kinematics pass.
+        let TickTerms {
+            jacobian,
+            jdot_qd,
+            mass,
+            bias,
+        } = tick_terms(model, data, &q, &qd);
         let tip_pose = data.base_from_tip;
         let base_rot_flange = *data.base_from_flange().rotation.matrix();
-        let tip = AttachedPoint::tip(model);
-        let jdot_qd = point_bias_acceleration(model, data, &q, &qd, &tip);
-        let mass = *crba(model, data, &q);
-        let bias = nonlinear_effects(model, data, &q, &qd);
         let chol = Cholesky::<f64, Const<MAX_DOF>>::new(mass)
             .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
         // The model residual: a joint that does not move as its torque says stops the task.
