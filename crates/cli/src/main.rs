@@ -15,6 +15,7 @@ mod run_cmd;
 mod scenario_cmd;
 mod signals;
 mod suite;
+mod sweep_cmd;
 
 /// Sensor-fusion hybrid position/force control of a PUMA 560 (Xiao, Ghosh, Xi, Tarn 2000).
 #[derive(Debug, Parser)]
@@ -35,6 +36,8 @@ enum Command {
     Faults(faults_cmd::FaultsArgs),
     /// What this machine does: the algorithms per call and a whole run's real-time factor.
     Bench(bench_cmd::BenchArgs),
+    /// A sweep: a base scenario over lists, ranges and seeded draws of keys → out/sweep/.
+    Sweep(sweep_cmd::SweepArgs),
     /// Run one scenario: log.csv, summary.json, force and path figures in out/NAME/.
     Run(run_cmd::RunArgs),
     /// List or print the built-in scenarios.
@@ -160,6 +163,7 @@ fn main() -> ExitCode {
         Command::Paper(args) => paper_cmd::run(args),
         Command::Faults(args) => faults_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Sweep(args) => sweep_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Scenario(cmd) => scenario_cmd::run(cmd),
     };

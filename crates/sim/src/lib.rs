@@ -24,6 +24,7 @@ pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod surface;
+pub mod sweep;
 pub mod targets;
 
 pub use error::SimError;

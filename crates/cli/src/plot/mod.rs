@@ -8,7 +8,10 @@
 
 mod force;
 mod path;
+mod scatter;
 mod series;
+
+pub use scatter::{write_scatter_plot, ScatterPlot};
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
