@@ -39,7 +39,11 @@ fn a_sweep_writes_every_case_and_continues_where_it_stopped() {
     std::fs::write(&spec, SPEC).unwrap();
     let out = dir.join("out");
     let first = sweep(&spec, &out);
-    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
     let csv = std::fs::read_to_string(out.join("cases.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 5, "{csv}");
@@ -60,7 +64,10 @@ fn a_sweep_writes_every_case_and_continues_where_it_stopped() {
     let second = sweep(&spec, &out);
     assert!(second.status.success());
     let stderr = String::from_utf8_lossy(&second.stderr);
-    assert!(stderr.contains("continuing: 2 of 4 cases already done"), "{stderr}");
+    assert!(
+        stderr.contains("continuing: 2 of 4 cases already done"),
+        "{stderr}"
+    );
     let again = std::fs::read_to_string(out.join("cases.csv")).unwrap();
     assert_eq!(again.lines().count(), 5);
     // The rerun cases are the ones lost, with the same figures as before.

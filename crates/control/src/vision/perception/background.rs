@@ -6,9 +6,22 @@
 /// rather than the nearest integer. The median ignores markers, the tool and anything else that
 /// covers less than half the image. `None` for an empty image.
 pub(super) fn median_level(pixels: &[u8]) -> Option<f64> {
+    // Four interleaved histograms, summed: consecutive equal pixels (a flat background) then
+    // do not wait on one counter's previous increment. The counts are the same.
+    let mut parts = [[0u32; 256]; 4];
+    let mut quads = pixels.chunks_exact(4);
+    for q in &mut quads {
+        parts[0][usize::from(q[0])] += 1;
+        parts[1][usize::from(q[1])] += 1;
+        parts[2][usize::from(q[2])] += 1;
+        parts[3][usize::from(q[3])] += 1;
+    }
+    for &p in quads.remainder() {
+        parts[0][usize::from(p)] += 1;
+    }
     let mut histogram = [0u32; 256];
-    for &p in pixels {
-        histogram[usize::from(p)] += 1;
+    for (level, count) in histogram.iter_mut().enumerate() {
+        *count = parts[0][level] + parts[1][level] + parts[2][level] + parts[3][level];
     }
     let half = pixels.len() as f64 / 2.0;
     let mut below = 0.0;

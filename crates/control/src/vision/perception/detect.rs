@@ -21,8 +21,8 @@ pub struct Perception {
     labeller: Labeller,
     /// Final component label per pixel (0: background).
     labels: Vec<u32>,
-    /// Per row: whether it holds a mask pixel (rows far from every blob are skipped).
-    row_occupied: Vec<bool>,
+    /// Per row: the columns of its first and last mask pixel (`None`: none).
+    row_span: Vec<Option<(usize, usize)>>,
     accumulators: Vec<Accumulator>,
     blobs: Vec<Blob>,
     blob_count: usize,
@@ -53,7 +53,7 @@ impl Perception {
             height,
             labeller: Labeller::new(width, height),
             labels: vec![0; pixels],
-            row_occupied: vec![false; height],
+            row_span: vec![None; height],
             accumulators: vec![Accumulator::EMPTY; config.max_blobs],
             blobs: vec![Blob::EMPTY; config.max_blobs],
             blob_count: 0,
@@ -122,15 +122,36 @@ impl Perception {
         let accumulators = &mut self.accumulators[..count];
         accumulators.fill(Accumulator::EMPTY);
         let labels = &self.labels;
-        for (occupied, row) in self.row_occupied.iter_mut().zip(labels.chunks_exact(w)) {
-            *occupied = row.iter().any(|&l| l != 0);
+        // Per row, the columns from its first labelled pixel to its last: a pixel further than
+        // one column from every such span in its own and the adjacent rows has no labelled
+        // neighbour and adds to nothing, so each row is swept only over that range (in raster
+        // order still, so every sum adds the same terms in the same order).
+        let may_hold = self.labeller.rows_with_labels();
+        for ((span, row), &may) in self
+            .row_span
+            .iter_mut()
+            .zip(labels.chunks_exact(w))
+            .zip(may_hold)
+        {
+            *span = if may {
+                row.iter()
+                    .position(|&l| l != 0)
+                    .zip(row.iter().rposition(|&l| l != 0))
+            } else {
+                None
+            };
         }
         for y in 0..h {
             let (y0, y1) = (y.saturating_sub(1), (y + 1).min(h - 1));
-            if !self.row_occupied[y0..=y1].contains(&true) {
+            let Some((lo, hi)) = self.row_span[y0..=y1].iter().flatten().fold(
+                None,
+                |acc: Option<(usize, usize)>, &(a, b)| {
+                    Some(acc.map_or((a, b), |(lo, hi)| (lo.min(a), hi.max(b))))
+                },
+            ) else {
                 continue;
-            }
-            for x in 0..w {
+            };
+            for x in lo.saturating_sub(1)..=(hi + 1).min(w - 1) {
                 let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
                 let i = y * w + x;
                 let contrast = f64::from(pixels[i]) - background;

@@ -22,6 +22,8 @@ pub(super) struct Labeller {
     height: usize,
     /// Provisional label → parent label (`≤` itself; 0 unused); after resolution → final label.
     parent: Vec<u32>,
+    /// Per row of the last image: whether it may hold a label (a skipped row holds none).
+    row_has_label: Vec<bool>,
 }
 
 impl Labeller {
@@ -32,7 +34,13 @@ impl Labeller {
             width,
             height,
             parent: vec![0; width * height + 1],
+            row_has_label: vec![true; height],
         }
+    }
+
+    /// Per row of the last labelled image: whether it may hold a label (`false`: all 0).
+    pub(super) fn rows_with_labels(&self) -> &[bool] {
+        &self.row_has_label
     }
 
     /// Labels the 8-connected components of equal nonzero `class[pixel]` into `labels`
@@ -53,8 +61,25 @@ impl Labeller {
         }
         let parent = &mut self.parent;
         let same = |i: usize, c: u8| class[usize::from(pixels[i])] == c;
+        // The background levels, when they form one interval (thresholds around a level): a
+        // row with every pixel inside it has no foreground, is all 0, and is skipped by a test
+        // that vectorises — the same labels as the pixel-by-pixel scan gives it.
+        let background = background_interval(class);
         let mut next = 0u32;
         for y in 0..h {
+            let row = y * w..(y + 1) * w;
+            if let Some((lo, hi)) = background {
+                // The row's darkest and brightest pixels (a min/max reduction, no early exit).
+                let (darkest, brightest) = pixels[row.clone()]
+                    .iter()
+                    .fold((u8::MAX, u8::MIN), |(a, b), &p| (a.min(p), b.max(p)));
+                if darkest >= lo && brightest <= hi {
+                    labels[row].fill(0);
+                    self.row_has_label[y] = false;
+                    continue;
+                }
+            }
+            self.row_has_label[y] = true;
             for x in 0..w {
                 let i = y * w + x;
                 let c = class[usize::from(pixels[i])];
@@ -110,11 +135,27 @@ impl Labeller {
         if count as usize > limit {
             return None;
         }
-        for label in labels.iter_mut().filter(|l| **l != 0) {
-            *label = parent[*label as usize];
+        for (row, _) in labels
+            .chunks_exact_mut(w)
+            .zip(&self.row_has_label)
+            .filter(|(_, has)| **has)
+        {
+            for label in row.iter_mut().filter(|l| **l != 0) {
+                *label = parent[*label as usize];
+            }
         }
         Some(count as usize)
     }
+}
+
+/// `(lo, hi)` when the levels of class 0 are exactly `lo..=hi`.
+fn background_interval(class: &[u8; 256]) -> Option<(u8, u8)> {
+    let lo = class.iter().position(|&c| c == 0)?;
+    let hi = class.iter().rposition(|&c| c == 0)?;
+    class[lo..=hi]
+        .iter()
+        .all(|&c| c == 0)
+        .then_some((lo as u8, hi as u8))
 }
 
 /// The root of `a`, halving the path on the way (every parent stays `≤` its child).
@@ -187,5 +228,55 @@ mod tests {
         let mut labels = [0u32; 5];
         assert_eq!(labeller.label(&pixels, &lut(), &mut labels, 2), None);
         assert_eq!(labeller.label(&pixels, &lut(), &mut labels, 3), Some(3));
+    }
+
+    #[test]
+    fn skipping_background_rows_labels_as_the_pixel_by_pixel_scan_does() {
+        // A mid-grey frame with dark and bright patches (levels 1..=255 only); thresholds give
+        // one background interval (the fast path); the same table with level 0 also background
+        // breaks the interval (the pixel-by-pixel path) without changing any pixel's class.
+        let (w, h) = (64, 48);
+        let mut pixels = vec![150u8; w * h];
+        let mut state = 12345u64;
+        let mut rand = |n: usize| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as usize % n
+        };
+        for _ in 0..14 {
+            let (x, y, dx, dy) = (rand(w - 4), rand(h - 4), 1 + rand(4), 1 + rand(4));
+            let level = if rand(2) == 0 {
+                1 + rand(60)
+            } else {
+                220 + rand(36)
+            } as u8;
+            for yy in y..y + dy {
+                for xx in x..x + dx {
+                    pixels[yy * w + xx] = level;
+                }
+            }
+        }
+        let mut interval = [0u8; 256];
+        for (level, c) in interval.iter_mut().enumerate() {
+            *c = if level < 100 {
+                1
+            } else if level > 200 {
+                2
+            } else {
+                0
+            };
+        }
+        let mut broken = interval;
+        broken[0] = 0;
+        assert!(background_interval(&interval).is_some());
+        assert!(background_interval(&broken).is_none());
+        let mut labeller = Labeller::new(w, h);
+        let (mut fast, mut slow) = (vec![7u32; w * h], vec![7u32; w * h]);
+        let n_fast = labeller.label(&pixels, &interval, &mut fast, 100);
+        let n_slow = labeller.label(&pixels, &broken, &mut slow, 100);
+        assert!(n_fast.is_some_and(|n| n > 3), "{n_fast:?}");
+        assert_eq!(n_fast, n_slow);
+        assert_eq!(fast, slow);
     }
 }
