@@ -10,6 +10,8 @@
 
 mod draw;
 mod pixels;
+#[cfg(test)]
+mod reuse;
 mod shapes;
 #[cfg(test)]
 mod tests;
@@ -142,6 +144,8 @@ pub struct Renderer {
     dirty: Vec<Span>,
     /// Per row, the columns the blur's vertical pass must write.
     dirty_blur: Vec<Span>,
+    /// Per row, the columns of `accum` the last frame wrote (the rest holds the background).
+    written: Vec<Span>,
     normal: NormalTable,
 }
 
@@ -174,7 +178,7 @@ impl Renderer {
         Self {
             config,
             intrinsics,
-            accum: vec![0.0; n],
+            accum: vec![config.background as f32; n],
             blur_tmp: if radius > 0 { vec![0.0; n] } else { Vec::new() },
             kernel,
             dirty: vec![Span::EMPTY; intrinsics.height],
@@ -183,6 +187,7 @@ impl Renderer {
             } else {
                 Vec::new()
             },
+            written: vec![Span::EMPTY; intrinsics.height],
             normal: NormalTable::new(),
         }
     }
@@ -219,7 +224,14 @@ impl Renderer {
         if out.width() != w || out.height() != h {
             *out = GreyImage::new(w, h);
         }
-        self.accum.fill(self.config.background as f32);
+        // Only what the last frame wrote is put back to the background (the rest still is).
+        let background = self.config.background as f32;
+        for (y, span) in self.written.iter_mut().enumerate() {
+            if !span.is_empty() {
+                self.accum[y * w + span.lo..=y * w + span.hi].fill(background);
+                *span = Span::EMPTY;
+            }
+        }
         self.dirty.fill(Span::EMPTY);
 
         let k = &self.intrinsics;
@@ -251,6 +263,15 @@ impl Renderer {
         }
 
         self.blur();
+        for (y, written) in self.written.iter_mut().enumerate() {
+            let span = self.dirty[y];
+            if !span.is_empty() {
+                written.include(span.lo, span.hi);
+            }
+            if let Some(span) = self.dirty_blur.get(y).filter(|s| !s.is_empty()) {
+                written.include(span.lo, span.hi);
+            }
+        }
         self.finish(noise, out);
     }
 }

@@ -111,6 +111,8 @@ impl SplitMix64 {
 pub(super) struct NormalTable {
     /// `Φ⁻¹(i/4096)` for `i = 0..=4096` (the ends, ±∞, are never read).
     knots: Vec<f32>,
+    /// `knots[i + 1] − knots[i]` (f32, as the interpolation computed it each time).
+    steps: Vec<f32>,
 }
 
 impl NormalTable {
@@ -118,10 +120,11 @@ impl NormalTable {
 
     pub(super) fn new() -> Self {
         let bins = 1usize << Self::BITS;
-        let knots = (0..=bins)
+        let knots: Vec<f32> = (0..=bins)
             .map(|i| probit(i as f64 / bins as f64) as f32)
             .collect();
-        Self { knots }
+        let steps = knots.windows(2).map(|k| k[1] - k[0]).collect();
+        Self { knots, steps }
     }
 
     fn sample(&self, bits: u32) -> f32 {
@@ -131,8 +134,7 @@ impl NormalTable {
         }
         let frac =
             (bits & ((1 << (32 - Self::BITS)) - 1)) as f32 / (1u32 << (32 - Self::BITS)) as f32;
-        let (lo, hi) = (self.knots[bin], self.knots[bin + 1]);
-        lo + frac * (hi - lo)
+        self.knots[bin] + frac * self.steps[bin]
     }
 }
 
