@@ -47,7 +47,11 @@ pub fn run(args: BenchArgs) -> Result<u8, Failure> {
     } else {
         crate::write_stdout(format_args!("{}", table(&report)))?;
     }
-    Ok(if interrupt.is_set() { 130 } else { 0 })
+    Ok(if interrupt.is_set() {
+        interrupt.exit_code()
+    } else {
+        0
+    })
 }
 
 /// The figures as a Markdown table.

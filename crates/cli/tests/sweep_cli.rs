@@ -100,3 +100,50 @@ fn a_sweep_writes_every_case_and_continues_where_it_stopped() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("surface.tilt_degs"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_case_the_base_refuses_is_reported_not_run_and_a_cut_row_runs_again() {
+    let dir = temp_dir("refused");
+    let spec = dir.join("sweep.toml");
+    // σ = 1000° puts every draw outside the tilt's ±60° range.
+    std::fs::write(
+        &spec,
+        "base = \"flat\"\nseed = 5\nsamples = 3\n[grid]\n\"task.guidance\" = [\"known_path\"]\n[random]\n\"surface.tilt_deg\" = { normal = [0.0, 1000.0] }\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = sweep(&spec, &out);
+    assert_eq!(
+        run.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("3 cases were refused before running"),
+        "{report}"
+    );
+    assert!(
+        report.contains("surface.tilt_deg: expected in [-60, 60]"),
+        "{report}"
+    );
+
+    // A row cut short mid-write is dropped on the next run, and its case runs again.
+    std::fs::write(&spec, SPEC).unwrap();
+    let out = dir.join("cut");
+    assert!(sweep(&spec, &out).status.success());
+    let csv = std::fs::read_to_string(out.join("cases.csv")).unwrap();
+    let cut = &csv[..csv.len() - 40];
+    std::fs::write(out.join("cases.csv"), cut).unwrap();
+    let again = sweep(&spec, &out);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert!(String::from_utf8_lossy(&again.stderr).contains("dropped an incomplete last row"));
+    let repaired = std::fs::read_to_string(out.join("cases.csv")).unwrap();
+    assert_eq!(repaired.lines().count(), 5, "{repaired}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

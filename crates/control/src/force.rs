@@ -210,11 +210,8 @@ impl ForceSensing {
 
         let force = self.force_filter.update(&raw_force, dt);
         let magnitude = force.norm();
-        // A surface pushes; a force more than 90° from the normal it has been giving is not its
-        // (once one is accepted).
-        let raw = force / magnitude.max(f64::MIN_POSITIVE);
-        let plausible = !self.normal_accepted || raw.dot(&self.last_raw_normal) > 0.0;
-        if magnitude > p.normal_min_force && !self.normal_held && plausible {
+        if magnitude > p.normal_min_force && !self.normal_held {
+            let raw = force / magnitude;
             if !self.normal_accepted {
                 self.normal_accepted = true;
                 self.normal_filter.reset(raw);
@@ -421,7 +418,7 @@ mod tests {
     }
 
     #[test]
-    fn a_held_normal_ignores_every_force_until_released_and_a_pull_never_turns_it() {
+    fn a_held_normal_ignores_every_force_until_released() {
         let rot = Matrix3::identity();
         let mut fs = tared_at(&rot);
         let n = Vector3::new(0.0, 0.6, 0.8);
@@ -438,9 +435,6 @@ mod tests {
             est.unwrap()
         };
         feed(&mut fs, n * 2.0, 500);
-        // A force pulling the tool into the surface is not a contact's: the normal stays.
-        let pulled = feed(&mut fs, -n * 2.0, 200);
-        assert!((pulled.normal - n).norm() < 1e-3, "{}", pulled.normal);
         // Held, not even a large sideways force turns it.
         fs.hold_normal();
         let sideways = feed(&mut fs, Vector3::x() * 3.0, 300);

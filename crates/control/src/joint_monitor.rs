@@ -41,7 +41,9 @@ pub struct JointMonitorParams {
     pub stuck_counts: f64,
     /// A torque error the model may make on any joint even when exact to the arm (its
     /// contact force is measured, a second plant's contact carries a little mass), N·m: the
-    /// dead reckoning of a frozen reading allows the travel it causes, `½ (δτ/D_jj) t²`.
+    /// dead reckoning of a frozen reading allows `½ (δτ/D_jj) t²`, the travel that error on
+    /// the joint itself causes through its own inertia (other joints' errors coupled through
+    /// D⁻¹ are not counted).
     pub reckoning_torque_error_nm: f64,
     /// How long a residual must persist, s.
     pub persist_s: f64,

@@ -142,7 +142,14 @@ impl SweepSpec {
                             let n = n as usize;
                             (0..n)
                                 .map(|i| {
-                                    let x = if n == 1 { a } else { a + (b - a) * i as f64 / (n - 1) as f64 };
+                                    // The ends exactly (a + (b − a)·1 may miss b by an ulp).
+                                    let x = if i == 0 {
+                                        a
+                                    } else if i + 1 == n {
+                                        b
+                                    } else {
+                                        a + (b - a) * i as f64 / (n - 1) as f64
+                                    };
                                     Value::Float(x)
                                 })
                                 .collect()
@@ -188,6 +195,17 @@ impl SweepSpec {
             }
             random.push((key, draw));
         }
+        for (key, _) in grid
+            .iter()
+            .map(|(k, v)| (k, v.len()))
+            .chain(random.iter().map(|(k, _)| (k, 0)))
+        {
+            if ["seed", "name", "description"].contains(&key.as_str()) {
+                return Err(err(format!(
+                    "\"{key}\" cannot be swept: each case's seed is the sweep's seed + its number, and its name the base's"
+                )));
+            }
+        }
         let spec = SweepSpec {
             base,
             seed,
@@ -198,6 +216,16 @@ impl SweepSpec {
         let count = spec.case_count();
         if count == 0 || count > MAX_CASES {
             return Err(err(format!("{count} cases: expected 1–{MAX_CASES}")));
+        }
+        if seed
+            .checked_add(count as u64 - 1)
+            .is_none_or(|last| last > i64::MAX as u64)
+        {
+            return Err(err(format!(
+                "seed = {seed}: the last case's seed, seed + {}, must be at most {} (a TOML integer)",
+                count - 1,
+                i64::MAX
+            )));
         }
         spec.check_values().map_err(err)?;
         Ok(spec)
@@ -390,11 +418,28 @@ samples = 3
             ),
             ("base = \"flat\"\nsampels = 3", "unknown key `sampels`"),
             ("base = \"no-such\"", "base = \"no-such\""),
+            ("base = \"flat\"\n[grid]\n\"seed\" = [1, 2]", "cannot be swept"),
+            (
+                "base = \"flat\"\nseed = 9223372036854775807\n[grid]\n\"surface.tilt_deg\" = [1.0, 2.0]",
+                "must be at most",
+            ),
         ] {
             let e = SweepSpec::parse(text, "s.toml").unwrap_err();
             assert!(e.to_string().starts_with("s.toml: "), "{e}");
             assert!(e.to_string().contains(says), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn a_range_ends_exactly_at_its_bounds() {
+        // 0.15 + (2.0 − 0.15)·1 is 2.0000000000000004, past the key's range.
+        let spec = SweepSpec::parse(
+            "base = \"flat\"\n[grid]\n\"surface.friction\" = { from = 0.15, to = 2.0, count = 4 }",
+            "s",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(spec.grid[0].1.last(), Some(&Value::Float(2.0)));
+        assert_eq!(spec.grid[0].1.first(), Some(&Value::Float(0.15)));
     }
 
     #[test]

@@ -67,9 +67,19 @@ pub fn run(args: SweepArgs) -> Result<u8, Failure> {
     let bar = progress(todo.len() as u64, done.len(), total);
     let interrupt = signals::install();
     let keys = spec.keys();
+    let refused: Mutex<Vec<(usize, String)>> = Mutex::new(Vec::new());
     let results = on_all_cores(todo.len(), &interrupt, |k| -> Result<(), Failure> {
         let case = spec.case(todo[k]);
-        let summary = run_case(&spec, &case, interrupt.flag())?;
+        let summary = match run_case(&spec, &case, interrupt.flag())? {
+            Ran::Summary(s) => s,
+            Ran::Refused(why) => {
+                if let Ok(mut r) = refused.lock() {
+                    r.push((case.index, why));
+                }
+                bar.inc(1);
+                return Ok(());
+            }
+        };
         if summary.interrupted {
             return Ok(());
         }
@@ -86,15 +96,29 @@ pub fn run(args: SweepArgs) -> Result<u8, Failure> {
         r?;
     }
     drop(writer);
+    let mut refused = refused.into_inner().unwrap_or_default();
+    refused.sort();
     let rows = report::read_rows(&csv_path)?;
-    report::write(&args.out, &spec, &args.spec, &rows)?;
-    let finished = rows.len();
+    report::write(&args.out, &spec, &args.spec, &rows, &refused)?;
+    let finished = rows.len() + refused.len();
     if interrupt.is_set() || finished < total {
         eprintln!(
             "interrupted: {finished} of {total} cases in {}; run the same command again to continue",
             csv_path.display()
         );
-        return Ok(130);
+        return Ok(if interrupt.is_set() {
+            interrupt.exit_code()
+        } else {
+            130
+        });
+    }
+    if !refused.is_empty() {
+        eprintln!(
+            "{} of {total} cases were refused before running (report.md says why); report: {}",
+            refused.len(),
+            args.out.join("report.md").display()
+        );
+        return Ok(1);
     }
     eprintln!(
         "{total} cases; report: {}",
@@ -114,6 +138,7 @@ fn prepare(out: &Path, text: &str) -> Result<std::collections::BTreeSet<usize>, 
                 if !csv.exists() {
                     return Ok(Default::default());
                 }
+                drop_partial_row(&csv)?;
                 return Ok(report::read_rows(&csv)?
                     .iter()
                     .map(|r| r.case)
@@ -144,6 +169,20 @@ fn prepare(out: &Path, text: &str) -> Result<std::collections::BTreeSet<usize>, 
     Ok(Default::default())
 }
 
+/// A row cut short (the disk filled, the machine stopped mid-write) is dropped: the file is cut
+/// back to its last complete line, and that case runs again.
+fn drop_partial_row(csv: &Path) -> Result<(), Failure> {
+    let env = |e: std::io::Error| Failure::environment(anyhow!("repairing {}: {e}", csv.display()));
+    let bytes = fs::read(csv).map_err(env)?;
+    if bytes.last().is_some_and(|&b| b != b'\n') {
+        let keep = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let file = OpenOptions::new().write(true).open(csv).map_err(env)?;
+        file.set_len(keep as u64).map_err(env)?;
+        eprintln!("{}: dropped an incomplete last row", csv.display());
+    }
+    Ok(())
+}
+
 fn progress(todo: u64, done: usize, total: usize) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(Some(todo), ProgressDrawTarget::hidden());
     bar.set_style(
@@ -160,17 +199,34 @@ fn progress(todo: u64, done: usize, total: usize) -> ProgressBar {
     bar
 }
 
+/// What became of one case.
+enum Ran {
+    Summary(Box<Summary>),
+    /// Its scenario or workcell was refused (a combination of values the single checks did not
+    /// see, a draw out of range): nothing ran.
+    Refused(String),
+}
+
 fn run_case(
     spec: &SweepSpec,
     case: &Case,
     interrupt: &std::sync::atomic::AtomicBool,
-) -> Result<Summary, Failure> {
-    let scenario = spec
-        .scenario(case)
-        .map_err(|e| Failure::input(anyhow!(e).context(format!("case {}", case.index))))?;
-    let mut sim = Simulation::new(&scenario)
-        .map_err(|e| Failure::input(anyhow!(e).context(format!("case {}", case.index))))?;
+) -> Result<Ran, Failure> {
+    let scenario = match spec.scenario(case) {
+        Ok(s) => s,
+        Err(e) => return Ok(Ran::Refused(e.to_string())),
+    };
+    let mut sim = match Simulation::new(&scenario) {
+        Ok(sim) => sim,
+        Err(e) if e.is_input_error() => return Ok(Ran::Refused(e.to_string())),
+        Err(e) => {
+            return Err(Failure::environment(
+                anyhow!(e).context(format!("case {}", case.index)),
+            ))
+        }
+    };
     sim.run(&mut NullSink, &mut |_| {}, interrupt)
+        .map(|s| Ran::Summary(Box::new(s)))
         .map_err(|e| Failure::environment(anyhow!(e).context(format!("case {}", case.index))))
 }
 
@@ -200,9 +256,16 @@ fn row_of(case: &Case, keys: &[String], s: &Summary) -> Vec<(String, String)> {
         row.push((key.clone(), value));
     }
     let value = serde_json::to_value(s).unwrap_or_default();
+    let mut fields = Vec::new();
     if let Some(map) = value.as_object() {
         for (name, v) in map {
-            flatten(name, v, &mut row);
+            flatten(name, v, &mut fields);
+        }
+    }
+    // A summary field named like a column already there (its `seed`) is that column.
+    for (name, v) in fields {
+        if !row.iter().any(|(k, _)| *k == name) {
+            row.push((name, v));
         }
     }
     row

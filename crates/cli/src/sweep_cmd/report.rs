@@ -101,7 +101,13 @@ fn rerun(spec: &SweepSpec, keys: &[String], row: &Row) -> String {
 }
 
 /// Writes `out/report.md` and `out/plots/*`.
-pub fn write(out: &Path, spec: &SweepSpec, spec_path: &Path, rows: &[Row]) -> Result<(), Failure> {
+pub fn write(
+    out: &Path,
+    spec: &SweepSpec,
+    spec_path: &Path,
+    rows: &[Row],
+    refused: &[(usize, String)],
+) -> Result<(), Failure> {
     let keys = spec.keys();
     let guidance = visforce_sim::Scenario::load(&spec.base)
         .map_or(visforce_sim::scenario::Guidance::Vision, |s| {
@@ -135,11 +141,22 @@ pub fn write(out: &Path, spec: &SweepSpec, spec_path: &Path, rows: &[Row]) -> Re
             )
         }
     );
-    if rows.len() < total {
+    if !refused.is_empty() {
+        let _ = writeln!(
+            md,
+            "**{} cases were refused before running** (a combination of values, or a draw, the base scenario does not take; they are not in `cases.csv`):\n",
+            refused.len()
+        );
+        for (case, why) in refused.iter().take(20) {
+            let _ = writeln!(md, "- case {case}: {why}");
+        }
+        md.push('\n');
+    }
+    if rows.len() + refused.len() < total {
         let _ = writeln!(
             md,
             "**Unfinished**: {} of {total} cases ran; the same command continues.\n",
-            rows.len()
+            rows.len() + refused.len()
         );
     }
     let pct = if rows.is_empty() {
