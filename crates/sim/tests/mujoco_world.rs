@@ -210,14 +210,19 @@ fn the_cylinder_holds_the_specs_stiffness_along_its_radial_normal() {
     }
 }
 
-#[test]
-fn the_bump_as_a_tangent_plane_holds_the_specs_stiffness_and_normal_everywhere() {
-    let bump = Bump {
+/// SPEC's default bump (2 cm high, σ 5 cm) centred in front of the UR5.
+fn test_bump() -> Bump {
+    Bump {
         center_xy: [0.55, 0.05],
         base: 0.2,
         height: 0.02,
         width: 0.05,
-    };
+    }
+}
+
+#[test]
+fn the_bump_as_a_tangent_plane_holds_the_specs_stiffness_and_normal_everywhere() {
+    let bump = test_bump();
     let surface = SurfaceShape::Bump(bump);
     for (x, y) in [
         (0.55, 0.05),
@@ -250,12 +255,7 @@ fn the_bump_as_a_tangent_plane_holds_the_specs_stiffness_and_normal_everywhere()
 /// MuJoCo release makes it fail, the height field can be used.
 #[test]
 fn a_bump_as_a_height_field_is_not_yet_a_kelvin_voigt_surface() {
-    let bump = Bump {
-        center_xy: [0.55, 0.05],
-        base: 0.2,
-        height: 0.02,
-        width: 0.05,
-    };
+    let bump = test_bump();
     let surface = SurfaceShape::Bump(bump);
     let (x, y) = (0.68, 0.14);
     let tip = Vector3::new(x, y, bump.height_at(x, y).unwrap());
