@@ -17,6 +17,8 @@ use crate::surface::{Surface, SurfaceShape};
 #[derive(Debug, Clone)]
 pub struct TruePath {
     points: Vec<Vector3<f64>>,
+    /// The longest segment, m: a segment lies within this of its first point.
+    longest: f64,
     cursor: usize,
 }
 
@@ -40,7 +42,15 @@ impl TruePath {
             last[1],
             surface.height_at(last[0], last[1])?,
         ));
-        Some(Self { points, cursor: 0 })
+        let longest = points
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .fold(0.0, f64::max);
+        Some(Self {
+            points,
+            longest,
+            cursor: 0,
+        })
     }
 
     /// The sampled points.
@@ -48,16 +58,65 @@ impl TruePath {
         &self.points
     }
 
-    /// Distance from `p` to the path, searching a window that moves forward with the tip.
-    pub fn distance(&mut self, p: &Vector3<f64>) -> f64 {
+    /// The segments searched from `cursor`: from 50 behind to 2000 ahead (0.2 m of path).
+    fn window(&self) -> std::ops::Range<usize> {
+        let last = self.points.len() - 1;
         let lo = self.cursor.saturating_sub(50);
-        let hi = (self.cursor + 2000).min(self.points.len() - 1);
+        let hi = (self.cursor + 2000).min(last);
+        lo..hi.max(lo + 1).min(last)
+    }
+
+    /// Distance from `p` to segment `j`.
+    fn segment_distance(&self, j: usize, p: &Vector3<f64>) -> f64 {
+        let (a, b) = (self.points[j], self.points[j + 1]);
+        let ab = b - a;
+        let u = ((p - a).dot(&ab) / ab.norm_squared().max(1e-30)).clamp(0.0, 1.0);
+        (a + ab * u - p).norm()
+    }
+
+    /// Distance from `p` to the path, searching a window that moves forward with the tip; the
+    /// cursor moves to the first nearest segment.
+    ///
+    /// The same answer as trying every segment of the window ([`Self::distance_exhaustive`]),
+    /// with most of them skipped: segment `j + i` lies within `(i + 1)·longest` of point `j`,
+    /// so while `|p − a_j| − (i + 1)·longest` exceeds a distance already found, it cannot be
+    /// nearer (nor equally near, so the first nearest is kept).
+    pub fn distance(&mut self, p: &Vector3<f64>) -> f64 {
+        /// Kept between a skipped segment's bound and the distance found, m (rounding is ~1e-17).
+        const MARGIN: f64 = 1e-9;
+        let window = self.window();
+        if window.is_empty() {
+            return f64::INFINITY;
+        }
+        let here = self.cursor.clamp(window.start, window.end - 1);
+        let found = (here.saturating_sub(1).max(window.start)..(here + 2).min(window.end))
+            .map(|j| self.segment_distance(j, p))
+            .fold(f64::INFINITY, f64::min);
         let mut best = (f64::INFINITY, self.cursor);
-        for j in lo..hi.max(lo + 1).min(self.points.len() - 1) {
-            let (a, b) = (self.points[j], self.points[j + 1]);
-            let ab = b - a;
-            let u = ((p - a).dot(&ab) / ab.norm_squared().max(1e-30)).clamp(0.0, 1.0);
-            let d = (a + ab * u - p).norm();
+        let mut j = window.start;
+        while j < window.end {
+            let ahead = (self.points[j] - p).norm() - found - MARGIN;
+            if self.longest > 0.0 && ahead >= self.longest {
+                j += (ahead / self.longest) as usize;
+                continue;
+            }
+            let d = self.segment_distance(j, p);
+            if d < best.0 {
+                best = (d, j);
+            }
+            j += 1;
+        }
+        self.cursor = best.1;
+        best.0
+    }
+
+    /// [`Self::distance`] by trying every segment of the window (the reference it is tested
+    /// against).
+    #[cfg(test)]
+    fn distance_exhaustive(&mut self, p: &Vector3<f64>) -> f64 {
+        let mut best = (f64::INFINITY, self.cursor);
+        for j in self.window() {
+            let d = self.segment_distance(j, p);
             if d < best.0 {
                 best = (d, j);
             }
@@ -124,6 +183,40 @@ mod tests {
             (d - 1e-3 * (0.12 / 0.12f64.hypot(0.04))).abs() < 2e-6,
             "{d}"
         );
+    }
+
+    #[test]
+    fn pruned_search_finds_what_trying_every_segment_finds() {
+        use rand::{Rng, SeedableRng};
+        // A path that doubles back on itself, on a cylinder: the pruning must not skip the
+        // nearer return leg.
+        let surface = SurfaceShape::Cylinder(Cylinder {
+            axis_point: Vector3::new(0.6, 0.0, -0.1),
+            radius: 0.3,
+        });
+        let markers = [[0.48, 0.0], [0.60, 0.04], [0.50, 0.045], [0.72, 0.08]];
+        let mut pruned = TruePath::new(&markers, &surface).unwrap();
+        let mut exhaustive = pruned.clone();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let points = pruned.points().to_vec();
+        // Walk along the path with jitter, with now and then a jump forward or back.
+        let mut k = 0usize;
+        for step in 0..3000 {
+            k = if step % 200 == 199 {
+                rng.random_range(0..points.len())
+            } else {
+                (k + rng.random_range(0..4)).min(points.len() - 1)
+            };
+            let jitter = Vector3::new(
+                rng.random_range(-3e-3..3e-3),
+                rng.random_range(-3e-3..3e-3),
+                rng.random_range(-1e-3..1e-3),
+            );
+            let p = points[k] + jitter;
+            let (a, b) = (pruned.distance(&p), exhaustive.distance_exhaustive(&p));
+            assert_eq!(a.to_bits(), b.to_bits(), "step {step}: {a} against {b}");
+            assert_eq!(pruned.cursor, exhaustive.cursor, "step {step}");
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@
 //! per-sample work is a few multiply-adds; the geometry is the same.
 
 mod draw;
+mod normal;
 mod pixels;
 #[cfg(test)]
 mod reuse;
@@ -22,7 +23,6 @@ use visforce_control::vision::{CameraIntrinsics, CameraPose, GreyImage};
 
 use crate::noise::Gaussian;
 use draw::SampleGrid;
-use pixels::NormalTable;
 
 /// Supersampling is clamped to `1..=MAX_SUPERSAMPLING` per axis (a fixed-size stack table).
 const MAX_SUPERSAMPLING: usize = 32;
@@ -146,7 +146,8 @@ pub struct Renderer {
     dirty_blur: Vec<Span>,
     /// Per row, the columns of `accum` the last frame wrote (the rest holds the background).
     written: Vec<Span>,
-    normal: NormalTable,
+    /// The background plus noise at every entry of the noise table (empty without noise).
+    noisy_background: Vec<u8>,
 }
 
 impl Renderer {
@@ -188,7 +189,10 @@ impl Renderer {
                 Vec::new()
             },
             written: vec![Span::EMPTY; intrinsics.height],
-            normal: NormalTable::new(),
+            noisy_background: pixels::noisy_background(
+                config.background as f32,
+                config.background_noise as f32,
+            ),
         }
     }
 
@@ -206,8 +210,8 @@ impl Renderer {
     /// into `out`: background, `markers` (painted in order), then the tool's body and marker
     /// (nearest hit per sample), each anti-aliased by `s×s` samples per pixel; then the blur,
     /// then `background_noise`·N(0, 1) on every pixel, clamped to 0–255 and rounded. The noise
-    /// takes two draws from `noise` per frame (they seed the frame's stream), so a seed fixes
-    /// every frame.
+    /// is read from a table of normal samples at offsets drawn for every row of every frame
+    /// from a stream seeded by two draws from `noise`, so a seed fixes every frame.
     ///
     /// `out` should be `intrinsics.width × height`; another size is replaced by one (the only
     /// allocation). Objects behind the camera, with non-finite geometry or of zero size are

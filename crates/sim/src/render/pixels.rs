@@ -1,8 +1,12 @@
-//! From the frame before noise to the 8-bit image: the Gaussian blur, the camera noise (a
-//! table-driven normal from a per-frame SplitMix64 stream) and the rounding to `u8`.
+//! From the frame before noise to the 8-bit image: the Gaussian blur, the camera noise (read
+//! from a table of normal samples at offsets drawn fresh for every row of every frame) and the
+//! rounding to `u8`.
+
+use std::sync::OnceLock;
 
 use visforce_control::vision::GreyImage;
 
+use super::normal::{NormalTable, SplitMix64};
 use super::{Renderer, Span};
 use crate::noise::Gaussian;
 
@@ -56,138 +60,88 @@ impl Renderer {
         }
     }
 
-    /// Camera noise on every pixel, then clamp and round to `u8`. Two draws from `noise` seed
-    /// a [`SplitMix64`] stream for the frame; each pixel turns 32 of its bits into N(0, 1)
-    /// through [`NormalTable`]. (A Box–Muller draw from `noise` per pixel costs ≈ 25 ns, 1.7 ms
-    /// a frame; this ≈ 2.5 ns.)
+    /// Camera noise on every pixel, then clamp and round to `u8` (SPEC §4 Images): pixel `x`
+    /// of a row gets `σ·z`, `z` read from [`noise_table`] at `offset + x`, with a fresh random
+    /// offset per row (per run of [`NOISE_RUN`] pixels) and frame. Two draws from `noise` seed
+    /// the frame's offsets, so a seed fixes every frame.
+    ///
+    /// Where the frame is the background (outside `written`) the row is copied from
+    /// `noisy_background`, the same formula precomputed for the background level: a frame
+    /// costs a copy plus the pixels near objects. (A Box–Muller draw from `noise` per pixel
+    /// costs ≈ 25 ns, 1.7 ms a frame; a table lookup per pixel ≈ 1.7 ns, 110 µs a frame.)
     pub(super) fn finish(&self, noise: &mut Gaussian, out: &mut GreyImage) {
         let sigma = self.config.background_noise as f32;
+        let w = self.intrinsics.width;
         let pixels = out.pixels_mut();
-        if !(sigma.is_finite() && sigma > 0.0) {
+        if self.noisy_background.is_empty() || w == 0 {
             for (o, a) in pixels.iter_mut().zip(&self.accum) {
                 *o = to_u8(*a);
             }
             return;
         }
+        let table = noise_table();
         let word = |g: &mut Gaussian| g.uniform(0.0, 4_294_967_296.0) as u64;
         let seed = (word(noise) << 32) | word(noise);
         let mut rng = SplitMix64(seed);
-        let mut pairs_out = pixels.chunks_exact_mut(2);
-        let mut pairs_in = self.accum.chunks_exact(2);
-        for (o, a) in (&mut pairs_out).zip(&mut pairs_in) {
-            let bits = rng.next_u64();
-            o[0] = to_u8(a[0] + sigma * self.normal.sample(bits as u32));
-            o[1] = to_u8(a[1] + sigma * self.normal.sample((bits >> 32) as u32));
+        let starts = (NOISE_TABLE_LEN - NOISE_RUN + 1) as u64;
+        let rows = pixels.chunks_exact_mut(w).zip(self.accum.chunks_exact(w));
+        for ((row_out, row_in), span) in rows.zip(&self.written) {
+            for start in (0..w).step_by(NOISE_RUN) {
+                let end = (start + NOISE_RUN).min(w);
+                let offset = (((rng.next_u64() >> 32) * starts) >> 32) as usize;
+                let noise_run = &table[offset..offset + (end - start)];
+                row_out[start..end]
+                    .copy_from_slice(&self.noisy_background[offset..offset + (end - start)]);
+                let (lo, hi) = (span.lo.max(start), span.hi.min(end - 1));
+                if lo <= hi {
+                    let objects = row_out[lo..=hi].iter_mut().zip(&row_in[lo..=hi]);
+                    for ((o, a), z) in objects.zip(&noise_run[lo - start..=hi - start]) {
+                        *o = to_u8(a + sigma * z);
+                    }
+                }
+            }
         }
-        for (o, a) in pairs_out
-            .into_remainder()
-            .iter_mut()
-            .zip(pairs_in.remainder())
-        {
-            *o = to_u8(a + sigma * self.normal.sample(rng.next_u64() as u32));
-        }
     }
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): 64 well-mixed bits per step, a few ns faster than
-/// ChaCha8 per pixel; seeded from [`Gaussian`] each frame, so the seed still fixes the frame.
-struct SplitMix64(u64);
+/// Normal samples in the camera-noise table: 2²⁰ (4 MB, made once per process). Two rows
+/// share noise only where their random offsets come within a row of each other: for a
+/// 256-pixel row, 1 in 2048 pairs of rows, and then shifted.
+pub(super) const NOISE_TABLE_LEN: usize = 1 << 20;
+/// A row takes its noise in runs of at most this many pixels, each from its own offset.
+pub(super) const NOISE_RUN: usize = 1024;
+/// Seed of the table's samples (any fixed value: the per-frame offsets carry the randomness).
+const NOISE_TABLE_SEED: u64 = 0x7669_7366_6f72_6365;
 
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
+/// [`NOISE_TABLE_LEN`] independent N(0, 1) samples, f32: [`NormalTable`] fed by
+/// [`SplitMix64`] from a fixed seed, made on first use and shared by every renderer.
+pub(super) fn noise_table() -> &'static [f32] {
+    static TABLE: OnceLock<Box<[f32]>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let normal = NormalTable::new();
+        let mut rng = SplitMix64(NOISE_TABLE_SEED);
+        (0..NOISE_TABLE_LEN / 2)
+            .flat_map(|_| {
+                let bits = rng.next_u64();
+                [
+                    normal.sample(bits as u32),
+                    normal.sample((bits >> 32) as u32),
+                ]
+            })
+            .collect()
+    })
 }
 
-/// Standard normal samples from 32 random bits by inverse transform, `z = Φ⁻¹(u)`: the top
-/// 12 bits pick one of 4096 equal-probability bins, in which `Φ⁻¹` is interpolated linearly
-/// between its values at the bin ends; the two outer bins (`|z| > 3.49`) are computed exactly,
-/// so the tails reach ±6.3σ.
-#[derive(Debug, Clone)]
-pub(super) struct NormalTable {
-    /// `Φ⁻¹(i/4096)` for `i = 0..=4096` (the ends, ±∞, are never read).
-    knots: Vec<f32>,
-    /// `knots[i + 1] − knots[i]` (f32, as the interpolation computed it each time).
-    steps: Vec<f32>,
-}
-
-impl NormalTable {
-    const BITS: u32 = 12;
-
-    pub(super) fn new() -> Self {
-        let bins = 1usize << Self::BITS;
-        let knots: Vec<f32> = (0..=bins)
-            .map(|i| probit(i as f64 / bins as f64) as f32)
-            .collect();
-        let steps = knots.windows(2).map(|k| k[1] - k[0]).collect();
-        Self { knots, steps }
+/// The background as the camera sees it at every table entry, `to_u8(b + σ·z)`; empty
+/// without noise.
+pub(super) fn noisy_background(background: f32, sigma: f32) -> Vec<u8> {
+    if !(sigma.is_finite() && sigma > 0.0) {
+        return Vec::new();
     }
-
-    fn sample(&self, bits: u32) -> f32 {
-        let bin = (bits >> (32 - Self::BITS)) as usize;
-        if bin == 0 || bin == (1 << Self::BITS) - 1 {
-            return probit((f64::from(bits) + 0.5) / 4_294_967_296.0) as f32;
-        }
-        let frac =
-            (bits & ((1 << (32 - Self::BITS)) - 1)) as f32 / (1u32 << (32 - Self::BITS)) as f32;
-        self.knots[bin] + frac * self.steps[bin]
-    }
-}
-
-/// `Φ⁻¹(p)`, the standard normal quantile, by P. J. Acklam's rational approximation (relative
-/// error below 1.2·10⁻⁹); ±∞ at 0 and 1, NaN outside.
-fn probit(p: f64) -> f64 {
-    const A: [f64; 6] = [
-        -3.969683028665376e1,
-        2.209460984245205e2,
-        -2.759285104469687e2,
-        1.38357751867269e2,
-        -3.066479806614716e1,
-        2.506628277459239,
-    ];
-    const B: [f64; 5] = [
-        -5.447609879822406e1,
-        1.615858368580409e2,
-        -1.556989798598866e2,
-        6.680131188771972e1,
-        -1.328068155288572e1,
-    ];
-    const C: [f64; 6] = [
-        -7.784894002430293e-3,
-        -3.223964580411365e-1,
-        -2.400758277161838,
-        -2.549732539343734,
-        4.374664141464968,
-        2.938163982698783,
-    ];
-    const D: [f64; 4] = [
-        7.784695709041462e-3,
-        3.224671290700398e-1,
-        2.445134137142996,
-        3.754408661907416,
-    ];
-    const P_LOW: f64 = 0.02425;
-    let tail = |q: f64| {
-        let q = (-2.0 * q.ln()).sqrt();
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
-            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    };
-    if !(0.0..=1.0).contains(&p) {
-        f64::NAN
-    } else if p < P_LOW {
-        tail(p)
-    } else if p > 1.0 - P_LOW {
-        -tail(1.0 - p)
-    } else {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
-            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
-    }
+    noise_table()
+        .iter()
+        .map(|z| to_u8(background + sigma * z))
+        .collect()
 }
 
 /// Clamps to 0–255 (NaN to 0) and rounds to nearest: adding 2²³ leaves the rounded integer in
@@ -201,53 +155,119 @@ fn to_u8(v: f32) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::{MarkerDisk, RenderConfig, ToolGeometry};
+    use nalgebra::{Matrix3, Vector3};
+    use visforce_control::vision::{CameraIntrinsics, CameraPose};
 
-    #[test]
-    fn probit_matches_reference_quantiles() {
-        // Reference values: Python's statistics.NormalDist().inv_cdf.
-        for (p, z) in [
-            (0.975, 1.959_963_984_540_054),
-            (0.841_344_746_068_542_9, 1.0),
-            (1e-6, -4.753_424_308_822_899),
-            (0.5 / 4_294_967_296.0, -6.337_957_754_553_789),
-            (0.5, 0.0),
-        ] {
-            assert!(
-                (probit(p) - z).abs() < 1e-8 * z.abs().max(1.0),
-                "Φ⁻¹({p}) = {}",
-                probit(p)
-            );
-            assert!((probit(1.0 - p) + z).abs() < 1e-7 * z.abs().max(1.0));
+    fn pose() -> CameraPose {
+        let rotation = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+        CameraPose {
+            rotation,
+            translation: -(rotation * Vector3::new(0.6, 0.0, 2.2)),
         }
-        assert!(probit(-0.1).is_nan() && probit(f64::NAN).is_nan());
+    }
+
+    /// `frames` noise-only frames (no objects), seed 11.
+    fn empty_frames(frames: usize) -> Vec<Vec<f64>> {
+        let k = CameraIntrinsics::default();
+        let mut renderer = Renderer::new(RenderConfig::default(), k);
+        let mut noise = Gaussian::new(11, 0);
+        let mut out = GreyImage::new(k.width, k.height);
+        (0..frames)
+            .map(|_| {
+                renderer.render(&pose(), &[], None, &mut noise, &mut out);
+                out.pixels().iter().map(|&p| f64::from(p)).collect()
+            })
+            .collect()
+    }
+
+    /// Pearson correlation of two equally long series.
+    fn correlation(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len() as f64;
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+        let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+        let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+        cov / (va * vb).sqrt()
     }
 
     #[test]
-    fn table_normal_samples_have_normal_moments_and_tails() {
-        let table = NormalTable::new();
-        let mut rng = SplitMix64(4);
-        let n = 2_000_000;
-        let (mut m1, mut m2, mut m4, mut beyond_3) = (0.0, 0.0, 0.0, 0usize);
-        for _ in 0..n {
-            let z = f64::from(table.sample(rng.next_u64() as u32));
-            m1 += z;
-            m2 += z * z;
-            m4 += z.powi(4);
-            beyond_3 += (z.abs() > 3.0) as usize;
+    fn the_copied_background_is_what_the_per_pixel_formula_gives() {
+        let k = CameraIntrinsics::default();
+        let mut renderer = Renderer::new(RenderConfig::default(), k);
+        let markers: Vec<MarkerDisk> = (0..4)
+            .map(|i| MarkerDisk {
+                center: Vector3::new(0.5 + 0.05 * i as f64, 0.02 * i as f64, 0.2),
+                normal: Vector3::z(),
+            })
+            .collect();
+        let tip = Vector3::new(0.6, -0.03, 0.2);
+        let tool = ToolGeometry {
+            tip,
+            top: tip + Vector3::z() * 0.1,
+            marker: tip + Vector3::z() * 0.1,
+        };
+        let mut frame = GreyImage::new(k.width, k.height);
+        renderer.render(
+            &pose(),
+            &markers,
+            Some(&tool),
+            &mut Gaussian::new(5, 1),
+            &mut frame,
+        );
+        // The same noise stream, with every pixel computed from the frame before noise.
+        let mut again = Gaussian::new(5, 1);
+        renderer.written.fill(Span {
+            lo: 0,
+            hi: k.width - 1,
+        });
+        let mut formula = GreyImage::new(k.width, k.height);
+        renderer.finish(&mut again, &mut formula);
+        assert!(frame.pixels() == formula.pixels());
+        let darker = frame.pixels().iter().filter(|&&p| p < 100).count();
+        assert!(darker > 10, "the markers are drawn ({darker} dark pixels)");
+    }
+
+    #[test]
+    fn the_noise_is_independent_between_frames_and_between_neighbours() {
+        let frames = empty_frames(64);
+        let w = CameraIntrinsics::default().width;
+        // The same pixel in consecutive frames, and neighbours across and down in one frame.
+        // With 65 536 pairs a correlation's standard error is 0.004.
+        for pair in frames.windows(2) {
+            let r = correlation(&pair[0], &pair[1]);
+            assert!(r.abs() < 0.02, "frame to frame: {r}");
         }
-        let (mean, var, kurt) = (m1 / n as f64, m2 / n as f64, m4 / n as f64);
-        let tail = beyond_3 as f64 / n as f64;
+        let f = &frames[0];
+        let across = correlation(&f[..f.len() - 1], &f[1..]);
+        let down = correlation(&f[..f.len() - w], &f[w..]);
+        assert!(across.abs() < 0.02 && down.abs() < 0.02, "{across}, {down}");
+        // Averaging a pixel over frames shrinks its variance as 1/frames: no frame repeats
+        // another's pattern in the same place.
+        let n = frames.len() as f64;
+        let means: Vec<f64> = (0..f.len())
+            .map(|i| frames.iter().map(|fr| fr[i]).sum::<f64>() / n)
+            .collect();
+        let grand = means.iter().sum::<f64>() / means.len() as f64;
+        let var = means.iter().map(|m| (m - grand).powi(2)).sum::<f64>() / means.len() as f64;
+        // σ = 2 plus the rounding's 1/12, over 64 frames.
+        let expected = (4.0 + 1.0 / 12.0) / n;
+        assert!((var / expected - 1.0).abs() < 0.05, "{var} vs {expected}");
+    }
+
+    #[test]
+    fn the_noise_table_is_standard_normal() {
+        let table = noise_table();
+        assert_eq!(table.len(), NOISE_TABLE_LEN);
+        let n = table.len() as f64;
+        let mean = table.iter().map(|&z| f64::from(z)).sum::<f64>() / n;
+        let var = table.iter().map(|&z| f64::from(z).powi(2)).sum::<f64>() / n - mean * mean;
         assert!(
-            mean.abs() < 3e-3 && (var - 1.0).abs() < 4e-3,
-            "mean {mean}, variance {var}"
+            mean.abs() < 4e-3 && (var - 1.0).abs() < 6e-3,
+            "{mean}, {var}"
         );
-        assert!((kurt - 3.0).abs() < 0.03, "fourth moment {kurt}");
-        // P(|z| > 3) = 0.0026998.
-        assert!(
-            (tail / 0.002_699_8 - 1.0).abs() < 0.05,
-            "P(|z| > 3) = {tail}"
-        );
-        assert!(table.sample(0) < -6.0 && table.sample(u32::MAX) > 6.0);
+        assert!(noisy_background(150.0, 0.0).is_empty());
+        assert!(noisy_background(150.0, f32::NAN).is_empty());
     }
 
     #[test]
