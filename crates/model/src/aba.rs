@@ -15,8 +15,21 @@ pub fn aba<'a>(
     qd: &JointVector,
     tau: &JointVector,
 ) -> &'a JointVector {
-    let n = model.dof();
     forward_kinematics(model, data, q);
+    aba_from_frames(model, data, qd, tau)
+}
+
+/// [`aba`] on the link frames already in `data`: call it after
+/// [`forward_kinematics`] (or any function that runs it, such as
+/// [`tip_jacobian`](crate::tip_jacobian)) at the `q` meant, so that a plant step computing its
+/// contact from the tip shares one kinematics pass with the dynamics. Result in `data.ddq`.
+pub fn aba_from_frames<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    qd: &JointVector,
+    tau: &JointVector,
+) -> &'a JointVector {
+    let n = model.dof();
     update_motion_axes(model, data);
     // Outward: velocities vᵢ = vᵢ₋₁ + Sᵢq̇ᵢ, bias cᵢ = vᵢ ×ₘ Sᵢq̇ᵢ, bias force vᵢ ×* Iᵢvᵢ.
     let mut v = Vector6::zeros();

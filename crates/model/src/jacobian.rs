@@ -56,8 +56,11 @@ pub fn point_jacobian<'a>(
     point_jacobian_from_frames(model, data, point)
 }
 
-/// [`point_jacobian`] on the link frames already in `data` (after forward kinematics).
-pub(crate) fn point_jacobian_from_frames<'a>(
+/// [`point_jacobian`] on the link frames already in `data`: call it after
+/// [`forward_kinematics`](crate::forward_kinematics) (or any function that runs it) at the `q`
+/// meant, to share one kinematics pass between several points. `point.link` must be in
+/// `1..=n`.
+pub fn point_jacobian_from_frames<'a>(
     model: &Model,
     data: &'a mut Data,
     point: &AttachedPoint,
@@ -103,9 +106,10 @@ pub fn point_bias_acceleration(
     point_bias_from_frames(model, data, qd, point)
 }
 
-/// [`point_bias_acceleration`] on the link frames already in `data` (after forward
-/// kinematics).
-pub(crate) fn point_bias_from_frames(
+/// [`point_bias_acceleration`] on the link frames already in `data`: call it after
+/// [`forward_kinematics`](crate::forward_kinematics) at the `q` meant. `point.link` must be in
+/// `1..=n`.
+pub fn point_bias_from_frames(
     model: &Model,
     data: &mut Data,
     qd: &JointVector,

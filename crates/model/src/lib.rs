@@ -41,7 +41,7 @@ mod spatial;
 mod terms;
 pub mod urdf;
 
-pub use aba::aba;
+pub use aba::{aba, aba_from_frames};
 pub use body::RigidBody;
 pub use chain::{Chain, Joint, JointLimits};
 pub use crba::crba;
@@ -50,7 +50,8 @@ pub use energy::{kinetic_energy, potential_energy};
 pub use error::ModelError;
 pub use forward_dynamics::{forward_dynamics_cholesky, inverse_task_inertia, mass_matrix_cholesky};
 pub use jacobian::{
-    joint_rates_for_twist, point_bias_acceleration, point_jacobian, tip_jacobian, AttachedPoint,
+    joint_rates_for_twist, point_bias_acceleration, point_bias_from_frames, point_jacobian,
+    point_jacobian_from_frames, tip_jacobian, AttachedPoint,
 };
 pub use kinematics::forward_kinematics;
 pub use model::{Dh, JointMatrix, JointVector, Link, Model, TaskJacobian, Tool, MAX_DOF, NJ};

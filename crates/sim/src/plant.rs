@@ -3,7 +3,7 @@
 //! with the contact force at the tool tip, integrated by semi-implicit (symplectic) Euler.
 
 use nalgebra::{IsometryMatrix3, Vector3, Vector6};
-use visforce_model::{aba, tip_jacobian, Data, JointVector, Model};
+use visforce_model::{aba_from_frames, tip_jacobian, Data, JointVector, Model, TaskJacobian};
 
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::surface::SurfaceShape;
@@ -71,6 +71,8 @@ pub struct RigidBodyPlant {
     /// Joint accelerations of the last step.
     pub qdd: JointVector,
     contact: ContactState,
+    /// The `q` whose forward kinematics and tip Jacobian `data` holds (`None`: stale).
+    kinematics_at: Option<JointVector>,
 }
 
 impl RigidBodyPlant {
@@ -89,7 +91,24 @@ impl RigidBodyPlant {
                 penetration: -1.0,
                 normal: Vector3::z(),
             },
+            kinematics_at: None,
         }
+    }
+
+    /// The tip Jacobian at `q`, with the link frames and the tip pose in `data`: computed once
+    /// per state, shared by [`Plant::tip`] and the next [`Plant::step`] (the same `q`, to the
+    /// bit, gives the same frames).
+    fn tip_kinematics(&mut self) -> &TaskJacobian {
+        let same = |a: &JointVector| {
+            a.iter()
+                .zip(&self.q)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        if !self.kinematics_at.as_ref().is_some_and(same) {
+            tip_jacobian(&self.model, &mut self.data, &self.q);
+            self.kinematics_at = Some(self.q);
+        }
+        &self.data.jacobian
     }
 
     /// The plant's model (with the tool).
@@ -114,7 +133,7 @@ impl Plant for RigidBodyPlant {
 
     /// Tip pose and linear velocity at the current state.
     fn tip(&mut self) -> (IsometryMatrix3<f64>, Vector3<f64>) {
-        let j = *tip_jacobian(&self.model, &mut self.data, &self.q);
+        let j = *self.tip_kinematics();
         let v = j.fixed_rows::<3>(0) * self.qd;
         (self.data.base_from_tip, v)
     }
@@ -122,15 +141,17 @@ impl Plant for RigidBodyPlant {
     /// One step of `dt` s with joint torques `tau` held: contact force from the tip state,
     /// `q̈ = ABA(q, q̇, τ + J_vᵀ f_c − b q̇)`, then `q̇ += q̈ dt`, `q += q̇ dt`.
     fn step(&mut self, tau: &JointVector, surface: &SurfaceShape, law: &KelvinVoigt, dt: f64) {
-        let j = *tip_jacobian(&self.model, &mut self.data, &self.q);
+        let j = *self.tip_kinematics();
         let jv = j.fixed_rows::<3>(0);
         let tip = self.data.base_from_tip.translation.vector;
         let v = jv * self.qd;
         self.contact = law.evaluate(surface, &tip, &v);
         let total = tau + jv.transpose() * self.contact.force;
-        self.qdd = *aba(&self.model, &mut self.data, &self.q, &self.qd, &total);
+        // The frames are the tip Jacobian's, at this `q`.
+        self.qdd = *aba_from_frames(&self.model, &mut self.data, &self.qd, &total);
         self.qd += self.qdd * dt;
         self.q += self.qd * dt;
+        self.kinematics_at = None;
     }
 
     /// Why the state is no longer a physical one — a non-finite value, or a joint rate beyond
@@ -179,5 +200,45 @@ mod tests {
         assert!(plant.divergence().unwrap().contains("joint 3 rate"));
         plant.qd[2] = 1.0;
         assert_eq!(plant.divergence(), None);
+    }
+
+    #[test]
+    fn sharing_the_kinematics_between_tip_and_step_changes_nothing() {
+        use crate::surface::Plane;
+        let model = visforce_model::puma560();
+        let q0 = JointVector::from_column_slice(&[0.1, -0.6, 0.4, 0.2, 0.9, -0.3, 0.0]);
+        // The tip at q0, in contact with a plane just below it.
+        let mut probe = RigidBodyPlant::new(model.clone(), q0);
+        let tip = probe.tip().0.translation.vector;
+        let surface = SurfaceShape::Plane(Plane {
+            point: tip + Vector3::z() * 1e-3,
+            normal: Vector3::z(),
+        });
+        let law = KelvinVoigt {
+            stiffness: 5000.0,
+            damping: 30.0,
+            friction: 0.0,
+        };
+        let tau = JointVector::from_column_slice(&[0.5, -1.0, 2.0, 0.1, 0.0, 0.05, 0.0]);
+        let (mut shared, mut fresh) = (probe.clone(), probe);
+        let mut pressed = 0.0f64;
+        for k in 0..50 {
+            // `shared` asks for its tip every step; `fresh` never keeps frames between steps.
+            let (pose, v) = shared.tip();
+            shared.step(&tau, &surface, &law, 5e-4);
+            fresh.kinematics_at = None;
+            fresh.step(&tau, &surface, &law, 5e-4);
+            pressed = pressed.max(fresh.contact().normal_force);
+            assert!(pose.translation.vector.iter().all(|x| x.is_finite()) && v.norm() < 10.0);
+            if k == 20 {
+                // Someone sets the state from outside: the frames must not be reused.
+                shared.q[1] += 0.01;
+                fresh.q[1] += 0.01;
+            }
+        }
+        let bits = |v: &JointVector| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&shared.q), bits(&fresh.q));
+        assert_eq!(bits(&shared.qd), bits(&fresh.qd));
+        assert!(pressed > 1.0, "the tip pressed the plane ({pressed} N)");
     }
 }

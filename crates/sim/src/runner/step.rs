@@ -6,7 +6,10 @@ use std::time::Instant;
 use nalgebra::{Vector3, Vector6};
 use visforce_control::vision::estimate::EstimateResult;
 use visforce_control::{Measurement, Output, TaskState};
-use visforce_model::{point_bias_acceleration, point_jacobian, AttachedPoint, JointVector};
+use visforce_model::{
+    forward_kinematics, point_bias_from_frames, point_jacobian_from_frames, AttachedPoint,
+    JointVector,
+};
 
 use super::{Simulation, StepOutcome, CONTROL_DT};
 use crate::camera_rig::stylus_seen;
@@ -376,18 +379,20 @@ impl<P: Plant> Simulation<P> {
         let data = &mut self.sensor_data;
         let state = self.plant.state();
         let (q, qd, qdd) = (state.q, state.qd, state.qdd);
+        // One kinematics pass for the tool's centre of mass and tip.
+        forward_kinematics(model, data, &q);
         let com = AttachedPoint::on_flange(model, self.tool.com);
-        let j = *point_jacobian(model, data, &q, &com);
+        let j = *point_jacobian_from_frames(model, data, &com);
         let rotation = *data.base_from_flange().rotation.matrix();
         let tip_jv = {
             let tip = AttachedPoint::on_flange(model, self.tool.tip);
-            let jt = *point_jacobian(model, data, &q, &tip);
+            let jt = *point_jacobian_from_frames(model, data, &tip);
             (
                 data.base_from_tip.translation.vector,
                 jt.fixed_rows::<3>(0) * qd,
             )
         };
-        let bias = point_bias_acceleration(model, data, &q, &qd, &com);
+        let bias = point_bias_from_frames(model, data, &qd, &com);
         let a = j * qdd + bias;
         let w = j * qd;
         let motion = FlangeMotion {
