@@ -1,6 +1,8 @@
 //! Drawing the objects into the frame before noise: the pixel box an object can touch, and
 //! per pixel the share of its `s×s` sample rays that hit it (nearest hit for the tool).
 
+use std::sync::OnceLock;
+
 use nalgebra::Vector3;
 use visforce_control::vision::CameraPose;
 
@@ -47,6 +49,25 @@ impl SampleGrid {
     pub(super) fn samples(&self) -> f64 {
         (self.n * self.n) as f64
     }
+
+    /// How many of pixel `pixel`'s `n` sample columns have `span.lo ≤ x̃ ≤ span.hi`: the
+    /// offsets `(i + ½)/n − ½` that fall in the span, counted without visiting them.
+    pub(super) fn count_within(&self, pixel: usize, span: &Interval) -> usize {
+        if span.is_empty() {
+            return 0;
+        }
+        let n = self.n as f64;
+        // x̃ᵢ = (pixel − u₀ + offsetᵢ)·scale, so offsetᵢ = x̃ᵢ/scale + u₀ − pixel and
+        // i = (offsetᵢ + ½)·n − ½.
+        let index = |x: f64| ((x / self.scale + self.u0 - pixel as f64) + 0.5) * n - 0.5;
+        let first = index(span.lo).ceil().max(0.0);
+        let last = index(span.hi).floor().min(n - 1.0);
+        if last >= first {
+            (last - first) as usize + 1
+        } else {
+            0
+        }
+    }
 }
 
 impl Renderer {
@@ -74,14 +95,27 @@ impl Renderer {
         let level = self.config.marker_level as f32;
         self.mark_dirty(&bbox);
         let w = self.intrinsics.width;
+        // Per sample row of the current pixel row, the x̃ that hit (`None`: ask each sample).
+        let mut rows: [Option<Interval>; MAX_SUPERSAMPLING] = [None; MAX_SUPERSAMPLING];
         for py in bbox.y0..=bbox.y1 {
+            let mut hull = Interval::EMPTY;
+            for (j, row) in rows.iter_mut().enumerate().take(grid.n) {
+                *row = disk.row(grid.y(py, j));
+                hull = hull.hull(row.unwrap_or(Interval::ALL));
+            }
+            if hull.is_empty() {
+                continue;
+            }
             for px in bbox.x0..=bbox.x1 {
                 let mut inside = 0usize;
-                for j in 0..grid.n {
-                    let y = grid.y(py, j);
-                    for i in 0..grid.n {
-                        inside += disk.hit(grid.x(px, i), y) as usize;
-                    }
+                for (j, row) in rows.iter().enumerate().take(grid.n) {
+                    inside += match row {
+                        Some(span) => grid.count_within(px, span),
+                        None => {
+                            let y = grid.y(py, j);
+                            (0..grid.n).filter(|&i| disk.hit(grid.x(px, i), y)).count()
+                        }
+                    };
                 }
                 if inside > 0 {
                     let coverage = (inside as f64 / grid.samples()) as f32;
@@ -230,10 +264,9 @@ impl Renderer {
         let e1 = e1.normalize();
         let e2 = normal.cross(&e1);
         let rim = radius / (std::f64::consts::PI / RIM_POINTS as f64).cos();
-        let points = (0..RIM_POINTS).map(|i| {
-            let (s, c) = (std::f64::consts::TAU * i as f64 / RIM_POINTS as f64).sin_cos();
-            center + (e1 * c + e2 * s) * rim
-        });
+        let points = rim_directions()
+            .iter()
+            .map(|&(s, c)| center + (e1 * c + e2 * s) * rim);
         self.points_box(points)
     }
 
@@ -310,11 +343,56 @@ impl Renderer {
     }
 }
 
+/// `(sin, cos)` of the [`RIM_POINTS`] rim directions, `2πi/RIM_POINTS`: computed once.
+fn rim_directions() -> &'static [(f64, f64); RIM_POINTS] {
+    static RIM: OnceLock<[(f64, f64); RIM_POINTS]> = OnceLock::new();
+    RIM.get_or_init(|| {
+        std::array::from_fn(|i| (std::f64::consts::TAU * i as f64 / RIM_POINTS as f64).sin_cos())
+    })
+}
+
 fn union(a: PixelBox, b: PixelBox) -> PixelBox {
     PixelBox {
         x0: a.x0.min(b.x0),
         x1: a.x1.max(b.x1),
         y0: a.y0.min(b.y0),
         y1: a.y1.max(b.y1),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::Gaussian;
+
+    #[test]
+    fn counting_the_samples_in_a_span_agrees_with_visiting_them() {
+        let mut g = Gaussian::new(31, 0);
+        for n in [1, 3, 8] {
+            let mut offsets = [0.0; MAX_SUPERSAMPLING];
+            for (i, o) in offsets.iter_mut().enumerate().take(n) {
+                *o = (i as f64 + 0.5) / n as f64 - 0.5;
+            }
+            let grid = SampleGrid {
+                n,
+                offsets,
+                scale: 1.0 / 1600.0,
+                u0: 127.5,
+                v0: 127.5,
+            };
+            for _ in 0..2000 {
+                let px = g.uniform(0.0, 255.0) as usize;
+                let centre = grid.x(px, 0) + g.uniform(-2.0, 2.0) * grid.scale;
+                let half = g.uniform(0.0, 1.5) * grid.scale;
+                let span = Interval {
+                    lo: centre - half,
+                    hi: centre + half,
+                };
+                let visited = (0..n).filter(|&i| span.contains(grid.x(px, i))).count();
+                assert_eq!(grid.count_within(px, &span), visited, "n {n}, px {px}");
+            }
+            assert_eq!(grid.count_within(10, &Interval::EMPTY), 0);
+            assert_eq!(grid.count_within(10, &Interval::ALL), n);
+        }
     }
 }

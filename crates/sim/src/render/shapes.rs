@@ -40,6 +40,31 @@ impl Disk {
             x * (q.m11 * x + 2.0 * (q.m12 * y + q.m13)) + y * (q.m22 * y + 2.0 * q.m23) + q.m33;
         form <= 0.0 && self.front.x * x + self.front.y * y + self.front.z > 0.0
     }
+
+    /// The `x̃` that hit the disk on the row `ỹ = y`, as one closed interval: where the
+    /// conic's quadratic in `x̃`, `q₁₁x̃² + 2(q₁₂ỹ + q₁₃)x̃ + (q₂₂ỹ² + 2q₂₃ỹ + q₃₃)`, is ≤ 0,
+    /// with the ray in front across it. `None` when the row is not such an interval (a disk
+    /// straddling the camera plane, seen as a hyperbola, or in front only in part): then
+    /// [`Self::hit`] decides sample by sample.
+    pub(super) fn row(&self, y: f64) -> Option<Interval> {
+        let q = &self.conic;
+        let (a, b, c) = (
+            q.m11,
+            2.0 * (q.m12 * y + q.m13),
+            q.m22 * y * y + 2.0 * q.m23 * y + q.m33,
+        );
+        if !(a > 0.0 && b.is_finite() && c.is_finite()) {
+            return None;
+        }
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            return Some(Interval::EMPTY);
+        }
+        let root = disc.sqrt();
+        let (lo, hi) = ((-b - root) / (2.0 * a), (-b + root) / (2.0 * a));
+        let front = |x: f64| self.front.x * x + self.front.y * y + self.front.z > 0.0;
+        (front(lo) && front(hi)).then_some(Interval { lo, hi })
+    }
 }
 
 /// The stylus in camera coordinates: a finite cylinder (convex, with flat end caps).
@@ -226,6 +251,41 @@ mod tests {
             }
         }
         assert!(agree > 9_000);
+    }
+
+    #[test]
+    fn the_disk_row_interval_holds_exactly_the_hits() {
+        let mut g = Gaussian::new(23, 0);
+        let (mut rows, mut inside) = (0, 0);
+        for _ in 0..200 {
+            let center = Vector3::new(
+                g.uniform(-0.3, 0.3),
+                g.uniform(-0.3, 0.3),
+                g.uniform(0.5, 3.0),
+            );
+            let normal = Vector3::new(g.sample(), g.sample(), g.sample()).normalize();
+            let radius = g.uniform(0.002, 0.05);
+            let disk = Disk::new(&center, &normal, radius).unwrap();
+            let (cx, cy) = (center.x / center.z, center.y / center.z);
+            let reach = 2.0 * radius / center.z;
+            for _ in 0..20 {
+                let y = cy + g.uniform(-reach, reach);
+                let Some(span) = disk.row(y) else { continue };
+                rows += 1;
+                for k in 0..50 {
+                    let x = cx + reach * (f64::from(k) / 25.0 - 1.0);
+                    let near_edge = (x - span.lo).abs().min((x - span.hi).abs()) < 1e-12;
+                    if !near_edge {
+                        assert_eq!(span.contains(x), disk.hit(x, y), "row {y}, x {x}");
+                        inside += span.contains(x) as usize;
+                    }
+                }
+            }
+        }
+        assert!(
+            rows > 3_000 && inside > 10_000,
+            "{rows} rows, {inside} hits"
+        );
     }
 
     #[test]

@@ -88,8 +88,10 @@ impl Perception {
             });
         }
         let pixels = image.pixels();
-        // `new` rejects empty images, so the median exists.
-        let background = background::median_level(pixels).unwrap_or(0.0);
+        // `new` rejects empty images, so the median exists. Counting from the last frame's
+        // level gives the histogram's median in one or two passes.
+        let hint = self.background.round().clamp(0.0, 255.0) as u8;
+        let background = background::median_level_near(pixels, hint).unwrap_or(0.0);
         self.background = background;
         let dark_below = background - self.config.dark_delta;
         let bright_above = background + self.config.bright_delta;

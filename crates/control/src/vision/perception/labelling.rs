@@ -80,44 +80,60 @@ impl Labeller {
                 }
             }
             self.row_has_label[y] = true;
-            for x in 0..w {
-                let i = y * w + x;
-                let c = class[usize::from(pixels[i])];
-                if c == 0 {
-                    labels[i] = 0;
-                    continue;
-                }
-                let west = x > 0 && same(i - 1, c);
-                let (north_west, north, north_east) = if y > 0 {
-                    let up = i - w;
-                    (
-                        x > 0 && same(up - 1, c),
-                        same(up, c),
-                        x + 1 < w && same(up + 1, c),
-                    )
-                } else {
-                    (false, false, false)
-                };
-                labels[i] = if north {
-                    labels[i - w]
-                } else if north_east {
-                    let ne = labels[i - w + 1];
-                    if west {
-                        union(parent, ne, labels[i - 1])
-                    } else if north_west {
-                        union(parent, ne, labels[i - w - 1])
-                    } else {
-                        ne
+            // Within the row, runs of background pixels are skipped the same way, a chunk at
+            // a time (a neighbour test reads the pixels, not the labels, so a skipped chunk
+            // changes nothing for the next pixel).
+            let chunk = if background.is_some() { CHUNK } else { w };
+            for start in (0..w).step_by(chunk) {
+                let end = (start + chunk).min(w);
+                if let Some((lo, hi)) = background {
+                    let (darkest, brightest) = pixels[y * w + start..y * w + end]
+                        .iter()
+                        .fold((u8::MAX, u8::MIN), |(a, b), &p| (a.min(p), b.max(p)));
+                    if darkest >= lo && brightest <= hi {
+                        labels[y * w + start..y * w + end].fill(0);
+                        continue;
                     }
-                } else if north_west {
-                    labels[i - w - 1]
-                } else if west {
-                    labels[i - 1]
-                } else {
-                    next += 1;
-                    parent[next as usize] = next;
-                    next
-                };
+                }
+                for x in start..end {
+                    let i = y * w + x;
+                    let c = class[usize::from(pixels[i])];
+                    if c == 0 {
+                        labels[i] = 0;
+                        continue;
+                    }
+                    let west = x > 0 && same(i - 1, c);
+                    let (north_west, north, north_east) = if y > 0 {
+                        let up = i - w;
+                        (
+                            x > 0 && same(up - 1, c),
+                            same(up, c),
+                            x + 1 < w && same(up + 1, c),
+                        )
+                    } else {
+                        (false, false, false)
+                    };
+                    labels[i] = if north {
+                        labels[i - w]
+                    } else if north_east {
+                        let ne = labels[i - w + 1];
+                        if west {
+                            union(parent, ne, labels[i - 1])
+                        } else if north_west {
+                            union(parent, ne, labels[i - w - 1])
+                        } else {
+                            ne
+                        }
+                    } else if north_west {
+                        labels[i - w - 1]
+                    } else if west {
+                        labels[i - 1]
+                    } else {
+                        next += 1;
+                        parent[next as usize] = next;
+                        next
+                    };
+                }
             }
         }
 
@@ -147,6 +163,9 @@ impl Labeller {
         Some(count as usize)
     }
 }
+
+/// Pixels a label row is tested in for a run of background to skip.
+const CHUNK: usize = 32;
 
 /// `(lo, hi)` when the levels of class 0 are exactly `lo..=hi`.
 fn background_interval(class: &[u8; 256]) -> Option<(u8, u8)> {
@@ -231,11 +250,12 @@ mod tests {
     }
 
     #[test]
-    fn skipping_background_rows_labels_as_the_pixel_by_pixel_scan_does() {
+    fn skipping_background_rows_and_chunks_labels_as_the_pixel_by_pixel_scan_does() {
         // A mid-grey frame with dark and bright patches (levels 1..=255 only); thresholds give
         // one background interval (the fast path); the same table with level 0 also background
         // breaks the interval (the pixel-by-pixel path) without changing any pixel's class.
-        let (w, h) = (64, 48);
+        // 100 columns: three whole chunks and a short one, with patches across their edges.
+        let (w, h) = (100, 48);
         let mut pixels = vec![150u8; w * h];
         let mut state = 12345u64;
         let mut rand = |n: usize| {
@@ -244,8 +264,12 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (state >> 33) as usize % n
         };
-        for _ in 0..14 {
-            let (x, y, dx, dy) = (rand(w - 4), rand(h - 4), 1 + rand(4), 1 + rand(4));
+        for k in 0..30 {
+            let (x, y, dx, dy) = if k < 3 {
+                (30 + k, 5 + 12 * k, 4, 3)
+            } else {
+                (rand(w - 4), rand(h - 4), 1 + rand(4), 1 + rand(4))
+            };
             let level = if rand(2) == 0 {
                 1 + rand(60)
             } else {
