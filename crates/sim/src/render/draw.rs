@@ -50,20 +50,36 @@ impl SampleGrid {
         (self.n * self.n) as f64
     }
 
-    /// How many of pixel `pixel`'s `n` sample columns have `span.lo ≤ x̃ ≤ span.hi`: the
-    /// offsets `(i + ½)/n − ½` that fall in the span, counted without visiting them.
+    /// How many of pixel `pixel`'s `n` sample columns have `span.lo ≤ x̃ ≤ span.hi`.
     pub(super) fn count_within(&self, pixel: usize, span: &Interval) -> usize {
+        self.count_in(pixel, self.columns(span))
+    }
+
+    /// The sample columns of the whole row inside `span`, numbered `g = pixel·n + i` across
+    /// the image: `x̃_g = ((g + ½)/n − ½ − u₀)·scale`, so `g = (x̃/scale + u₀ + ½)·n − ½`.
+    /// `None` when no column can be inside.
+    pub(super) fn columns(&self, span: &Interval) -> Option<(i64, i64)> {
         if span.is_empty() {
-            return 0;
+            return None;
         }
         let n = self.n as f64;
-        // x̃ᵢ = (pixel − u₀ + offsetᵢ)·scale, so offsetᵢ = x̃ᵢ/scale + u₀ − pixel and
-        // i = (offsetᵢ + ½)·n − ½.
-        let index = |x: f64| ((x / self.scale + self.u0 - pixel as f64) + 0.5) * n - 0.5;
-        let first = index(span.lo).ceil().max(0.0);
-        let last = index(span.hi).floor().min(n - 1.0);
-        if last >= first {
-            (last - first) as usize + 1
+        let index = |x: f64| (x / self.scale + self.u0 + 0.5) * n - 0.5;
+        // Far beyond any image (and ±∞) saturate; the counts only need the order.
+        let (first, last) = (index(span.lo).ceil(), index(span.hi).floor());
+        (first <= last).then_some((first as i64, last as i64))
+    }
+
+    /// How many of pixel `pixel`'s sample columns fall in `columns` (from [`Self::columns`]):
+    /// integer arithmetic only.
+    pub(super) fn count_in(&self, pixel: usize, columns: Option<(i64, i64)>) -> usize {
+        let Some((first, last)) = columns else {
+            return 0;
+        };
+        let n = self.n as i64;
+        let start = pixel as i64 * n;
+        let (lo, hi) = (first.max(start), last.min(start + n - 1));
+        if hi >= lo {
+            (hi - lo + 1) as usize
         } else {
             0
         }
@@ -95,22 +111,23 @@ impl Renderer {
         let level = self.config.marker_level as f32;
         self.mark_dirty(&bbox);
         let w = self.intrinsics.width;
-        // Per sample row of the current pixel row, the x̃ that hit (`None`: ask each sample).
-        let mut rows: [Option<Interval>; MAX_SUPERSAMPLING] = [None; MAX_SUPERSAMPLING];
+        // Per sample row of the current pixel row, the sample columns that hit (outer
+        // `None`: ask each sample).
+        let mut rows = [None; MAX_SUPERSAMPLING];
         for py in bbox.y0..=bbox.y1 {
-            let mut hull = Interval::EMPTY;
+            let mut any = false;
             for (j, row) in rows.iter_mut().enumerate().take(grid.n) {
-                *row = disk.row(grid.y(py, j));
-                hull = hull.hull(row.unwrap_or(Interval::ALL));
+                *row = disk.row(grid.y(py, j)).map(|span| grid.columns(&span));
+                any |= !matches!(row, Some(None));
             }
-            if hull.is_empty() {
+            if !any {
                 continue;
             }
             for px in bbox.x0..=bbox.x1 {
                 let mut inside = 0usize;
                 for (j, row) in rows.iter().enumerate().take(grid.n) {
                     inside += match row {
-                        Some(span) => grid.count_within(px, span),
+                        Some(columns) => grid.count_in(px, *columns),
                         None => {
                             let y = grid.y(py, j);
                             (0..grid.n).filter(|&i| disk.hit(grid.x(px, i), y)).count()

@@ -70,9 +70,7 @@ impl Labeller {
             let row = y * w..(y + 1) * w;
             if let Some((lo, hi)) = background {
                 // The row's darkest and brightest pixels (a min/max reduction, no early exit).
-                let (darkest, brightest) = pixels[row.clone()]
-                    .iter()
-                    .fold((u8::MAX, u8::MIN), |(a, b), &p| (a.min(p), b.max(p)));
+                let (darkest, brightest) = min_max(&pixels[row.clone()]);
                 if darkest >= lo && brightest <= hi {
                     labels[row].fill(0);
                     self.row_has_label[y] = false;
@@ -87,9 +85,7 @@ impl Labeller {
             for start in (0..w).step_by(chunk) {
                 let end = (start + chunk).min(w);
                 if let Some((lo, hi)) = background {
-                    let (darkest, brightest) = pixels[y * w + start..y * w + end]
-                        .iter()
-                        .fold((u8::MAX, u8::MIN), |(a, b), &p| (a.min(p), b.max(p)));
+                    let (darkest, brightest) = min_max(&pixels[y * w + start..y * w + end]);
                     if darkest >= lo && brightest <= hi {
                         labels[y * w + start..y * w + end].fill(0);
                         continue;
@@ -167,6 +163,24 @@ impl Labeller {
 /// Pixels a label row is tested in for a run of background to skip.
 const CHUNK: usize = 32;
 
+/// The smallest and largest of `pixels` (`(255, 0)` for none), 16 lanes at a time so that it
+/// vectorises.
+fn min_max(pixels: &[u8]) -> (u8, u8) {
+    const LANES: usize = 16;
+    let (mut lo, mut hi) = ([u8::MAX; LANES], [u8::MIN; LANES]);
+    let mut chunks = pixels.chunks_exact(LANES);
+    for chunk in &mut chunks {
+        for k in 0..LANES {
+            lo[k] = lo[k].min(chunk[k]);
+            hi[k] = hi[k].max(chunk[k]);
+        }
+    }
+    let tail = chunks.remainder().iter();
+    let low = lo.iter().chain(tail.clone()).fold(u8::MAX, |a, &p| a.min(p));
+    let high = hi.iter().chain(tail).fold(u8::MIN, |a, &p| a.max(p));
+    (low, high)
+}
+
 /// `(lo, hi)` when the levels of class 0 are exactly `lo..=hi`.
 fn background_interval(class: &[u8; 256]) -> Option<(u8, u8)> {
     let lo = class.iter().position(|&c| c == 0)?;
@@ -204,6 +218,17 @@ mod tests {
         class[1] = 1;
         class[2] = 2;
         class
+    }
+
+    #[test]
+    fn min_max_of_every_length() {
+        for n in 0..70usize {
+            let pixels: Vec<u8> = (0..n).map(|i| (i * 37 % 251) as u8).collect();
+            let expected = pixels
+                .iter()
+                .fold((u8::MAX, u8::MIN), |(a, b), &p| (a.min(p), b.max(p)));
+            assert_eq!(min_max(&pixels), expected, "{n} pixels");
+        }
     }
 
     #[test]
