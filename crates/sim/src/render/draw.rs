@@ -51,6 +51,7 @@ impl SampleGrid {
     }
 
     /// How many of pixel `pixel`'s `n` sample columns have `span.lo ≤ x̃ ≤ span.hi`.
+    #[cfg(test)]
     pub(super) fn count_within(&self, pixel: usize, span: &Interval) -> usize {
         self.count_in(pixel, self.columns(span))
     }
