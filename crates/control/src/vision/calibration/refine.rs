@@ -84,6 +84,24 @@ fn residual(
     Some((pixel - c.pixel, jacobian))
 }
 
+/// The residual alone (the same arithmetic as [`residual`]'s), for the cost of a candidate.
+fn reprojection_error(
+    intrinsics: &CameraIntrinsics,
+    pose: &CameraPose,
+    c: &Correspondence,
+) -> Option<Vector2<f64>> {
+    let pc = pose.rotation * c.point + pose.translation;
+    if pc.z.is_nan() || pc.z <= MIN_DEPTH_M {
+        return None;
+    }
+    let k = intrinsics.focal_m / intrinsics.pixel_m;
+    let pixel = Vector2::new(
+        intrinsics.u0 + k * pc.x / pc.z,
+        intrinsics.v0 + k * pc.y / pc.z,
+    );
+    Some(pixel - c.pixel)
+}
+
 fn cost(
     intrinsics: &CameraIntrinsics,
     points: &[Correspondence],
@@ -91,7 +109,7 @@ fn cost(
 ) -> Option<f64> {
     let mut sum = 0.0;
     for c in points {
-        sum += residual(intrinsics, pose, c)?.0.norm_squared();
+        sum += reprojection_error(intrinsics, pose, c)?.norm_squared();
     }
     Some(0.5 * sum)
 }
@@ -110,7 +128,17 @@ fn model(
         let (r, j) = residual(intrinsics, pose, c)?;
         m.cost += 0.5 * r.norm_squared();
         m.gradient += j.transpose() * r;
-        m.normal += j.transpose() * j;
+        // JᵀJ is symmetric: its upper triangle, mirrored (each entry the same two products).
+        for b in 0..6 {
+            for a in 0..=b {
+                m.normal[(a, b)] += j[(0, a)] * j[(0, b)] + j[(1, a)] * j[(1, b)];
+            }
+        }
+    }
+    for b in 0..6 {
+        for a in 0..b {
+            m.normal[(b, a)] = m.normal[(a, b)];
+        }
     }
     Some(m)
 }
@@ -195,6 +223,37 @@ mod tests {
             rotation: Rotation3::from_euler_angles(3.0, -0.2, 0.1).into_inner(),
             translation: Vector3::new(0.1, 0.3, 2.2),
         }
+    }
+
+    #[test]
+    fn the_model_is_the_sum_over_points_and_the_cost_its_residuals() {
+        let k = CameraIntrinsics::default();
+        let truth = pose();
+        let points: Vec<Correspondence> = (0..12)
+            .map(|i| {
+                let x = i as f64;
+                let point = Vector3::new(0.5 + 0.03 * x, (0.7 * x).sin() * 0.1, 0.1 * (x % 3.0));
+                let pc = truth.rotation * point + truth.translation;
+                let f = k.focal_m / k.pixel_m;
+                let pixel = Vector2::new(k.u0 + f * pc.x / pc.z, k.v0 + f * pc.y / pc.z)
+                    + Vector2::new(0.3 * (x * 1.3).cos(), 0.2 * (x * 0.4).sin());
+                Correspondence { point, pixel }
+            })
+            .collect();
+        let m = model(&k, &points, &truth).unwrap();
+        let (mut cost, mut gradient, mut normal) = (0.0, Vector6::zeros(), Matrix6::zeros());
+        for c in &points {
+            let (r, j) = residual(&k, &truth, c).unwrap();
+            assert_eq!(reprojection_error(&k, &truth, c), Some(r));
+            cost += 0.5 * r.norm_squared();
+            gradient += j.transpose() * r;
+            normal += j.transpose() * j;
+        }
+        assert_eq!(m.cost, cost);
+        assert_eq!(m.gradient, gradient);
+        assert!((m.normal - normal).abs().max() <= 1e-12 * normal.abs().max());
+        assert_eq!(m.normal, m.normal.transpose());
+        assert_eq!(super::cost(&k, &points, &truth), Some(cost));
     }
 
     #[test]
