@@ -5,7 +5,7 @@ use nalgebra::{IsometryMatrix3, Vector3, Vector6};
 use visforce_model::{JointVector, Model};
 
 use crate::contact::{ContactState, KelvinVoigt};
-use crate::plant::{JointState, Plant, RigidBodyPlant};
+use crate::plant::{JointState, Plant, PointMotion, RigidBodyPlant};
 use crate::scenario::{Engine, Scenario};
 use crate::surface::SurfaceShape;
 use crate::SimError;
@@ -124,6 +124,9 @@ impl Plant for EnginePlant {
     }
     fn ft_wrench(&self) -> Option<Vector6<f64>> {
         each!(self, p => p.ft_wrench())
+    }
+    fn flange_point_motion(&mut self, offset: &Vector3<f64>) -> Option<PointMotion> {
+        each!(self, p => p.flange_point_motion(offset))
     }
     fn notes(&self) -> Vec<String> {
         each!(self, p => p.notes())

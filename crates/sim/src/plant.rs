@@ -2,8 +2,11 @@
 //! can stand in; [`RigidBodyPlant`] is the built-in one: the arm's rigid-body dynamics (ABA)
 //! with the contact force at the tool tip, integrated by semi-implicit (symplectic) Euler.
 
-use nalgebra::{IsometryMatrix3, Vector3, Vector6};
-use visforce_model::{aba_from_frames, tip_jacobian, Data, JointVector, Model, TaskJacobian};
+use nalgebra::{IsometryMatrix3, Matrix3, Vector3, Vector6};
+use visforce_model::{
+    aba_from_frames, point_bias_from_frames, point_jacobian_from_frames, tip_jacobian,
+    AttachedPoint, Data, JointVector, Model, TaskJacobian,
+};
 
 use crate::contact::{ContactState, KelvinVoigt};
 use crate::surface::SurfaceShape;
@@ -15,6 +18,16 @@ pub struct JointState {
     pub q: JointVector,
     pub qd: JointVector,
     pub qdd: JointVector,
+}
+
+/// How a point on the flange moves at a joint state (what the F/T model needs of the tool's
+/// centre of mass, SPEC §1): its base-frame Jacobian, linear rows first, its `J̇q̇` and the
+/// flange's rotation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointMotion {
+    pub jacobian: TaskJacobian,
+    pub bias: Vector6<f64>,
+    pub flange_rotation: Matrix3<f64>,
 }
 
 /// What the runner needs of a physical plant: its state, its tool tip, one integration step
@@ -46,6 +59,12 @@ pub trait Plant {
     /// when the plant measures it itself (MuJoCo's sensors); `None`: the runner computes it
     /// from the state, the tool and the contact (SPEC §1).
     fn ft_wrench(&self) -> Option<Vector6<f64>> {
+        None
+    }
+    /// The motion of a point rigidly attached to the flange at `offset` (flange frame) at the
+    /// current state, from the plant's own kinematics; `None`: the runner computes it from its
+    /// copy of the model (the same numbers, one more kinematics pass).
+    fn flange_point_motion(&mut self, _offset: &Vector3<f64>) -> Option<PointMotion> {
         None
     }
     /// Where the plant's arm differs from the model it was built from (a sentence each).
@@ -136,6 +155,20 @@ impl Plant for RigidBodyPlant {
         let j = *self.tip_kinematics();
         let v = j.fixed_rows::<3>(0) * self.qd;
         (self.data.base_from_tip, v)
+    }
+
+    /// From the frames the tip and the next step share (the tip Jacobian is kept).
+    fn flange_point_motion(&mut self, offset: &Vector3<f64>) -> Option<PointMotion> {
+        let tip_jacobian = *self.tip_kinematics();
+        let point = AttachedPoint::on_flange(&self.model, *offset);
+        let jacobian = *point_jacobian_from_frames(&self.model, &mut self.data, &point);
+        let bias = point_bias_from_frames(&self.model, &mut self.data, &self.qd, &point);
+        self.data.jacobian = tip_jacobian;
+        Some(PointMotion {
+            jacobian,
+            bias,
+            flange_rotation: *self.data.base_from_flange().rotation.matrix(),
+        })
     }
 
     /// One step of `dt` s with joint torques `tau` held: contact force from the tip state,

@@ -391,17 +391,23 @@ mod tests {
 
     #[test]
     fn another_plant_stands_in_through_the_trait() {
-        let scenario = short(&["task.guidance=known_path"]);
-        let (_, builtin) = run_all(&mut Simulation::new(&scenario).unwrap());
-        let mut sim =
-            Simulation::with_plant(&scenario, |m, q| Counting(RigidBodyPlant::new(m, q), 0))
-                .unwrap();
-        let (summary, counted) = run_all(&mut sim);
-        assert_eq!(counted.records, builtin.records);
-        let substeps = (scenario.sim.plant_rate_hz * CONTROL_DT).round() as usize;
-        // 401 ticks, the plant run on between each two.
-        assert_eq!(sim.plant.1, 400 * substeps);
-        assert_eq!(summary.duration_s, 0.4);
+        // `Counting` offers no flange point motion: the runner computes the F/T model's
+        // kinematics from its own model, and must get what the built-in plant's shared frames
+        // give, on every arm.
+        for robot in ["puma560", "ur5", "panda"] {
+            let model = format!("robot.model={robot}");
+            let scenario = short(&["task.guidance=known_path", &model]);
+            let (_, builtin) = run_all(&mut Simulation::new(&scenario).unwrap());
+            let mut sim =
+                Simulation::with_plant(&scenario, |m, q| Counting(RigidBodyPlant::new(m, q), 0))
+                    .unwrap();
+            let (summary, counted) = run_all(&mut sim);
+            assert_eq!(counted.records, builtin.records, "{robot}");
+            let substeps = (scenario.sim.plant_rate_hz * CONTROL_DT).round() as usize;
+            // 401 ticks, the plant run on between each two.
+            assert_eq!(sim.plant.1, 400 * substeps);
+            assert_eq!(summary.duration_s, 0.4);
+        }
     }
 
     #[test]

@@ -15,7 +15,7 @@ use super::{Simulation, StepOutcome, CONTROL_DT};
 use crate::camera_rig::stylus_seen;
 use crate::faults::{FaultClock, FaultInjector};
 use crate::metrics::{ForceGains, Metrics, TickSample, TruePath};
-use crate::plant::Plant;
+use crate::plant::{Plant, PointMotion};
 use crate::record::{Record, Sink};
 use crate::scenario::Scenario;
 use crate::sensors::{FlangeMotion, FtSensor};
@@ -375,24 +375,29 @@ impl<P: Plant> Simulation<P> {
         if let Some(wrench) = self.plant.ft_wrench() {
             return self.ft.read_offset(&wrench, offset);
         }
-        let model = &self.sensor_model;
-        let data = &mut self.sensor_data;
         let state = self.plant.state();
         let (q, qd, qdd) = (state.q, state.qd, state.qdd);
-        // One kinematics pass for the tool's centre of mass and tip.
-        forward_kinematics(model, data, &q);
-        let com = AttachedPoint::on_flange(model, self.tool.com);
-        let j = *point_jacobian_from_frames(model, data, &com);
-        let rotation = *data.base_from_flange().rotation.matrix();
-        let tip_jv = {
-            let tip = AttachedPoint::on_flange(model, self.tool.tip);
-            let jt = *point_jacobian_from_frames(model, data, &tip);
-            (
-                data.base_from_tip.translation.vector,
-                jt.fixed_rows::<3>(0) * qd,
-            )
+        // The tip as the plant has it (its kinematics are shared with its next step), the
+        // centre of mass from the plant's frames when it offers them.
+        let (tip_pose, tip_v) = self.plant.tip();
+        let tip_jv = (tip_pose.translation.vector, tip_v);
+        let PointMotion {
+            jacobian: j,
+            bias,
+            flange_rotation: rotation,
+        } = match self.plant.flange_point_motion(&self.tool.com) {
+            Some(motion) => motion,
+            None => {
+                let (model, data) = (&self.sensor_model, &mut self.sensor_data);
+                forward_kinematics(model, data, &q);
+                let com = AttachedPoint::on_flange(model, self.tool.com);
+                PointMotion {
+                    jacobian: *point_jacobian_from_frames(model, data, &com),
+                    bias: point_bias_from_frames(model, data, &qd, &com),
+                    flange_rotation: *data.base_from_flange().rotation.matrix(),
+                }
+            }
         };
-        let bias = point_bias_from_frames(model, data, &qd, &com);
         let a = j * qdd + bias;
         let w = j * qd;
         let motion = FlangeMotion {
@@ -404,7 +409,8 @@ impl<P: Plant> Simulation<P> {
         let contact = self
             .plant
             .contact_at(&self.surface, &self.law, &tip_jv.0, &tip_jv.1);
-        let wrench = FtSensor::true_wrench(&self.tool, &motion, model.gravity(), &contact.force);
+        let gravity = self.sensor_model.gravity();
+        let wrench = FtSensor::true_wrench(&self.tool, &motion, gravity, &contact.force);
         self.ft.read_offset(&wrench, offset)
     }
 }

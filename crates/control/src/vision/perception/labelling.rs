@@ -176,7 +176,10 @@ fn min_max(pixels: &[u8]) -> (u8, u8) {
         }
     }
     let tail = chunks.remainder().iter();
-    let low = lo.iter().chain(tail.clone()).fold(u8::MAX, |a, &p| a.min(p));
+    let low = lo
+        .iter()
+        .chain(tail.clone())
+        .fold(u8::MAX, |a, &p| a.min(p));
     let high = hi.iter().chain(tail).fold(u8::MIN, |a, &p| a.max(p));
     (low, high)
 }
