@@ -1,13 +1,14 @@
-//! Drawing the objects into the frame before noise: the pixel box an object can touch, and
-//! per pixel the share of its `s×s` sample rays that hit it (nearest hit for the tool).
+//! Drawing the objects into the frame before noise: the pixel box an object can touch, the
+//! sample grid, and the markers, per pixel the share of its `s×s` sample rays that hit them
+//! (the tool is in `tool.rs`).
 
 use std::sync::OnceLock;
 
 use nalgebra::Vector3;
 use visforce_control::vision::CameraPose;
 
-use super::shapes::{Cylinder, Disk, Interval, Sphere};
-use super::{MarkerDisk, Renderer, ToolGeometry, MAX_SUPERSAMPLING};
+use super::shapes::{Disk, Interval};
+use super::{MarkerDisk, Renderer, MAX_SUPERSAMPLING};
 
 /// Rim points used to bound a projected disk or cylinder cap.
 const RIM_POINTS: usize = 16;
@@ -40,6 +41,12 @@ pub(super) struct SampleGrid {
 impl SampleGrid {
     pub(super) fn x(&self, pixel: usize, i: usize) -> f64 {
         (pixel as f64 - self.u0 + self.offsets[i]) * self.scale
+    }
+
+    /// `x̃` of sample column `g = pixel·n + i` of the row: [`Self::x`]`(pixel, i)`, the same bits.
+    pub(super) fn column_x(&self, g: i64) -> f64 {
+        let n = self.n as i64;
+        self.x((g / n) as usize, (g % n) as usize)
     }
 
     pub(super) fn y(&self, pixel: usize, j: usize) -> f64 {
@@ -144,130 +151,10 @@ impl Renderer {
         }
     }
 
-    pub(super) fn draw_tool(&mut self, pose: &CameraPose, tool: &ToolGeometry, grid: &SampleGrid) {
-        let c = &self.config;
-        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        let positive = |v: f64| v > 0.0 && v.is_finite();
-        let mut bbox: Option<PixelBox> = None;
-        let mut grow = |b: PixelBox| bbox = Some(bbox.map_or(b, |a| union(a, b)));
-
-        let tip = pose.to_camera(&tool.tip);
-        let top = pose.to_camera(&tool.top);
-        let length = (top - tip).norm();
-        let radius = c.tool_radius_m;
-        let mut body = None;
-        if finite(&tip) && finite(&top) && positive(radius) && positive(length) {
-            let axis = (top - tip) / length;
-            if let (Some(a), Some(b)) = (
-                self.disk_box(&tip, &axis, radius),
-                self.disk_box(&top, &axis, radius),
-            ) {
-                grow(union(a, b));
-                let tip_perp = tip - axis * tip.dot(&axis);
-                body = Some(Cylinder {
-                    axis,
-                    tip_axial: tip.dot(&axis),
-                    length,
-                    tip_perp,
-                    tip_perp_c: tip_perp.norm_squared() - radius * radius,
-                });
-            }
-        }
-
-        let center = pose.to_camera(&tool.marker);
-        let marker_radius = 0.5 * c.tool_marker_diameter_m;
-        let mut ball = None;
-        let outside = center.norm_squared() > marker_radius * marker_radius;
-        if finite(&center) && positive(marker_radius) && outside {
-            if let Some(b) = self.sphere_box(&center, marker_radius) {
-                grow(b);
-                ball = Some(Sphere {
-                    center,
-                    c: center.norm_squared() - marker_radius * marker_radius,
-                });
-            }
-        }
-
-        let Some(bbox) = bbox else {
-            return;
-        };
-        let (body_level, marker_level) = (c.tool_level, c.tool_marker_level);
-        self.mark_dirty(&bbox);
-        let w = self.intrinsics.width;
-        // Per sample row of the current pixel row, the x̃ that can hit the body or the ball.
-        let mut body_rows = [Interval::EMPTY; MAX_SUPERSAMPLING];
-        let mut ball_rows = [Interval::EMPTY; MAX_SUPERSAMPLING];
-        let last = grid.n - 1;
-        for py in bbox.y0..=bbox.y1 {
-            let (mut body_hull, mut ball_hull) = (Interval::EMPTY, Interval::EMPTY);
-            for j in 0..grid.n {
-                let y = grid.y(py, j);
-                body_rows[j] = body.as_ref().map_or(Interval::EMPTY, |b| b.x_range(y));
-                ball_rows[j] = ball.as_ref().map_or(Interval::EMPTY, |s| s.x_range(y));
-                body_hull = body_hull.hull(body_rows[j]);
-                ball_hull = ball_hull.hull(ball_rows[j]);
-            }
-            let row_hull = body_hull.hull(ball_hull);
-            if row_hull.is_empty() {
-                continue;
-            }
-            for px in bbox.x0..=bbox.x1 {
-                let span = Interval {
-                    lo: grid.x(px, 0),
-                    hi: grid.x(px, last),
-                };
-                if !span.overlaps(&row_hull) {
-                    continue;
-                }
-                // The body's silhouette is convex: when the corner samples all hit it, every
-                // sample between them does.
-                if let (Some(b), false) = (&body, span.overlaps(&ball_hull)) {
-                    let corner = |i, j| b.hit(&Vector3::new(grid.x(px, i), grid.y(py, j), 1.0));
-                    let corners = [(0, 0), (last, 0), (0, last), (last, last)];
-                    if corners.iter().all(|&(i, j)| corner(i, j).is_some()) {
-                        self.accum[py * w + px] = body_level as f32;
-                        continue;
-                    }
-                }
-                let (mut hits, mut bright) = (0usize, 0usize);
-                for j in 0..grid.n {
-                    let (body_row, ball_row) = (body_rows[j], ball_rows[j]);
-                    if !span.overlaps(&body_row.hull(ball_row)) {
-                        continue;
-                    }
-                    let y = grid.y(py, j);
-                    for i in 0..grid.n {
-                        let x = grid.x(px, i);
-                        let (may_body, may_ball) = (body_row.contains(x), ball_row.contains(x));
-                        if !(may_body || may_ball) {
-                            continue;
-                        }
-                        let d = Vector3::new(x, y, 1.0);
-                        let on_ball = ball.as_ref().filter(|_| may_ball).and_then(|s| s.hit(&d));
-                        let on_body = body.as_ref().filter(|_| may_body).and_then(|b| b.hit(&d));
-                        match (on_body, on_ball) {
-                            (None, None) => continue,
-                            (Some(t), Some(hit)) if t < Sphere::depth(&d, hit) => {}
-                            (_, Some(_)) => bright += 1,
-                            (Some(_), None) => {}
-                        }
-                        hits += 1;
-                    }
-                }
-                if hits > 0 {
-                    let total = grid.samples();
-                    let sum = bright as f64 * marker_level + (hits - bright) as f64 * body_level;
-                    let p = &mut self.accum[py * w + px];
-                    *p = (f64::from(*p) * (1.0 - hits as f64 / total) + sum / total) as f32;
-                }
-            }
-        }
-    }
-
     /// The pixels a disk (camera frame; unit normal) can touch: the box of the projected rim
     /// polygon circumscribing the disk, plus a margin. `None` when the disk is behind the camera
     /// or off the image; the whole image when it straddles the camera plane.
-    fn disk_box(
+    pub(super) fn disk_box(
         &self,
         center: &Vector3<f64>,
         normal: &Vector3<f64>,
@@ -289,7 +176,7 @@ impl Renderer {
     }
 
     /// The pixels a sphere (camera frame) can touch: the box of its bounding cube's corners.
-    fn sphere_box(&self, center: &Vector3<f64>, radius: f64) -> Option<PixelBox> {
+    pub(super) fn sphere_box(&self, center: &Vector3<f64>, radius: f64) -> Option<PixelBox> {
         let points = (0..8).map(|i| {
             let corner = |bit: usize| if i & bit != 0 { radius } else { -radius };
             center + Vector3::new(corner(1), corner(2), corner(4))
@@ -354,7 +241,7 @@ impl Renderer {
         Some(PixelBox { x0, x1, y0, y1 })
     }
 
-    fn mark_dirty(&mut self, bbox: &PixelBox) {
+    pub(super) fn mark_dirty(&mut self, bbox: &PixelBox) {
         for span in &mut self.dirty[bbox.y0..=bbox.y1] {
             span.include(bbox.x0, bbox.x1);
         }
@@ -369,7 +256,7 @@ fn rim_directions() -> &'static [(f64, f64); RIM_POINTS] {
     })
 }
 
-fn union(a: PixelBox, b: PixelBox) -> PixelBox {
+pub(super) fn union(a: PixelBox, b: PixelBox) -> PixelBox {
     PixelBox {
         x0: a.x0.min(b.x0),
         x1: a.x1.max(b.x1),

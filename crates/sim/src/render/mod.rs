@@ -16,6 +16,7 @@ mod reuse;
 mod shapes;
 #[cfg(test)]
 mod tests;
+mod tool;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

@@ -34,6 +34,7 @@ impl Disk {
     }
 
     /// Whether the ray through normalised image point `(x, y)` meets the disk.
+    #[inline(always)]
     pub(super) fn hit(&self, x: f64, y: f64) -> bool {
         let q = &self.conic;
         let form =
@@ -83,6 +84,7 @@ impl Cylinder {
     /// The ray parameter where `t·d` enters the cylinder: the span inside the infinite
     /// cylinder, `|t d⊥ − a⊥|² ≤ r²`, meets the slab between the end planes. `None` for a miss
     /// or a camera inside the body.
+    #[inline(always)]
     pub(super) fn hit(&self, d: &Vector3<f64>) -> Option<f64> {
         let d_axial = self.axis.dot(d);
         let a = d.norm_squared() - d_axial * d_axial;
@@ -127,7 +129,7 @@ impl Cylinder {
     }
 }
 
-/// A closed range of `x̃` (empty when `lo > hi`), used to skip samples that cannot hit.
+/// A closed range of `x̃` (empty when `lo > hi`): the samples of a row that hit, or may.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Interval {
     pub(super) lo: f64,
@@ -163,23 +165,13 @@ impl Interval {
         }
     }
 
-    pub(super) fn hull(self, other: Interval) -> Interval {
-        Interval {
-            lo: self.lo.min(other.lo),
-            hi: self.hi.max(other.hi),
-        }
-    }
-
     pub(super) fn is_empty(&self) -> bool {
         self.lo > self.hi
     }
 
+    #[cfg(test)]
     pub(super) fn contains(&self, x: f64) -> bool {
         self.lo <= x && x <= self.hi
-    }
-
-    pub(super) fn overlaps(&self, other: &Interval) -> bool {
-        self.lo <= other.hi && other.lo <= self.hi
     }
 }
 
@@ -193,6 +185,7 @@ pub(super) struct Sphere {
 impl Sphere {
     /// `Some(b, disc)` when `t·d` meets the sphere in front of the camera; the hit is at
     /// `t = (b − √disc)/|d|²`, computed only when a depth comparison needs it.
+    #[inline(always)]
     pub(super) fn hit(&self, d: &Vector3<f64>) -> Option<(f64, f64)> {
         let b = d.dot(&self.center);
         let disc = b * b - d.norm_squared() * self.c;
