@@ -190,8 +190,11 @@ fn run_all(
 ) -> Result<Vec<Done>, Failure> {
     let slots = on_all_cores(cases.len(), interrupt, |i| {
         let case = cases[i];
-        let (outcome, verdict) = run_case(case, seed, sets, interrupt.flag())
+        let (mut outcome, verdict) = run_case(case, seed, sets, interrupt.flag())
             .map_err(|e| Failure::environment(anyhow::Error::new(e).context(case.name)))?;
+        // The checks have read the records; the report needs only the summary (a case's
+        // records are ≈ 15 MB: all 35 kept made the catalogue peak at 0.5 GB).
+        outcome.records = Vec::new();
         eprintln!(
             "{} {}: {}",
             if verdict.pass { "pass" } else { "FAIL" },
