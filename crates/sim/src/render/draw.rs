@@ -72,9 +72,13 @@ impl SampleGrid {
         }
         let n = self.n as f64;
         let index = |x: f64| (x / self.scale + self.u0 + 0.5) * n - 0.5;
+        let (lo, hi) = (index(span.lo), index(span.hi));
+        if lo.is_nan() || hi.is_nan() {
+            return None;
+        }
         // Far beyond any image (and ±∞) saturate; the counts only need the order.
-        let (first, last) = (index(span.lo).ceil(), index(span.hi).floor());
-        (first <= last).then_some((first as i64, last as i64))
+        let (first, last) = (ceil_i64(lo), floor_i64(hi));
+        (first <= last).then_some((first, last))
     }
 
     /// How many of pixel `pixel`'s sample columns fall in `columns` (from [`Self::columns`]):
@@ -248,6 +252,28 @@ impl Renderer {
     }
 }
 
+/// `⌈x⌉` without a call (the x86-64 baseline has no rounding instruction, and `f64::ceil`
+/// becomes a libm call): exact for every `x` that fits, saturating beyond (and at ±∞); NaN
+/// gives 0.
+fn ceil_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) < x {
+        t.saturating_add(1)
+    } else {
+        t
+    }
+}
+
+/// `⌊x⌋` as [`ceil_i64`] does `⌈x⌉`.
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
 /// `(sin, cos)` of the [`RIM_POINTS`] rim directions, `2πi/RIM_POINTS`: computed once.
 fn rim_directions() -> &'static [(f64, f64); RIM_POINTS] {
     static RIM: OnceLock<[(f64, f64); RIM_POINTS]> = OnceLock::new();
@@ -269,6 +295,31 @@ pub(super) fn union(a: PixelBox, b: PixelBox) -> PixelBox {
 mod tests {
     use super::*;
     use crate::noise::Gaussian;
+
+    #[test]
+    fn integer_floor_and_ceil_agree_with_the_library() {
+        let mut g = Gaussian::new(32, 0);
+        let mut values: Vec<f64> = (0..10_000).map(|_| g.uniform(-1e6, 1e6)).collect();
+        values.extend([
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            -0.5,
+            2.0f64.powi(52) + 1.0,
+            -(2.0f64.powi(53)),
+        ]);
+        values.extend((0..100).map(|i| f64::from(i) - 50.0));
+        for x in values {
+            assert_eq!(floor_i64(x), x.floor() as i64, "⌊{x}⌋");
+            assert_eq!(ceil_i64(x), x.ceil() as i64, "⌈{x}⌉");
+        }
+        assert_eq!(floor_i64(f64::INFINITY), i64::MAX);
+        assert_eq!(ceil_i64(f64::NEG_INFINITY), i64::MIN);
+        assert_eq!(floor_i64(1e300), i64::MAX);
+        assert_eq!(ceil_i64(-1e300), i64::MIN);
+    }
 
     #[test]
     fn counting_the_samples_in_a_span_agrees_with_visiting_them() {
@@ -297,6 +348,11 @@ mod tests {
                 assert_eq!(grid.count_within(px, &span), visited, "n {n}, px {px}");
             }
             assert_eq!(grid.count_within(10, &Interval::EMPTY), 0);
+            let nan = Interval {
+                lo: f64::NAN,
+                hi: 1.0,
+            };
+            assert_eq!(grid.columns(&nan), None);
             assert_eq!(grid.count_within(10, &Interval::ALL), n);
         }
     }

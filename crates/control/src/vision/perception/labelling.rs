@@ -70,8 +70,7 @@ impl Labeller {
             let row = y * w..(y + 1) * w;
             if let Some((lo, hi)) = background {
                 // The row's darkest and brightest pixels (a min/max reduction, no early exit).
-                let (darkest, brightest) = min_max(&pixels[row.clone()]);
-                if darkest >= lo && brightest <= hi {
+                if all_within(&pixels[row.clone()], lo, hi) {
                     labels[row].fill(0);
                     self.row_has_label[y] = false;
                     continue;
@@ -85,8 +84,7 @@ impl Labeller {
             for start in (0..w).step_by(chunk) {
                 let end = (start + chunk).min(w);
                 if let Some((lo, hi)) = background {
-                    let (darkest, brightest) = min_max(&pixels[y * w + start..y * w + end]);
-                    if darkest >= lo && brightest <= hi {
+                    if all_within(&pixels[y * w + start..y * w + end], lo, hi) {
                         labels[y * w + start..y * w + end].fill(0);
                         continue;
                     }
@@ -163,25 +161,12 @@ impl Labeller {
 /// Pixels a label row is tested in for a run of background to skip.
 const CHUNK: usize = 32;
 
-/// The smallest and largest of `pixels` (`(255, 0)` for none), 16 lanes at a time so that it
-/// vectorises.
-fn min_max(pixels: &[u8]) -> (u8, u8) {
-    const LANES: usize = 16;
-    let (mut lo, mut hi) = ([u8::MAX; LANES], [u8::MIN; LANES]);
-    let mut chunks = pixels.chunks_exact(LANES);
-    for chunk in &mut chunks {
-        for k in 0..LANES {
-            lo[k] = lo[k].min(chunk[k]);
-            hi[k] = hi[k].max(chunk[k]);
-        }
-    }
-    let tail = chunks.remainder().iter();
-    let low = lo
-        .iter()
-        .chain(tail.clone())
-        .fold(u8::MAX, |a, &p| a.min(p));
-    let high = hi.iter().chain(tail).fold(u8::MIN, |a, &p| a.max(p));
-    (low, high)
+/// Whether every one of `pixels` lies in `lo..=hi` (`lo ≤ hi`): the largest `p − lo`, wrapping
+/// (a pixel below `lo` wraps past `hi − lo`), is at most `hi − lo` — one max reduction, no
+/// early exit, which vectorises.
+fn all_within(pixels: &[u8], lo: u8, hi: u8) -> bool {
+    let width = hi.wrapping_sub(lo);
+    pixels.iter().fold(0u8, |m, &p| m.max(p.wrapping_sub(lo))) <= width
 }
 
 /// `(lo, hi)` when the levels of class 0 are exactly `lo..=hi`.
@@ -224,13 +209,24 @@ mod tests {
     }
 
     #[test]
-    fn min_max_of_every_length() {
+    fn all_within_agrees_with_testing_each_pixel() {
         for n in 0..70usize {
             let pixels: Vec<u8> = (0..n).map(|i| (i * 37 % 251) as u8).collect();
-            let expected = pixels
-                .iter()
-                .fold((u8::MAX, u8::MIN), |(a, b), &p| (a.min(p), b.max(p)));
-            assert_eq!(min_max(&pixels), expected, "{n} pixels");
+            for (lo, hi) in [
+                (0u8, 255u8),
+                (10, 200),
+                (100, 150),
+                (0, 0),
+                (255, 255),
+                (37, 37),
+            ] {
+                let expected = pixels.iter().all(|p| (lo..=hi).contains(p));
+                assert_eq!(
+                    all_within(&pixels, lo, hi),
+                    expected,
+                    "{n} pixels, {lo}..={hi}"
+                );
+            }
         }
     }
 
