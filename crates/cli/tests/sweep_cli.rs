@@ -1,5 +1,6 @@
 //! `visforce sweep` (issue 11): cases.csv, report.md and plots; continuing where it stopped;
-//! another sweep's directory and a bad key refused with exit 2.
+//! another sweep's directory, a directory another sweep is writing to, and a bad key refused
+//! with exit 2.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -146,4 +147,40 @@ fn a_case_the_base_refuses_is_reported_not_run_and_a_cut_row_runs_again() {
     let repaired = std::fs::read_to_string(out.join("cases.csv")).unwrap();
     assert_eq!(repaired.lines().count(), 5, "{repaired}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_directory_another_process_is_writing_to_is_refused() {
+    let dir = temp_dir("locked");
+    let spec = dir.join("sweep.toml");
+    std::fs::write(&spec, SPEC).unwrap();
+    let out = dir.join("out");
+    // Another process holds OUT's lock (`OUT.lock`, flock) while it runs — here, this test —
+    // and a sweep is refused at once.
+    let holder = std::fs::File::create(dir.join("out.lock")).unwrap();
+    std::io::Write::write_all(
+        &mut &holder,
+        format!("visforce lock\npid = {}\n", std::process::id()).as_bytes(),
+    )
+    .unwrap();
+    holder.lock().unwrap();
+    let refused = sweep(&spec, &out);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("in use by another visforce process"),
+        "{stderr}"
+    );
+    assert!(!out.join("cases.csv").exists(), "nothing written");
+    // Once it has let go the sweep runs, and leaves no lock behind.
+    drop(holder);
+    std::fs::remove_file(dir.join("out.lock")).unwrap();
+    let run = sweep(&spec, &out);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(out.join("cases.csv").exists());
+    assert!(!dir.join("out.lock").exists());
 }

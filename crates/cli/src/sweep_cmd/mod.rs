@@ -20,6 +20,7 @@ use visforce_sim::sweep::{Case, SweepSpec};
 use visforce_sim::targets::{self, PathTarget};
 use visforce_sim::{Simulation, Summary};
 
+use crate::outdir::OutputLock;
 use crate::signals;
 use crate::suite::on_all_cores;
 use crate::Failure;
@@ -45,7 +46,7 @@ pub fn run(args: SweepArgs) -> Result<u8, Failure> {
         .map_err(input)?;
     let spec =
         SweepSpec::parse(&text, &args.spec.display().to_string()).map_err(|e| input(anyhow!(e)))?;
-    let done = prepare(&args.out, &text)?;
+    let (_lock, done) = prepare(&args.out, &text)?;
     let total = spec.case_count();
     let todo: Vec<usize> = (0..total).filter(|i| !done.contains(i)).collect();
     let csv_path = args.out.join("cases.csv");
@@ -128,21 +129,26 @@ pub fn run(args: SweepArgs) -> Result<u8, Failure> {
 }
 
 /// The output directory: made, with a copy of the sweep, or — when it already holds this very
-/// sweep — the cases it has finished. Another sweep's directory is refused, never overwritten.
-fn prepare(out: &Path, text: &str) -> Result<std::collections::BTreeSet<usize>, Failure> {
+/// sweep — the cases it has finished. Another sweep's directory is refused, never overwritten,
+/// and so is one another visforce process is writing to now: everything here happens under
+/// the directory's lock (`OUT.lock` beside it, as `paper` and `run` take), held until the
+/// sweep ends.
+fn prepare(
+    out: &Path,
+    text: &str,
+) -> Result<(OutputLock, std::collections::BTreeSet<usize>), Failure> {
+    let lock = OutputLock::acquire(out, "--out")?;
     let copy = out.join("sweep.toml");
     if out.exists() {
         match fs::read_to_string(&copy) {
             Ok(previous) if previous == text => {
                 let csv = out.join("cases.csv");
                 if !csv.exists() {
-                    return Ok(Default::default());
+                    return Ok((lock, Default::default()));
                 }
                 drop_partial_row(&csv)?;
-                return Ok(report::read_rows(&csv)?
-                    .iter()
-                    .map(|r| r.case)
-                    .collect());
+                let done = report::read_rows(&csv)?.iter().map(|r| r.case).collect();
+                return Ok((lock, done));
             }
             Ok(_) => {
                 return Err(Failure::input(anyhow!(
@@ -166,7 +172,7 @@ fn prepare(out: &Path, text: &str) -> Result<std::collections::BTreeSet<usize>, 
     fs::write(&copy, text)
         .with_context(|| format!("writing {}", copy.display()))
         .map_err(env)?;
-    Ok(Default::default())
+    Ok((lock, Default::default()))
 }
 
 /// A row cut short (the disk filled, the machine stopped mid-write) is dropped: the file is cut
