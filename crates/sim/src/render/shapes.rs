@@ -81,6 +81,18 @@ pub(super) struct Cylinder {
 }
 
 impl Cylinder {
+    /// The cylinder of `radius` from `tip` along the unit `axis` for `length` (camera frame).
+    pub(super) fn new(tip: &Vector3<f64>, axis: &Vector3<f64>, length: f64, radius: f64) -> Self {
+        let tip_perp = tip - axis * tip.dot(axis);
+        Self {
+            axis: *axis,
+            tip_axial: tip.dot(axis),
+            length,
+            tip_perp,
+            tip_perp_c: tip_perp.norm_squared() - radius * radius,
+        }
+    }
+
     /// The ray parameter where `t·d` enters the cylinder: the span inside the infinite
     /// cylinder, `|t d⊥ − a⊥|² ≤ r²`, meets the slab between the end planes. `None` for a miss
     /// or a camera inside the body.
@@ -213,18 +225,23 @@ mod tests {
     use super::*;
     use crate::noise::Gaussian;
 
+    /// A disk 0.5–3 m in front of the camera, facing anywhere, 2–50 mm in radius.
+    fn random_disk(g: &mut Gaussian) -> (Vector3<f64>, Vector3<f64>, f64) {
+        let center = Vector3::new(
+            g.uniform(-0.3, 0.3),
+            g.uniform(-0.3, 0.3),
+            g.uniform(0.5, 3.0),
+        );
+        let normal = Vector3::new(g.sample(), g.sample(), g.sample()).normalize();
+        (center, normal, g.uniform(0.002, 0.05))
+    }
+
     #[test]
     fn the_disk_conic_agrees_with_intersecting_the_ray_and_the_plane() {
         let mut g = Gaussian::new(21, 0);
         let mut agree = 0;
         for _ in 0..200 {
-            let center = Vector3::new(
-                g.uniform(-0.3, 0.3),
-                g.uniform(-0.3, 0.3),
-                g.uniform(0.5, 3.0),
-            );
-            let normal = Vector3::new(g.sample(), g.sample(), g.sample()).normalize();
-            let radius = g.uniform(0.002, 0.05);
+            let (center, normal, radius) = random_disk(&mut g);
             let disk = Disk::new(&center, &normal, radius).unwrap();
             for _ in 0..50 {
                 let aim = center + Vector3::new(g.sample(), g.sample(), g.sample()) * radius;
@@ -251,13 +268,7 @@ mod tests {
         let mut g = Gaussian::new(23, 0);
         let (mut rows, mut inside) = (0, 0);
         for _ in 0..200 {
-            let center = Vector3::new(
-                g.uniform(-0.3, 0.3),
-                g.uniform(-0.3, 0.3),
-                g.uniform(0.5, 3.0),
-            );
-            let normal = Vector3::new(g.sample(), g.sample(), g.sample()).normalize();
-            let radius = g.uniform(0.002, 0.05);
+            let (center, normal, radius) = random_disk(&mut g);
             let disk = Disk::new(&center, &normal, radius).unwrap();
             let (cx, cy) = (center.x / center.z, center.y / center.z);
             let reach = 2.0 * radius / center.z;
@@ -293,14 +304,7 @@ mod tests {
             );
             let axis = Vector3::new(g.sample(), g.sample(), g.sample()).normalize();
             let (length, radius) = (g.uniform(0.02, 0.3), g.uniform(0.002, 0.02));
-            let tip_perp = tip - axis * tip.dot(&axis);
-            let body = Cylinder {
-                axis,
-                tip_axial: tip.dot(&axis),
-                length,
-                tip_perp,
-                tip_perp_c: tip_perp.norm_squared() - radius * radius,
-            };
+            let body = Cylinder::new(&tip, &axis, length, radius);
             let inside = |p: Vector3<f64>| {
                 let h = (p - tip).dot(&axis);
                 (0.0..=length).contains(&h) && (p - tip - axis * h).norm() <= radius

@@ -36,15 +36,8 @@ impl Renderer {
                 self.disk_box(&top, &axis, radius),
             ) {
                 grow(union(a, b));
-                let tip_perp = tip - axis * tip.dot(&axis);
                 body = Some(Stylus {
-                    body: Cylinder {
-                        axis,
-                        tip_axial: tip.dot(&axis),
-                        length,
-                        tip_perp,
-                        tip_perp_c: tip_perp.norm_squared() - radius * radius,
-                    },
+                    body: Cylinder::new(&tip, &axis, length, radius),
                     tip,
                     top,
                     caps: [
@@ -311,15 +304,7 @@ mod tests {
         let (tip, top) = (pose.to_camera(&tool.tip), pose.to_camera(&tool.top));
         let length = (top - tip).norm();
         let axis = (top - tip) / length;
-        let tip_perp = tip - axis * tip.dot(&axis);
-        let r = c.tool_radius_m;
-        let body = Cylinder {
-            axis,
-            tip_axial: tip.dot(&axis),
-            length,
-            tip_perp,
-            tip_perp_c: tip_perp.norm_squared() - r * r,
-        };
+        let body = Cylinder::new(&tip, &axis, length, c.tool_radius_m);
         let centre = pose.to_camera(&tool.marker);
         let rho = 0.5 * c.tool_marker_diameter_m;
         let ball = Sphere {

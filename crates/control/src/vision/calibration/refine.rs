@@ -47,13 +47,13 @@ impl Model {
     }
 }
 
-/// The residual `π(R p + S) − pixel` (px) of one correspondence and its 2×6 Jacobian with
-/// respect to `(ω, S)`; `None` when the point is not in front of the camera.
-fn residual(
+/// `R p`, `p_c = R p + S` and the residual `π(p_c) − pixel` (px) of one correspondence;
+/// `None` when the point is not in front of the camera.
+fn project(
     intrinsics: &CameraIntrinsics,
     pose: &CameraPose,
     c: &Correspondence,
-) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
+) -> Option<(Vector3<f64>, Vector3<f64>, Vector2<f64>)> {
     let rotated = pose.rotation * c.point;
     let pc = rotated + pose.translation;
     if pc.z.is_nan() || pc.z <= MIN_DEPTH_M {
@@ -64,6 +64,18 @@ fn residual(
         intrinsics.u0 + k * pc.x / pc.z,
         intrinsics.v0 + k * pc.y / pc.z,
     );
+    Some((rotated, pc, pixel - c.pixel))
+}
+
+/// The residual `π(R p + S) − pixel` (px) of one correspondence and its 2×6 Jacobian with
+/// respect to `(ω, S)`; `None` when the point is not in front of the camera.
+fn residual(
+    intrinsics: &CameraIntrinsics,
+    pose: &CameraPose,
+    c: &Correspondence,
+) -> Option<(Vector2<f64>, SMatrix<f64, 2, 6>)> {
+    let (rotated, pc, r) = project(intrinsics, pose, c)?;
+    let k = intrinsics.focal_m / intrinsics.pixel_m;
     let inv_z = 1.0 / pc.z;
     let d_pixel_d_pc = Matrix2x3::new(
         k * inv_z,
@@ -81,25 +93,16 @@ fn residual(
     jacobian
         .fixed_view_mut::<2, 3>(0, 3)
         .copy_from(&d_pixel_d_pc);
-    Some((pixel - c.pixel, jacobian))
+    Some((r, jacobian))
 }
 
-/// The residual alone (the same arithmetic as [`residual`]'s), for the cost of a candidate.
+/// The residual alone, for the cost of a candidate.
 fn reprojection_error(
     intrinsics: &CameraIntrinsics,
     pose: &CameraPose,
     c: &Correspondence,
 ) -> Option<Vector2<f64>> {
-    let pc = pose.rotation * c.point + pose.translation;
-    if pc.z.is_nan() || pc.z <= MIN_DEPTH_M {
-        return None;
-    }
-    let k = intrinsics.focal_m / intrinsics.pixel_m;
-    let pixel = Vector2::new(
-        intrinsics.u0 + k * pc.x / pc.z,
-        intrinsics.v0 + k * pc.y / pc.z,
-    );
-    Some(pixel - c.pixel)
+    project(intrinsics, pose, c).map(|(_, _, r)| r)
 }
 
 fn cost(
