@@ -65,6 +65,10 @@ pub fn point_jacobian_from_frames<'a>(
     data: &'a mut Data,
     point: &AttachedPoint,
 ) -> &'a TaskJacobian {
+    assert!(
+        (1..=model.dof()).contains(&point.link),
+        "link index must be 1..=n"
+    );
     let frame = &data.link_pose[point.link - 1];
     let p = frame.translation.vector + frame.rotation.matrix() * point.offset;
     data.jacobian = TaskJacobian::zeros();
@@ -115,6 +119,10 @@ pub fn point_bias_from_frames(
     qd: &JointVector,
     point: &AttachedPoint,
 ) -> Vector6<f64> {
+    assert!(
+        (1..=model.dof()).contains(&point.link),
+        "link index must be 1..=n"
+    );
     forward_pass(model, data, qd, &JointVector::zeros(), &Vector3::zeros());
     let k = point.link - 1;
     let (w, wd, r) = (data.omega[k], data.omega_dot[k], point.offset);

@@ -258,16 +258,17 @@ mod tests {
         for k in 0..50 {
             // `shared` asks for its tip every step; `fresh` never keeps frames between steps.
             let (pose, v) = shared.tip();
+            if k == 20 {
+                // Someone sets the state from outside after the tip was read: the frames of the
+                // old `q` must not be used by the step.
+                shared.q[1] += 0.01;
+                fresh.q[1] += 0.01;
+            }
             shared.step(&tau, &surface, &law, 5e-4);
             fresh.kinematics_at = None;
             fresh.step(&tau, &surface, &law, 5e-4);
             pressed = pressed.max(fresh.contact().normal_force);
             assert!(pose.translation.vector.iter().all(|x| x.is_finite()) && v.norm() < 10.0);
-            if k == 20 {
-                // Someone sets the state from outside: the frames must not be reused.
-                shared.q[1] += 0.01;
-                fresh.q[1] += 0.01;
-            }
         }
         let bits = |v: &JointVector| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&shared.q), bits(&fresh.q));

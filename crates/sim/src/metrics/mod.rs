@@ -82,8 +82,9 @@ impl TruePath {
     /// so while `|p − a_j| − (i + 1)·longest` exceeds a distance already found, it cannot be
     /// nearer (nor equally near, so the first nearest is kept).
     pub fn distance(&mut self, p: &Vector3<f64>) -> f64 {
-        /// Kept between a skipped segment's bound and the distance found, m (rounding is ~1e-17).
-        const MARGIN: f64 = 1e-9;
+        // Kept between a skipped segment's bound and the distance found, m: far above the
+        // rounding of the norms (≈ 1e-16 of |p|, hence the scale).
+        let margin = 1e-9 * p.norm().max(1.0);
         let window = self.window();
         if window.is_empty() {
             return f64::INFINITY;
@@ -95,9 +96,11 @@ impl TruePath {
         let mut best = (f64::INFINITY, self.cursor);
         let mut j = window.start;
         while j < window.end {
-            let ahead = (self.points[j] - p).norm() - found - MARGIN;
+            let ahead = (self.points[j] - p).norm() - found - margin;
             if self.longest > 0.0 && ahead >= self.longest {
-                j += (ahead / self.longest) as usize;
+                j = j
+                    .saturating_add((ahead / self.longest) as usize)
+                    .min(window.end);
                 continue;
             }
             let d = self.segment_distance(j, p);

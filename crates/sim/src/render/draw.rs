@@ -164,19 +164,20 @@ impl Renderer {
         normal: &Vector3<f64>,
         radius: f64,
     ) -> Option<PixelBox> {
-        let e1 = normal.cross(&Vector3::x());
-        let e1 = if e1.norm_squared() > 1e-6 {
-            e1
-        } else {
-            normal.cross(&Vector3::y())
-        };
-        let e1 = e1.normalize();
-        let e2 = normal.cross(&e1);
-        let rim = radius / (std::f64::consts::PI / RIM_POINTS as f64).cos();
-        let points = rim_directions()
-            .iter()
-            .map(|&(s, c)| center + (e1 * c + e2 * s) * rim);
-        self.points_box(points)
+        self.points_box(rim_points(center, normal, radius))
+    }
+
+    /// The pixels a cylinder (camera frame; unit axis from `tip` to `top`) can touch: the box
+    /// of both end caps' rim polygons, whose convex hull holds it (either end may be off the
+    /// image while the body crosses it).
+    pub(super) fn cylinder_box(
+        &self,
+        tip: &Vector3<f64>,
+        top: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        radius: f64,
+    ) -> Option<PixelBox> {
+        self.points_box(rim_points(tip, axis, radius).chain(rim_points(top, axis, radius)))
     }
 
     /// The pixels a sphere (camera frame) can touch: the box of its bounding cube's corners.
@@ -250,6 +251,27 @@ impl Renderer {
             span.include(bbox.x0, bbox.x1);
         }
     }
+}
+
+/// The [`RIM_POINTS`] corners of the polygon circumscribing a disk (camera frame; unit normal).
+fn rim_points(
+    center: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    radius: f64,
+) -> impl Iterator<Item = Vector3<f64>> + Clone {
+    let e1 = normal.cross(&Vector3::x());
+    let e1 = if e1.norm_squared() > 1e-6 {
+        e1
+    } else {
+        normal.cross(&Vector3::y())
+    };
+    let e1 = e1.normalize();
+    let e2 = normal.cross(&e1);
+    let rim = radius / (std::f64::consts::PI / RIM_POINTS as f64).cos();
+    let center = *center;
+    rim_directions()
+        .iter()
+        .map(move |&(s, c)| center + (e1 * c + e2 * s) * rim)
 }
 
 /// `⌈x⌉` without a call (the x86-64 baseline has no rounding instruction, and `f64::ceil`

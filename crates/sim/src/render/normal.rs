@@ -1,8 +1,9 @@
 //! Standard normal samples for the camera noise: a SplitMix64 bit stream and an inverse-CDF
 //! table that turns 32 random bits into N(0, 1).
 
-/// SplitMix64 (Steele, Lea & Flood 2014): 64 well-mixed bits per step, a few ns faster than
-/// ChaCha8 per pixel; seeded from [`Gaussian`] each frame, so the seed still fixes the frame.
+/// SplitMix64 (Steele, Lea & Flood 2014): 64 well-mixed bits per step. It fills the noise
+/// table from a fixed seed, and per frame, seeded from two draws of the scenario's noise
+/// stream, gives the rows' offsets into it.
 pub(super) struct SplitMix64(pub(super) u64);
 
 impl SplitMix64 {

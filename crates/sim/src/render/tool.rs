@@ -2,9 +2,10 @@
 //! sample ray.
 //!
 //! Both are convex, so each meets a row of samples in one run of sample columns. Per sample row
-//! the runs are found once — the ball's from its exact row interval, the stylus's ends by
-//! bisection on its hit test from a column on its projected axis — and a pixel counts its
-//! samples in them; only the samples in both runs are ray-cast, to see which is nearer.
+//! the runs are found once — the ball's from its row interval, trimmed by its hit test at the
+//! ends; the stylus's ends by galloping and bisection on its hit test from a column on its
+//! projected axis or an end cap — and a pixel counts its samples in them; of the rest only the
+//! samples in both runs are ray-cast, to see which is nearer.
 
 use nalgebra::Vector3;
 use visforce_control::vision::CameraPose;
@@ -31,11 +32,8 @@ impl Renderer {
         let mut body = None;
         if finite(&tip) && finite(&top) && positive(radius) && positive(length) {
             let axis = (top - tip) / length;
-            if let (Some(a), Some(b)) = (
-                self.disk_box(&tip, &axis, radius),
-                self.disk_box(&top, &axis, radius),
-            ) {
-                grow(union(a, b));
+            if let Some(b) = self.cylinder_box(&tip, &top, &axis, radius) {
+                grow(b);
                 body = Some(Stylus {
                     body: Cylinder::new(&tip, &axis, length, radius),
                     tip,
@@ -116,7 +114,12 @@ impl Renderer {
                 if hits > 0 {
                     let sum = bright as f64 * marker_level + (hits - bright) as f64 * body_level;
                     let p = &mut self.accum[py * w + px];
-                    *p = (f64::from(*p) * (1.0 - hits as f64 / total) + sum / total) as f32;
+                    // A covered pixel is the tool's alone (even over a non-finite background).
+                    *p = if hits as f64 == total {
+                        (sum / total) as f32
+                    } else {
+                        (f64::from(*p) * (1.0 - hits as f64 / total) + sum / total) as f32
+                    };
                 }
             }
         }
@@ -173,7 +176,7 @@ impl Stylus {
         };
         let candidates = |g: Option<i64>| {
             g.into_iter()
-                .flat_map(|g| [g, g - 1])
+                .flat_map(|g| [g, g.saturating_sub(1)])
                 .find(|&g| (lo..=hi).contains(&g) && hit(g))
         };
         let inside = candidates(self.axis_column(grid, y))
@@ -339,66 +342,126 @@ mod tests {
         accum
     }
 
+    /// Draws the tool into a fresh renderer and returns the pixels differing from ray-casting
+    /// every sample; `covered` gets how many pixels the tool covers.
+    fn differing(
+        pose: &CameraPose,
+        tool: &ToolGeometry,
+        config: RenderConfig,
+        covered: &mut usize,
+    ) -> usize {
+        let k = CameraIntrinsics::default();
+        let n = config.supersampling;
+        let mut renderer = Renderer::new(config, k);
+        renderer.draw_tool(pose, tool, &grid_of(&k, n));
+        let expected = brute_force(&renderer, pose, tool, n);
+        *covered = expected
+            .iter()
+            .filter(|&&p| p != config.background as f32)
+            .count();
+        renderer
+            .accum
+            .iter()
+            .zip(&expected)
+            .filter(|(a, b)| a != b)
+            .count()
+    }
+
+    /// A camera `distance` from the tool's middle, its view tilted up to `tilt_deg` from the
+    /// vertical about a random horizontal axis (optionally offset sideways), looking at a
+    /// stylus from `tip` leaning up to `lean` (horizontal slope), its marker on the stylus or
+    /// at its top.
+    fn scene(
+        g: &mut Gaussian,
+        distance: f64,
+        tilt_deg: f64,
+        lean: f64,
+        marker_on_stylus: bool,
+    ) -> (CameraPose, ToolGeometry) {
+        let tilt = Rotation3::from_axis_angle(
+            &Unit::new_normalize(Vector3::new(g.sample(), g.sample(), 0.0)),
+            g.uniform(0.0, tilt_deg.to_radians()),
+        );
+        let tip = Vector3::new(
+            g.uniform(0.5, 0.7),
+            g.uniform(-0.1, 0.1),
+            g.uniform(0.0, 0.3),
+        );
+        let axis = Vector3::new(g.uniform(-lean, lean), g.uniform(-lean, lean), 1.0).normalize();
+        let top = tip + axis * 0.15;
+        let camera_to_base = tilt.matrix() * Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+        let optical_centre = (tip + top) / 2.0 - camera_to_base.column(2) * distance;
+        let rotation = camera_to_base.transpose();
+        let pose = CameraPose {
+            rotation,
+            translation: -(rotation * optical_centre),
+        };
+        let marker = if marker_on_stylus {
+            tip + axis * 0.10
+        } else {
+            top
+        };
+        (pose, ToolGeometry { tip, top, marker })
+    }
+
     #[test]
     fn the_runs_give_what_ray_casting_every_sample_gives() {
-        let k = CameraIntrinsics::default();
         let mut g = Gaussian::new(41, 0);
-        let mut differing = 0;
-        for case in 0..40 {
-            // A camera 2 m from the tool, its view tilted up to 25° from the vertical about a
-            // random horizontal axis, over a tool leaning up to 30°, its marker on the stylus
-            // (hiding part of it) or at its top.
-            let tilt = Rotation3::from_axis_angle(
-                &Unit::new_normalize(Vector3::new(g.sample(), g.sample(), 0.0)),
-                g.uniform(0.0, 25f64.to_radians()),
-            );
-            let tip = Vector3::new(
-                g.uniform(0.5, 0.7),
-                g.uniform(-0.1, 0.1),
-                g.uniform(0.0, 0.3),
-            );
-            let lean = Vector3::new(g.uniform(-0.5, 0.5), g.uniform(-0.5, 0.5), 1.0).normalize();
-            let top = tip + lean * 0.15;
-            let camera_to_base =
-                tilt.matrix() * Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
-            let optical_centre = (tip + top) / 2.0 - camera_to_base.column(2) * 2.0;
-            let rotation = camera_to_base.transpose();
-            let pose = CameraPose {
-                rotation,
-                translation: -(rotation * optical_centre),
-            };
-            let marker = if case % 2 == 0 {
-                tip + lean * 0.10
-            } else {
-                top
-            };
+        let mut total = 0;
+        // The workcell's views: 2 m away, tilted up to 25°, the tool leaning up to 30°; then
+        // close (0.4 m) with the stylus lying nearly flat (its end caps broad ellipses); then a
+        // stylus thinner than the sample spacing (0.1 mm: rows miss it between samples).
+        let views: [(usize, f64, f64, f64); 3] = [
+            (40, 2.0, 25.0, 0.5),
+            (12, 0.4, 40.0, 4.0),
+            (8, 2.0, 25.0, 0.5),
+        ];
+        for (set, &(cases, distance, tilt, lean)) in views.iter().enumerate() {
+            for case in 0..cases {
+                let (pose, tool) = scene(&mut g, distance, tilt, lean, case % 2 == 0);
+                let config = RenderConfig {
+                    supersampling: [8, 3, 1][case % 3],
+                    tool_radius_m: if set == 2 { 0.00005 } else { 0.005 },
+                    ..RenderConfig::default()
+                };
+                let mut covered = 0;
+                let d = differing(&pose, &tool, config, &mut covered);
+                total += d;
+                assert!(
+                    covered > 5,
+                    "set {set}, case {case}: the tool is in view ({covered} px)"
+                );
+            }
+        }
+        assert_eq!(total, 0, "pixels differing from ray-casting every sample");
+    }
+
+    #[test]
+    fn a_stylus_through_the_camera_plane_is_drawn_as_ray_casting_draws_it() {
+        // The camera 8 mm beside the stylus' axis (3 mm from its side) at its middle, looking
+        // along it: its lower half is in front, its upper half behind the camera (the whole
+        // image is its box).
+        let tip = Vector3::new(0.6, 0.0, 0.2);
+        let top = tip + Vector3::new(0.0, 0.0, 0.15);
+        let camera_to_base = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+        let optical_centre = (tip + top) / 2.0 + Vector3::new(0.008, 0.0, 0.0);
+        let rotation = camera_to_base.transpose();
+        let pose = CameraPose {
+            rotation,
+            translation: -(rotation * optical_centre),
+        };
+        for marker in [tip + (top - tip) * 0.3, top] {
             let tool = ToolGeometry { tip, top, marker };
-            let n = [8, 3, 1][case % 3];
             let config = RenderConfig {
-                supersampling: n,
+                supersampling: 3,
                 ..RenderConfig::default()
             };
-            let mut renderer = Renderer::new(config, k);
-            renderer.draw_tool(&pose, &tool, &grid_of(&k, n));
-            let expected = brute_force(&renderer, &pose, &tool, n);
-            let covered = expected
-                .iter()
-                .filter(|&&p| p != config.background as f32)
-                .count();
+            let mut covered = 0;
+            assert_eq!(differing(&pose, &tool, config, &mut covered), 0);
             assert!(
-                covered > 5,
-                "case {case}: the tool is in view ({covered} px)"
+                covered > 100,
+                "the near stylus fills the view ({covered} px)"
             );
-            differing += renderer
-                .accum
-                .iter()
-                .zip(&expected)
-                .filter(|(a, b)| a != b)
-                .count();
         }
-        assert_eq!(
-            differing, 0,
-            "pixels differing from ray-casting every sample"
-        );
     }
 }

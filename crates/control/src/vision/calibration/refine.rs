@@ -254,7 +254,7 @@ mod tests {
         }
         assert_eq!(m.cost, cost);
         assert_eq!(m.gradient, gradient);
-        assert!((m.normal - normal).abs().max() <= 1e-12 * normal.abs().max());
+        assert_eq!(m.normal, normal);
         assert_eq!(m.normal, m.normal.transpose());
         assert_eq!(super::cost(&k, &points, &truth), Some(cost));
     }

@@ -69,7 +69,7 @@ impl Labeller {
         for y in 0..h {
             let row = y * w..(y + 1) * w;
             if let Some((lo, hi)) = background {
-                // The row's darkest and brightest pixels (a min/max reduction, no early exit).
+                // Every pixel of the row in the background levels? (One max reduction.)
                 if all_within(&pixels[row.clone()], lo, hi) {
                     labels[row].fill(0);
                     self.row_has_label[y] = false;
