@@ -44,7 +44,7 @@ pub fn aba_from_frames<'a>(
         v += joint_velocity;
         data.spatial_velocity[i] = v;
         data.velocity_bias[i] = cross_motion(&v, &joint_velocity);
-        data.articulated_inertia[i] = inertia.matrix();
+        inertia.write_matrix(&mut data.articulated_inertia[i]);
         data.articulated_bias[i] = cross_force(&v, &inertia.momentum(&v));
     }
     // Inward: Uᵢ = Iᴬᵢ Sᵢ, dᵢ = Sᵢᵀ Uᵢ + armature, uᵢ = τᵢ − Sᵢᵀ pᴬᵢ; project onto the parent.

@@ -83,16 +83,15 @@ impl OriginInertia {
         )
     }
 
-    /// The 6×6 spatial inertia `[[I_O, [h]×], [[h]×ᵀ, m 1]]`.
-    pub fn matrix(&self) -> Matrix6<f64> {
+    /// Writes the 6×6 spatial inertia `[[I_O, [h]×], [[h]×ᵀ, m 1]]` into `m` (every entry: no
+    /// temporary to copy, as ABA fills its articulated inertias from it).
+    pub fn write_matrix(&self, m: &mut Matrix6<f64>) {
         let hx = skew(&self.first_moment);
-        let mut m = Matrix6::zeros();
         m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rotational);
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&hx);
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx.transpose());
         m.fixed_view_mut::<3, 3>(3, 3)
             .copy_from(&(Matrix3::identity() * self.mass));
-        m
     }
 }
 
