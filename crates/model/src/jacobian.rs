@@ -47,10 +47,7 @@ pub fn point_jacobian<'a>(
     q: &JointVector,
     point: &AttachedPoint,
 ) -> &'a TaskJacobian {
-    assert!(
-        (1..=model.dof()).contains(&point.link),
-        "link index must be 1..=n"
-    );
+    // The `*_from_frames` step checks `point.link`.
     update_local_transforms(model, data, q);
     compose_frames(model, data);
     point_jacobian_from_frames(model, data, point)
@@ -101,10 +98,7 @@ pub fn point_bias_acceleration(
     qd: &JointVector,
     point: &AttachedPoint,
 ) -> Vector6<f64> {
-    assert!(
-        (1..=model.dof()).contains(&point.link),
-        "link index must be 1..=n"
-    );
+    // The `*_from_frames` step checks `point.link`.
     update_local_transforms(model, data, q);
     compose_frames(model, data);
     point_bias_from_frames(model, data, qd, point)
