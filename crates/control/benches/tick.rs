@@ -1,5 +1,5 @@
 //! Cost of one controller tick (SPEC §7: ≤ 1 µs median is the target) while tracking: FK,
-//! Jacobian, J̇q̇, CRBA, RNEA, Cholesky, σ_min, force sensing, the hybrid law and the LU solve.
+//! Jacobian, J̇q̇, CRBA, RNEA, Cholesky, σ_min, force sensing, the hybrid law and its solve.
 //! Run: `cargo bench -p visforce-control --bench tick`.
 
 use divan::{black_box, Bencher};

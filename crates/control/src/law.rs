@@ -2,8 +2,8 @@
 //! (3.24)/(3.29), pure motion control, force-loop gain scheduling, and the inner feedback
 //! linearisation (S.1).
 
-use nalgebra::{Cholesky, Const, Matrix3, Matrix6, Vector3, Vector6, U6};
-use visforce_model::{JointMatrix, JointVector, TaskJacobian, MAX_DOF};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use visforce_model::{JointMatrix, JointVector, SpdFactor, TaskJacobian, MAX_DOF};
 
 /// Which motion part of the hybrid law is used on the surface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -258,7 +258,10 @@ pub struct ArmDynamics<'a> {
     /// Joint-space inertia `D` (identity past `n`).
     pub mass_matrix: &'a JointMatrix,
     /// Cholesky factor of `D`.
-    pub mass_cholesky: &'a Cholesky<f64, Const<MAX_DOF>>,
+    pub mass_cholesky: &'a SpdFactor<MAX_DOF>,
+    /// Cholesky factor of `JJᵀ` (6×6; `None` if `J` has not full row rank), from
+    /// [`task_gram`].
+    pub gram: Option<&'a SpdFactor<6>>,
     /// `c + p`.
     pub bias: &'a JointVector,
     /// `J̇q̇`.
@@ -269,7 +272,8 @@ pub struct ArmDynamics<'a> {
 /// with the redundant arm's null space (issue 9).
 ///
 /// For a square `J` (n = 6) this is exactly `τ = c + p + D J⁻¹(u − J̇q̇)`, and `Nᵀ = 0`: `J y =
-/// u − J̇q̇` is solved by LU; below `σ_min(J) < sigma_threshold` by damped least squares
+/// u − J̇q̇` is solved as `y = Jᵀ(JJᵀ)⁻¹(u − J̇q̇)` on the factor of `JJᵀ` that σ_min's estimate
+/// made (the same `y` for an invertible `J`, without a factorisation of its own); below `σ_min(J) < sigma_threshold` by damped least squares
 /// `y = Jᵀ(JJᵀ + μ²1)⁻¹(u − J̇q̇)` with `μ² = σ_th² − σ_min²`.
 ///
 /// For n = 7, `Λ = (J D⁻¹ Jᵀ)⁻¹`, `J̄ = D⁻¹JᵀΛ` and `Nᵀ = 1 − JᵀJ̄ᵀ` (the dynamically
@@ -290,13 +294,13 @@ pub fn feedback_linearisation(
     }
     let j = arm.jacobian;
     // X = D⁻¹Jᵀ (n×6), Λ⁻¹ = J X.
-    let x = arm.mass_cholesky.solve(&j.transpose());
+    let x = arm.mass_cholesky.solve_matrix(&j.transpose());
     let mut lambda_inv = j * x;
     if let Some(mu2) = damping {
         let scale = lambda_inv.trace() / 6.0;
         lambda_inv += Matrix6::identity() * (mu2 * scale);
     }
-    let Some(lambda) = Cholesky::<f64, U6>::new(lambda_inv) else {
+    let Some(lambda) = SpdFactor::<6>::new(&lambda_inv) else {
         return InnerLoop {
             tau: *arm.bias,
             joint_accel: JointVector::zeros(),
@@ -317,16 +321,13 @@ pub fn feedback_linearisation(
 /// The square case of [`feedback_linearisation`] on the first six columns.
 fn square_inner_loop(arm: &ArmDynamics, rhs: &Vector6<f64>, damping: Option<f64>) -> InnerLoop {
     let j: Matrix6<f64> = arm.jacobian.fixed_columns::<6>(0).into_owned();
-    let exact = match damping {
-        None => j.lu().solve(rhs),
-        Some(_) => None,
-    };
-    let (y, damped) = match exact {
-        Some(y) => (y, false),
-        None => {
+    let (y, damped) = match (damping, arm.gram) {
+        // J y = r with J invertible: y = Jᵀ(JJᵀ)⁻¹ r.
+        (None, Some(gram)) => (j.transpose() * gram.solve(rhs), false),
+        _ => {
             let mu2 = damping.unwrap_or(1e-8);
             let jjt = j * j.transpose() + Matrix6::identity() * mu2;
-            let y = Cholesky::<f64, U6>::new(jjt)
+            let y = SpdFactor::<6>::new(&jjt)
                 .map(|c| j.transpose() * c.solve(rhs))
                 .unwrap_or_else(Vector6::zeros);
             (y, true)
@@ -360,17 +361,30 @@ pub fn posture_torque(
     mass_matrix * accel
 }
 
+/// `JJᵀ` of the tip Jacobian factored, and its smallest singular value: what the inner loop
+/// needs of `J` beyond `J` itself.
+#[derive(Debug, Clone)]
+pub struct TaskGram {
+    /// The estimate of `σ_min(J)` (0 for a rank-deficient `J`).
+    pub sigma_min: f64,
+    /// The Cholesky factor of `JJᵀ`, `None` if `J` has not full row rank.
+    pub factor: Option<SpdFactor<6>>,
+}
+
 /// Smallest singular value of the 6×n `J` by inverse iteration on `JJᵀ` (6×6, for any n ≥ 6),
 /// warm-started from `vector` (updated in place; a few iterations per tick suffice as `J`
-/// changes slowly). Returns 0 for a rank-deficient `J`.
-pub fn sigma_min_estimate(
+/// changes slowly), with the factor of `JJᵀ` it iterated on.
+pub fn task_gram(
     jacobian: &TaskJacobian,
     vector: &mut Vector6<f64>,
     iterations: usize,
-) -> f64 {
+) -> TaskGram {
     let jjt = jacobian * jacobian.transpose();
-    let Some(chol) = Cholesky::<f64, U6>::new(jjt) else {
-        return 0.0;
+    let Some(chol) = SpdFactor::<6>::new(&jjt) else {
+        return TaskGram {
+            sigma_min: 0.0,
+            factor: None,
+        };
     };
     if vector.norm_squared() < 1e-24 || !vector.iter().all(|v| v.is_finite()) {
         *vector = Vector6::repeat(1.0 / 6f64.sqrt());
@@ -379,12 +393,27 @@ pub fn sigma_min_estimate(
         let next = chol.solve(vector);
         let norm = next.norm();
         if !(norm.is_finite() && norm > 0.0) {
-            return 0.0;
+            return TaskGram {
+                sigma_min: 0.0,
+                factor: Some(chol),
+            };
         }
         *vector = next / norm;
     }
     // Rayleigh quotient of JJᵀ at the converged vector: σ_min² = xᵀJJᵀx.
-    (jacobian.transpose() * *vector).norm()
+    TaskGram {
+        sigma_min: (jacobian.transpose() * *vector).norm(),
+        factor: Some(chol),
+    }
+}
+
+/// [`task_gram`]'s `σ_min(J)` alone. Returns 0 for a rank-deficient `J`.
+pub fn sigma_min_estimate(
+    jacobian: &TaskJacobian,
+    vector: &mut Vector6<f64>,
+    iterations: usize,
+) -> f64 {
+    task_gram(jacobian, vector, iterations).sigma_min
 }
 
 #[cfg(test)]
@@ -619,16 +648,18 @@ mod tests {
         });
         j.column_mut(6).fill(0.0);
         let d = JointMatrix::identity() * 2.0;
-        let chol = Cholesky::new(d).unwrap();
+        let chol = SpdFactor::new(&d).unwrap();
         let mut bias = JointVector::repeat(0.3);
         bias[6] = 0.0;
         let jdot = Vector6::repeat(0.01);
         let u = Vector6::new(0.1, -0.2, 0.3, 0.0, 0.1, -0.1);
+        let gram = task_gram(&j, &mut Vector6::zeros(), 2).factor;
         let arm = ArmDynamics {
             dof: 6,
             jacobian: &j,
             mass_matrix: &d,
             mass_cholesky: &chol,
+            gram: gram.as_ref(),
             bias: &bias,
             jdot_qd: &jdot,
         };
@@ -645,15 +676,17 @@ mod tests {
     #[test]
     fn redundant_inner_loop_tracks_the_task_and_hides_the_posture_torque() {
         let (j, d) = redundant_arm();
-        let chol = Cholesky::new(d).unwrap();
+        let chol = SpdFactor::new(&d).unwrap();
         let bias = JointVector::from_fn(|i, _| 0.1 * i as f64);
         let jdot = Vector6::repeat(0.02);
         let u = Vector6::new(0.1, -0.2, 0.3, 0.05, 0.1, -0.1);
+        let gram = task_gram(&j, &mut Vector6::zeros(), 2).factor;
         let arm = ArmDynamics {
             dof: 7,
             jacobian: &j,
             mass_matrix: &d,
             mass_cholesky: &chol,
+            gram: gram.as_ref(),
             bias: &bias,
             jdot_qd: &jdot,
         };
@@ -674,7 +707,9 @@ mod tests {
         assert!(null_part.norm() > 0.1, "{null_part}");
         assert!((j * chol.solve(&null_part)).norm() < 1e-10);
         // τ = c + p + JᵀΛ(u − J̇q̇) without posture.
-        let lambda = (j * chol.solve(&j.transpose())).try_inverse().unwrap();
+        let lambda = (j * chol.solve_matrix(&j.transpose()))
+            .try_inverse()
+            .unwrap();
         let expected = bias + j.transpose() * (lambda * (u - jdot));
         assert!((without.tau - expected).norm() < 1e-10);
     }

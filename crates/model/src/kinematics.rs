@@ -2,11 +2,12 @@
 
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 
+use crate::trig::sin_cos;
 use crate::{Data, JointVector, Model};
 
 /// `Rot(a, q) = cos q 1 + sin q [a]× + (1 − cos q) a aᵀ` (Rodrigues), `a` a unit axis.
 fn axis_rotation(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
-    let (s, c) = q.sin_cos();
+    let (s, c) = sin_cos(q);
     let v = 1.0 - c;
     let (x, y, z) = (a.x, a.y, a.z);
     Matrix3::new(
@@ -22,11 +23,28 @@ fn axis_rotation(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
     )
 }
 
+/// `P Rot(z, q)`: a placement times a rotation about its own z axis, which mixes `P`'s first
+/// two columns and keeps its third (the common joint: DH, and the URDF arms' `axis 0 0 1`).
+fn placement_times_z_rotation(placement: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
+    let (s, c) = sin_cos(q);
+    let (x, y) = (placement.column(0), placement.column(1));
+    Matrix3::from_columns(&[
+        x * c + y * s,
+        y * c - x * s,
+        placement.column(2).into_owned(),
+    ])
+}
+
 /// Local rotations `ⁱ⁻¹Rᵢ = P_R,ᵢ Rot(aᵢ, qᵢ)` of each link in its parent (the placement's
 /// translation is constant and read from the model) into `data`.
 pub(crate) fn update_local_transforms(model: &Model, data: &mut Data, q: &JointVector) {
     for i in 0..model.dof() {
-        data.parent_rot_link[i] = model.placement_rot[i] * axis_rotation(&model.axis[i], q[i]);
+        let placement = &model.placement_rot[i];
+        data.parent_rot_link[i] = if model.axis[i] == Vector3::z() {
+            placement_times_z_rotation(placement, q[i])
+        } else {
+            placement * axis_rotation(&model.axis[i], q[i])
+        };
     }
 }
 
@@ -69,5 +87,15 @@ mod tests {
         let q = 1.234;
         let expected = Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), q);
         assert!((axis_rotation(&axis, q) - expected.matrix()).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn the_z_rotation_is_the_general_one_about_z() {
+        let placement = *Rotation3::from_euler_angles(0.3, -0.7, 1.9).matrix();
+        for q in [0.0, 0.4, -2.5, 3.1, 7.0] {
+            let general = placement * axis_rotation(&Vector3::z(), q);
+            let special = placement_times_z_rotation(&placement, q);
+            assert!((general - special).abs().max() < 1e-15, "{q}");
+        }
     }
 }

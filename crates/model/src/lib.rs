@@ -38,7 +38,9 @@ mod puma560;
 mod rnea;
 mod robots;
 mod spatial;
+mod spd;
 mod terms;
+mod trig;
 pub mod urdf;
 
 pub use aba::{aba, aba_from_frames};
@@ -58,4 +60,5 @@ pub use model::{Dh, JointMatrix, JointVector, Link, Model, TaskJacobian, Tool, M
 pub use puma560::{puma560, puma560_links, GRAVITY, PUMA560_EFFORT, PUMA560_VELOCITY};
 pub use rnea::{coriolis_torque, gravity_torque, nonlinear_effects, rnea};
 pub use robots::{panda, ur5, BuiltinRobot, MENAGERIE_ARMATURE, PANDA_URDF, UR5_URDF};
+pub use spd::SpdFactor;
 pub use terms::{tick_terms, TickTerms};

@@ -36,6 +36,15 @@ pub(crate) fn forward_pass(
     }
 }
 
+/// Adds a base acceleration `a₀` to a forward pass already in `data` (run with the link
+/// frames of its `q` composed): `aᵢ` is linear in `a₀`, which adds `ⁱR₀ a₀ = ⁰Rᵢᵀ a₀` to every
+/// link's and nothing to `ωᵢ, ω̇ᵢ` — gravity superposed on a gravity-free pass (issue 11).
+pub(crate) fn add_base_acceleration(model: &Model, data: &mut Data, base_accel: &Vector3<f64>) {
+    for i in 0..model.dof() {
+        data.accel[i] += data.link_pose[i].rotation.matrix().tr_mul(base_accel);
+    }
+}
+
 /// Inward pass: link wrenches about each link origin and joint torques
 /// `τᵢ = nᵢ·âᵢ + Jmᵢ·Gᵢ²·q̈ᵢ`.
 ///

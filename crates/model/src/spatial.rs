@@ -55,15 +55,33 @@ impl OriginInertia {
     };
 
     /// `body` (given in a frame with rotation `rot` and origin `pos` in the base) about the base
-    /// origin: `c = pos + R r`, `I_O = R I_c Rᵀ + m(|c|² 1 − c cᵀ)`.
+    /// origin: `c = pos + R r`, `I_O = R I_c Rᵀ + m(|c|² 1 − c cᵀ)` (parallel axes, SPEC §8),
+    /// computed on the upper triangle (`I_O` is symmetric) and mirrored.
     pub fn from_body(body: &RigidBody, rot: &Matrix3<f64>, pos: &Vector3<f64>) -> Self {
+        let m = body.mass;
         let c = pos + rot * body.com;
-        let rotated = rot * body.inertia_com * rot.transpose();
+        let a = rot * body.inertia_com;
+        let c2 = c.norm_squared();
+        let mut rotational = Matrix3::zeros();
+        for j in 0..3 {
+            for i in 0..=j {
+                // (R I_c Rᵀ)ᵢⱼ = Σₖ (R I_c)ᵢₖ Rⱼₖ.
+                let rr =
+                    a[(i, 0)] * rot[(j, 0)] + a[(i, 1)] * rot[(j, 1)] + a[(i, 2)] * rot[(j, 2)];
+                let shift = if i == j {
+                    c2 - c[i] * c[i]
+                } else {
+                    -c[i] * c[j]
+                };
+                let value = rr + m * shift;
+                rotational[(i, j)] = value;
+                rotational[(j, i)] = value;
+            }
+        }
         Self {
-            mass: body.mass,
-            first_moment: c * body.mass,
-            rotational: rotated
-                + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass,
+            mass: m,
+            first_moment: c * m,
+            rotational,
         }
     }
 
@@ -98,4 +116,49 @@ impl OriginInertia {
 /// Unit twist of revolute joint `i` about the axis `z` through `o`: `(z; o × z)`.
 pub(crate) fn joint_motion_axis(z: &Vector3<f64>, o: &Vector3<f64>) -> Vector6<f64> {
     join(z, &o.cross(z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Vector3};
+
+    /// `Σ mₖ(|p|² 1 − p pᵀ)` of point masses at base-frame points `p`.
+    fn points_about_origin(points: &[(f64, Vector3<f64>)]) -> Matrix3<f64> {
+        points.iter().fold(Matrix3::zeros(), |acc, (m, p)| {
+            acc + (Matrix3::identity() * p.norm_squared() - p * p.transpose()) * *m
+        })
+    }
+
+    #[test]
+    fn from_body_is_the_point_masses_inertia_about_the_base_origin() {
+        // Four point masses in a link frame; the body is their mass, centre and inertia.
+        let local = [
+            (0.7, Vector3::new(0.1, -0.2, 0.05)),
+            (1.3, Vector3::new(-0.15, 0.1, 0.3)),
+            (0.4, Vector3::new(0.2, 0.25, -0.1)),
+            (0.9, Vector3::new(0.0, -0.05, -0.2)),
+        ];
+        let mass: f64 = local.iter().map(|(m, _)| m).sum();
+        let com = local.iter().fold(Vector3::zeros(), |a, (m, p)| a + p * *m) / mass;
+        let about_com: Vec<_> = local.iter().map(|(m, p)| (*m, p - com)).collect();
+        let body = RigidBody {
+            mass,
+            com,
+            inertia_com: points_about_origin(&about_com),
+        };
+        let rot = *Rotation3::from_euler_angles(0.4, -1.1, 2.3).matrix();
+        let pos = Vector3::new(0.5, -0.3, 0.8);
+        let inertia = OriginInertia::from_body(&body, &rot, &pos);
+        let world: Vec<_> = local.iter().map(|(m, p)| (*m, pos + rot * p)).collect();
+        let expected = points_about_origin(&world);
+        assert!(
+            (inertia.rotational - expected).amax() < 1e-14,
+            "{inertia:?}"
+        );
+        assert_eq!(inertia.rotational, inertia.rotational.transpose());
+        let moment = world.iter().fold(Vector3::zeros(), |a, (m, p)| a + p * *m);
+        assert!((inertia.first_moment - moment).amax() < 1e-14);
+        assert_eq!(inertia.mass, mass);
+    }
 }

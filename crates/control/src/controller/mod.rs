@@ -2,16 +2,18 @@
 //! encoder angles and the raw F/T wrench in, joint torques and telemetry out. It sees no
 //! simulator truth.
 
-use nalgebra::{Cholesky, Const, Matrix3, Vector3, Vector6};
-use visforce_model::{tick_terms, Data, JointVector, Model, TaskJacobian, TickTerms, MAX_DOF};
+use nalgebra::{Matrix3, Vector3, Vector6};
+use visforce_model::{
+    tick_terms, Data, JointVector, Model, SpdFactor, TaskJacobian, TickTerms, MAX_DOF,
+};
 
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams, ToolMotion};
 use crate::guidance::{DoneCriteria, Guidance};
 use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
 use crate::law::{
     feedback_linearisation, hybrid_force, hybrid_motion, motion_control, posture_torque,
-    scheduled_force_gains, sigma_min_estimate, ArmDynamics, ForceGains, ForceSchedule, Gains,
-    MotionReference, NormalFeedforward, NormalLaw, TipState,
+    scheduled_force_gains, task_gram, ArmDynamics, ForceGains, ForceSchedule, Gains,
+    MotionReference, NormalFeedforward, NormalLaw, TaskGram, TipState,
 };
 use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
 use crate::recovery::RecoveryTurns;

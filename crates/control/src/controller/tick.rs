@@ -53,7 +53,7 @@ impl Controller {
         } = tick_terms(model, data, &q, &qd);
         let tip_pose = data.base_from_tip;
         let base_rot_flange = *data.base_from_flange().rotation.matrix();
-        let chol = Cholesky::<f64, Const<MAX_DOF>>::new(mass)
+        let chol = SpdFactor::<MAX_DOF>::new(&mass)
             .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
         // The model residual: a joint that does not move as its torque says stops the task.
         if self.velocity.method() == VelocityMethod::Observer {
@@ -80,7 +80,10 @@ impl Controller {
             velocity: Vector3::new(twist[0], twist[1], twist[2]),
             angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
         };
-        let sigma_min = sigma_min_estimate(&jacobian, &mut self.sigma_vector, 2);
+        let TaskGram {
+            sigma_min,
+            factor: gram,
+        } = task_gram(&jacobian, &mut self.sigma_vector, 2);
         if let Some(vision) = self.guidance.vision_mut() {
             let flange = self.data.flange_pose;
             let marker =
@@ -182,6 +185,7 @@ impl Controller {
             jacobian: &jacobian,
             mass_matrix: &mass,
             mass_cholesky: &chol,
+            gram: gram.as_ref(),
             bias: &bias,
             jdot_qd: &jdot_qd,
         };
@@ -380,7 +384,7 @@ impl Controller {
     fn tool_motion(
         &self,
         jacobian: &TaskJacobian,
-        chol: &Cholesky<f64, Const<MAX_DOF>>,
+        chol: &SpdFactor<MAX_DOF>,
         jdot_qd: &Vector6<f64>,
         twist: &Vector6<f64>,
         base_rot_flange: &Matrix3<f64>,
