@@ -5,7 +5,8 @@
 //! change and spurious dark specks.
 //!
 //! Every image buffer is allocated by [`CameraRig::new`]: capturing and delivering frames
-//! allocates nothing.
+//! allocates nothing. Frames are painted on a thread of their own where the machine has a
+//! second core ([`crate::painter`]), with the same bits as in place.
 
 use nalgebra::{IsometryMatrix3, Vector3};
 use serde::Serialize;
@@ -15,6 +16,7 @@ use visforce_control::vision::GreyImage;
 use crate::camera::{LensDistortion, TrueCamera};
 use crate::faults::FaultClock;
 use crate::noise::Gaussian;
+use crate::painter::{Painted, Painter, Shot, Studio};
 use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 use crate::runner::{render_config, FRAME_DT, MARKER_FROM_TIP};
 use crate::scenario::{FaultsConfig, Scenario};
@@ -46,23 +48,22 @@ impl FramesRejected {
     }
 }
 
-/// A frame in flight: its image, capture time and the time it arrives.
+/// A frame in flight: its image (`None` while it is being painted on the thread), capture
+/// time and the time it arrives.
 struct InFlight {
-    image: GreyImage,
+    image: Option<GreyImage>,
     capture_t: f64,
     arrives_at: f64,
 }
 
-/// The camera, its renderer, the camera faults and the frames in flight.
+/// The camera, its painter, the camera faults and the frames in flight.
 pub struct CameraRig {
     camera: TrueCamera,
-    renderer: Renderer,
-    noise: Gaussian,
-    markers: Vec<MarkerDisk>,
-    lens: LensDistortion,
+    studio: Studio,
     faults: FaultsConfig,
     drops: Gaussian,
-    specks: Gaussian,
+    /// How long the last frame handed back by the painter took to paint, ns.
+    last_paint_ns: Option<f64>,
     /// A ring of frames: `in_flight` of them from `oldest` on, in capture order.
     frames: Vec<InFlight>,
     oldest: usize,
@@ -73,8 +74,21 @@ pub struct CameraRig {
 }
 
 impl CameraRig {
-    /// The rig of `scenario`, the markers at `lifted` (on `surface`).
+    /// The rig of `scenario`, the markers at `lifted` (on `surface`); its frames are painted
+    /// on a thread of their own if the machine has more than one core.
     pub fn new(scenario: &Scenario, surface: &SurfaceShape, lifted: &[Vector3<f64>]) -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Self::with_painting_thread(scenario, surface, lifted, cores > 1)
+    }
+
+    /// [`Self::new`], with the frames painted on a thread of their own or in place, as asked
+    /// (the same bits either way).
+    pub fn with_painting_thread(
+        scenario: &Scenario,
+        surface: &SurfaceShape,
+        lifted: &[Vector3<f64>],
+        threaded: bool,
+    ) -> Self {
         let camera = TrueCamera::new(&scenario.camera);
         let markers = lifted
             .iter()
@@ -88,7 +102,7 @@ impl CameraRig {
         // every `FRAME_DT`: at most ⌈1 + latency/FRAME_DT⌉ + 1 are in flight at once.
         let capacity = (1.0 + faults.frame_latency_s / FRAME_DT).ceil() as usize + 1;
         let (width, height) = (camera.intrinsics.width, camera.intrinsics.height);
-        Self {
+        let painter = Painter {
             renderer: Renderer::new(
                 RenderConfig {
                     blur_sigma_px: scenario.camera.blur_px,
@@ -96,9 +110,18 @@ impl CameraRig {
                 },
                 camera.intrinsics,
             ),
+            noise: Gaussian::new(scenario.seed, 23),
+            specks: Gaussian::new(scenario.seed, SPECK_STREAM),
+            markers,
+            lens: LensDistortion::new(scenario.camera.distortion_k1),
+            intrinsics: camera.intrinsics,
+            spurious_blobs: faults.spurious_blobs,
+        };
+        Self {
+            studio: Studio::new(painter, threaded, capacity),
             frames: (0..capacity)
                 .map(|_| InFlight {
-                    image: GreyImage::new(width, height),
+                    image: Some(GreyImage::new(width, height)),
                     capture_t: 0.0,
                     arrives_at: 0.0,
                 })
@@ -106,12 +129,9 @@ impl CameraRig {
             oldest: 0,
             in_flight: 0,
             camera,
-            noise: Gaussian::new(scenario.seed, 23),
             drops: Gaussian::new(scenario.seed, DROP_STREAM),
-            specks: Gaussian::new(scenario.seed, SPECK_STREAM),
             faults,
-            markers,
-            lens: LensDistortion::new(scenario.camera.distortion_k1),
+            last_paint_ns: None,
             next_capture: 0.0,
             dropped: 0,
             rejected: FramesRejected::default(),
@@ -141,18 +161,47 @@ impl CameraRig {
     /// The image taken before the arm covers the markers (the arm parked out of view), with
     /// the spurious specks every frame has. Call it before the first capture.
     pub fn reference_frame(&mut self) -> &GreyImage {
-        let pose = self.camera.pose_at(0.0);
-        let frame = &mut self.frames[0].image;
-        self.renderer
-            .render(&pose, &self.markers, None, &mut self.noise, frame);
-        self.lens.apply(&self.camera.intrinsics, frame);
-        add_specks(
-            frame,
-            self.faults.spurious_blobs,
-            self.renderer.config(),
-            &mut self.specks,
-        );
-        &self.frames[0].image
+        let shot = Shot::Seen {
+            pose: self.camera.pose_at(0.0),
+            tool: None,
+            lighting_gain: None,
+        };
+        self.paint(0, shot);
+        self.settle(0);
+        self.frames[0]
+            .image
+            .as_ref()
+            .expect("the reference frame was just painted")
+    }
+
+    /// Paints `shot` into the frame of `slot`, in place or on the thread.
+    fn paint(&mut self, slot: usize, shot: Shot) {
+        let image = self.frames[slot]
+            .image
+            .take()
+            .expect("a free slot holds its image");
+        if let Some(painted) = self.studio.paint(slot, shot, image) {
+            self.put_back(painted);
+        }
+    }
+
+    /// Waits until the image of `slot` is back from the painting thread (at once in place).
+    fn settle(&mut self, slot: usize) {
+        while self.frames[slot].image.is_none() {
+            let painted = self.studio.collect();
+            self.put_back(painted);
+        }
+    }
+
+    fn put_back(&mut self, painted: Painted) {
+        self.last_paint_ns = Some(painted.paint_ns);
+        self.frames[painted.slot].image = Some(painted.image);
+    }
+
+    /// How long the last frame painted took, ns, once per frame (`None` until the next one
+    /// comes back from the painter).
+    pub fn take_paint_ns(&mut self) -> Option<f64> {
+        self.last_paint_ns.take()
     }
 
     /// Whether a frame is due for capture at `t` (30 Hz from t = 0).
@@ -161,11 +210,16 @@ impl CameraRig {
     }
 
     /// The oldest frame in flight and its capture time, once it has arrived by `t`; hand it to
-    /// the controller, then call [`Self::delivered`].
-    pub fn arrived(&self, t: f64) -> Option<(f64, &GreyImage)> {
-        let frame = &self.frames[self.oldest];
-        (self.in_flight > 0 && t >= frame.arrives_at - 1e-9)
-            .then_some((frame.capture_t, &frame.image))
+    /// the controller, then call [`Self::delivered`]. Waits for its painting to finish.
+    pub fn arrived(&mut self, t: f64) -> Option<(f64, &GreyImage)> {
+        let oldest = self.oldest;
+        let frame = &self.frames[oldest];
+        if !(self.in_flight > 0 && t >= frame.arrives_at - 1e-9) {
+            return None;
+        }
+        self.settle(oldest);
+        let frame = &self.frames[oldest];
+        frame.image.as_ref().map(|image| (frame.capture_t, image))
     }
 
     /// Hands each frame that has arrived by `t` to `receive` (its capture time and image),
@@ -208,21 +262,17 @@ impl CameraRig {
         let frame = &mut self.frames[slot];
         frame.capture_t = t;
         frame.arrives_at = scheduled + FRAME_DT + faults.frame_latency_s;
-        let image = &mut frame.image;
-        let config = self.renderer.config();
-        if clock.within(t, faults.occlusion_at_s, faults.occlusion_s) {
-            block_view(image, config);
-            return;
-        }
-        let pose = self.camera.pose_at(t);
-        self.renderer
-            .render(&pose, &self.markers, Some(tool), &mut self.noise, image);
-        self.lens.apply(&self.camera.intrinsics, image);
-        let config = self.renderer.config();
-        add_specks(image, faults.spurious_blobs, config, &mut self.specks);
-        if faults.lighting_gain != 1.0 && clock.reached(t, faults.lighting_at_s) {
-            scale_brightness(image, faults.lighting_gain);
-        }
+        let shot = if clock.within(t, faults.occlusion_at_s, faults.occlusion_s) {
+            Shot::Blocked
+        } else {
+            let lit = faults.lighting_gain != 1.0 && clock.reached(t, faults.lighting_at_s);
+            Shot::Seen {
+                pose: self.camera.pose_at(t),
+                tool: Some(*tool),
+                lighting_gain: lit.then_some(faults.lighting_gain),
+            }
+        };
+        self.paint(slot, shot);
     }
 }
 
@@ -240,42 +290,10 @@ pub fn stylus_seen(base_from_tip: &IsometryMatrix3<f64>) -> ToolGeometry {
     }
 }
 
-/// The view blocked (`faults.occlusion_*`): every pixel at the background grey.
-fn block_view(image: &mut GreyImage, config: &RenderConfig) {
-    image
-        .pixels_mut()
-        .fill(config.background.round().clamp(0.0, 255.0) as u8);
-}
-
-/// A lighting change (`faults.lighting_gain`): `I ← min(255, round(g·I))`.
-fn scale_brightness(image: &mut GreyImage, gain: f64) {
-    for p in image.pixels_mut() {
-        *p = (f64::from(*p) * gain).round().min(255.0) as u8;
-    }
-}
-
-/// `count` dark specks (`faults.spurious_blobs`) at uniform random places: each one pixel, or
-/// two side by side (horizontally or vertically, at random), at the path markers' grey — dust
-/// on the table, smaller than the smallest blob perception takes for a marker (0.3 of a
-/// marker's ≈ 7.5 px).
-fn add_specks(image: &mut GreyImage, count: u64, config: &RenderConfig, rng: &mut Gaussian) {
-    let level = config.marker_level.round().clamp(0.0, 255.0) as u8;
-    let (w, h) = (image.width() as f64, image.height() as f64);
-    for _ in 0..count {
-        let x = rng.uniform(0.0, w) as usize;
-        let y = rng.uniform(0.0, h) as usize;
-        image.set(x, y, level);
-        match rng.uniform(0.0, 3.0) as u8 {
-            0 => image.set(x + 1, y, level),
-            1 => image.set(x, y + 1, level),
-            _ => {}
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::painter::{add_specks, block_view, scale_brightness};
     use crate::scenario::FaultPhase;
 
     fn grey(level: u8) -> GreyImage {

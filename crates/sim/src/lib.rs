@@ -17,6 +17,7 @@ pub mod ik;
 pub mod metrics;
 pub mod mujoco;
 pub mod noise;
+mod painter;
 pub mod plant;
 pub mod record;
 pub mod render;

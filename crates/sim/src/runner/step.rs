@@ -60,7 +60,8 @@ pub struct StepTiming {
     pub control_ns: f64,
     /// One plant step (the mean of the tick's substeps).
     pub plant_ns: f64,
-    /// Rendering one camera frame.
+    /// Rendering one camera frame (painting it: the render, the lens and the camera faults),
+    /// on the camera's thread or in place, reported in the step its frame came back.
     pub render_ns: f64,
     /// The controller's perception of one delivered frame (the mean, if several arrived).
     pub perception_ns: f64,
@@ -163,11 +164,13 @@ impl<P: Plant> Simulation<P> {
             self.run.timing.perception_ns = perception_ns / f64::from(perceived);
         }
         if rig.due(t) {
-            let started = Instant::now();
             let (base_from_tip, _) = self.plant.tip();
             let tool = stylus_seen(&base_from_tip);
             rig.capture(t, &tool, &self.run.clock);
-            self.run.timing.render_ns = started.elapsed().as_nanos() as f64;
+        }
+        // Painted here or on the rig's thread: the time of the last frame back this tick.
+        if let Some(ns) = rig.take_paint_ns() {
+            self.run.timing.render_ns = ns;
         }
         Ok(())
     }
