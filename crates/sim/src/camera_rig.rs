@@ -11,12 +11,13 @@
 use nalgebra::{IsometryMatrix3, Vector3};
 use serde::Serialize;
 use visforce_control::vision::guidance::VisionError;
+use visforce_control::vision::perception::{Blob, Perception, PerceptionError};
 use visforce_control::vision::GreyImage;
 
 use crate::camera::{LensDistortion, TrueCamera};
 use crate::faults::FaultClock;
 use crate::noise::Gaussian;
-use crate::painter::{Painted, Painter, Shot, Studio};
+use crate::painter::{Canvas, Painted, Painter, Shot, Studio};
 use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 use crate::runner::{render_config, FRAME_DT, MARKER_FROM_TIP};
 use crate::scenario::{FaultsConfig, Scenario};
@@ -48,10 +49,10 @@ impl FramesRejected {
     }
 }
 
-/// A frame in flight: its image (`None` while it is being painted on the thread), capture
+/// A frame in flight: its canvas (`None` while it is being painted on the thread), capture
 /// time and the time it arrives.
 struct InFlight {
-    image: Option<GreyImage>,
+    canvas: Option<Canvas>,
     capture_t: f64,
     arrives_at: f64,
 }
@@ -62,8 +63,9 @@ pub struct CameraRig {
     studio: Studio,
     faults: FaultsConfig,
     drops: Gaussian,
-    /// How long the last frame handed back by the painter took to paint, ns.
+    /// How long the last frame handed back by the painter took to paint and to perceive, ns.
     last_paint_ns: Option<f64>,
+    last_perceive_ns: Option<f64>,
     /// A ring of frames: `in_flight` of them from `oldest` on, in capture order.
     frames: Vec<InFlight>,
     oldest: usize,
@@ -75,10 +77,19 @@ pub struct CameraRig {
 
 impl CameraRig {
     /// The rig of `scenario`, the markers at `lifted` (on `surface`); its frames are painted
-    /// on a thread of their own if the machine has more than one core.
-    pub fn new(scenario: &Scenario, surface: &SurfaceShape, lifted: &[Vector3<f64>]) -> Self {
+    /// on a thread of their own if `sim.camera_thread` asks and the machine has more than one
+    /// core. With `perception` (a
+    /// copy of the controller's) every captured frame is perceived there too, and
+    /// [`Arrival::perceived`] carries what it found.
+    pub fn new(
+        scenario: &Scenario,
+        surface: &SurfaceShape,
+        lifted: &[Vector3<f64>],
+        perception: Option<Perception>,
+    ) -> Self {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        Self::with_painting_thread(scenario, surface, lifted, cores > 1)
+        let threaded = scenario.sim.camera_thread && cores > 1;
+        Self::with_painting_thread(scenario, surface, lifted, perception, threaded)
     }
 
     /// [`Self::new`], with the frames painted on a thread of their own or in place, as asked
@@ -87,6 +98,7 @@ impl CameraRig {
         scenario: &Scenario,
         surface: &SurfaceShape,
         lifted: &[Vector3<f64>],
+        perception: Option<Perception>,
         threaded: bool,
     ) -> Self {
         let camera = TrueCamera::new(&scenario.camera);
@@ -116,12 +128,21 @@ impl CameraRig {
             lens: LensDistortion::new(scenario.camera.distortion_k1),
             intrinsics: camera.intrinsics,
             spurious_blobs: faults.spurious_blobs,
+            perception,
         };
+        let max_blobs = painter
+            .perception
+            .as_ref()
+            .map_or(0, |p| p.config().max_blobs);
         Self {
             studio: Studio::new(painter, threaded, capacity),
             frames: (0..capacity)
                 .map(|_| InFlight {
-                    image: Some(GreyImage::new(width, height)),
+                    canvas: Some(Canvas {
+                        image: GreyImage::new(width, height),
+                        blobs: Vec::with_capacity(max_blobs),
+                        perceived: None,
+                    }),
                     capture_t: 0.0,
                     arrives_at: 0.0,
                 })
@@ -132,6 +153,7 @@ impl CameraRig {
             drops: Gaussian::new(scenario.seed, DROP_STREAM),
             faults,
             last_paint_ns: None,
+            last_perceive_ns: None,
             next_capture: 0.0,
             dropped: 0,
             rejected: FramesRejected::default(),
@@ -159,35 +181,32 @@ impl CameraRig {
     }
 
     /// The image taken before the arm covers the markers (the arm parked out of view), with
-    /// the spurious specks every frame has. Call it before the first capture.
+    /// the spurious specks every frame has (not perceived here: the controller takes its map
+    /// from it). Call it before the first capture.
     pub fn reference_frame(&mut self) -> &GreyImage {
         let shot = Shot::Seen {
             pose: self.camera.pose_at(0.0),
             tool: None,
             lighting_gain: None,
         };
-        self.paint(0, shot);
+        self.paint(0, shot, false);
         self.settle(0);
-        self.frames[0]
-            .image
-            .as_ref()
-            .expect("the reference frame was just painted")
+        &self.canvas(0).image
     }
 
     /// Paints `shot` into the frame of `slot`, in place or on the thread.
-    fn paint(&mut self, slot: usize, shot: Shot) {
-        let image = self.frames[slot]
-            .image
-            .take()
-            .expect("a free slot holds its image");
-        if let Some(painted) = self.studio.paint(slot, shot, image) {
+    fn paint(&mut self, slot: usize, shot: Shot, perceive: bool) {
+        let Some(canvas) = self.frames[slot].canvas.take() else {
+            unreachable!("a free slot holds its canvas");
+        };
+        if let Some(painted) = self.studio.paint(slot, shot, canvas, perceive) {
             self.put_back(painted);
         }
     }
 
-    /// Waits until the image of `slot` is back from the painting thread (at once in place).
+    /// Waits until the canvas of `slot` is back from the painting thread (at once in place).
     fn settle(&mut self, slot: usize) {
-        while self.frames[slot].image.is_none() {
+        while self.frames[slot].canvas.is_none() {
             let painted = self.studio.collect();
             self.put_back(painted);
         }
@@ -195,7 +214,16 @@ impl CameraRig {
 
     fn put_back(&mut self, painted: Painted) {
         self.last_paint_ns = Some(painted.paint_ns);
-        self.frames[painted.slot].image = Some(painted.image);
+        self.last_perceive_ns = painted.perceive_ns.or(self.last_perceive_ns);
+        self.frames[painted.slot].canvas = Some(painted.canvas);
+    }
+
+    /// The canvas of a settled slot.
+    fn canvas(&self, slot: usize) -> &Canvas {
+        match &self.frames[slot].canvas {
+            Some(canvas) => canvas,
+            None => unreachable!("slot {slot} was settled"),
+        }
     }
 
     /// How long the last frame painted took, ns, once per frame (`None` until the next one
@@ -204,14 +232,24 @@ impl CameraRig {
         self.last_paint_ns.take()
     }
 
+    /// How long the last frame perceived by the rig took, ns, once per frame.
+    pub fn take_perceive_ns(&mut self) -> Option<f64> {
+        self.last_perceive_ns.take()
+    }
+
+    /// Whether the rig perceives its frames (it was given a perception).
+    pub fn perceives(&self) -> bool {
+        self.studio.perceives()
+    }
+
     /// Whether a frame is due for capture at `t` (30 Hz from t = 0).
     pub fn due(&self, t: f64) -> bool {
         t >= self.next_capture - 1e-9
     }
 
-    /// The oldest frame in flight and its capture time, once it has arrived by `t`; hand it to
-    /// the controller, then call [`Self::delivered`]. Waits for its painting to finish.
-    pub fn arrived(&mut self, t: f64) -> Option<(f64, &GreyImage)> {
+    /// The oldest frame in flight, once it has arrived by `t`; hand it to the controller,
+    /// then call [`Self::delivered`]. Waits for its painting to finish.
+    pub fn arrived(&mut self, t: f64) -> Option<Arrival<'_>> {
         let oldest = self.oldest;
         let frame = &self.frames[oldest];
         if !(self.in_flight > 0 && t >= frame.arrives_at - 1e-9) {
@@ -219,18 +257,23 @@ impl CameraRig {
         }
         self.settle(oldest);
         let frame = &self.frames[oldest];
-        frame.image.as_ref().map(|image| (frame.capture_t, image))
+        let canvas = self.canvas(oldest);
+        Some(Arrival {
+            capture_t: frame.capture_t,
+            image: &canvas.image,
+            perceived: canvas.perceived(),
+        })
     }
 
-    /// Hands each frame that has arrived by `t` to `receive` (its capture time and image),
-    /// oldest first; `receive` answers with the controller's reason if it refused the frame.
+    /// Hands each frame that has arrived by `t` to `receive`, oldest first; `receive` answers
+    /// with the controller's reason if it refused the frame.
     pub fn deliver<E>(
         &mut self,
         t: f64,
-        mut receive: impl FnMut(f64, &GreyImage) -> Result<Option<VisionError>, E>,
+        mut receive: impl FnMut(Arrival<'_>) -> Result<Option<VisionError>, E>,
     ) -> Result<(), E> {
-        while let Some((capture_t, frame)) = self.arrived(t) {
-            let refused = receive(capture_t, frame)?;
+        while let Some(arrival) = self.arrived(t) {
+            let refused = receive(arrival)?;
             self.delivered(refused.as_ref());
         }
         Ok(())
@@ -272,8 +315,17 @@ impl CameraRig {
                 lighting_gain: lit.then_some(faults.lighting_gain),
             }
         };
-        self.paint(slot, shot);
+        self.paint(slot, shot, true);
     }
+}
+
+/// A frame delivered: its capture time, its image, and — when the rig perceives its frames —
+/// what perception found in it or why it refused it.
+#[derive(Debug)]
+pub struct Arrival<'a> {
+    pub capture_t: f64,
+    pub image: &'a GreyImage,
+    pub perceived: Option<Result<&'a [Blob], PerceptionError>>,
 }
 
 /// The stylus as the camera sees it, the tip at `base_from_tip`: drawn from the tip up to the
@@ -340,7 +392,7 @@ mod tests {
     fn delivered(scenario: &Scenario, seconds: f64) -> (Vec<(f64, f64)>, CameraRig) {
         let surface = crate::runner::surface_of(scenario);
         let lifted = [Vector3::new(0.6, 0.0, 0.2), Vector3::new(0.62, 0.02, 0.2)];
-        let mut rig = CameraRig::new(scenario, &surface, &lifted);
+        let mut rig = CameraRig::new(scenario, &surface, &lifted, None);
         let clock = FaultClock::new(FaultPhase::Run);
         let tip = Vector3::new(0.6, 0.0, 0.25);
         let tool = ToolGeometry {
@@ -351,8 +403,8 @@ mod tests {
         let mut out = Vec::new();
         for tick in 0..(seconds * 1e3) as usize {
             let t = tick as f64 * 1e-3;
-            while let Some((capture_t, _)) = rig.arrived(t) {
-                out.push((capture_t, t));
+            while let Some(arrival) = rig.arrived(t) {
+                out.push((arrival.capture_t, t));
                 rig.delivered(None);
             }
             if rig.due(t) {
@@ -360,6 +412,73 @@ mod tests {
             }
         }
         (out, rig)
+    }
+
+    /// A delivered frame: capture time, pixels, blobs if the rig perceived it.
+    type Delivered = (f64, Vec<u8>, Option<Vec<Blob>>);
+
+    /// Every delivered frame's pixels and blobs, from a rig built as asked, through the faults
+    /// that change a frame (lighting, occlusion, specks, drops).
+    fn frames_of(threaded: bool, perceive: bool) -> Vec<Delivered> {
+        let mut scenario = Scenario::default();
+        for key in [
+            "faults.spurious_blobs=3",
+            "faults.frame_drop_rate=0.2",
+            "faults.lighting_at_s=0.3",
+            "faults.lighting_gain=0.8",
+            "faults.occlusion_at_s=0.5",
+            "faults.occlusion_s=0.1",
+        ] {
+            scenario.set(key).unwrap();
+        }
+        let surface = crate::runner::surface_of(&scenario);
+        let lifted = [Vector3::new(0.6, 0.0, 0.2), Vector3::new(0.62, 0.02, 0.2)];
+        let intrinsics = TrueCamera::new(&scenario.camera).intrinsics;
+        let perception = perceive.then(|| {
+            Perception::new(Default::default(), intrinsics.width, intrinsics.height).unwrap()
+        });
+        let mut rig =
+            CameraRig::with_painting_thread(&scenario, &surface, &lifted, perception, threaded);
+        assert_eq!(rig.perceives(), perceive);
+        let clock = FaultClock::new(FaultPhase::Run);
+        let mut out = vec![(-1.0, rig.reference_frame().pixels().to_vec(), None)];
+        for tick in 0..900 {
+            let t = f64::from(tick) * 1e-3;
+            let tip = Vector3::new(0.6 + 0.05 * t, 0.0, 0.25);
+            let tool = ToolGeometry {
+                tip,
+                top: tip + Vector3::z() * 0.1,
+                marker: tip + Vector3::z() * 0.1,
+            };
+            while let Some(arrival) = rig.arrived(t) {
+                let blobs = arrival.perceived.map(|r| r.unwrap().to_vec());
+                out.push((arrival.capture_t, arrival.image.pixels().to_vec(), blobs));
+                rig.delivered(None);
+            }
+            if rig.due(t) {
+                rig.capture(t, &tool, &clock);
+            }
+        }
+        // Frames still in flight on the thread when the rig goes: dropping it must not hang.
+        drop(rig);
+        out
+    }
+
+    #[test]
+    fn painting_on_the_thread_gives_the_frames_painted_in_place() {
+        let in_place = frames_of(false, true);
+        assert!(in_place.len() > 20, "{} frames", in_place.len());
+        assert!(in_place[1..].iter().all(|(_, _, blobs)| blobs.is_some()));
+        assert_eq!(frames_of(true, true), in_place);
+        let unperceived = frames_of(true, false);
+        assert!(unperceived.iter().all(|(_, _, blobs)| blobs.is_none()));
+        let pixels = |frames: &[Delivered]| {
+            frames
+                .iter()
+                .map(|f| (f.0, f.1.clone()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(pixels(&unperceived), pixels(&in_place));
     }
 
     #[test]

@@ -1,16 +1,20 @@
-//! Painting the camera's frames — render, lens, specks, lighting — on a thread of their own
-//! (issue 11: a frame is a quarter of a vision run's work, and it is not needed until it
-//! arrives, a frame period or more after its capture).
+//! Painting the camera's frames — render, lens, specks, lighting — and perceiving them, on a
+//! thread of their own (issue 11: a frame is a third of a vision run's work, and it is not
+//! needed until it arrives, a frame period or more after its capture). A real workcell does
+//! the same: the camera's thread finds the blobs, the 1 kHz loop gets them.
 //!
 //! The frames are painted in capture order by one [`Painter`] whichever way it runs, so its
-//! random streams (image noise, specks) are drawn in the same order and a run gives the same
-//! bits on the thread as in place (tested). Images travel to the thread and back by value
-//! through bounded channels: nothing is allocated per frame.
+//! random streams (image noise, specks) are drawn in the same order, and its copy of the
+//! controller's perception sees the same images: a run gives the same bits on the thread as
+//! in place (tested). Images and blob lists travel to the thread and back by value through
+//! bounded channels, polled, each side parked while it waits and unparked by the other:
+//! nothing is allocated per frame, on either thread.
 
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
+use visforce_control::vision::perception::{Blob, Perception, PerceptionError};
 use visforce_control::vision::GreyImage;
 
 use visforce_control::vision::{CameraIntrinsics, CameraPose};
@@ -32,7 +36,25 @@ pub(crate) enum Shot {
     },
 }
 
-/// The renderer and the random streams of the image: paints a [`Shot`] into a frame.
+/// A frame's image, and what perception found in it (`None`: not perceived here).
+pub(crate) struct Canvas {
+    pub(crate) image: GreyImage,
+    /// Room for the perception's `max_blobs`.
+    pub(crate) blobs: Vec<Blob>,
+    pub(crate) perceived: Option<Result<(), PerceptionError>>,
+}
+
+impl Canvas {
+    /// What perception made of the frame, if it ran here.
+    pub(crate) fn perceived(&self) -> Option<Result<&[Blob], PerceptionError>> {
+        self.perceived
+            .as_ref()
+            .map(|r| r.clone().map(|()| self.blobs.as_slice()))
+    }
+}
+
+/// The renderer and the random streams of the image, and a copy of the controller's
+/// perception: paints a [`Shot`] into a frame, and perceives it.
 pub(crate) struct Painter {
     pub(crate) renderer: Renderer,
     pub(crate) noise: Gaussian,
@@ -41,6 +63,7 @@ pub(crate) struct Painter {
     pub(crate) lens: LensDistortion,
     pub(crate) intrinsics: CameraIntrinsics,
     pub(crate) spurious_blobs: u64,
+    pub(crate) perception: Option<Perception>,
 }
 
 impl Painter {
@@ -71,18 +94,54 @@ impl Painter {
     }
 }
 
-/// A frame to paint: its slot in the rig's ring, what it shows, and its image.
+/// A frame to paint: its slot in the rig's ring, what it shows, its canvas, and whether to
+/// perceive it.
 pub(crate) struct Job {
     slot: usize,
     shot: Shot,
-    image: GreyImage,
+    canvas: Canvas,
+    perceive: bool,
 }
 
-/// A painted frame: its slot, its image, and how long painting took, ns.
+/// A painted frame: its slot, its canvas, and how long painting and perceiving took, ns.
 pub(crate) struct Painted {
     pub(crate) slot: usize,
-    pub(crate) image: GreyImage,
+    pub(crate) canvas: Canvas,
     pub(crate) paint_ns: f64,
+    pub(crate) perceive_ns: Option<f64>,
+}
+
+impl Painter {
+    /// [`Painter::paint`] `job`, then perception if asked and there is one, timed.
+    fn run(&mut self, job: Job) -> Painted {
+        let Job {
+            slot,
+            shot,
+            mut canvas,
+            perceive,
+        } = job;
+        let started = Instant::now();
+        self.paint(&shot, &mut canvas.image);
+        let paint_ns = started.elapsed().as_nanos() as f64;
+        canvas.perceived = None;
+        let mut perceive_ns = None;
+        if let (true, Some(perception)) = (perceive, &mut self.perception) {
+            let started = Instant::now();
+            canvas.blobs.clear();
+            let blobs = &mut canvas.blobs;
+            let found = perception
+                .detect(&canvas.image)
+                .map(|found| blobs.extend_from_slice(found));
+            canvas.perceived = Some(found);
+            perceive_ns = Some(started.elapsed().as_nanos() as f64);
+        }
+        Painted {
+            slot,
+            canvas,
+            paint_ns,
+            perceive_ns,
+        }
+    }
 }
 
 /// Where frames are painted: in place, when asked, or on a thread of their own.
@@ -92,6 +151,7 @@ pub(crate) enum Studio {
         jobs: Option<SyncSender<Job>>,
         done: Receiver<Painted>,
         handle: Option<JoinHandle<()>>,
+        perceives: bool,
     },
 }
 
@@ -106,70 +166,88 @@ impl Studio {
         let (outbox, done) = sync_channel::<Painted>(capacity);
         // The painter goes over once the thread runs, so that a failed spawn keeps it here.
         let (give, take) = sync_channel::<Box<Painter>>(1);
+        let control = std::thread::current();
         let spawned = std::thread::Builder::new()
             .name("visforce-camera".into())
             .spawn(move || {
-                let Ok(mut painter) = take.recv() else {
+                let Some(mut painter) = wait_for(&take) else {
                     return;
                 };
-                for mut job in inbox {
-                    let started = Instant::now();
-                    painter.paint(&job.shot, &mut job.image);
-                    let painted = Painted {
-                        slot: job.slot,
-                        image: job.image,
-                        paint_ns: started.elapsed().as_nanos() as f64,
-                    };
-                    if outbox.send(painted).is_err() {
+                while let Some(job) = wait_for(&inbox) {
+                    // The outbox holds as many frames as can be in flight: never full.
+                    if outbox.try_send(painter.run(job)).is_err() {
                         return;
                     }
+                    control.unpark();
                 }
             });
         let painter = Box::new(painter);
+        let perceives = painter.perception.is_some();
         match spawned {
-            Ok(handle) => match give.send(painter) {
-                Ok(()) => Studio::Thread {
-                    jobs: Some(jobs),
-                    done,
-                    handle: Some(handle),
-                },
-                Err(back) => Studio::InPlace(back.0),
+            Ok(handle) => match give.try_send(painter) {
+                Ok(()) => {
+                    handle.thread().unpark();
+                    Studio::Thread {
+                        jobs: Some(jobs),
+                        done,
+                        handle: Some(handle),
+                        perceives,
+                    }
+                }
+                Err(back) => Studio::InPlace(match back {
+                    TrySendError::Full(p) | TrySendError::Disconnected(p) => p,
+                }),
             },
             Err(_) => Studio::InPlace(painter),
         }
     }
 
-    /// Paints `shot` into `image` of `slot`: done on return in place (`Some`), or sent to the
-    /// thread (`None`: the image comes back from [`Self::collect`]).
-    pub(crate) fn paint(&mut self, slot: usize, shot: Shot, mut image: GreyImage) -> Option<Painted> {
+    /// Paints `shot` into `canvas` of `slot` (and perceives it if `perceive`): done on return
+    /// in place (`Some`), or sent to the thread (`None`: the canvas comes back from
+    /// [`Self::collect`]).
+    pub(crate) fn paint(
+        &mut self,
+        slot: usize,
+        shot: Shot,
+        canvas: Canvas,
+        perceive: bool,
+    ) -> Option<Painted> {
+        let job = Job {
+            slot,
+            shot,
+            canvas,
+            perceive,
+        };
         match self {
-            Studio::InPlace(painter) => {
-                let started = Instant::now();
-                painter.paint(&shot, &mut image);
-                Some(Painted {
-                    slot,
-                    image,
-                    paint_ns: started.elapsed().as_nanos() as f64,
-                })
-            }
-            Studio::Thread { jobs, .. } => {
-                let job = Job { slot, shot, image };
-                if let Some(Err(_)) = jobs.as_ref().map(|j| j.send(job)) {
-                    self.rethrow();
+            Studio::InPlace(painter) => Some(painter.run(job)),
+            Studio::Thread { jobs, handle, .. } => {
+                // As many slots as frames in flight: the channel is never full.
+                let sent = jobs.as_ref().is_some_and(|j| j.try_send(job).is_ok());
+                if let (true, Some(handle)) = (sent, handle) {
+                    handle.thread().unpark();
+                    return None;
                 }
-                None
+                self.rethrow()
             }
+        }
+    }
+
+    /// Whether frames are perceived here (the painter has a perception).
+    pub(crate) fn perceives(&self) -> bool {
+        match self {
+            Studio::InPlace(painter) => painter.perception.is_some(),
+            Studio::Thread { perceives, .. } => *perceives,
         }
     }
 
     /// The next frame the thread has painted, in the order they were sent; waits for it.
     pub(crate) fn collect(&mut self) -> Painted {
-        match self {
-            Studio::InPlace(_) => unreachable!("frames painted in place are never collected"),
-            Studio::Thread { done, .. } => match done.recv() {
-                Ok(painted) => painted,
-                Err(_) => self.rethrow(),
-            },
+        let Studio::Thread { done, .. } = self else {
+            unreachable!("frames painted in place are never collected")
+        };
+        match wait_for_painted(done) {
+            Some(painted) => painted,
+            None => self.rethrow(),
         }
     }
 
@@ -187,17 +265,47 @@ impl Studio {
 
 impl Drop for Studio {
     fn drop(&mut self) {
-        if let Studio::Thread { jobs, done, handle } = self {
-            // Closing the job channel ends the thread's loop; frames still in the pipe are
-            // drained so that it is not left blocked on a full outbox.
+        if let Studio::Thread { jobs, handle, .. } = self {
+            // Without a sender the thread's wait ends once the jobs sent are done (their
+            // frames fit in the outbox); then it is joined.
             jobs.take();
-            while done.recv().is_ok() {}
             if let Some(handle) = handle.take() {
+                handle.thread().unpark();
                 let _ = handle.join();
             }
         }
     }
 }
+
+/// The next message on `channel`, parking the thread while there is none (the sender
+/// unparks it); `None` once the sender is gone and the channel empty. Channels are only ever
+/// polled, never waited on: a blocking receive allocates its waiter the first time it waits,
+/// which would be at some frame of the run (nothing is allocated per frame).
+fn wait_for<T>(channel: &Receiver<T>) -> Option<T> {
+    loop {
+        match channel.try_recv() {
+            Ok(message) => return Some(message),
+            Err(TryRecvError::Empty) => std::thread::park(),
+            Err(TryRecvError::Disconnected) => return None,
+        }
+    }
+}
+
+/// [`wait_for`] on the rig's side, which the painting thread unparks by the thread that
+/// built the studio: a rig moved to another thread since is not unparked, so it also
+/// re-polls every [`REPOLL`].
+fn wait_for_painted(channel: &Receiver<Painted>) -> Option<Painted> {
+    loop {
+        match channel.try_recv() {
+            Ok(message) => return Some(message),
+            Err(TryRecvError::Empty) => std::thread::park_timeout(REPOLL),
+            Err(TryRecvError::Disconnected) => return None,
+        }
+    }
+}
+
+/// How often a rig waiting for a frame looks again without being unparked.
+const REPOLL: Duration = Duration::from_micros(200);
 
 /// The view blocked (`faults.occlusion_*`): every pixel at the background grey.
 pub(crate) fn block_view(image: &mut GreyImage, config: &RenderConfig) {

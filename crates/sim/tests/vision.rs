@@ -368,6 +368,35 @@ impl Sink for HashingSink {
     }
 }
 
+/// The frames painted on the camera's thread or in place, perceived there or by the
+/// controller: the same records to the bit, through a camera move and its recovery (whose
+/// marker match reads the latest frame's blobs, wherever they were found).
+#[test]
+fn camera_thread_and_perception_outside_the_controller_change_nothing() {
+    let scenario = scenario("camera-moved", &[]);
+    let runs: Vec<Vec<Record>> = [(false, false), (true, false), (false, true), (true, true)]
+        .into_iter()
+        .map(|(threaded, perceive_on_rig)| {
+            let mut sim = Simulation::new(&scenario).expect("valid scenario");
+            sim.set_camera_mode(threaded, perceive_on_rig);
+            let mut sink = VecSink::default();
+            sim.run(&mut sink, &mut |_| {}, &AtomicBool::new(false))
+                .expect("run");
+            sink.0
+        })
+        .collect();
+    let states = state_sequence(&runs[0]);
+    assert!(
+        states.contains(&TaskState::Hold) && states.last() == Some(&TaskState::Done),
+        "the run sees the move and recovers: {states:?}"
+    );
+    for (k, run) in runs.iter().enumerate().skip(1) {
+        assert_eq!(run.len(), runs[0].len(), "mode {k}");
+        let first = run.iter().zip(&runs[0]).position(|(a, b)| a != b);
+        assert_eq!(first, None, "mode {k} differs from tick {first:?} on");
+    }
+}
+
 #[test]
 fn same_seed_same_frames_and_log() {
     let mut a = HashingSink::default();

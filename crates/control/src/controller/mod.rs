@@ -23,6 +23,7 @@ use crate::trajectory::WaypointMove;
 use crate::velocity::{VelocityEstimator, VelocityMethod};
 use crate::vision::estimate::{EstimateRequest, EstimateResult};
 use crate::vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
+use crate::vision::perception::{Blob, Perception, PerceptionError};
 use crate::vision::GreyImage;
 use crate::wrench_guard::{
     Availability, SilenceParams, SilenceWatch, WrenchGuard, WrenchGuardParams,
@@ -299,6 +300,34 @@ impl Controller {
             .copied();
         self.frame = *vision.last();
         result
+    }
+
+    /// What perception found in the frame captured at `capture_t`, perception having run
+    /// outside the controller on a copy of [`Self::perception`] (every frame, in capture
+    /// order) — or why it refused the frame: the rest of [`Self::on_frame`]. The same results
+    /// as handing the controller the image.
+    pub fn on_perceived(
+        &mut self,
+        perceived: Result<&[Blob], PerceptionError>,
+        capture_t: f64,
+    ) -> Result<FrameOutcome, VisionError> {
+        let tracking = self.state == TaskState::Track;
+        let normal = self.output.telemetry.normal_est;
+        let offset = self.surface_offset;
+        let Some(vision) = self.guidance.vision_mut() else {
+            return Ok(FrameOutcome::default());
+        };
+        let result = vision
+            .on_perceived(perceived, capture_t, tracking, &normal, &offset)
+            .copied();
+        self.frame = *vision.last();
+        result
+    }
+
+    /// The controller's frame perception (`None` without a camera loop), to copy and run
+    /// beside the control loop — a camera thread — feeding [`Self::on_perceived`].
+    pub fn perception(&self) -> Option<&Perception> {
+        self.guidance.vision().map(VisionGuidance::perception)
     }
 
     /// One control tick. On a rejected input the controller moves to `Failed`, keeps the last

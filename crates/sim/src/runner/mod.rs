@@ -68,6 +68,8 @@ pub struct Simulation<P: Plant = EnginePlant> {
     true_path: TruePath,
     substeps: usize,
     vision: Option<CameraRig>,
+    /// The markers on the surface (the camera rig's, kept to rebuild it).
+    lifted: Vec<Vector3<f64>>,
     /// Test hook: the plant's state is made NaN after this tick's integration.
     poison_at_tick: Option<u64>,
     run: RunState,
@@ -116,6 +118,12 @@ impl<P: Plant> Simulation<P> {
         let cell = setup::workcell(scenario)?;
         let law = contact_law_of(scenario);
         let run = RunState::new(scenario, law.stiffness, cell.model.dof());
+        // The frames are perceived beside the control loop by a copy of the controller's
+        // perception (the controller gets their blobs).
+        let vision = (scenario.task.guidance == Guidance::Vision).then(|| {
+            let perception = cell.controller.perception().cloned();
+            CameraRig::new(scenario, &cell.surface, &cell.lifted, perception)
+        });
         Ok(Self {
             scenario: scenario.clone(),
             plant: plant(cell.model.clone(), cell.q0)?,
@@ -130,8 +138,8 @@ impl<P: Plant> Simulation<P> {
             controller: cell.controller,
             true_path: cell.true_path,
             substeps: (scenario.sim.plant_rate_hz * CONTROL_DT).round() as usize,
-            vision: (scenario.task.guidance == Guidance::Vision)
-                .then(|| CameraRig::new(scenario, &cell.surface, &cell.lifted)),
+            vision,
+            lifted: cell.lifted,
             surface: cell.surface,
             poison_at_tick: None,
             run,
@@ -144,6 +152,28 @@ impl<P: Plant> Simulation<P> {
     #[doc(hidden)]
     pub fn poison_plant_after_tick(&mut self, tick: u64) {
         self.poison_at_tick = Some(tick);
+    }
+
+    /// Test hook: before the first step, rebuilds the camera rig with its frames painted on a
+    /// thread of their own or in place (`threaded`), and perceived there or by the controller
+    /// (`perceive_on_rig`) — every way gives the same run.
+    #[doc(hidden)]
+    pub fn set_camera_mode(&mut self, threaded: bool, perceive_on_rig: bool) {
+        if self.vision.is_none() || self.run.started {
+            return;
+        }
+        let perception = self
+            .controller
+            .perception()
+            .cloned()
+            .filter(|_| perceive_on_rig);
+        self.vision = Some(CameraRig::with_painting_thread(
+            &self.scenario,
+            &self.surface,
+            &self.lifted,
+            perception,
+            threaded,
+        ));
     }
 
     /// Test hook (fault injection): the camera is knocked again `delay_s` after its scripted

@@ -63,7 +63,8 @@ pub struct StepTiming {
     /// Rendering one camera frame (painting it: the render, the lens and the camera faults),
     /// on the camera's thread or in place, reported in the step its frame came back.
     pub render_ns: f64,
-    /// The controller's perception of one delivered frame (the mean, if several arrived).
+    /// The perception of one delivered frame: on the camera's thread, or the controller's
+    /// `on_frame` (the mean, if several arrived).
     pub perception_ns: f64,
 }
 
@@ -153,15 +154,25 @@ impl<P: Plant> Simulation<P> {
         };
         let controller = &mut self.controller;
         let (mut perceived, mut perception_ns) = (0u32, 0.0);
-        rig.deliver(t, |capture_t, frame| {
+        rig.deliver(t, |arrival| {
             let started = Instant::now();
-            let refused = controller.on_frame(frame, capture_t).err();
+            let capture_t = arrival.capture_t;
+            let refused = match arrival.perceived {
+                // Perceived on the camera's thread: the controller takes the blobs.
+                Some(found) => controller.on_perceived(found, capture_t),
+                None => controller.on_frame(arrival.image, capture_t),
+            }
+            .err();
             perception_ns += started.elapsed().as_nanos() as f64;
             perceived += 1;
-            sink.frame(capture_t, frame).map(|()| refused)
+            sink.frame(capture_t, arrival.image).map(|()| refused)
         })?;
         if perceived > 0 {
             self.run.timing.perception_ns = perception_ns / f64::from(perceived);
+        }
+        // Perceived on the camera's thread: its time, not the hand-over's.
+        if let Some(ns) = rig.take_perceive_ns() {
+            self.run.timing.perception_ns = ns;
         }
         if rig.due(t) {
             let (base_from_tip, _) = self.plant.tip();

@@ -439,6 +439,10 @@ pub struct SimConfig {
     pub plant_rate_hz: f64,
     /// The plant's physics engine; the controller, camera, sensors and metrics are the same.
     pub engine: Engine,
+    /// Paint and perceive the camera's frames on a thread of their own, beside the control
+    /// loop (where the machine has a second core); `false`: in place. The same results to the
+    /// bit either way.
+    pub camera_thread: bool,
 }
 
 impl Default for SimConfig {
@@ -447,6 +451,7 @@ impl Default for SimConfig {
             max_duration_s: 120.0,
             plant_rate_hz: 2000.0,
             engine: Engine::Builtin,
+            camera_thread: true,
         }
     }
 }

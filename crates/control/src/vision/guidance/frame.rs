@@ -11,6 +11,12 @@ impl VisionGuidance {
         self.history_len = (self.history_len + 1).min(HISTORY);
     }
 
+    /// The frames' perception, as configured: a copy of it can run beside the control loop
+    /// (a camera thread), its results handed to [`Self::on_perceived`].
+    pub fn perception(&self) -> &Perception {
+        &self.perception
+    }
+
     /// The latest kinematics recorded: time, tip, marker.
     pub(super) fn latest_kinematics(&self) -> Option<(f64, Vector3<f64>, Vector3<f64>)> {
         (self.history_len > 0).then(|| self.history[(self.history_head + HISTORY - 1) % HISTORY])
@@ -33,10 +39,8 @@ impl VisionGuidance {
             .map(|(_, tip, mark)| (tip, mark))
     }
 
-    /// Processes one frame captured at `capture_t`. When `tracking`, plans the tangential
-    /// velocity on the surface with normal `normal` (SPEC (S.4)/(S.5)). `tip_offset` moves the
-    /// tip point whose image is predicted (the controller passes `n̂·δ̂`, so that the point on
-    /// the undeformed surface above the penetrating tip follows the path).
+    /// Processes one frame captured at `capture_t`: its perception, then
+    /// [`Self::on_perceived`].
     pub fn on_frame(
         &mut self,
         image: &GreyImage,
@@ -45,9 +49,65 @@ impl VisionGuidance {
         normal: &Vector3<f64>,
         tip_offset: &Vector3<f64>,
     ) -> Result<&FrameOutcome, VisionError> {
+        let detected = self.perception.detect(image);
+        let latest = &mut self.latest_blobs;
+        latest.clear();
+        let detected = detected.map(|blobs| latest.extend_from_slice(blobs));
+        self.on_latest(detected, capture_t, tracking, normal, tip_offset)
+    }
+
+    /// Processes what perception found in the frame captured at `capture_t` — by
+    /// [`Self::perception`]'s copy, run elsewhere (a camera thread), on every frame in order —
+    /// or why it refused the frame: the rest of [`Self::on_frame`].
+    pub fn on_perceived(
+        &mut self,
+        perceived: Result<&[Blob], PerceptionError>,
+        capture_t: f64,
+        tracking: bool,
+        normal: &Vector3<f64>,
+        tip_offset: &Vector3<f64>,
+    ) -> Result<&FrameOutcome, VisionError> {
+        let latest = &mut self.latest_blobs;
+        latest.clear();
+        let perceived = perceived.map(|blobs| {
+            let room = latest.capacity();
+            latest.extend_from_slice(&blobs[..blobs.len().min(room)]);
+        });
+        self.on_latest(perceived, capture_t, tracking, normal, tip_offset)
+    }
+
+    /// The frame whose blobs are in `latest_blobs` (or perception's reason to refuse it). When
+    /// `tracking`, plans the tangential velocity on the surface with normal `normal` (SPEC
+    /// (S.4)/(S.5)). `tip_offset` moves the tip point whose image is predicted (the controller
+    /// passes `n̂·δ̂`, so that the point on the undeformed surface above the penetrating tip
+    /// follows the path).
+    fn on_latest(
+        &mut self,
+        perceived: Result<(), PerceptionError>,
+        capture_t: f64,
+        tracking: bool,
+        normal: &Vector3<f64>,
+        tip_offset: &Vector3<f64>,
+    ) -> Result<&FrameOutcome, VisionError> {
         self.frames += 1;
         self.last = FrameOutcome::default();
-        let blobs = self.perception.detect(image)?;
+        perceived?;
+        // Taken out for the frame (and put back: no allocation), as `self` is changed below.
+        let latest = std::mem::take(&mut self.latest_blobs);
+        let result = self.on_blobs(&latest, capture_t, tracking, normal, tip_offset);
+        self.latest_blobs = latest;
+        result?;
+        Ok(&self.last)
+    }
+
+    fn on_blobs(
+        &mut self,
+        blobs: &[Blob],
+        capture_t: f64,
+        tracking: bool,
+        normal: &Vector3<f64>,
+        tip_offset: &Vector3<f64>,
+    ) -> Result<(), VisionError> {
         let mut outcome = FrameOutcome::default();
         // The tool marker: the single bright blob of the right size. One touching a dark blob
         // (over a path marker or beside the stylus) has a centroid biased by a fraction of a
@@ -195,6 +255,6 @@ impl VisionGuidance {
         if blocked {
             return Err(VisionError::ViewBlocked { markers });
         }
-        Ok(&self.last)
+        Ok(())
     }
 }

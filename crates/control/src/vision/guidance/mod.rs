@@ -237,6 +237,9 @@ pub struct FrameOutcome {
 pub struct VisionGuidance {
     params: VisionParams,
     perception: Perception,
+    /// The blobs of the latest frame perceived, here or elsewhere (room for `max_blobs`: no
+    /// allocation per frame; empty after a frame perception refused).
+    latest_blobs: Vec<Blob>,
     reference: Option<MarkerMap>,
     tracker: Option<Tracker>,
     path: Option<ImagePath>,
@@ -292,6 +295,7 @@ impl VisionGuidance {
         let k = params.intrinsics;
         Ok(Self {
             perception: Perception::new(params.perception, k.width, k.height)?,
+            latest_blobs: Vec::with_capacity(params.perception.max_blobs),
             params,
             reference: None,
             tracker: None,

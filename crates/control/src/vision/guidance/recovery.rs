@@ -48,8 +48,7 @@ impl VisionGuidance {
         let mut fresh = [Vector2::zeros(); MarkerMap::CAPACITY];
         let mut m = 0;
         for blob in self
-            .perception
-            .blobs()
+            .latest_blobs
             .iter()
             .filter(|b| b.class == BlobClass::PathMarker)
         {
