@@ -5,8 +5,8 @@ use nalgebra::{Rotation3, Vector2, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 use visforce_control::vision::calibration::{
-    estimate_camera, estimate_camera_from_layers, CalibrationError, Correspondence, Degeneracy,
-    Method, MIN_POINTS_DLT,
+    estimate_camera, estimate_camera_from_layers, estimate_camera_on, CalibrationError,
+    Correspondence, Degeneracy, Method, MIN_POINTS_DLT,
 };
 use visforce_control::vision::{CameraIntrinsics, CameraPose};
 
@@ -125,6 +125,30 @@ mod calibration {
                     estimate.reprojection_rms_px
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_starts_shared_among_threads_give_the_same_estimate_to_the_bit() {
+        let k = CameraIntrinsics::default();
+        let points = layers(&[0.30, 0.35], 30);
+        for (seed, (yaw, tilt)) in [(0.0, 15.0), (90.0, 15.0), (-135.0, 25.0)]
+            .into_iter()
+            .enumerate()
+        {
+            let truth = spec_camera(yaw, tilt);
+            let observed = observe(&truth, &points, 0.1, &mut Noise(seed as u64));
+            let alone = estimate_camera_from_layers(&k, &observed).unwrap();
+            assert_eq!(estimate_camera_on(&k, &observed, true, 1), Ok(alone));
+            for threads in [2, 3, 7, 64] {
+                assert_eq!(
+                    estimate_camera_on(&k, &observed, true, threads),
+                    Ok(alone),
+                    "{threads} threads"
+                );
+            }
+            let planar = estimate_camera(&k, &observed[..30]);
+            assert_eq!(estimate_camera_on(&k, &observed[..30], false, 2), planar);
         }
     }
 

@@ -47,20 +47,23 @@ pub fn aba_from_frames<'a>(
         inertia.write_matrix(&mut data.articulated_inertia[i]);
         data.articulated_bias[i] = cross_force(&v, &inertia.momentum(&v));
     }
-    // Inward: Uᵢ = Iᴬᵢ Sᵢ, dᵢ = Sᵢᵀ Uᵢ + armature, uᵢ = τᵢ − Sᵢᵀ pᴬᵢ; project onto the parent.
+    // Inward: Uᵢ = Iᴬᵢ Sᵢ, dᵢ = Sᵢᵀ Uᵢ + armature, uᵢ = τᵢ − Sᵢᵀ pᴬᵢ; project onto the parent:
+    // Iᴬᵢ − UᵢUᵢᵀ/dᵢ (in place, one reciprocal per joint) and pᴬᵢ + (Iᴬᵢ − UᵢUᵢᵀ/dᵢ)cᵢ + Uᵢuᵢ/dᵢ.
     for i in (0..n).rev() {
         let s = data.motion_axis[i];
         let u_vec = data.articulated_inertia[i] * s;
-        let d = s.dot(&u_vec) + model.armature[i];
+        let inv_d = 1.0 / (s.dot(&u_vec) + model.armature[i]);
         let u = tau[i] - s.dot(&data.articulated_bias[i]);
         data.aba_u[i] = u_vec;
-        data.aba_d[i] = d;
+        data.aba_d[i] = inv_d;
         data.aba_torque[i] = u;
         if i > 0 {
-            let projected = data.articulated_inertia[i] - u_vec * (u_vec.transpose() / d);
+            let (parents, rest) = data.articulated_inertia.split_at_mut(i);
+            let projected = &mut rest[0];
+            projected.ger(-inv_d, &u_vec, &u_vec, 1.0);
             let bias =
-                data.articulated_bias[i] + projected * data.velocity_bias[i] + u_vec * (u / d);
-            data.articulated_inertia[i - 1] += projected;
+                data.articulated_bias[i] + *projected * data.velocity_bias[i] + u_vec * (u * inv_d);
+            parents[i - 1] += &*projected;
             data.articulated_bias[i - 1] += bias;
         }
     }
@@ -68,7 +71,7 @@ pub fn aba_from_frames<'a>(
     let mut a = join(&Vector3::zeros(), &(-model.gravity()));
     for i in 0..n {
         a += data.velocity_bias[i];
-        let qdd = (data.aba_torque[i] - data.aba_u[i].dot(&a)) / data.aba_d[i];
+        let qdd = (data.aba_torque[i] - data.aba_u[i].dot(&a)) * data.aba_d[i];
         data.ddq[i] = qdd;
         a += data.motion_axis[i] * qdd;
     }

@@ -45,6 +45,7 @@ pub struct Data {
     pub(crate) articulated_inertia: [Matrix6<f64>; MAX_DOF],
     pub(crate) articulated_bias: [Vector6<f64>; MAX_DOF],
     pub(crate) aba_u: [Vector6<f64>; MAX_DOF],
+    /// ABA's `1/dᵢ`.
     pub(crate) aba_d: [f64; MAX_DOF],
     pub(crate) aba_torque: [f64; MAX_DOF],
     pub(crate) composite: [super::crba::Composite; MAX_DOF],

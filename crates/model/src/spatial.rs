@@ -60,28 +60,29 @@ impl OriginInertia {
     pub fn from_body(body: &RigidBody, rot: &Matrix3<f64>, pos: &Vector3<f64>) -> Self {
         let m = body.mass;
         let c = pos + rot * body.com;
+        // A = R I_c; (R I_c Rᵀ)ᵢⱼ = Aᵢ·Rⱼ, rows i ≤ j.
         let a = rot * body.inertia_com;
-        let c2 = c.norm_squared();
-        let mut rotational = Matrix3::zeros();
-        for j in 0..3 {
-            for i in 0..=j {
-                // (R I_c Rᵀ)ᵢⱼ = Σₖ (R I_c)ᵢₖ Rⱼₖ.
-                let rr =
-                    a[(i, 0)] * rot[(j, 0)] + a[(i, 1)] * rot[(j, 1)] + a[(i, 2)] * rot[(j, 2)];
-                let shift = if i == j {
-                    c2 - c[i] * c[i]
-                } else {
-                    -c[i] * c[j]
-                };
-                let value = rr + m * shift;
-                rotational[(i, j)] = value;
-                rotational[(j, i)] = value;
-            }
-        }
+        let row = |i: usize, j: usize| {
+            a[(i, 0)] * rot[(j, 0)] + a[(i, 1)] * rot[(j, 1)] + a[(i, 2)] * rot[(j, 2)]
+        };
+        let (cx, cy, cz) = (c.x, c.y, c.z);
+        let xy = row(0, 1) - m * cx * cy;
+        let xz = row(0, 2) - m * cx * cz;
+        let yz = row(1, 2) - m * cy * cz;
         Self {
             mass: m,
             first_moment: c * m,
-            rotational,
+            rotational: Matrix3::new(
+                row(0, 0) + m * (cy * cy + cz * cz),
+                xy,
+                xz,
+                xy,
+                row(1, 1) + m * (cx * cx + cz * cz),
+                yz,
+                xz,
+                yz,
+                row(2, 2) + m * (cx * cx + cy * cy),
+            ),
         }
     }
 

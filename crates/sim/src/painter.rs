@@ -277,19 +277,32 @@ impl Drop for Studio {
     }
 }
 
-/// The next message on `channel`, parking the thread while there is none (the sender
-/// unparks it); `None` once the sender is gone and the channel empty. Channels are only ever
+/// The next message on `channel`, polling [`WORKER_SPINS`] times, then parking the thread
+/// while there is none (the sender unparks it); `None` once the sender is gone and the
+/// channel empty. Channels are only ever
 /// polled, never waited on: a blocking receive allocates its waiter the first time it waits,
 /// which would be at some frame of the run (nothing is allocated per frame).
 fn wait_for<T>(channel: &Receiver<T>) -> Option<T> {
+    let mut spins = 0u32;
     loop {
         match channel.try_recv() {
             Ok(message) => return Some(message),
+            Err(TryRecvError::Empty) if spins < WORKER_SPINS => {
+                spins += 1;
+                std::hint::spin_loop();
+            }
             Err(TryRecvError::Empty) => std::thread::park(),
             Err(TryRecvError::Disconnected) => return None,
         }
     }
 }
+
+/// How long the painting thread polls for its next frame before it parks: a parked thread
+/// takes tens of µs to wake on a virtual machine, about a third of a frame's painting.
+/// Measured on `visforce run flat` (2-core VM, 6 runs each): parked at once, median 0.50 s;
+/// 2 000 polls 0.44 s; 20 000 polls 0.45 s; the rig's side polling too made it slower (the
+/// two threads share the core's time).
+const WORKER_SPINS: u32 = 2_000;
 
 /// [`wait_for`] on the rig's side, which the painting thread unparks by the thread that
 /// built the studio: a rig moved to another thread since is not unparked, so it also

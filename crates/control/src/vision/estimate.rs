@@ -6,7 +6,7 @@
 //! allocates) and hands the [`EstimateResult`] back. A result carries the request's epoch: one
 //! for a request since withdrawn (the camera moved meanwhile) is discarded.
 
-use super::calibration::{estimate_camera, estimate_camera_from_layers, Correspondence, Estimate};
+use super::calibration::{estimate_camera_on, Correspondence, Estimate};
 use super::camera::CameraIntrinsics;
 use super::guidance::{CalibrationPass, PassFrames, VisionError, MAX_REPROJECTION_RMS_PX};
 
@@ -87,14 +87,17 @@ impl EstimateRequest {
     /// points. An estimate that fits its own points worse than [`MAX_REPROJECTION_RMS_PX`] is
     /// refused; without one, the error names what the pass's frames lacked.
     pub fn solve(&self) -> EstimateResult {
+        self.solve_on(1)
+    }
+
+    /// [`Self::solve`] with the calibration's multi-start refinements shared among `threads`
+    /// threads ([`estimate_camera_on`]): the same result to the bit, sooner on a machine with
+    /// cores to spare.
+    pub fn solve_on(&self, threads: usize) -> EstimateResult {
         let k = &self.intrinsics;
         let pass = self.pass;
-        let estimate = match pass {
-            CalibrationPass::FreeSpace => estimate_camera_from_layers(k, &self.points),
-            CalibrationPass::OnSurface | CalibrationPass::Recovery => {
-                estimate_camera(k, &self.points)
-            }
-        };
+        let layered = pass == CalibrationPass::FreeSpace;
+        let estimate = estimate_camera_on(k, &self.points, layered, threads);
         let estimate = match estimate {
             Ok(e)
                 if e.reprojection_rms_px.is_nan()

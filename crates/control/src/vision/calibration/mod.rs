@@ -200,7 +200,7 @@ pub fn estimate_camera(
     intrinsics: &CameraIntrinsics,
     points: &[Correspondence],
 ) -> Result<Estimate, CalibrationError> {
-    estimate(intrinsics, points, false)
+    estimate(intrinsics, points, false, 1)
 }
 
 /// [`estimate_camera`] for a set collected in two or more layers (SPEC §4 pass (1): the
@@ -211,13 +211,27 @@ pub fn estimate_camera_from_layers(
     intrinsics: &CameraIntrinsics,
     points: &[Correspondence],
 ) -> Result<Estimate, CalibrationError> {
-    estimate(intrinsics, points, true)
+    estimate(intrinsics, points, true, 1)
+}
+
+/// [`estimate_camera`] (`layered`: [`estimate_camera_from_layers`]) with the multi-start
+/// refinements shared among `threads` threads (scoped, joined before it returns; 1: this
+/// thread alone). Each start is refined alone and the minima are compared in start order, so
+/// the estimate is the same to the bit whatever `threads` is.
+pub fn estimate_camera_on(
+    intrinsics: &CameraIntrinsics,
+    points: &[Correspondence],
+    layered: bool,
+    threads: usize,
+) -> Result<Estimate, CalibrationError> {
+    estimate(intrinsics, points, layered, threads)
 }
 
 fn estimate(
     intrinsics: &CameraIntrinsics,
     points: &[Correspondence],
     layered: bool,
+    threads: usize,
 ) -> Result<Estimate, CalibrationError> {
     let base: Vec<Vector3<f64>> = points.iter().map(|c| c.point).collect();
     let (method, plane) = classify(points, &base, layered)?;
@@ -234,22 +248,27 @@ fn estimate(
     }
 
     let centre = linear.to_camera(&plane.origin);
-    let mut minima = Vec::with_capacity(3 * START_ANGLES_DEG.len() + 2);
+    let starts: Vec<CameraPose> = starts(&linear, &plane)
+        .map(|turn| {
+            // Turn the scene about its centroid so that it stays in front of the camera.
+            CameraPose {
+                rotation: turn * linear.rotation,
+                translation: centre - turn * (centre - linear.translation),
+            }
+        })
+        .collect();
+    let refined = refine_starts(intrinsics, points, &starts, threads);
+    let mut minima = Vec::with_capacity(starts.len());
     let mut lowest_unconverged = f64::INFINITY;
-    for turn in starts(&linear, &plane) {
-        // Turn the scene about its centroid so that it stays in front of the camera.
-        let start = CameraPose {
-            rotation: turn * linear.rotation,
-            translation: centre - turn * (centre - linear.translation),
-        };
-        match refine::refine(intrinsics, points, start) {
-            Some(r) if r.converged => minima.push(Minimum {
+    for r in refined.into_iter().flatten() {
+        if r.converged {
+            minima.push(Minimum {
                 pose: r.pose,
                 rms_px: r.rms_px,
                 iterations: r.iterations,
-            }),
-            Some(r) => lowest_unconverged = lowest_unconverged.min(r.rms_px),
-            None => {}
+            });
+        } else {
+            lowest_unconverged = lowest_unconverged.min(r.rms_px);
         }
     }
     let Some(selection) = minima::select(&minima) else {
@@ -265,6 +284,45 @@ fn estimate(
         runner_up_rms_px: runner_up,
         iterations: best.iterations,
     })
+}
+
+/// Each start refined, in start order: on `threads` threads, start `i` on thread
+/// `i mod threads` (the refinements are independent; a thread's panic goes on here).
+fn refine_starts(
+    intrinsics: &CameraIntrinsics,
+    points: &[Correspondence],
+    starts: &[CameraPose],
+    threads: usize,
+) -> Vec<Option<refine::Refined>> {
+    let threads = threads.clamp(1, starts.len().max(1));
+    let share = |t: usize| -> Vec<(usize, Option<refine::Refined>)> {
+        (t..starts.len())
+            .step_by(threads)
+            .map(|i| (i, refine::refine(intrinsics, points, starts[i])))
+            .collect()
+    };
+    let mut refined: Vec<Option<refine::Refined>> = vec![None; starts.len()];
+    let shares: Vec<_> = if threads == 1 {
+        vec![share(0)]
+    } else {
+        std::thread::scope(|scope| {
+            let others: Vec<_> = (1..threads)
+                .map(|t| scope.spawn(move || share(t)))
+                .collect();
+            let mut all = vec![share(0)];
+            for handle in others {
+                match handle.join() {
+                    Ok(part) => all.push(part),
+                    Err(panic) => std::panic::resume_unwind(panic),
+                }
+            }
+            all
+        })
+    };
+    for (i, r) in shares.into_iter().flatten() {
+        refined[i] = r;
+    }
+    refined
 }
 
 /// `z_c > 0` (false for NaN).
