@@ -88,8 +88,9 @@ impl SuiteOutput {
     }
 }
 
-/// Runs `job(0..n)` on every core (a shared queue, one worker per core). After a signal no
-/// worker takes another job: those slots stay `None`.
+/// Runs `job(0..n)` on every core (a shared queue, one worker per core; with more than one,
+/// the simulations they build paint their camera frames in place). After a signal no worker
+/// takes another job: those slots stay `None`.
 pub fn on_all_cores<T: Send>(
     n: usize,
     interrupt: &Interrupt,
@@ -104,6 +105,8 @@ pub fn on_all_cores<T: Send>(
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| loop {
+                // A core per case: the camera frames are painted in place.
+                visforce_sim::camera_rig::cores_taken_on_this_thread(workers > 1);
                 if interrupt.is_set() {
                     break;
                 }

@@ -49,6 +49,19 @@ impl FramesRejected {
     }
 }
 
+thread_local! {
+    /// Whether this thread runs one of several simulations at once, a core each.
+    static CORES_TAKEN: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Tells the rigs [`CameraRig::new`] builds on this thread that every core already runs a
+/// simulation (a suite's worker, one per core): their frames are then painted in place, as
+/// a painting thread would only compete with the other simulations (measured: `visforce paper
+/// --seeds 1,2,3,4,5` 6.6–7.6 s with the threads, 5.6–6.9 s without).
+pub fn cores_taken_on_this_thread(taken: bool) {
+    CORES_TAKEN.with(|c| c.set(taken));
+}
+
 /// A frame in flight: its canvas (`None` while it is being painted on the thread), capture
 /// time and the time it arrives.
 struct InFlight {
@@ -77,8 +90,9 @@ pub struct CameraRig {
 
 impl CameraRig {
     /// The rig of `scenario`, the markers at `lifted` (on `surface`); its frames are painted
-    /// on a thread of their own if `sim.camera_thread` asks and the machine has more than one
-    /// core. With `perception` (a
+    /// on a thread of their own if `sim.camera_thread` asks, the machine has more than one
+    /// core and this thread has not been told they are all taken
+    /// ([`cores_taken_on_this_thread`]). With `perception` (a
     /// copy of the controller's) every captured frame is perceived there too, and
     /// [`Arrival::perceived`] carries what it found.
     pub fn new(
@@ -88,7 +102,8 @@ impl CameraRig {
         perception: Option<Perception>,
     ) -> Self {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threaded = scenario.sim.camera_thread && cores > 1;
+        let threaded =
+            scenario.sim.camera_thread && cores > 1 && !CORES_TAKEN.with(std::cell::Cell::get);
         Self::with_painting_thread(scenario, surface, lifted, perception, threaded)
     }
 
@@ -240,6 +255,11 @@ impl CameraRig {
     /// Whether the rig perceives its frames (it was given a perception).
     pub fn perceives(&self) -> bool {
         self.studio.perceives()
+    }
+
+    /// Whether the rig's frames are painted on a thread of their own.
+    pub fn paints_on_thread(&self) -> bool {
+        matches!(self.studio, Studio::Thread { .. })
     }
 
     /// Whether a frame is due for capture at `t` (30 Hz from t = 0).
@@ -462,6 +482,24 @@ mod tests {
         // Frames still in flight on the thread when the rig goes: dropping it must not hang.
         drop(rig);
         out
+    }
+
+    #[test]
+    fn a_thread_told_the_cores_are_taken_paints_in_place() {
+        let scenario = Scenario::default();
+        let surface = crate::runner::surface_of(&scenario);
+        let lifted = [Vector3::new(0.6, 0.0, 0.2)];
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let rig = CameraRig::new(&scenario, &surface, &lifted, None);
+        assert_eq!(rig.paints_on_thread(), cores > 1);
+        cores_taken_on_this_thread(true);
+        assert!(!CameraRig::new(&scenario, &surface, &lifted, None).paints_on_thread());
+        cores_taken_on_this_thread(false);
+        let mut off = scenario.clone();
+        off.sim.camera_thread = false;
+        assert!(!CameraRig::new(&off, &surface, &lifted, None).paints_on_thread());
+        let forced = CameraRig::with_painting_thread(&scenario, &surface, &lifted, None, true);
+        assert!(forced.paints_on_thread());
     }
 
     #[test]
