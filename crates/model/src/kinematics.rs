@@ -23,16 +23,30 @@ fn axis_rotation(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
     )
 }
 
-/// `P Rot(z, q)`: a placement times a rotation about its own z axis, which mixes `P`'s first
-/// two columns and keeps its third (the common joint: DH, and the URDF arms' `axis 0 0 1`).
-fn placement_times_z_rotation(placement: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
+/// `Some((k, ±1))` when `a` is `±e_k`, a basis axis (the common joint: DH's z, the URDF arms'
+/// `0 0 1` and `0 1 0`).
+fn basis_axis(a: &Vector3<f64>) -> Option<(usize, f64)> {
+    let k = (0..3).find(|&k| a[k].abs() == 1.0)?;
+    (a[(k + 1) % 3] == 0.0 && a[(k + 2) % 3] == 0.0).then_some((k, a[k]))
+}
+
+/// `P Rot(±e_k, q)`: a placement times a rotation about its own `k`-th axis, which mixes the
+/// other two columns of `P` (`eᵢ → c eᵢ + s eⱼ`, `eⱼ → c eⱼ − s eᵢ`, `(i, j, k)` cyclic) and
+/// keeps the `k`-th.
+fn placement_times_basis_rotation(
+    placement: &Matrix3<f64>,
+    k: usize,
+    sign: f64,
+    q: f64,
+) -> Matrix3<f64> {
     let (s, c) = sin_cos(q);
-    let (x, y) = (placement.column(0), placement.column(1));
-    Matrix3::from_columns(&[
-        x * c + y * s,
-        y * c - x * s,
-        placement.column(2).into_owned(),
-    ])
+    let s = sign * s;
+    let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+    let (pi, pj) = (placement.column(i), placement.column(j));
+    let mut out = *placement;
+    out.set_column(i, &(pi * c + pj * s));
+    out.set_column(j, &(pj * c - pi * s));
+    out
 }
 
 /// Local rotations `ⁱ⁻¹Rᵢ = P_R,ᵢ Rot(aᵢ, qᵢ)` of each link in its parent (the placement's
@@ -40,10 +54,10 @@ fn placement_times_z_rotation(placement: &Matrix3<f64>, q: f64) -> Matrix3<f64> 
 pub(crate) fn update_local_transforms(model: &Model, data: &mut Data, q: &JointVector) {
     for i in 0..model.dof() {
         let placement = &model.placement_rot[i];
-        data.parent_rot_link[i] = if model.axis[i] == Vector3::z() {
-            placement_times_z_rotation(placement, q[i])
-        } else {
-            placement * axis_rotation(&model.axis[i], q[i])
+        let axis = &model.axis[i];
+        data.parent_rot_link[i] = match basis_axis(axis) {
+            Some((k, sign)) => placement_times_basis_rotation(placement, k, sign, q[i]),
+            None => placement * axis_rotation(axis, q[i]),
         };
     }
 }
@@ -90,12 +104,20 @@ mod tests {
     }
 
     #[test]
-    fn the_z_rotation_is_the_general_one_about_z() {
+    fn a_basis_axis_rotation_is_the_general_one() {
         let placement = *Rotation3::from_euler_angles(0.3, -0.7, 1.9).matrix();
-        for q in [0.0, 0.4, -2.5, 3.1, 7.0] {
-            let general = placement * axis_rotation(&Vector3::z(), q);
-            let special = placement_times_z_rotation(&placement, q);
-            assert!((general - special).abs().max() < 1e-15, "{q}");
+        for k in 0..3 {
+            for sign in [1.0, -1.0] {
+                let axis = Vector3::ith(k, sign);
+                assert_eq!(basis_axis(&axis), Some((k, sign)));
+                for q in [0.0, 0.4, -2.5, 3.1, 7.0] {
+                    let general = placement * axis_rotation(&axis, q);
+                    let special = placement_times_basis_rotation(&placement, k, sign, q);
+                    assert!((general - special).abs().max() < 1e-15, "{axis} {q}");
+                }
+            }
         }
+        assert_eq!(basis_axis(&Vector3::new(0.6, 0.8, 0.0)), None);
+        assert_eq!(basis_axis(&Vector3::new(1.0, 1e-17, 0.0)), None);
     }
 }
