@@ -196,8 +196,14 @@ impl ForceSensing {
         // pushes on it.
         let sensor_force = base_rot_flange * Vector3::new(corrected[0], corrected[1], corrected[2]);
         let free = sensor_force - (p.gravity - motion.acceleration) * p.tool_mass;
-        let coupling = Matrix3::identity() - motion.admittance * p.tool_mass;
-        let raw_force = coupling.lu().solve(&free).unwrap_or(free);
+        // (1 − m A) f = free; without an admittance (the controller's default) that is `free`,
+        // which the solve would give to the bit.
+        let raw_force = if motion.admittance == Matrix3::zeros() {
+            free
+        } else {
+            let coupling = Matrix3::identity() - motion.admittance * p.tool_mass;
+            coupling.lu().solve(&free).unwrap_or(free)
+        };
         let a_c = motion.acceleration + motion.admittance * raw_force;
         let load_base = (p.gravity - a_c) * p.tool_mass;
         // Moment about the flange origin, base frame: m = c × m (g − a_c) + t_tip × f_c.

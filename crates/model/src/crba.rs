@@ -10,7 +10,7 @@ pub(crate) type Composite = OriginInertia;
 pub(crate) fn update_motion_axes(model: &Model, data: &mut Data) {
     for j in 0..model.dof() {
         let frame = &data.link_pose[j];
-        let z = frame.rotation.matrix() * model.axis[j];
+        let z = model.world_axis(j, frame.rotation.matrix());
         data.motion_axis[j] = joint_motion_axis(&z, &frame.translation.vector);
     }
 }

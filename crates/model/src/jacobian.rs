@@ -71,7 +71,7 @@ pub fn point_jacobian_from_frames<'a>(
     data.jacobian = TaskJacobian::zeros();
     for j in 0..point.link {
         let joint_frame = &data.link_pose[j];
-        let z = joint_frame.rotation.matrix() * model.axis[j];
+        let z = model.world_axis(j, joint_frame.rotation.matrix());
         let lever = p - joint_frame.translation.vector;
         let linear = z.cross(&lever);
         data.jacobian

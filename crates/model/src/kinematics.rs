@@ -2,6 +2,7 @@
 
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 
+use crate::model::AxisKind;
 use crate::trig::sin_cos;
 use crate::{Data, JointVector, Model};
 
@@ -23,29 +24,24 @@ fn axis_rotation(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
     )
 }
 
-/// `Some((k, ±1))` when `a` is `±e_k`, a basis axis (the common joint: DH's z, the URDF arms'
-/// `0 0 1` and `0 1 0`).
-fn basis_axis(a: &Vector3<f64>) -> Option<(usize, f64)> {
-    let k = (0..3).find(|&k| a[k].abs() == 1.0)?;
-    (a[(k + 1) % 3] == 0.0 && a[(k + 2) % 3] == 0.0).then_some((k, a[k]))
-}
-
 /// `P Rot(±e_k, q)`: a placement times a rotation about its own `k`-th axis, which mixes the
-/// other two columns of `P` (`eᵢ → c eᵢ + s eⱼ`, `eⱼ → c eⱼ − s eᵢ`, `(i, j, k)` cyclic) and
-/// keeps the `k`-th.
-fn placement_times_basis_rotation(
+/// other two columns `i, j` of `P` (`eᵢ → c eᵢ + s eⱼ`, `eⱼ → c eⱼ − s eᵢ`, `(i, j, k)`
+/// cyclic) and keeps the `k`-th. `I`, `J`, `K` are compile-time, so each axis gets its own
+/// straight-line code.
+fn placement_times_basis_rotation<const I: usize, const J: usize, const K: usize>(
     placement: &Matrix3<f64>,
-    k: usize,
     sign: f64,
     q: f64,
 ) -> Matrix3<f64> {
     let (s, c) = sin_cos(q);
     let s = sign * s;
-    let (i, j) = ((k + 1) % 3, (k + 2) % 3);
-    let (pi, pj) = (placement.column(i), placement.column(j));
-    let mut out = *placement;
-    out.set_column(i, &(pi * c + pj * s));
-    out.set_column(j, &(pj * c - pi * s));
+    let p = placement;
+    let mut out = Matrix3::zeros();
+    for r in 0..3 {
+        out[(r, I)] = p[(r, I)] * c + p[(r, J)] * s;
+        out[(r, J)] = p[(r, J)] * c - p[(r, I)] * s;
+        out[(r, K)] = p[(r, K)];
+    }
     out
 }
 
@@ -53,11 +49,12 @@ fn placement_times_basis_rotation(
 /// translation is constant and read from the model) into `data`.
 pub(crate) fn update_local_transforms(model: &Model, data: &mut Data, q: &JointVector) {
     for i in 0..model.dof() {
-        let placement = &model.placement_rot[i];
-        let axis = &model.axis[i];
-        data.parent_rot_link[i] = match basis_axis(axis) {
-            Some((k, sign)) => placement_times_basis_rotation(placement, k, sign, q[i]),
-            None => placement * axis_rotation(axis, q[i]),
+        let p = &model.placement_rot[i];
+        data.parent_rot_link[i] = match model.axis_kind[i] {
+            AxisKind::X(sign) => placement_times_basis_rotation::<1, 2, 0>(p, sign, q[i]),
+            AxisKind::Y(sign) => placement_times_basis_rotation::<2, 0, 1>(p, sign, q[i]),
+            AxisKind::Z(sign) => placement_times_basis_rotation::<0, 1, 2>(p, sign, q[i]),
+            AxisKind::General => p * axis_rotation(&model.axis[i], q[i]),
         };
     }
 }
@@ -109,15 +106,32 @@ mod tests {
         for k in 0..3 {
             for sign in [1.0, -1.0] {
                 let axis = Vector3::ith(k, sign);
-                assert_eq!(basis_axis(&axis), Some((k, sign)));
+                let kind = AxisKind::of(&axis);
                 for q in [0.0, 0.4, -2.5, 3.1, 7.0] {
                     let general = placement * axis_rotation(&axis, q);
-                    let special = placement_times_basis_rotation(&placement, k, sign, q);
+                    let special = match kind {
+                        AxisKind::X(s) => {
+                            placement_times_basis_rotation::<1, 2, 0>(&placement, s, q)
+                        }
+                        AxisKind::Y(s) => {
+                            placement_times_basis_rotation::<2, 0, 1>(&placement, s, q)
+                        }
+                        AxisKind::Z(s) => {
+                            placement_times_basis_rotation::<0, 1, 2>(&placement, s, q)
+                        }
+                        AxisKind::General => panic!("{axis} is a basis axis"),
+                    };
                     assert!((general - special).abs().max() < 1e-15, "{axis} {q}");
                 }
             }
         }
-        assert_eq!(basis_axis(&Vector3::new(0.6, 0.8, 0.0)), None);
-        assert_eq!(basis_axis(&Vector3::new(1.0, 1e-17, 0.0)), None);
+        assert_eq!(
+            AxisKind::of(&Vector3::new(0.6, 0.8, 0.0)),
+            AxisKind::General
+        );
+        assert_eq!(
+            AxisKind::of(&Vector3::new(1.0, 1e-17, 0.0)),
+            AxisKind::General
+        );
     }
 }

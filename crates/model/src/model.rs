@@ -91,6 +91,8 @@ pub struct Model {
     pub(crate) placement_pos: [Vector3<f64>; MAX_DOF],
     /// Joint axis in the joint's (child link's) frame, unit length.
     pub(crate) axis: [Vector3<f64>; MAX_DOF],
+    /// Which basis axis each joint turns about, if it is one (kinematics' fast path).
+    pub(crate) axis_kind: [AxisKind; MAX_DOF],
     /// Link bodies as the algorithms see them: payload and tool merged into the last link.
     pub(crate) bodies: [RigidBody; MAX_DOF],
     /// Reflected motor inertias in use (zero when armature is disabled).
@@ -145,6 +147,7 @@ impl Model {
             placement_rot: [Matrix3::identity(); MAX_DOF],
             placement_pos: [Vector3::zeros(); MAX_DOF],
             axis: [Vector3::z(); MAX_DOF],
+            axis_kind: [AxisKind::Z(1.0); MAX_DOF],
             bodies: [RigidBody::zero(); MAX_DOF],
             armature: JointVector::zeros(),
             lower: JointVector::zeros(),
@@ -159,6 +162,7 @@ impl Model {
             model.placement_rot[i] = *joint.placement.rotation.matrix();
             model.placement_pos[i] = joint.placement.translation.vector;
             model.axis[i] = joint.axis.normalize();
+            model.axis_kind[i] = AxisKind::of(&model.axis[i]);
             model.lower[i] = joint.limits.lower;
             model.upper[i] = joint.limits.upper;
             model.effort[i] = joint.limits.effort;
@@ -445,6 +449,40 @@ fn validate_pose(
             requirement: "must be finite",
         }),
         None => Ok(()),
+    }
+}
+
+/// A joint axis `±e_x`, `±e_y`, `±e_z` (the sign), or any other unit vector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum AxisKind {
+    X(f64),
+    Y(f64),
+    Z(f64),
+    General,
+}
+
+impl Model {
+    /// Joint `j`'s axis in the base frame, `⁰Rⱼ âⱼ`, with `rot` = `⁰Rⱼ`: for a basis axis the
+    /// column of `rot` (what the product gives, to the bit, for finite `rot`).
+    pub(crate) fn world_axis(&self, j: usize, rot: &Matrix3<f64>) -> Vector3<f64> {
+        match self.axis_kind[j] {
+            AxisKind::X(sign) => rot.column(0) * sign,
+            AxisKind::Y(sign) => rot.column(1) * sign,
+            AxisKind::Z(sign) => rot.column(2) * sign,
+            AxisKind::General => rot * self.axis[j],
+        }
+    }
+}
+
+impl AxisKind {
+    /// The kind of the unit axis `a`: a basis axis only when it is one exactly.
+    pub(crate) fn of(a: &Vector3<f64>) -> Self {
+        match (a.x, a.y, a.z) {
+            (x, 0.0, 0.0) if x.abs() == 1.0 => AxisKind::X(x),
+            (0.0, y, 0.0) if y.abs() == 1.0 => AxisKind::Y(y),
+            (0.0, 0.0, z) if z.abs() == 1.0 => AxisKind::Z(z),
+            _ => AxisKind::General,
+        }
     }
 }
 

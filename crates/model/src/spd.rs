@@ -66,13 +66,41 @@ impl<const N: usize> SpdFactor<N> {
         SVector::from(x)
     }
 
-    /// `X = A⁻¹ B`, column by column.
+    /// `X = A⁻¹ B`: the substitutions of [`Self::solve`] on all `M` columns at once, row by row
+    /// (the columns' operations are independent: the same bits as column by column).
     pub fn solve_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
-        let mut x = SMatrix::<f64, N, M>::zeros();
-        for c in 0..M {
-            x.set_column(c, &self.solve(&b.column(c).into_owned()));
+        // Rows of X, each holding the M columns' entries.
+        let mut x = [[0.0; M]; N];
+        for i in 0..N {
+            let mut row = [0.0; M];
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = b[(i, c)];
+            }
+            for k in 0..i {
+                let l = self.l[i][k];
+                for c in 0..M {
+                    row[c] -= l * x[k][c];
+                }
+            }
+            for v in row.iter_mut() {
+                *v *= self.inv_diag[i];
+            }
+            x[i] = row;
         }
-        x
+        for i in (0..N).rev() {
+            let mut row = x[i];
+            for k in i + 1..N {
+                let l = self.l[k][i];
+                for c in 0..M {
+                    row[c] -= l * x[k][c];
+                }
+            }
+            for v in row.iter_mut() {
+                *v *= self.inv_diag[i];
+            }
+            x[i] = row;
+        }
+        SMatrix::from_fn(|i, c| x[i][c])
     }
 
     /// `L` as a matrix (zero above the diagonal).
@@ -132,7 +160,9 @@ mod tests {
             let x = f.solve(&b);
             prop_assert!((a * x - b).amax() < 1e-9 * (1.0 + b.amax()) * a.amax());
             let xs = f.solve_matrix(&Matrix6::from_columns(&[b, b * 2.0, -b, b, b, b]));
+            // Column by column, the same operations: the same bits.
             prop_assert_eq!(xs.column(0).into_owned(), x);
+            prop_assert_eq!(xs.column(2).into_owned(), -x);
             prop_assert!((xs.column(1) - x * 2.0).amax() < 1e-12 * (1.0 + x.amax()));
         }
     }
