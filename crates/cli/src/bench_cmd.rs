@@ -28,7 +28,8 @@ pub fn run(args: BenchArgs) -> Result<u8, Failure> {
     visforce_sim::arm::Arm::of(&scenario.robot)
         .map_err(|e| Failure::input(anyhow!(e).context("--robot")))?;
     let interrupt = signals::install();
-    let mut progress = Progress::new(scenario.sim.max_duration_s.min(70.0), !args.json);
+    let runs = bench::SCENARIO_RUNS as f64;
+    let mut progress = Progress::new(runs * scenario.sim.max_duration_s.min(70.0), !args.json);
     progress.bar.set_prefix("flat");
     let report = bench::run(
         &args.robot,

@@ -63,7 +63,8 @@ pub struct BenchReport {
     pub render_ns: f64,
     /// The controller's perception of one frame (median over the run's frames).
     pub perception_ns: f64,
-    /// Simulated seconds per wall second of the whole run.
+    /// Simulated seconds per wall second of the whole run (the fastest of
+    /// [`SCENARIO_RUNS`]; the medians above are that run's).
     pub realtime_factor: f64,
     /// The run: simulated and wall time, s.
     pub scenario_simulated_s: f64,
@@ -238,6 +239,9 @@ pub struct PipelineTimes {
     pub wall_s: f64,
 }
 
+/// How many times `visforce bench` runs its scenario; the figures are the fastest run's.
+pub const SCENARIO_RUNS: usize = 3;
+
 /// The scenario `visforce bench` runs: built-in `flat` on `robot`, vision guidance, the
 /// built-in plant.
 pub fn bench_scenario(robot: &str) -> Result<Scenario, SimError> {
@@ -258,7 +262,21 @@ pub fn run(
     let scenario = bench_scenario(robot)?;
     let arm = Arm::of(&scenario.robot)?;
     let [fk_ns, jacobian_ns, jdot_qd_ns, rnea_ns, crba_ns, aba_ns] = kernels(&arm.model, options);
-    let p = pipeline(&scenario, progress, interrupt)?;
+    // The fastest of a few runs: a busy machine only ever slows a run down.
+    let mut fastest: Option<PipelineTimes> = None;
+    for k in 0..SCENARIO_RUNS {
+        let offset = k as f64 * scenario.sim.max_duration_s.min(70.0);
+        let p = pipeline(&scenario, &mut |t| progress(offset + t), interrupt)?;
+        if fastest.is_none_or(|f| p.wall_s < f.wall_s) {
+            fastest = Some(p);
+        }
+        if interrupt.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
+    }
+    let Some(p) = fastest else {
+        unreachable!("SCENARIO_RUNS ≥ 1");
+    };
     Ok(BenchReport {
         robot: robot.to_string(),
         dof: arm.model.dof(),
