@@ -277,7 +277,8 @@ pub struct ArmDynamics<'a> {
 /// `y = Jᵀ(JJᵀ + μ²1)⁻¹(u − J̇q̇)` with `μ² = σ_th² − σ_min²`.
 ///
 /// For n = 7, `Λ = (J D⁻¹ Jᵀ)⁻¹`, `J̄ = D⁻¹JᵀΛ` and `Nᵀ = 1 − JᵀJ̄ᵀ` (the dynamically
-/// consistent null space: `Nᵀτ₀` makes no tip acceleration); below the threshold `Λ⁻¹` gains
+/// consistent null space: `Nᵀτ₀` makes no tip acceleration), computed through `D`'s factor
+/// `L` (`Λ⁻¹ = YᵀY`, `Y = L⁻¹Jᵀ`); below the threshold `Λ⁻¹` gains
 /// `μ²·tr(Λ⁻¹)/6` on its diagonal. `posture` is `τ₀`, ignored for n = 6.
 pub fn feedback_linearisation(
     arm: &ArmDynamics,
@@ -293,9 +294,11 @@ pub fn feedback_linearisation(
         return square_inner_loop(arm, &rhs, damping);
     }
     let j = arm.jacobian;
-    // X = D⁻¹Jᵀ (n×6), Λ⁻¹ = J X.
-    let x = arm.mass_cholesky.solve_matrix(&j.transpose());
-    let mut lambda_inv = j * x;
+    let d = arm.mass_cholesky;
+    // D = L Lᵀ: Y = L⁻¹Jᵀ (n×6) and Λ⁻¹ = J D⁻¹ Jᵀ = YᵀY; X = D⁻¹Jᵀ = L⁻ᵀY is applied, never
+    // formed.
+    let y = d.forward_matrix(&j.transpose());
+    let mut lambda_inv = y.tr_mul(&y);
     if let Some(mu2) = damping {
         let scale = lambda_inv.trace() / 6.0;
         lambda_inv += Matrix6::identity() * (mu2 * scale);
@@ -307,10 +310,11 @@ pub fn feedback_linearisation(
             damped: true,
         };
     };
-    // y = J̄ (u − J̇q̇) = D⁻¹Jᵀ Λ (u − J̇q̇); D y = JᵀΛ(u − J̇q̇).
-    let joint_accel = x * lambda.solve(&rhs);
-    // Nᵀτ₀ = τ₀ − Jᵀ (J̄ᵀ τ₀), J̄ᵀτ₀ = Λ J D⁻¹ τ₀ = Λ Xᵀ τ₀.
-    let null_space_torque = posture - j.transpose() * lambda.solve(&(x.transpose() * posture));
+    // q̈ = J̄ (u − J̇q̇) = D⁻¹Jᵀ Λ (u − J̇q̇) = L⁻ᵀ(Y Λ(u − J̇q̇)).
+    let joint_accel = d.backward(&(y * lambda.solve(&rhs)));
+    // Nᵀτ₀ = τ₀ − Jᵀ (J̄ᵀ τ₀), J̄ᵀτ₀ = Λ J D⁻¹ τ₀ = Λ Yᵀ(L⁻¹τ₀).
+    let null_space_torque =
+        posture - j.transpose() * lambda.solve(&(y.transpose() * d.forward(posture)));
     InnerLoop {
         tau: arm.bias + arm.mass_matrix * joint_accel + null_space_torque,
         joint_accel,

@@ -66,6 +66,54 @@ impl<const N: usize> SpdFactor<N> {
         SVector::from(x)
     }
 
+    /// `y = L⁻¹ b`, the forward half of [`Self::solve`].
+    pub fn forward(&self, b: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut y = [0.0; N];
+        for i in 0..N {
+            let mut sum = b[i];
+            for k in 0..i {
+                sum -= self.l[i][k] * y[k];
+            }
+            y[i] = sum * self.inv_diag[i];
+        }
+        SVector::from(y)
+    }
+
+    /// `x = L⁻ᵀ y`, the backward half of [`Self::solve`].
+    pub fn backward(&self, y: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut x: [f64; N] = (*y).into();
+        for i in (0..N).rev() {
+            let mut sum = x[i];
+            for k in i + 1..N {
+                sum -= self.l[k][i] * x[k];
+            }
+            x[i] = sum * self.inv_diag[i];
+        }
+        SVector::from(x)
+    }
+
+    /// `Y = L⁻¹ B`, column by column's forward substitution on all `M` columns at once.
+    pub fn forward_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
+        let mut y = [[0.0; M]; N];
+        for i in 0..N {
+            let mut row = [0.0; M];
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = b[(i, c)];
+            }
+            for k in 0..i {
+                let l = self.l[i][k];
+                for c in 0..M {
+                    row[c] -= l * y[k][c];
+                }
+            }
+            for v in row.iter_mut() {
+                *v *= self.inv_diag[i];
+            }
+            y[i] = row;
+        }
+        SMatrix::from_fn(|i, c| y[i][c])
+    }
+
     /// `X = A⁻¹ B`: the substitutions of [`Self::solve`] on all `M` columns at once, row by row
     /// (the columns' operations are independent: the same bits as column by column).
     pub fn solve_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
@@ -160,6 +208,11 @@ mod tests {
             let x = f.solve(&b);
             prop_assert!((a * x - b).amax() < 1e-9 * (1.0 + b.amax()) * a.amax());
             let xs = f.solve_matrix(&Matrix6::from_columns(&[b, b * 2.0, -b, b, b, b]));
+            // The halves compose to the solve, to the bit; L y = b.
+            prop_assert_eq!(f.backward(&f.forward(&b)), x);
+            prop_assert!((f.l() * f.forward(&b) - b).amax() < 1e-9 * (1.0 + b.amax()) * a.amax());
+            let m = Matrix6::from_columns(&[b, b * 2.0, -b, b, b, b]);
+            prop_assert_eq!(f.forward_matrix(&m).column(0).into_owned(), f.forward(&b));
             // Column by column, the same operations: the same bits.
             prop_assert_eq!(xs.column(0).into_owned(), x);
             prop_assert_eq!(xs.column(2).into_owned(), -x);
