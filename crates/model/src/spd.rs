@@ -117,23 +117,13 @@ impl<const N: usize> SpdFactor<N> {
     /// `X = A⁻¹ B`: the substitutions of [`Self::solve`] on all `M` columns at once, row by row
     /// (the columns' operations are independent: the same bits as column by column).
     pub fn solve_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
+        let y = self.forward_matrix(b);
         // Rows of X, each holding the M columns' entries.
         let mut x = [[0.0; M]; N];
-        for i in 0..N {
-            let mut row = [0.0; M];
+        for (i, row) in x.iter_mut().enumerate() {
             for (c, v) in row.iter_mut().enumerate() {
-                *v = b[(i, c)];
+                *v = y[(i, c)];
             }
-            for k in 0..i {
-                let l = self.l[i][k];
-                for c in 0..M {
-                    row[c] -= l * x[k][c];
-                }
-            }
-            for v in row.iter_mut() {
-                *v *= self.inv_diag[i];
-            }
-            x[i] = row;
         }
         for i in (0..N).rev() {
             let mut row = x[i];

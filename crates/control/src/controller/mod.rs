@@ -289,17 +289,9 @@ impl Controller {
         image: &GreyImage,
         capture_t: f64,
     ) -> Result<FrameOutcome, VisionError> {
-        let tracking = self.state == TaskState::Track;
-        let normal = self.output.telemetry.normal_est;
-        let offset = self.surface_offset;
-        let Some(vision) = self.guidance.vision_mut() else {
-            return Ok(FrameOutcome::default());
-        };
-        let result = vision
-            .on_frame(image, capture_t, tracking, &normal, &offset)
-            .copied();
-        self.frame = *vision.last();
-        result
+        self.frame_with(|vision, tracking, normal, offset| {
+            vision.on_frame(image, capture_t, tracking, normal, offset)
+        })
     }
 
     /// What perception found in the frame captured at `capture_t`, perception having run
@@ -311,15 +303,29 @@ impl Controller {
         perceived: Result<&[Blob], PerceptionError>,
         capture_t: f64,
     ) -> Result<FrameOutcome, VisionError> {
+        self.frame_with(|vision, tracking, normal, offset| {
+            vision.on_perceived(perceived, capture_t, tracking, normal, offset)
+        })
+    }
+
+    /// A frame through the vision loop: `process` gets it with whether the task tracks, the
+    /// normal estimate and the surface offset; the outcome is kept for the telemetry.
+    fn frame_with(
+        &mut self,
+        process: impl for<'v> FnOnce(
+            &'v mut VisionGuidance,
+            bool,
+            &Vector3<f64>,
+            &Vector3<f64>,
+        ) -> Result<&'v FrameOutcome, VisionError>,
+    ) -> Result<FrameOutcome, VisionError> {
         let tracking = self.state == TaskState::Track;
         let normal = self.output.telemetry.normal_est;
         let offset = self.surface_offset;
         let Some(vision) = self.guidance.vision_mut() else {
             return Ok(FrameOutcome::default());
         };
-        let result = vision
-            .on_perceived(perceived, capture_t, tracking, &normal, &offset)
-            .copied();
+        let result = process(vision, tracking, &normal, &offset).copied();
         self.frame = *vision.last();
         result
     }
