@@ -259,8 +259,8 @@ pub struct ArmDynamics<'a> {
     pub mass_matrix: &'a JointMatrix,
     /// Cholesky factor of `D`.
     pub mass_cholesky: &'a SpdFactor<MAX_DOF>,
-    /// Cholesky factor of `JJᵀ` (6×6; `None` if `J` has not full row rank), from
-    /// [`task_gram`].
+    /// Cholesky factor of `JJᵀ` (6×6), from [`task_gram`] on this `J` (a factor of another
+    /// `J` gives a wrong solve); `None`: the square case solves by LU.
     pub gram: Option<&'a SpdFactor<6>>,
     /// `c + p`.
     pub bias: &'a JointVector,
@@ -325,10 +325,16 @@ pub fn feedback_linearisation(
 /// The square case of [`feedback_linearisation`] on the first six columns.
 fn square_inner_loop(arm: &ArmDynamics, rhs: &Vector6<f64>, damping: Option<f64>) -> InnerLoop {
     let j: Matrix6<f64> = arm.jacobian.fixed_columns::<6>(0).into_owned();
-    let (y, damped) = match (damping, arm.gram) {
+    let exact = match (damping, arm.gram) {
         // J y = r with J invertible: y = Jᵀ(JJᵀ)⁻¹ r.
-        (None, Some(gram)) => (j.transpose() * gram.solve(rhs), false),
-        _ => {
+        (None, Some(gram)) => Some(j.transpose() * gram.solve(rhs)),
+        // No factor given: LU.
+        (None, None) => j.lu().solve(rhs),
+        (Some(_), _) => None,
+    };
+    let (y, damped) = match exact {
+        Some(y) => (y, false),
+        None => {
             let mu2 = damping.unwrap_or(1e-8);
             let jjt = j * j.transpose() + Matrix6::identity() * mu2;
             let y = SpdFactor::<6>::new(&jjt)
@@ -671,6 +677,11 @@ mod tests {
         assert!(!out.damped);
         assert!((j * out.joint_accel + jdot - u).norm() < 1e-12);
         assert!((out.tau - (bias + d * out.joint_accel)).norm() < 1e-12);
+        // Without the factor: by LU, the same acceleration to rounding.
+        let without = ArmDynamics { gram: None, ..arm };
+        let by_lu = feedback_linearisation(&without, &u, &JointVector::repeat(5.0), 1.0, 0.03);
+        assert!(!by_lu.damped);
+        assert!((by_lu.joint_accel - out.joint_accel).norm() < 1e-12);
         assert_eq!(
             out.tau[6], 0.0,
             "no torque on a joint the arm does not have"

@@ -267,10 +267,12 @@ pub fn run(
     for k in 0..SCENARIO_RUNS {
         let offset = k as f64 * scenario.sim.max_duration_s.min(70.0);
         let p = pipeline(&scenario, &mut |t| progress(offset + t), interrupt)?;
-        if fastest.is_none_or(|f| p.wall_s < f.wall_s) {
+        // An interrupted run is cut short: kept only if no complete one came before it.
+        let interrupted = interrupt.load(std::sync::atomic::Ordering::Relaxed);
+        if fastest.is_none() || (!interrupted && fastest.is_some_and(|f| p.wall_s < f.wall_s)) {
             fastest = Some(p);
         }
-        if interrupt.load(std::sync::atomic::Ordering::Relaxed) {
+        if interrupted {
             break;
         }
     }

@@ -54,6 +54,12 @@ thread_local! {
     static CORES_TAKEN: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
+/// Whether this thread was told every core already runs a simulation
+/// ([`cores_taken_on_this_thread`]).
+pub(crate) fn cores_taken() -> bool {
+    CORES_TAKEN.with(std::cell::Cell::get)
+}
+
 /// Tells the rigs [`CameraRig::new`] builds on this thread that every core already runs a
 /// simulation (a suite's worker, one per core): their frames are then painted in place, as
 /// a painting thread would only compete with the other simulations (measured: `visforce paper
@@ -102,8 +108,7 @@ impl CameraRig {
         perception: Option<Perception>,
     ) -> Self {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threaded =
-            scenario.sim.camera_thread && cores > 1 && !CORES_TAKEN.with(std::cell::Cell::get);
+        let threaded = scenario.sim.camera_thread && cores > 1 && !cores_taken();
         Self::with_painting_thread(scenario, surface, lifted, perception, threaded)
     }
 
@@ -209,10 +214,13 @@ impl CameraRig {
         &self.canvas(0).image
     }
 
-    /// Paints `shot` into the frame of `slot`, in place or on the thread.
+    /// Paints `shot` into the frame of `slot`, in place or on the thread. A slot whose frame
+    /// is still being painted (captures that outran their deliveries: the caller never took
+    /// them) is waited for and painted over, as in place.
     fn paint(&mut self, slot: usize, shot: Shot, perceive: bool) {
+        self.settle(slot);
         let Some(canvas) = self.frames[slot].canvas.take() else {
-            unreachable!("a free slot holds its canvas");
+            unreachable!("a settled slot holds its canvas");
         };
         if let Some(painted) = self.studio.paint(slot, shot, canvas, perceive) {
             self.put_back(painted);
@@ -482,6 +490,28 @@ mod tests {
         // Frames still in flight on the thread when the rig goes: dropping it must not hang.
         drop(rig);
         out
+    }
+
+    #[test]
+    fn captures_never_delivered_paint_over_their_slots_in_both_modes() {
+        let scenario = Scenario::default();
+        let surface = crate::runner::surface_of(&scenario);
+        let lifted = [Vector3::new(0.6, 0.0, 0.2)];
+        let clock = FaultClock::new(FaultPhase::Run);
+        let tip = Vector3::new(0.6, 0.0, 0.25);
+        let tool = ToolGeometry {
+            tip,
+            top: tip + Vector3::z() * 0.1,
+            marker: tip + Vector3::z() * 0.1,
+        };
+        for threaded in [false, true] {
+            let mut rig =
+                CameraRig::with_painting_thread(&scenario, &surface, &lifted, None, threaded);
+            for k in 0..10 {
+                rig.capture(f64::from(k) * FRAME_DT, &tool, &clock);
+            }
+            assert!(rig.arrived(1.0).is_some(), "threaded {threaded}");
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! the arm at the start and to check that every marker is reachable.
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use visforce_control::law::orientation_error;
 use visforce_model::{forward_kinematics, tip_jacobian, Data, JointVector, Model};
 
 use crate::noise::Gaussian;
@@ -44,10 +45,10 @@ pub fn solve_from(
     for _ in 0..200 {
         let pose = *forward_kinematics(model, data, &q);
         let dp = position - pose.translation.vector;
-        let dr = nalgebra::Rotation3::from_matrix_unchecked(
-            rotation * pose.rotation.matrix().transpose(),
-        )
-        .scaled_axis();
+        // The rotation error by `rotation_log` (atan2 of the skew part): `acos` of the trace
+        // resolves no angle below ≈ 1e-8 and gives NaN for a cosine rounded above 1, which
+        // stalled and then broke the iteration on the UR5 from its home pose.
+        let dr = orientation_error(rotation, pose.rotation.matrix());
         let e = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
         if e.norm() < 1e-12 {
             return model.check_joint_limits(&q).is_ok().then_some(q);
@@ -139,6 +140,23 @@ mod tests {
     fn sigma_min(model: &Model, q: &JointVector) -> f64 {
         let j = *tip_jacobian(model, &mut Data::new(model), q);
         (j * j.transpose()).symmetric_eigenvalues().min().sqrt()
+    }
+
+    #[test]
+    fn the_ur5_with_its_stylus_converges_from_its_home_pose() {
+        // This seed used to stall at a rotation error of 2e-8 (`acos` of the trace resolves
+        // nothing finer), then turn NaN: the orientation error is `rotation_log`'s now.
+        let (_, stylus) = crate::runner::stylus();
+        let model = visforce_model::ur5().with_tool(stylus).unwrap();
+        let home = JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, -1.57, 0.0]);
+        let down = crate::runner::tool_down();
+        for target in [Vector3::new(0.55, 0.0, 0.30), Vector3::new(0.5, 0.1, 0.25)] {
+            let mut data = Data::new(&model);
+            let q = solve_from(&model, &mut data, &target, &down, &home).expect("reachable");
+            let pose = *forward_kinematics(&model, &mut data, &q);
+            assert!((pose.translation.vector - target).norm() < 1e-12);
+            assert!((pose.rotation.matrix() - down).amax() < 1e-12);
+        }
     }
 
     #[test]

@@ -222,8 +222,13 @@ impl<P: Plant> Simulation<P> {
         let serve = run.serve_estimates;
         if let Some(request) = serve.then(|| self.controller.estimate_request()).flatten() {
             let latency = self.scenario.controller.estimate_latency_s;
-            // On every core: the run waits for it, and the result is the same on any number.
-            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            // On every core the run has (the others' in a suite): the run waits for it, and
+            // the result is the same on any number.
+            let threads = if crate::camera_rig::cores_taken() {
+                1
+            } else {
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            };
             run.estimate_due = Some((t + latency, request.solve_on(threads)));
         }
         if run

@@ -306,14 +306,22 @@ fn refine_starts(
         vec![share(0)]
     } else {
         std::thread::scope(|scope| {
+            // A thread that cannot be started leaves its share to this one.
             let others: Vec<_> = (1..threads)
-                .map(|t| scope.spawn(move || share(t)))
+                .map(|t| {
+                    std::thread::Builder::new()
+                        .spawn_scoped(scope, move || share(t))
+                        .map_err(|_| t)
+                })
                 .collect();
             let mut all = vec![share(0)];
-            for handle in others {
-                match handle.join() {
-                    Ok(part) => all.push(part),
-                    Err(panic) => std::panic::resume_unwind(panic),
+            for other in others {
+                match other {
+                    Ok(handle) => match handle.join() {
+                        Ok(part) => all.push(part),
+                        Err(panic) => std::panic::resume_unwind(panic),
+                    },
+                    Err(t) => all.push(share(t)),
                 }
             }
             all
