@@ -94,6 +94,32 @@ impl<const N: usize> SpdFactor<N> {
 
     /// `Y = L⁻¹ B`, column by column's forward substitution on all `M` columns at once.
     pub fn forward_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
+        let y = self.forward_rows(b);
+        SMatrix::from_fn(|i, c| y[i][c])
+    }
+
+    /// `X = A⁻¹ B`: the substitutions of [`Self::solve`] on all `M` columns at once, row by row
+    /// (the columns' operations are independent: the same bits as column by column).
+    pub fn solve_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
+        let mut x = self.forward_rows(b);
+        for i in (0..N).rev() {
+            let mut row = x[i];
+            for k in i + 1..N {
+                let l = self.l[k][i];
+                for c in 0..M {
+                    row[c] -= l * x[k][c];
+                }
+            }
+            for v in row.iter_mut() {
+                *v *= self.inv_diag[i];
+            }
+            x[i] = row;
+        }
+        SMatrix::from_fn(|i, c| x[i][c])
+    }
+
+    /// The rows of `L⁻¹ B`, each holding the `M` columns' entries.
+    fn forward_rows<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> [[f64; M]; N] {
         let mut y = [[0.0; M]; N];
         for i in 0..N {
             let mut row = [0.0; M];
@@ -111,34 +137,7 @@ impl<const N: usize> SpdFactor<N> {
             }
             y[i] = row;
         }
-        SMatrix::from_fn(|i, c| y[i][c])
-    }
-
-    /// `X = A⁻¹ B`: the substitutions of [`Self::solve`] on all `M` columns at once, row by row
-    /// (the columns' operations are independent: the same bits as column by column).
-    pub fn solve_matrix<const M: usize>(&self, b: &SMatrix<f64, N, M>) -> SMatrix<f64, N, M> {
-        let y = self.forward_matrix(b);
-        // Rows of X, each holding the M columns' entries.
-        let mut x = [[0.0; M]; N];
-        for (i, row) in x.iter_mut().enumerate() {
-            for (c, v) in row.iter_mut().enumerate() {
-                *v = y[(i, c)];
-            }
-        }
-        for i in (0..N).rev() {
-            let mut row = x[i];
-            for k in i + 1..N {
-                let l = self.l[k][i];
-                for c in 0..M {
-                    row[c] -= l * x[k][c];
-                }
-            }
-            for v in row.iter_mut() {
-                *v *= self.inv_diag[i];
-            }
-            x[i] = row;
-        }
-        SMatrix::from_fn(|i, c| x[i][c])
+        y
     }
 
     /// `L` as a matrix (zero above the diagonal).

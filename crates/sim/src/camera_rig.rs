@@ -423,11 +423,7 @@ mod tests {
         let mut rig = CameraRig::new(scenario, &surface, &lifted, None);
         let clock = FaultClock::new(FaultPhase::Run);
         let tip = Vector3::new(0.6, 0.0, 0.25);
-        let tool = ToolGeometry {
-            tip,
-            top: tip + Vector3::z() * 0.1,
-            marker: tip + Vector3::z() * 0.1,
-        };
+        let tool = upright_tool(tip);
         let mut out = Vec::new();
         for tick in 0..(seconds * 1e3) as usize {
             let t = tick as f64 * 1e-3;
@@ -440,6 +436,15 @@ mod tests {
             }
         }
         (out, rig)
+    }
+
+    /// The stylus upright with its tip at `tip`, the marker 0.1 m above.
+    fn upright_tool(tip: Vector3<f64>) -> ToolGeometry {
+        ToolGeometry {
+            tip,
+            top: tip + Vector3::z() * 0.1,
+            marker: tip + Vector3::z() * 0.1,
+        }
     }
 
     /// A delivered frame: capture time, pixels, blobs if the rig perceived it.
@@ -473,11 +478,7 @@ mod tests {
         for tick in 0..900 {
             let t = f64::from(tick) * 1e-3;
             let tip = Vector3::new(0.6 + 0.05 * t, 0.0, 0.25);
-            let tool = ToolGeometry {
-                tip,
-                top: tip + Vector3::z() * 0.1,
-                marker: tip + Vector3::z() * 0.1,
-            };
+            let tool = upright_tool(tip);
             while let Some(arrival) = rig.arrived(t) {
                 let blobs = arrival.perceived.map(|r| r.unwrap().to_vec());
                 out.push((arrival.capture_t, arrival.image.pixels().to_vec(), blobs));
@@ -499,11 +500,7 @@ mod tests {
         let lifted = [Vector3::new(0.6, 0.0, 0.2)];
         let clock = FaultClock::new(FaultPhase::Run);
         let tip = Vector3::new(0.6, 0.0, 0.25);
-        let tool = ToolGeometry {
-            tip,
-            top: tip + Vector3::z() * 0.1,
-            marker: tip + Vector3::z() * 0.1,
-        };
+        let tool = upright_tool(tip);
         for threaded in [false, true] {
             let mut rig =
                 CameraRig::with_painting_thread(&scenario, &surface, &lifted, None, threaded);
