@@ -82,11 +82,9 @@ fn scenario_names_that_are_not_plain_file_names_are_refused_before_running() {
     fs::create_dir_all(&work).unwrap();
     for name in ["\"../../victim\"", "\"\"", "\"a/b\"", "\".hidden\""] {
         let assignment = format!("name={name}");
-        let started = Instant::now();
         let o = visforce_in(&work, &run_args("flat", &["--set", &assignment]));
         assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
         assert!(stderr(&o).contains("plain file name"), "{}", stderr(&o));
-        assert!(started.elapsed() < Duration::from_secs(5), "it ran first");
     }
     assert!(!root.join("victim").exists());
     assert!(!work.join("out").exists(), "something was written");
@@ -158,18 +156,53 @@ fn a_run_replaces_its_own_earlier_output_but_not_a_file_the_user_added() {
     fs::remove_dir_all(root).unwrap();
 }
 
-/// Waits until `path` exists (the child has locked its output), or panics after 20 s.
-fn wait_for(path: &Path, child: &mut Child) {
+/// A run that is long by construction, whatever the machine's speed: the approach creeps at
+/// 1 µm/s towards a surface 2 cm below the tip (3.6 mm in the simulated hour the run may last),
+/// so it is still running when a test signals it (the tests check that it is before they do).
+const LONG: &[&str] = &[
+    "--set",
+    "task.approach_speed_m_s=1e-6",
+    "--set",
+    "sim.max_duration_s=3600",
+];
+
+/// Guards a test against a hang, never a measure of speed: a run writes its first rows within
+/// a second on any machine this project runs on.
+const HANG_GUARD: Duration = Duration::from_secs(120);
+
+/// Polls until `log` holds at least one record after its header (the child has locked its
+/// output and made progress), asserting on every poll that the child is still running.
+fn wait_for_records(log: &Path, child: &mut Child) {
     let started = Instant::now();
-    while !path.exists() {
+    loop {
         assert!(
             child.try_wait().unwrap().is_none(),
-            "the run ended before {} appeared",
-            path.display()
+            "the run ended before {} held a record",
+            log.display()
         );
-        assert!(started.elapsed() < Duration::from_secs(20), "timed out");
+        let records = fs::read_to_string(log)
+            .map(|text| text.lines().count().saturating_sub(1))
+            .unwrap_or(0);
+        if records > 0 {
+            return;
+        }
+        assert!(
+            started.elapsed() < HANG_GUARD,
+            "no record in {}",
+            log.display()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Signals a child that is still running (asserted first, so that a run that ended on its own
+/// is reported as such and not as a wrong exit code).
+fn signal_running(child: &mut Child, signal: &str) {
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run ended before SIG{signal} was sent"
+    );
+    kill(child, signal);
 }
 
 fn spawn_in(dir: &Path, args: &[&str]) -> Child {
@@ -194,9 +227,11 @@ fn kill(child: &Child, signal: &str) {
 #[test]
 fn a_second_run_into_a_locked_output_is_refused_with_the_holders_pid() {
     let root = temp_dir("lock");
-    // Vision guidance: a couple of seconds, long enough to overlap.
-    let mut first = spawn_in(&root, &["run", "flat", "--out", "r", "--json"]);
-    wait_for(&root.join("r.partial/log.csv"), &mut first);
+    let mut first = spawn_in(
+        &root,
+        &run_args("flat", &[&["--out", "r", "--json"], LONG].concat()),
+    );
+    wait_for_records(&root.join("r.partial/log.csv"), &mut first);
     let o = visforce_in(&root, &run_args("flat", &["--out", "r"]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
@@ -204,8 +239,10 @@ fn a_second_run_into_a_locked_output_is_refused_with_the_holders_pid() {
         "{}",
         stderr(&o)
     );
+    assert!(!root.join("r").exists(), "the refused run wrote the output");
+    signal_running(&mut first, "INT");
     let status = first.wait().unwrap();
-    assert_eq!(status.code(), Some(0));
+    assert_eq!(status.code(), Some(130));
     let summary = fs::read_to_string(root.join("r/summary.json")).unwrap();
     assert!(summary.contains("\"seed\": 1"), "{summary}");
     assert!(!root.join("r.lock").exists(), "the lock was left behind");
@@ -217,10 +254,10 @@ fn sigint_sigterm_and_sighup_end_a_run_the_same_way() {
     let root = temp_dir("signals");
     for (signal, code) in [("INT", 130), ("TERM", 143), ("HUP", 129)] {
         let out = format!("r-{signal}");
-        let mut child = spawn_in(&root, &["run", "flat", "--out", &out, "--json"]);
-        wait_for(&root.join(format!("{out}.partial/log.csv")), &mut child);
-        std::thread::sleep(Duration::from_millis(300));
-        kill(&child, signal);
+        let args = run_args("flat", &[&["--out", out.as_str(), "--json"], LONG].concat());
+        let mut child = spawn_in(&root, &args);
+        wait_for_records(&root.join(format!("{out}.partial/log.csv")), &mut child);
+        signal_running(&mut child, signal);
         let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(code), "SIG{signal}");
         let dir = root.join(&out);
@@ -251,10 +288,9 @@ fn an_interrupted_paper_keeps_the_earlier_complete_result() {
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let before = fs::read_to_string(root.join("p/report.md")).unwrap();
-    let mut child = spawn_in(&root, &["paper", "--out", "p"]);
-    wait_for(&root.join("p.partial/flat.partial/log.csv"), &mut child);
-    std::thread::sleep(Duration::from_millis(300));
-    kill(&child, "INT");
+    let mut child = spawn_in(&root, &[&["paper", "--out", "p"], LONG].concat());
+    wait_for_records(&root.join("p.partial/flat.partial/log.csv"), &mut child);
+    signal_running(&mut child, "INT");
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130));
     assert_eq!(
@@ -294,10 +330,14 @@ fn paper_checks_every_output_before_running_anything() {
     // A foreign directory where one scenario would go: refused before any run writes.
     fs::create_dir_all(root.join("q/sloped")).unwrap();
     fs::write(root.join("q/sloped/data.txt"), "mine").unwrap();
-    let started = Instant::now();
     let o = visforce_in(&root, &["paper", "--out", "q"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(started.elapsed() < Duration::from_secs(5), "it ran first");
+    // Refused before any run started: no run wrote its partial output.
+    assert!(!root.join("q.partial").exists(), "a run started first");
+    assert_eq!(
+        fs::read_to_string(root.join("q/sloped/data.txt")).unwrap(),
+        "mine"
+    );
     assert!(!root.join("q.partial").exists());
     assert_eq!(
         fs::read_to_string(root.join("q/sloped/data.txt")).unwrap(),

@@ -198,26 +198,34 @@ fn scenario_show_round_trips_through_a_file() {
 fn ctrl_c_keeps_the_outputs_records_the_interruption_and_exits_130() {
     let dir = temp_dir("interrupt");
     let out = dir.join("slow");
-    // A slow path (0.5–1 mm/s) keeps the run going for several seconds of wall time.
-    let child = Command::new(env!("CARGO_BIN_EXE_visforce"))
+    // Long by construction, whatever the machine's speed: the approach creeps at 1 µm/s
+    // towards a surface 2 cm below the tip, in a run that may last a simulated hour.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_visforce"))
         .args(["run", "flat", "--json", "--out", out.to_str().unwrap()])
-        .args([
-            "--set",
-            "task.vmin_m_s=0.0005",
-            "--set",
-            "task.vmax_m_s=0.001",
-        ])
-        .args(["--set", "sim.max_duration_s=600"])
+        .args(["--set", "task.guidance=known_path"])
+        .args(["--set", "task.approach_speed_m_s=1e-6"])
+        .args(["--set", "sim.max_duration_s=3600"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn");
+    let log = dir.join("slow.partial").join("log.csv");
     let partial = dir.join("slow.partial");
+    // Poll for a first record (progress), never sleep for a guessed time; 120 s only guards
+    // against a hang.
     let started = std::time::Instant::now();
-    while !partial.join("log.csv").exists() && started.elapsed().as_secs() < 30 {
+    loop {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        let records = std::fs::read_to_string(&log)
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0);
+        if records > 0 {
+            break;
+        }
+        assert!(started.elapsed().as_secs() < 120, "no record in log.csv");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(child.try_wait().unwrap().is_none(), "the run ended first");
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

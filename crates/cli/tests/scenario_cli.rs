@@ -79,7 +79,6 @@ fn markers_one_blob_apart_are_refused_before_the_run() {
 /// range refuses it now, before anything runs (and the plot drops points beyond 100 m).
 #[test]
 fn an_absurd_surface_drop_is_refused_at_once() {
-    let started = std::time::Instant::now();
     let o = visforce(&[
         "run",
         "flat",
@@ -96,7 +95,8 @@ fn an_absurd_surface_drop_is_refused_at_once() {
         err.contains("surface.drop_m") && err.contains("1e308"),
         "{err}"
     );
-    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    // Refused by the key's range, before a run: no progress line, no run error.
+    assert!(err.contains("in ["), "not the range check: {err}");
 }
 
 /// Issue 7 defect 12: a seed error names `--seed`, not `--set`; an upper bound names its range.

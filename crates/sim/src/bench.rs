@@ -317,8 +317,9 @@ mod tests {
             batch_s: 0.004,
         };
         let ns = time_per_call(&options, || std::thread::sleep(Duration::from_millis(1)));
-        // At least the sleep; a loaded machine may add to it, never take away.
-        assert!((1e6..2e7).contains(&ns), "{ns}");
+        // At least the sleep; a loaded machine may add to it, never take away (so no upper
+        // bound: a test never depends on how fast the machine is).
+        assert!(ns.is_finite() && ns >= 1e6, "{ns}");
     }
 
     #[test]
