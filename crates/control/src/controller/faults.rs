@@ -1,110 +1,61 @@
-//! The answers to faults: the safe stop, the F/T bias observer, riding through a silent
-//! F/T, and the safety limits.
+//! The answers to faults: the safe stop of a failure, and the pause, resume and stop of a
+//! silent F/T (issue 7).
 
-use super::*;
+use nalgebra::Vector3;
+
+use super::task::SensorPause;
+use super::{Controller, FailureReason, TaskState};
+use crate::safe_stop::{SafeStop, SafeStopStart};
+use crate::wrench_guard::Availability;
+use crate::ControlError;
+
+/// Whether the force sensing may still ramp the force down after `reason`: not when the fault
+/// is the F/T itself (silent, or a reading refused).
+fn force_trusted(reason: &FailureReason) -> bool {
+    !matches!(
+        reason,
+        FailureReason::ForceSensorSilent { .. }
+            | FailureReason::Input(ControlError::NonFinite {
+                signal: "wrench",
+                ..
+            })
+            | FailureReason::Input(ControlError::OutOfRange {
+                signal: "wrench",
+                ..
+            })
+    )
+}
 
 impl Controller {
+    /// Whether the tool is on (or being pressed towards) the surface.
+    pub(super) fn pressing(&self) -> bool {
+        let lambda = self.output.telemetry.lambda_est;
+        self.task.pressing(lambda, self.params.touch_force)
+    }
+
     /// Stops the task (SPEC §3 `Failed`): the safe stop anchors at the last valid tip position
     /// (the first valid one, for a fault on the first tick), ramps the force down along the last
     /// normal when the tool was pressing and the force sensing is not the fault, and retracts.
+    /// A task that has failed already keeps its first reason.
     pub(super) fn fail(&mut self, t: f64, reason: FailureReason) {
-        if self.state == TaskState::Failed {
+        if self.task.state == TaskState::Failed {
             return;
         }
-        let pressing = self.pressing();
         let telemetry = &self.output.telemetry;
-        let trust_force = !matches!(reason, FailureReason::ForceSensorSilent { .. })
-            && !matches!(
-                reason,
-                FailureReason::Input(ControlError::NonFinite {
-                    signal: "wrench",
-                    ..
-                }) | FailureReason::Input(ControlError::OutOfRange {
-                    signal: "wrench",
-                    ..
-                })
-            );
-        self.safe_stop = Some(SafeStop::new(SafeStopStart {
+        self.task.safe_stop = Some(SafeStop::new(SafeStopStart {
             t,
-            anchor: self.last_tip,
+            anchor: self.task.last_tip,
             normal: telemetry.normal_est,
             lambda_ref: telemetry.lambda_ref.max(0.0),
-            pressing,
-            trust_force,
+            pressing: self.pressing(),
+            trust_force: force_trusted(&reason),
         }));
         self.enter(TaskState::Failed, t);
-        self.failure = Some(reason);
+        self.task.failure = Some(reason);
     }
 
-    /// The bias observer: an error `ε` in the tared Fz (a drifting sensor) puts `−g ε` into
-    /// the model residual, `g = J_vᵀ R z` the joint torques of a unit force along the tool axis,
-    /// so `ε̂ = −g·τ_r / |g|²`; the tare follows it with time constant `1/bias_observer_rate`.
-    pub(super) fn observe_force_bias(
-        &mut self,
-        jacobian: &visforce_model::TaskJacobian,
-        base_rot_flange: &Matrix3<f64>,
-        dt: f64,
-    ) {
-        let rate = self.params.bias_observer_rate;
-        // A model trusted only to a fraction cannot tell a drifting sensor from its own error
-        // (a 10 % heavy arm's residual read as 3 N of sensor drift): no observer then.
-        let trusted = self.params.joint_monitor.model_uncertainty == 0.0;
-        if rate <= 0.0 || !trusted || matches!(self.state, TaskState::Tare | TaskState::Failed) {
-            return;
-        }
-        let axis = base_rot_flange.column(2).into_owned();
-        let g = jacobian.fixed_rows::<3>(0).transpose() * axis;
-        let g2 = g.norm_squared();
-        if g2 < 1e-6 {
-            return;
-        }
-        // A drift is slow and small; larger residuals are transients or faults, which the
-        // joint monitor judges.
-        let error = (-g.dot(self.joints.residual()) / g2).clamp(-0.5, 0.5);
-        let step = error * (rate * dt).min(1.0);
-        self.sensing
-            .adjust_force_bias(&Vector3::new(0.0, 0.0, step));
-        self.bias_correction += step;
-    }
-
-    /// Whether the tool is on (or being pressed towards) the surface.
-    pub(super) fn pressing(&self) -> bool {
-        match self.state {
-            TaskState::Ramp
-            | TaskState::Track
-            | TaskState::Done
-            | TaskState::Hold
-            | TaskState::Lost => true,
-            TaskState::Calibrate => self.pattern_on_surface,
-            TaskState::Tare | TaskState::Approach | TaskState::Failed => {
-                self.output.telemetry.lambda_est > self.params.touch_force
-            }
-        }
-    }
-
-    /// The contact while the F/T is silent: the last estimate, its λ moved by the stiffness
-    /// estimate times the tip's travel into the surface since, `λ ≈ λ₀ + k̂ (−n̂·Δp)`.
-    pub(super) fn ride_through_contact(&self, tip: &Vector3<f64>) -> ContactEstimate {
-        let Some((mut c, at)) = self.last_contact else {
-            return ContactEstimate {
-                force: Vector3::zeros(),
-                normal: -self.approach_dir,
-                normal_rate: Vector3::zeros(),
-                lambda: 0.0,
-                moment_residual: 0.0,
-            };
-        };
-        if let (Some(k), true) = (self.stiffness.estimate(), c.lambda > 0.0) {
-            let lambda = (c.lambda - k * c.normal.dot(&(tip - at))).max(0.0);
-            c.force = c.normal * lambda;
-            c.lambda = lambda;
-        }
-        c.normal_rate = Vector3::zeros();
-        c
-    }
-
-    /// The answer to a silent F/T (issue 7): ride through, pause the motion, stop; a fresh
-    /// sample resumes the paused task where it stopped.
+    /// The answer to the F/T's availability (issue 7): ride through, pause the motion, stop; a
+    /// fresh sample resumes a paused task where it stopped.
     pub(super) fn answer_silence(
         &mut self,
         t: f64,
@@ -113,74 +64,105 @@ impl Controller {
     ) {
         match availability {
             Availability::Fresh => {
-                if let Some(pause) = self.pause.take() {
+                if let Some(pause) = self.task.pause.take() {
                     // Every timed reference continues from where it was paused.
-                    self.state_since += t - pause.since;
+                    self.task.since += t - pause.since;
                     self.guidance.restart(tip);
-                    self.lost_since = None;
+                    self.task.lost_since = None;
                 }
             }
             Availability::RideThrough => {}
             Availability::Pause => {
-                if self.pause.is_none() && self.state != TaskState::Failed {
-                    self.pause = Some(SensorPause {
+                if self.task.pause.is_none() && self.task.state != TaskState::Failed {
+                    self.task.pause = Some(SensorPause {
                         since: t,
                         position: *tip,
                         lambda_ref: self.output.telemetry.lambda_ref,
-                        force_active: self.pressing() && self.state != TaskState::Lost,
+                        force_active: self.pressing() && self.task.state != TaskState::Lost,
                     });
                 }
             }
             Availability::Silent(after_s) => {
-                self.pause = None;
+                self.task.pause = None;
                 self.fail(t, FailureReason::ForceSensorSilent { after_s });
             }
         }
     }
+}
 
-    pub(super) fn check_safety(
-        &mut self,
-        t: f64,
-        tau: &mut JointVector,
-        qd: &JointVector,
-        tip: &TipState,
-        lambda: f64,
-    ) {
-        let limits = self.params.safety;
-        let mut reason = None;
-        for i in 0..self.model.dof() {
-            if tau[i].abs() > limits.torque[i] {
-                reason.get_or_insert(FailureReason::TorqueLimit {
-                    joint: i + 1,
-                    value: tau[i],
-                    limit: limits.torque[i],
-                });
-                tau[i] = tau[i].clamp(-limits.torque[i], limits.torque[i]);
-            }
-            if qd[i].abs() > limits.joint_speed {
-                reason.get_or_insert(FailureReason::JointSpeedLimit {
-                    joint: i + 1,
-                    value: qd[i],
-                    limit: limits.joint_speed,
-                });
-            }
-        }
-        let speed = tip.velocity.norm();
-        if speed > limits.tip_speed {
-            reason.get_or_insert(FailureReason::TipSpeedLimit {
-                value: speed,
-                limit: limits.tip_speed,
-            });
-        }
-        let force_limit = limits.force_factor * self.params.force;
-        if lambda > force_limit {
-            reason.get_or_insert(FailureReason::ForceLimit {
-                value: lambda,
-                limit: force_limit,
-            });
-        }
-        if let Some(reason) = reason {
-            self.fail(t, reason);
-        }
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{at, controller, run};
+    use super::*;
+
+    #[test]
+    fn a_failure_starts_the_safe_stop_at_the_last_tip_and_keeps_its_first_reason() {
+        let mut c = controller();
+        run(&mut c, 0, 10, &Vector3::zeros());
+        let tip = c.output().telemetry.tip_position;
+        c.fail(0.0105, FailureReason::NonFiniteCommand);
+        assert_eq!(c.state(), TaskState::Failed);
+        let stop = c.task.safe_stop.expect("a safe stop");
+        assert_eq!(stop.anchor(), Some(tip));
+        c.fail(0.011, FailureReason::ContactNotRegained { after_s: 1.0 });
+        assert_eq!(c.failure(), Some(&FailureReason::NonFiniteCommand));
+    }
+
+    #[test]
+    fn only_a_fault_of_the_force_sensing_distrusts_it() {
+        assert!(!force_trusted(&FailureReason::ForceSensorSilent {
+            after_s: 0.5
+        }));
+        let refused = ControlError::OutOfRange {
+            signal: "wrench",
+            index: 2,
+            value: 200.0,
+            limit: 100.0,
+        };
+        assert!(!force_trusted(&FailureReason::Input(refused)));
+        let bad_q = ControlError::NonFinite {
+            signal: "q",
+            index: 0,
+            value: f64::NAN,
+        };
+        assert!(force_trusted(&FailureReason::Input(bad_q)));
+        assert!(force_trusted(&FailureReason::NonFiniteCommand));
+    }
+
+    #[test]
+    fn a_silent_sensor_pauses_the_task_and_a_fresh_sample_resumes_it_where_it_stopped() {
+        let mut c = controller();
+        run(&mut c, 0, 5, &Vector3::zeros());
+        let since = c.task.since;
+        let tip = Vector3::new(0.5, 0.1, 0.2);
+        c.answer_silence(0.1, Availability::Pause, &tip);
+        let pause = c.task.pause.expect("paused");
+        assert_eq!((pause.since, pause.position), (0.1, tip));
+        assert!(!pause.force_active, "not pressing in the tare");
+        // A second pause tick keeps the first pause.
+        c.answer_silence(0.2, Availability::Pause, &Vector3::zeros());
+        assert_eq!(c.task.pause.unwrap().since, 0.1);
+        c.answer_silence(0.3, Availability::Fresh, &tip);
+        assert!(c.task.pause.is_none());
+        assert!(
+            (c.task.since - (since + 0.2)).abs() < 1e-15,
+            "timers move on by the pause"
+        );
+    }
+
+    #[test]
+    fn a_sensor_silent_for_too_long_stops_the_task_distrusting_the_force() {
+        let mut c = controller();
+        run(&mut c, 0, 5, &Vector3::zeros());
+        c.answer_silence(0.1, Availability::Pause, &Vector3::zeros());
+        c.answer_silence(0.6, Availability::Silent(0.5), &Vector3::zeros());
+        assert!(c.task.pause.is_none());
+        assert_eq!(
+            c.failure(),
+            Some(&FailureReason::ForceSensorSilent { after_s: 0.5 })
+        );
+        // The stop's first command holds in free space: no force loop.
+        let out = c.step(&at(5, &Vector3::zeros())).unwrap();
+        assert_eq!(out.telemetry.state, TaskState::Failed);
     }
 }

@@ -170,69 +170,8 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
             }
         }
         TaskState::Calibrate => calibrate(&mut tr, ev, p),
-        TaskState::Approach | TaskState::Lost => {
-            if state == TaskState::Approach && ev.move_pending {
-                // Back up to the start and calibrate again (moving away is always safe).
-                tr.push(Action::TakeMove);
-                tr.push(Action::StartFreeSpacePass);
-                tr.go(TaskState::Calibrate);
-                return tr;
-            }
-            if state == TaskState::Approach && ev.lambda > p.touch_force {
-                tr.push(Action::FitStiffness);
-            }
-            let threshold = (p.contact_fraction * p.force).max(p.touch_force);
-            if ev.lambda > threshold {
-                tr.push(Action::BeginRamp);
-                tr.go(TaskState::Ramp);
-            } else if state == TaskState::Lost && ev.elapsed > p.lost_timeout_s {
-                tr.push(Action::Fail(FailureReason::ContactNotRegained {
-                    after_s: ev.elapsed,
-                }));
-            }
-        }
-        TaskState::Ramp | TaskState::Track | TaskState::Done => {
-            if ev.contact_lost {
-                return lost();
-            }
-            let mut now = state;
-            if state == TaskState::Ramp {
-                tr.push(Action::FitStiffness);
-                if ev.elapsed >= p.ramp_s {
-                    tr.push(Action::FinishStiffness);
-                    tr.push(Action::RestartTracking);
-                    now = if !vision || ev.on_surface_pass {
-                        TaskState::Track
-                    } else if ev.camera_moved {
-                        // The free-space points are void: the pass is left out, and
-                        // tracking's move check recovers here at once.
-                        tr.push(Action::SkipSurfacePass);
-                        TaskState::Track
-                    } else {
-                        tr.push(Action::StartSurfacePass);
-                        TaskState::Calibrate
-                    };
-                    tr.go(now);
-                }
-            } else {
-                tr.push(Action::ProbeStiffness);
-            }
-            // Tracking's end and its camera-move check (also on the tick the ramp ends).
-            if now == TaskState::Track {
-                match ev.guidance {
-                    GuidanceKind::Path if ev.finished => tr.go(TaskState::Done),
-                    GuidanceKind::Vision if ev.finished => {
-                        tr.push(Action::HoldAtTip);
-                        tr.go(TaskState::Done);
-                    }
-                    GuidanceKind::Vision if ev.camera_moved => {
-                        tr.push(Action::EnterRecovery);
-                        tr.go(TaskState::Hold);
-                    }
-                    _ => {}
-                }
-            }
-        }
+        TaskState::Approach | TaskState::Lost => return approach(state, ev, p),
+        TaskState::Ramp | TaskState::Track | TaskState::Done => return pressing(state, ev, p),
         TaskState::Hold => {
             if ev.contact_lost {
                 // The recovery starts again once contact is back and tracking resumes.
@@ -245,6 +184,79 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
             }
         }
         TaskState::Failed => {}
+    }
+    tr
+}
+
+/// `Approach` (SPEC §3: the guarded move until the touch) and `Lost` (pressing along the last
+/// normal until contact is regained, or the timeout).
+fn approach(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
+    let mut tr = Transition::stay();
+    if state == TaskState::Approach && ev.move_pending {
+        // Back up to the start and calibrate again (moving away is always safe).
+        tr.push(Action::TakeMove);
+        tr.push(Action::StartFreeSpacePass);
+        tr.go(TaskState::Calibrate);
+        return tr;
+    }
+    if state == TaskState::Approach && ev.lambda > p.touch_force {
+        tr.push(Action::FitStiffness);
+    }
+    if ev.lambda > p.entry_force() {
+        tr.push(Action::BeginRamp);
+        tr.go(TaskState::Ramp);
+    } else if state == TaskState::Lost && ev.elapsed > p.lost_timeout_s {
+        tr.push(Action::Fail(FailureReason::ContactNotRegained {
+            after_s: ev.elapsed,
+        }));
+    }
+    tr
+}
+
+/// `Ramp`, `Track`, `Done`: pressing on the surface (SPEC §3), with the end of the ramp, the
+/// stiffness fit and probe, tracking's end and its camera-move check.
+fn pressing(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
+    let mut tr = Transition::stay();
+    let vision = ev.guidance == GuidanceKind::Vision;
+    if ev.contact_lost {
+        return lost();
+    }
+    let mut now = state;
+    if state == TaskState::Ramp {
+        tr.push(Action::FitStiffness);
+        if ev.elapsed >= p.ramp_s {
+            tr.push(Action::FinishStiffness);
+            tr.push(Action::RestartTracking);
+            now = if !vision || ev.on_surface_pass {
+                TaskState::Track
+            } else if ev.camera_moved {
+                // The free-space points are void: the pass is left out, and
+                // tracking's move check recovers here at once.
+                tr.push(Action::SkipSurfacePass);
+                TaskState::Track
+            } else {
+                tr.push(Action::StartSurfacePass);
+                TaskState::Calibrate
+            };
+            tr.go(now);
+        }
+    } else {
+        tr.push(Action::ProbeStiffness);
+    }
+    // Tracking's end and its camera-move check (also on the tick the ramp ends).
+    if now == TaskState::Track {
+        match ev.guidance {
+            GuidanceKind::Path if ev.finished => tr.go(TaskState::Done),
+            GuidanceKind::Vision if ev.finished => {
+                tr.push(Action::HoldAtTip);
+                tr.go(TaskState::Done);
+            }
+            GuidanceKind::Vision if ev.camera_moved => {
+                tr.push(Action::EnterRecovery);
+                tr.go(TaskState::Hold);
+            }
+            _ => {}
+        }
     }
     tr
 }

@@ -2,113 +2,76 @@
 //! encoder angles and the raw F/T wrench in, joint torques and telemetry out. It sees no
 //! simulator truth.
 
-use nalgebra::{Matrix3, Vector3, Vector6};
-use visforce_model::{
-    tick_terms, Data, JointVector, Model, SpdFactor, TaskJacobian, TickTerms, MAX_DOF,
-};
+use nalgebra::Vector3;
+use visforce_model::{JointVector, Model};
 
-use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams, ToolMotion};
-use crate::guidance::{DoneCriteria, Guidance};
-use crate::joint_monitor::{JointFault, JointMonitor, JointMonitorParams};
-use crate::law::{
-    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, posture_torque,
-    scheduled_force_gains, task_gram, ArmDynamics, ForceGains, ForceSchedule, Gains,
-    MotionReference, NormalFeedforward, NormalLaw, TaskGram, TipState,
-};
-use crate::probe::{ProbeEvent, ProbeParams, StiffnessProbe};
-use crate::recovery::RecoveryTurns;
-use crate::safe_stop::{SafeStop, SafeStopStart};
+use crate::guidance::Guidance;
+use crate::probe::StiffnessProbe;
 use crate::stiffness::StiffnessEstimator;
-use crate::trajectory::WaypointMove;
-use crate::velocity::{VelocityEstimator, VelocityMethod};
 use crate::vision::estimate::{EstimateRequest, EstimateResult};
 use crate::vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
 use crate::vision::perception::{Blob, Perception, PerceptionError};
 use crate::vision::GreyImage;
-use crate::wrench_guard::{
-    Availability, SilenceParams, SilenceWatch, WrenchGuard, WrenchGuardParams,
-};
 use crate::ControlError;
 
+mod contact;
+mod disturbance;
 mod faults;
+mod force_loop;
 mod io;
+mod joint_input;
+mod limits;
 mod machine;
 mod params;
 mod patterns;
 mod reference;
+mod task;
+mod terms;
 mod tick;
 mod transitions;
 mod types;
+mod wrench_input;
 
 pub use io::{Measurement, Output, Telemetry};
 pub use params::{ControllerParams, PostureParams};
 pub use types::{FailureReason, OrientationMode, SafetyLimits, TaskState};
 
-/// The motion paused while the F/T is silent.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct SensorPause {
-    since: f64,
-    /// The tip when the pause began (held; tangentially only when pressing).
-    position: Vector3<f64>,
-    lambda_ref: f64,
-    force_active: bool,
-}
+use contact::ContactSensing;
+use disturbance::DisturbanceObserver;
+use force_loop::ForceLoop;
+use io::InputCheck;
+use joint_input::JointInput;
+use task::Task;
+use terms::ModelTerms;
+use wrench_input::WrenchInput;
 
-/// The hybrid force/position task controller.
+/// The hybrid force/position task controller: the stages of one tick (SPEC §3), each owning
+/// its state, and the task's record.
 #[derive(Debug)]
 pub struct Controller {
     model: Model,
-    data: Data,
     params: ControllerParams,
     approach_dir: Vector3<f64>,
     guidance: Box<dyn Guidance>,
-    sensing: ForceSensing,
-    velocity: VelocityEstimator,
+    /// The input's validation and its clock.
+    input: InputCheck,
+    /// The F/T's silence watch, spike screen and last good reading.
+    wrench: WrenchInput,
+    /// The encoder screen, velocity observer and model residual.
+    joints: JointInput,
+    /// The model's workspace for the tick's terms.
+    terms: ModelTerms,
+    /// The tare, the contact force, the normal and λ.
+    contact: ContactSensing,
+    /// The surface stiffness fit, and the probe after a change of the contact.
     stiffness: StiffnessEstimator,
     probe: StiffnessProbe,
-    state: TaskState,
-    state_since: f64,
-    last_t: Option<f64>,
-    failure: Option<FailureReason>,
-    hold_position: Vector3<f64>,
-    start_rotation: Matrix3<f64>,
-    ramp_from: f64,
-    integral: f64,
-    lost_since: Option<f64>,
-    /// The reaction to a fault, once the task has failed.
-    safe_stop: Option<SafeStop>,
-    /// The tip position of the last tick whose measurement was valid.
-    last_tip: Option<Vector3<f64>>,
-    sigma_vector: Vector6<f64>,
-    /// A redundant arm's posture `q₀` (the first tick's configuration unless configured).
-    posture_target: JointVector,
-    /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
-    /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
-    pattern: Option<WaypointMove>,
-    pattern_on_surface: bool,
-    /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
-    surface_offset: Vector3<f64>,
-    /// When the camera-move recovery's tool turns began, and the turns planned.
-    recovery_since: Option<f64>,
-    recovery_turns: RecoveryTurns,
-    /// The joint angles of the last tick, and scratch for planning motions on the model.
-    q: JointVector,
-    plan_data: Data,
-    /// The last wrench that passed validation (used while holding after a fault).
-    last_wrench: Vector6<f64>,
-    /// The last tick's predicted joint accelerations (for the tool's inertial load).
-    last_qdd: JointVector,
-    /// The model error a model trusted only to a fraction has been found to make, N·m.
-    disturbance: JointVector,
-    wrench_guard: WrenchGuard,
-    silence: SilenceWatch,
-    /// The last contact estimate from a fresh F/T sample and the tip position then.
-    last_contact: Option<(ContactEstimate, Vector3<f64>)>,
-    /// The motion paused while the F/T is silent.
-    pause: Option<SensorPause>,
-    joints: JointMonitor,
-    /// The bias observer's total correction of the tared Fz so far, N.
-    bias_correction: f64,
+    /// The state and what it remembers.
+    task: Task,
+    /// The integral of (3.19).
+    force_loop: ForceLoop,
+    /// The model error of a model trusted only to a fraction.
+    disturbance: DisturbanceObserver,
     /// What the latest camera frame showed.
     frame: FrameOutcome,
     output: Output,
@@ -132,76 +95,25 @@ impl Controller {
             params.tare_s = params.tare_s.max(UNCERTAIN_MODEL_TARE_S);
         }
         let approach_dir = params.approach_dir.normalize();
-        let data = Data::new(&model);
-        let plan_data = Data::new(&model);
         Ok(Self {
-            sensing: ForceSensing::new(params.sensing, -approach_dir),
-            velocity: VelocityEstimator::new(params.velocity_method, params.velocity_bandwidth),
+            input: InputCheck::default(),
+            wrench: WrenchInput::new(&params),
+            joints: JointInput::new(&params),
+            terms: ModelTerms::new(&model),
+            contact: ContactSensing::new(params.sensing, -approach_dir),
             stiffness: StiffnessEstimator::new(),
             probe: StiffnessProbe::new(params.probe),
-            model,
-            data,
-            approach_dir,
-            guidance,
-            state: TaskState::Tare,
-            state_since: 0.0,
-            last_t: None,
-            failure: None,
-            hold_position: Vector3::zeros(),
-            start_rotation: Matrix3::identity(),
-            ramp_from: 0.0,
-            integral: 0.0,
-            lost_since: None,
-            safe_stop: None,
-            last_tip: None,
-            sigma_vector: Vector6::zeros(),
-            posture_target: JointVector::zeros(),
-            pattern: None,
-            pattern_on_surface: false,
-            surface_offset: Vector3::zeros(),
-            recovery_since: None,
-            recovery_turns: RecoveryTurns::FULL,
-            q: JointVector::zeros(),
-            plan_data,
-            last_wrench: Vector6::zeros(),
-            last_qdd: JointVector::zeros(),
-            disturbance: JointVector::zeros(),
-            wrench_guard: WrenchGuard::new(params.wrench_guard),
-            silence: SilenceWatch::new(params.ft_silence),
-            last_contact: None,
-            pause: None,
-            joints: JointMonitor::new(params.joint_monitor),
-            bias_correction: 0.0,
+            task: Task::new(&model),
+            force_loop: ForceLoop::default(),
+            disturbance: DisturbanceObserver::default(),
             frame: FrameOutcome::default(),
             output: Output {
                 tau: JointVector::zeros(),
-                telemetry: Telemetry {
-                    state: TaskState::Tare,
-                    tip_position: Vector3::zeros(),
-                    tip_desired: Vector3::zeros(),
-                    lambda_est: 0.0,
-                    lambda_ref: 0.0,
-                    lambda_cmd: 0.0,
-                    normal_est: -approach_dir,
-                    sigma_min: 0.0,
-                    damped: false,
-                    phi: 0.0,
-                    moment_residual: 0.0,
-                    kf: params.gains.kf,
-                    kpf: params.gains.kpf,
-                    kdn: params.gains.kdn,
-                    stiffness_estimate: None,
-                    qd_est: JointVector::zeros(),
-                    path_progress: 0.0,
-                    tool_pixel: None,
-                    target_pixel: None,
-                    ft_spikes_rejected: 0,
-                    encoder_glitches: 0,
-                    joint_residual: JointVector::zeros(),
-                    ft_bias_correction: 0.0,
-                    stiffness_probes: 0,
-                },
+                telemetry: Telemetry::initial(-approach_dir, &params.gains),
             },
+            model,
+            approach_dir,
+            guidance,
             params,
         })
     }
@@ -218,18 +130,18 @@ impl Controller {
     pub fn set_posture_target(&mut self, q: JointVector) -> Result<(), ControlError> {
         self.model.check_joint_limits(&q)?;
         self.params.posture.target = Some(q);
-        self.posture_target = q;
+        self.task.posture_target = q;
         Ok(())
     }
 
     /// The current task state.
     pub fn state(&self) -> TaskState {
-        self.state
+        self.task.state
     }
 
     /// Why the task failed, once it has.
     pub fn failure(&self) -> Option<&FailureReason> {
-        self.failure.as_ref()
+        self.task.failure.as_ref()
     }
 
     /// The last output (its torque is the last safe command).
@@ -264,7 +176,7 @@ impl Controller {
     /// Installs a served camera estimate (between ticks); returns whether it was taken — one
     /// for a request withdrawn since (the camera moved) is discarded.
     pub fn install_estimate(&mut self, result: EstimateResult) -> bool {
-        let (start, dir) = (self.hold_position, self.approach_dir);
+        let (start, dir) = (self.task.hold_position, self.approach_dir);
         self.guidance
             .vision_mut()
             .is_some_and(|v| v.install_estimate(result, &start, &dir))
@@ -319,9 +231,9 @@ impl Controller {
             &Vector3<f64>,
         ) -> Result<&'v FrameOutcome, VisionError>,
     ) -> Result<FrameOutcome, VisionError> {
-        let tracking = self.state == TaskState::Track;
+        let tracking = self.task.state == TaskState::Track;
         let normal = self.output.telemetry.normal_est;
-        let offset = self.surface_offset;
+        let offset = self.task.surface_offset;
         let Some(vision) = self.guidance.vision_mut() else {
             return Ok(FrameOutcome::default());
         };
@@ -342,7 +254,7 @@ impl Controller {
         match self.try_step(input) {
             Ok(()) => Ok(&self.output),
             Err(err) => {
-                let first_failure = self.state != TaskState::Failed;
+                let first_failure = self.task.state != TaskState::Failed;
                 self.fail(input.t, FailureReason::Input(err.clone()));
                 // Answer in this very tick: `Failed` accepts any finite joint angles (and the
                 // last good wrench), so the hold torque comes from this input where it can.
@@ -350,14 +262,61 @@ impl Controller {
                     return Err(err);
                 }
                 // Otherwise the last safe torque stays; the telemetry says the task has failed.
-                self.output.telemetry.state = self.state;
-                // Keep the clock moving, so that one late or bad tick does not make every
-                // later one look late: `Failed` then computes its hold torque from fresh input.
-                if input.t.is_finite() && self.last_t.is_none_or(|prev| input.t > prev) {
-                    self.last_t = Some(input.t);
-                }
+                self.output.telemetry.state = self.task.state;
+                self.input.pass(input.t);
                 Err(err)
             }
         }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod fixtures;
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::{at, controller, pose, run};
+    use super::*;
+
+    #[test]
+    fn a_new_controller_refuses_a_bad_parameter_by_name() {
+        let mut p = fixtures::params();
+        p.force = -1.0;
+        let err = Controller::new(fixtures::model(), p, Box::new(crate::HoldContact)).unwrap_err();
+        assert!(matches!(
+            err,
+            ControlError::InvalidParameter { name: "force", .. }
+        ));
+    }
+
+    #[test]
+    fn a_posture_target_outside_the_limits_is_refused() {
+        let mut c = controller();
+        let mut q = pose();
+        q[1] = 100.0;
+        assert!(c.set_posture_target(q).is_err());
+        assert!(c.set_posture_target(pose()).is_ok());
+        assert_eq!(c.params().posture.target, Some(pose()));
+    }
+
+    #[test]
+    fn without_a_camera_loop_the_vision_calls_are_no_ops() {
+        let mut c = controller();
+        assert!(c.vision().is_none() && c.perception().is_none());
+        assert!(c.estimate_request().is_none());
+        let image = GreyImage::new(4, 4);
+        assert_eq!(c.set_reference_image(&image), Ok(0));
+        assert_eq!(c.on_frame(&image, 0.0), Ok(FrameOutcome::default()));
+        run(&mut c, 0, 2, &nalgebra::Vector3::zeros());
+        assert_eq!(c.state(), TaskState::Tare);
+        assert!(c.step(&at(2, &nalgebra::Vector3::zeros())).is_ok());
+    }
+
+    #[test]
+    fn an_uncertain_model_tares_for_at_least_a_second() {
+        let mut p = fixtures::params();
+        p.joint_monitor.model_uncertainty = 0.1;
+        let c = Controller::new(fixtures::model(), p, Box::new(crate::HoldContact)).unwrap();
+        assert_eq!(c.params().tare_s, UNCERTAIN_MODEL_TARE_S);
     }
 }

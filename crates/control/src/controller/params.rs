@@ -1,6 +1,16 @@
 //! The controller's configuration (SPEC §3 defaults) and its validation.
 
-use super::*;
+use nalgebra::Vector3;
+use visforce_model::JointVector;
+
+use super::{OrientationMode, SafetyLimits};
+use crate::force::ForceSensingParams;
+use crate::joint_monitor::JointMonitorParams;
+use crate::law::{Gains, NormalLaw};
+use crate::probe::ProbeParams;
+use crate::velocity::VelocityMethod;
+use crate::wrench_guard::{SilenceParams, WrenchGuardParams};
+use crate::ControlError;
 
 /// Everything the controller is configured with.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,6 +37,11 @@ pub struct ControllerParams {
     /// Normal damping used from contact until the stiffness estimate exists (gain schedule on):
     /// high enough to meet a 1e5 N/m surface at the approach speed without a bounce.
     pub kdn_contact: f64,
+    /// Caps on the scheduled normal damping `K_dn`, 1/s: while the force ramps up (meeting a
+    /// stiff surface without a bounce needs more damping), and after (the cap keeps the
+    /// encoder noise fed through `K_dn` in bounds).
+    pub kdn_max_contact: f64,
+    pub kdn_max: f64,
     /// Lowest force-loop bandwidth the schedule places with the proportional force term on a
     /// soft contact, rad/s (0: the paper's integral loop alone), and the cap on that term.
     pub force_bandwidth_min: f64,
@@ -53,6 +68,9 @@ pub struct ControllerParams {
     pub proportional_error_band: f64,
     /// `|p_d − p|` is clamped to this, m.
     pub max_position_error: f64,
+    /// The deepest penetration `δ̂ = λ̂/k̂` the references allow for when they aim the tip
+    /// at the undeformed surface, m.
+    pub max_penetration_m: f64,
     /// F/T sensor range: readings at or beyond it are rejected as saturated.
     pub ft_range_force: f64,
     pub ft_range_torque: f64,
@@ -123,6 +141,8 @@ impl ControllerParams {
             contact_fraction: 0.1,
             touch_force: 0.25,
             kdn_contact: 200.0,
+            kdn_max_contact: 250.0,
+            kdn_max: 100.0,
             force_bandwidth_min: Self::FORCE_BANDWIDTH_MIN,
             kpf_max: Self::KPF_MAX,
             probe: ProbeParams::default(),
@@ -139,6 +159,7 @@ impl ControllerParams {
             integral_error_band: 0.15,
             proportional_error_band: 0.5,
             max_position_error: 0.005,
+            max_penetration_m: 0.01,
             ft_range_force: 100.0,
             ft_range_torque: 10.0,
             max_dt: 0.01,
@@ -163,6 +184,12 @@ impl ControllerParams {
                 normal_min_force: 0.5,
             },
         }
+    }
+
+    /// The force at which force control takes over from the approach (SPEC §3: `λ > 0.3 λ_d`,
+    /// here earlier): `max(contact_fraction·λ_d, touch_force)`, N.
+    pub fn entry_force(&self) -> f64 {
+        (self.contact_fraction * self.force).max(self.touch_force)
     }
 
     pub(super) fn validate(&self) -> Result<(), ControlError> {

@@ -1,6 +1,8 @@
 //! The camera calibration patterns (SPEC §4 (1), (2)).
 
-use super::*;
+use nalgebra::Vector3;
+
+use crate::trajectory::WaypointMove;
 
 /// The free-space calibration pattern (SPEC §4 (1)): from `from` to `start` (when they
 /// differ: a pass started again after a camera move), then from `start` away from the surface

@@ -1,162 +1,398 @@
-//! The motion and force references of each state.
+//! The references stage: the motion and force references of each state (SPEC §3) — the
+//! guidance's while tracking, the safe stop's once failed, held while the F/T is silent.
 
-use super::*;
-use crate::guidance::{clamp_to_tip, lift_to_tangent_plane, Anchor, TrackContext};
+use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 
-impl Controller {
-    /// The motion reference, the force reference and whether the force loop is active.
-    pub(super) fn reference(
-        &mut self,
-        t: f64,
-        dt: f64,
-        tip: &TipState,
-        contact: &ContactEstimate,
-    ) -> (MotionReference, f64, bool) {
-        let rotation = self.desired_rotation(&contact.normal);
-        let hold = |position: Vector3<f64>| MotionReference {
+use super::force_loop::ForceRamp;
+use super::task::{SensorPause, Task};
+use super::{ControllerParams, OrientationMode, TaskState};
+use crate::force::ContactEstimate;
+use crate::guidance::{clamp_to_tip, lift_to_tangent_plane, Anchor, Guidance, TrackContext};
+use crate::law::{MotionReference, TipState};
+use crate::safe_stop::{SafeStop, SafeStopStart};
+
+/// What the hybrid law follows this tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct References {
+    pub motion: MotionReference,
+    /// The force reference λ_ref(t), N (0 when the force loop is off).
+    pub lambda_ref: f64,
+    /// Whether the force loop is on: the tool presses on the surface.
+    pub force_active: bool,
+}
+
+impl References {
+    /// Position control alone.
+    fn free(motion: MotionReference) -> Self {
+        Self {
+            motion,
+            lambda_ref: 0.0,
+            force_active: false,
+        }
+    }
+
+    /// Force control along the normal at `lambda_ref`, motion across it.
+    fn pressing(motion: MotionReference, lambda_ref: f64) -> Self {
+        Self {
+            motion,
+            lambda_ref,
+            force_active: true,
+        }
+    }
+}
+
+/// What the references are made from.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ReferenceInputs<'a> {
+    pub params: &'a ControllerParams,
+    pub approach_dir: &'a Vector3<f64>,
+    /// The stiffness estimate k̂, N/m, once there is one.
+    pub stiffness: Option<f64>,
+    pub t: f64,
+    pub dt: f64,
+    pub tip: &'a TipState,
+    pub contact: &'a ContactEstimate,
+}
+
+/// The surface as the references see it this tick: the tip, the normal estimate, the shift of
+/// a point of the undeformed surface to the tip sitting δ̂ inside it, the desired rotation.
+struct Surface {
+    tip: Vector3<f64>,
+    normal: Vector3<f64>,
+    shift: Vector2<f64>,
+    rotation: Matrix3<f64>,
+}
+
+impl Surface {
+    /// A reference at rest at `position`.
+    fn hold(&self, position: Vector3<f64>) -> MotionReference {
+        MotionReference {
             position,
             velocity: Vector3::zeros(),
             acceleration: Vector3::zeros(),
-            rotation,
-        };
-        let elapsed = t - self.state_since;
-        let lambda_d = self.params.force;
-        let n = contact.normal;
-        // The tip sits δ inside a compliant surface; aim it so that its projection along the
-        // normal onto the undeformed surface — where the path is drawn — lies on the path:
-        // shift the target by −n_xy·δ̂ with δ̂ = λ̂/k̂ from the approach's stiffness estimate.
-        let depth = self
-            .stiffness
-            .estimate()
-            .map_or(0.0, |k| (contact.lambda / k).clamp(0.0, 0.01));
-        let shift = nalgebra::Vector2::new(n.x, n.y) * depth;
-        self.surface_offset = n * depth;
-        let on_plane =
-            |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy - shift, &tip.position, &n);
-        let here = |xy: nalgebra::Vector2<f64>| lift_to_tangent_plane(xy, &tip.position, &n);
-        if let (Some(pause), false) = (&self.pause, self.state == TaskState::Failed) {
-            // The F/T is silent: everything stops where it is; on the surface the normal is
-            // left to the force loop (riding on the model), the force reference kept.
-            let position = if pause.force_active {
-                pause.position + n * n.dot(&(tip.position - pause.position))
-            } else {
-                pause.position
+            rotation: self.rotation,
+        }
+    }
+
+    /// `xy` of the undeformed surface as the tip's target on the tangent plane.
+    fn on_plane(&self, xy: Vector2<f64>) -> Vector3<f64> {
+        lift_to_tangent_plane(xy - self.shift, &self.tip, &self.normal)
+    }
+
+    /// `xy` on the tangent plane through the tip, unshifted.
+    fn here(&self, xy: Vector2<f64>) -> Vector3<f64> {
+        lift_to_tangent_plane(xy, &self.tip, &self.normal)
+    }
+
+    /// The anchor the guidance gives for `phase`, or the held position's `xy`.
+    fn anchor(&self, guidance: &dyn Guidance, phase: Anchor, hold: &Vector3<f64>) -> Vector3<f64> {
+        match guidance.anchor(phase) {
+            Some(xy) => self.on_plane(xy),
+            None => self.here(hold.xy()),
+        }
+    }
+}
+
+/// The references of `task`'s state at `x.t`. Also records the contact offset `n̂·δ̂` (tip to
+/// the undeformed surface) in the task, and starts the safe stop of a failure that had none.
+pub(super) fn references(
+    task: &mut Task,
+    guidance: &mut dyn Guidance,
+    x: &ReferenceInputs,
+) -> References {
+    let p = x.params;
+    let n = x.contact.normal;
+    // The tip sits δ inside a compliant surface; aim it so that its projection along the
+    // normal onto the undeformed surface — where the path is drawn — lies on the path: shift
+    // the target by −n_xy·δ̂ with δ̂ = λ̂/k̂ from the approach's stiffness estimate.
+    let depth = x.stiffness.map_or(0.0, |k| {
+        (x.contact.lambda / k).clamp(0.0, p.max_penetration_m)
+    });
+    task.surface_offset = n * depth;
+    let surface = Surface {
+        tip: x.tip.position,
+        normal: n,
+        shift: Vector2::new(n.x, n.y) * depth,
+        rotation: desired_rotation(p.orientation, &task.start_rotation, &n),
+    };
+    if let (Some(pause), false) = (&task.pause, task.state == TaskState::Failed) {
+        return paused(pause, &surface);
+    }
+    let elapsed = task.elapsed(x.t);
+    let lambda_d = p.force;
+    match task.state {
+        TaskState::Tare => References::free(surface.hold(task.hold_position)),
+        TaskState::Calibrate => calibration(task, &surface, x, elapsed),
+        TaskState::Approach => {
+            let dir = *x.approach_dir;
+            let mut r = surface.hold(task.hold_position + dir * (p.approach_speed * elapsed));
+            r.velocity = dir * p.approach_speed;
+            References::free(r)
+        }
+        TaskState::Lost => {
+            let dir = -n;
+            let mut r = surface.hold(task.hold_position + dir * (p.approach_speed * elapsed));
+            r.velocity = dir * p.approach_speed;
+            References::free(r)
+        }
+        TaskState::Ramp => {
+            let ramp = ForceRamp {
+                from: task.ramp_from,
+                to: lambda_d,
+                duration: p.ramp_s,
             };
-            return (hold(position), pause.lambda_ref, pause.force_active);
+            let anchor = surface.anchor(guidance, Anchor::Ramp, &task.hold_position);
+            References::pressing(surface.hold(anchor), ramp.value(elapsed))
         }
-        match self.state {
-            TaskState::Tare => (hold(self.hold_position), 0.0, false),
-            TaskState::Calibrate => match &self.pattern {
-                Some(pattern) if self.pattern_on_surface => {
-                    // Traced on the surface under force control: the pattern's points lifted
-                    // onto the measured tangent plane, the normal left to the force loop.
-                    let s = pattern.sample(elapsed);
-                    let onto = |v: Vector3<f64>| v - n * n.dot(&v);
-                    let mut r = hold(tip.position + onto(s.position - tip.position));
-                    r.velocity = onto(s.velocity);
-                    r.acceleration = onto(s.acceleration);
-                    (self.clamp_error(r, tip), lambda_d, true)
-                }
-                Some(pattern) => {
-                    let s = pattern.sample(elapsed);
-                    let mut r = hold(s.position);
-                    r.velocity = s.velocity;
-                    r.acceleration = s.acceleration;
-                    (r, 0.0, false)
-                }
-                None => (hold(self.hold_position), 0.0, false),
+        TaskState::Track => References::pressing(track(task, guidance, &surface, x), lambda_d),
+        TaskState::Done => {
+            let anchor = surface.anchor(guidance, Anchor::Done, &task.hold_position);
+            References::pressing(surface.hold(anchor), lambda_d)
+        }
+        TaskState::Hold => {
+            let mut r = surface.hold(surface.here(task.hold_position.xy()));
+            if let Some(since) = task.recovery_since {
+                r.rotation = task.recovery_turns.rotation(x.t - since) * r.rotation;
+            }
+            References::pressing(r, lambda_d)
+        }
+        TaskState::Failed => safe_stop(task, &surface, x.t),
+    }
+}
+
+/// A silent F/T: everything stops where it is; on the surface the normal is left to the force
+/// loop (riding on the model), the force reference kept.
+fn paused(pause: &SensorPause, surface: &Surface) -> References {
+    let n = surface.normal;
+    let position = if pause.force_active {
+        pause.position + n * n.dot(&(surface.tip - pause.position))
+    } else {
+        pause.position
+    };
+    References {
+        motion: surface.hold(position),
+        lambda_ref: pause.lambda_ref,
+        force_active: pause.force_active,
+    }
+}
+
+/// `Track`: the guidance's reference along the surface.
+fn track(
+    task: &Task,
+    guidance: &mut dyn Guidance,
+    surface: &Surface,
+    x: &ReferenceInputs,
+) -> MotionReference {
+    let ctx = TrackContext {
+        t: x.t,
+        dt: x.dt,
+        tip: x.tip.position,
+        normal: surface.normal,
+        shift: surface.shift,
+        hold: task.hold_position,
+        rotation: surface.rotation,
+        max_position_error: x.params.max_position_error,
+        max_accel: x.params.vision_max_accel,
+    };
+    guidance.track(&ctx)
+}
+
+/// `Calibrate`: the pattern traced in free space, or on the surface under force control (its
+/// points lifted onto the measured tangent plane, the normal left to the force loop).
+fn calibration(task: &Task, surface: &Surface, x: &ReferenceInputs, elapsed: f64) -> References {
+    let Some(pattern) = &task.pattern else {
+        return References::free(surface.hold(task.hold_position));
+    };
+    let s = pattern.sample(elapsed);
+    if !task.pattern_on_surface {
+        let mut r = surface.hold(s.position);
+        r.velocity = s.velocity;
+        r.acceleration = s.acceleration;
+        return References::free(r);
+    }
+    let n = surface.normal;
+    let tip = x.tip.position;
+    let onto = |v: Vector3<f64>| v - n * n.dot(&v);
+    let mut r = surface.hold(tip + onto(s.position - tip));
+    r.velocity = onto(s.velocity);
+    r.acceleration = onto(s.acceleration);
+    let r = clamp_to_tip(r, &tip, x.params.max_position_error);
+    References::pressing(r, x.params.force)
+}
+
+/// `Failed`: the safe stop's command (SPEC §3); a failure without a stop under way (none can
+/// happen but through [`super::Controller::fail`], which starts one) holds in free space.
+fn safe_stop(task: &mut Task, surface: &Surface, t: f64) -> References {
+    let stop = task.safe_stop.get_or_insert_with(|| {
+        SafeStop::new(SafeStopStart {
+            t,
+            anchor: None,
+            normal: surface.normal,
+            lambda_ref: 0.0,
+            pressing: false,
+            trust_force: false,
+        })
+    });
+    let c = stop.command(t, &surface.tip);
+    let mut r = surface.hold(c.position);
+    r.velocity = c.velocity;
+    r.acceleration = c.acceleration;
+    References {
+        motion: r,
+        lambda_ref: c.lambda_ref,
+        force_active: c.force_active,
+    }
+}
+
+/// The desired tool orientation on the surface: the start's (SPEC §3 default), or the
+/// smallest rotation taking the start tool axis onto −n̂.
+pub(super) fn desired_rotation(
+    mode: OrientationMode,
+    start: &Matrix3<f64>,
+    normal: &Vector3<f64>,
+) -> Matrix3<f64> {
+    match mode {
+        OrientationMode::Constant => *start,
+        OrientationMode::AlignNormal => {
+            let axis = start.column(2).into_owned();
+            match Rotation3::rotation_between(&axis, &-normal) {
+                Some(r) => r.matrix() * start,
+                None => *start,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use visforce_model::puma560;
+
+    use super::*;
+    use crate::guidance::HoldContact;
+
+    fn params() -> ControllerParams {
+        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
+    }
+
+    fn tip() -> TipState {
+        TipState {
+            position: Vector3::new(0.6, 0.0, 0.1),
+            rotation: Matrix3::identity(),
+            velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+        }
+    }
+
+    fn contact(lambda: f64) -> ContactEstimate {
+        ContactEstimate {
+            force: Vector3::z() * lambda,
+            normal: Vector3::z(),
+            normal_rate: Vector3::zeros(),
+            lambda,
+            moment_residual: 0.0,
+        }
+    }
+
+    fn task(state: TaskState) -> Task {
+        let mut task = Task::new(&puma560());
+        task.state = state;
+        task.since = 1.0;
+        task.hold_position = Vector3::new(0.6, 0.0, 0.12);
+        task
+    }
+
+    fn refs(task: &mut Task, t: f64, stiffness: Option<f64>, lambda: f64) -> References {
+        let p = params();
+        let approach = -Vector3::z();
+        let (tip, contact) = (tip(), contact(lambda));
+        references(
+            task,
+            &mut HoldContact,
+            &ReferenceInputs {
+                params: &p,
+                approach_dir: &approach,
+                stiffness,
+                t,
+                dt: 1e-3,
+                tip: &tip,
+                contact: &contact,
             },
-            TaskState::Approach => {
-                let mut r = hold(
-                    self.hold_position + self.approach_dir * (self.params.approach_speed * elapsed),
-                );
-                r.velocity = self.approach_dir * self.params.approach_speed;
-                (r, 0.0, false)
-            }
-            TaskState::Lost => {
-                let dir = -n;
-                let mut r = hold(self.hold_position + dir * (self.params.approach_speed * elapsed));
-                r.velocity = dir * self.params.approach_speed;
-                (r, 0.0, false)
-            }
-            TaskState::Ramp => {
-                let x = (elapsed / self.params.ramp_s).clamp(0.0, 1.0);
-                let smooth = x * x * (3.0 - 2.0 * x);
-                let lambda_ref = self.ramp_from + (lambda_d - self.ramp_from) * smooth;
-                let anchor = match self.guidance.anchor(Anchor::Ramp) {
-                    Some(xy) => on_plane(xy),
-                    None => here(self.hold_position.xy()),
-                };
-                (hold(anchor), lambda_ref, true)
-            }
-            TaskState::Track => {
-                let ctx = TrackContext {
-                    t,
-                    dt,
-                    tip: tip.position,
-                    normal: n,
-                    shift,
-                    hold: self.hold_position,
-                    rotation,
-                    max_position_error: self.params.max_position_error,
-                    max_accel: self.params.vision_max_accel,
-                };
-                (self.guidance.track(&ctx), lambda_d, true)
-            }
-            TaskState::Done => {
-                let anchor = match self.guidance.anchor(Anchor::Done) {
-                    Some(xy) => on_plane(xy),
-                    None => here(self.hold_position.xy()),
-                };
-                (hold(anchor), lambda_d, true)
-            }
-            TaskState::Hold => {
-                let mut r = hold(here(self.hold_position.xy()));
-                if let Some(since) = self.recovery_since {
-                    r.rotation = self.recovery_turns.rotation(t - since) * r.rotation;
-                }
-                (r, lambda_d, true)
-            }
-            TaskState::Failed => {
-                let stop = self.safe_stop.get_or_insert_with(|| {
-                    SafeStop::new(SafeStopStart {
-                        t,
-                        anchor: None,
-                        normal: n,
-                        lambda_ref: 0.0,
-                        pressing: false,
-                        trust_force: false,
-                    })
-                });
-                let c = stop.command(t, &tip.position);
-                let mut r = hold(c.position);
-                r.velocity = c.velocity;
-                r.acceleration = c.acceleration;
-                (r, c.lambda_ref, c.force_active)
-            }
-        }
+        )
     }
 
-    pub(super) fn clamp_error(
-        &self,
-        reference: MotionReference,
-        tip: &TipState,
-    ) -> MotionReference {
-        clamp_to_tip(reference, &tip.position, self.params.max_position_error)
+    #[test]
+    fn the_approach_moves_from_the_hold_along_its_direction_at_its_speed() {
+        let mut t = task(TaskState::Approach);
+        let r = refs(&mut t, 3.0, None, 0.0);
+        let speed = params().approach_speed;
+        assert_eq!(
+            r.motion.position,
+            t.hold_position - Vector3::z() * (speed * 2.0)
+        );
+        assert_eq!(r.motion.velocity, -Vector3::z() * speed);
+        assert!(!r.force_active && r.lambda_ref == 0.0);
     }
 
-    pub(super) fn desired_rotation(&self, normal: &Vector3<f64>) -> Matrix3<f64> {
-        match self.params.orientation {
-            OrientationMode::Constant => self.start_rotation,
-            OrientationMode::AlignNormal => {
-                // The smallest rotation taking the start tool axis onto −n̂.
-                let axis = self.start_rotation.column(2).into_owned();
-                let target = -normal;
-                match nalgebra::Rotation3::rotation_between(&axis, &target) {
-                    Some(r) => r.matrix() * self.start_rotation,
-                    None => self.start_rotation,
-                }
-            }
-        }
+    #[test]
+    fn the_ramp_presses_along_the_smoothstep_at_the_held_point() {
+        let mut t = task(TaskState::Ramp);
+        t.ramp_from = 0.5;
+        let r = refs(&mut t, 1.5, None, 1.0);
+        assert!(r.force_active);
+        assert_eq!(r.lambda_ref, 0.5 + (3.0 - 0.5) * 0.5);
+        // On the tangent plane through the tip, at the held (x, y).
+        assert_eq!(r.motion.position, Vector3::new(0.6, 0.0, 0.1));
+        let after = refs(&mut t, 9.0, None, 3.0);
+        assert_eq!(after.lambda_ref, 3.0);
+    }
+
+    #[test]
+    fn the_target_allows_for_the_penetration_up_to_its_cap() {
+        let mut t = task(TaskState::Track);
+        refs(&mut t, 2.0, Some(1e3), 3.0);
+        assert!((t.surface_offset - Vector3::z() * 3e-3).norm() < 1e-15);
+        refs(&mut t, 2.0, Some(10.0), 3.0);
+        assert_eq!(t.surface_offset, Vector3::z() * params().max_penetration_m);
+        refs(&mut t, 2.0, None, 3.0);
+        assert_eq!(t.surface_offset, Vector3::zeros());
+    }
+
+    #[test]
+    fn a_pause_holds_where_it_began_leaving_the_normal_to_the_force_loop() {
+        let mut t = task(TaskState::Track);
+        let at = Vector3::new(0.59, 0.01, 0.2);
+        t.pause = Some(SensorPause {
+            since: 1.5,
+            position: at,
+            lambda_ref: 2.0,
+            force_active: true,
+        });
+        let r = refs(&mut t, 2.0, None, 3.0);
+        // Tangentially at the pause's point, along the normal at the tip's height.
+        assert_eq!(r.motion.position, Vector3::new(0.59, 0.01, 0.1));
+        assert_eq!((r.lambda_ref, r.force_active), (2.0, true));
+        t.pause.as_mut().unwrap().force_active = false;
+        assert_eq!(refs(&mut t, 2.0, None, 3.0).motion.position, at);
+    }
+
+    #[test]
+    fn a_failure_without_a_stop_starts_one_holding_in_free_space() {
+        let mut t = task(TaskState::Failed);
+        let r = refs(&mut t, 2.0, None, 0.0);
+        assert!(t.safe_stop.is_some());
+        assert!(!r.force_active);
+        assert_eq!(r.motion.position, tip().position);
+    }
+
+    #[test]
+    fn aligned_to_the_normal_the_tool_axis_turns_onto_minus_n() {
+        let start = Matrix3::identity();
+        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let r = desired_rotation(OrientationMode::AlignNormal, &start, &n);
+        assert!((r.column(2) + n).norm() < 1e-12);
+        assert_eq!(
+            desired_rotation(OrientationMode::Constant, &start, &n),
+            start
+        );
     }
 }

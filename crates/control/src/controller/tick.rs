@@ -1,337 +1,161 @@
-//! One control tick (SPEC §3): sensing, the task transitions, the hybrid law (S.1)–(S.3), the
-//! safety checks and the observers.
+//! One control tick (SPEC §3) as a pipeline of stages: input validation, sensing (the F/T and
+//! encoder screens, the velocity observer, the model terms, the tare and the contact), the task
+//! transitions, the references, the force loop and hybrid law (S.2)–(S.3), the inner loop
+//! (S.1), the disturbance observer, the safety limits, the observers' prediction and the
+//! telemetry. Each stage owns its state; this file passes what one returns to the next.
 
-use super::*;
+use nalgebra::Vector6;
+use visforce_model::JointVector;
 
-/// A contact force estimate below this in free space is taken for the sensor's noise by the
-/// dead reckoning of a frozen encoder, N (3σ of the filtered estimate with SPEC's sensor).
-const FREE_SPACE_FORCE_NOISE: f64 = 0.1;
+use super::contact::{bias_step, no_contact, tool_motion};
+use super::force_loop::{force_gains, normal_feedforward, ForceRamp, NormalTerms};
+use super::joint_input::{Prediction, FREE_SPACE_FORCE_NOISE_N};
+use super::limits::{check_limits, LimitInputs};
+use super::reference::{references, ReferenceInputs, References};
+use super::terms::Terms;
+use super::wrench_input::ScreenedWrench;
+use super::{Controller, FailureReason, Measurement, Output, TaskState, Telemetry};
+use crate::force::ContactEstimate;
+use crate::law::{
+    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, posture_torque,
+    ArmDynamics, ForceGains, InnerLoop, NormalFeedforward, TipState,
+};
+use crate::ControlError;
 
-/// Time constant of the disturbance observer of a model trusted only to a fraction, s.
-const DISTURBANCE_TIME_CONSTANT: f64 = 0.1;
+/// What the force loop and the hybrid law made of the references.
+struct Command {
+    /// The task-space acceleration `u = u_m + u_f` (S.2)–(S.3), or `u_m` alone.
+    u: Vector6<f64>,
+    lambda_ref: f64,
+    lambda_cmd: f64,
+}
 
 impl Controller {
+    /// One tick, SPEC §3's list in order; a rejected input returns before anything uses it.
     pub(super) fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
-        let dt = self.validate_input(input)?;
-        let availability = self.silence.update(input.t, input.wrench.is_some());
-        let fresh = availability == Availability::Fresh;
-        let wrench_ok = input.wrench.iter().flatten().enumerate().all(|(i, v)| {
-            let limit = if i < 3 {
-                self.params.ft_range_force
-            } else {
-                self.params.ft_range_torque
-            };
-            v.is_finite() && v.abs() < limit
-        });
-        // A reading that jumped implausibly is held back for a tick (a spike is then dropped).
-        let wrench = match input.wrench {
-            Some(w) if wrench_ok => *self.wrench_guard.screen(&w).reading(),
-            _ => self.last_wrench,
-        };
-        self.last_wrench = wrench;
+        let failed = self.task.state == TaskState::Failed;
+        let dt = self.input.check(input, &self.params, failed)?;
         let t = input.t;
-        // The first tick with a valid measurement (a fault may have rejected earlier ones).
-        let first_tick = self.last_tip.is_none();
-        self.last_t = Some(t);
-
-        // A joint reading that jumped for a tick takes the observer's prediction instead.
-        let predicted = self.velocity.predicted(dt);
-        let q = self.joints.screen(t, &input.q, predicted.as_ref());
-        self.q = q;
-        if self.state != TaskState::Failed {
+        let wrench = self.wrench.screen(t, input.wrench.as_ref(), &self.params);
+        self.input.accept(t);
+        // Sensing: the encoders screened, the limits checked on the screened reading.
+        let q = self.joints.screen(t, &input.q, dt);
+        if !failed {
             self.model.check_joint_limits(&q)?;
         }
-        let (_, qd) = self.velocity.correct(&q, dt);
-        let model = &self.model;
-        let data = &mut self.data;
-        // The tip's J and J̇q̇, D(q) and c + p from one kinematics pass.
-        let TickTerms {
-            jacobian,
-            jdot_qd,
-            mass,
-            bias,
-        } = tick_terms(model, data, &q, &qd);
-        let tip_pose = data.base_from_tip;
-        let base_rot_flange = *data.base_from_flange().rotation.matrix();
-        let chol = SpdFactor::<MAX_DOF>::new(&mass)
-            .ok_or(visforce_model::ModelError::InertiaNotPositiveDefinite)?;
-        // The model residual: a joint that does not move as its torque says stops the task.
-        if self.velocity.method() == VelocityMethod::Observer {
-            let omega = self.velocity.bandwidth();
-            if let Some(fault) = self.joints.update(
-                t,
-                dt,
-                self.velocity.innovation(),
-                &mass,
-                omega,
-                &self.output.tau,
-                &self.disturbance,
-            ) {
-                self.fail(t, FailureReason::Joint(fault));
-            }
-            if fresh && self.joints.warmed_up(t) && self.sensing.bias().is_some() {
-                self.observe_force_bias(&jacobian, &base_rot_flange, dt);
-            }
+        let qd = self.joints.rates(&q, dt);
+        let terms = self.terms.at(&self.model, &q, &qd)?;
+        self.supervise(t, dt, &terms, wrench.fresh());
+        self.record_kinematics(t, &terms);
+        if self.task.last_tip.replace(terms.tip.position).is_none() {
+            let posture = self.params.posture.target.unwrap_or(q);
+            let tip = &terms.tip;
+            self.task.begin(t, &tip.position, &tip.rotation, posture);
         }
-        let twist = jacobian * qd;
-        let tip_state = TipState {
-            position: tip_pose.translation.vector,
-            rotation: *tip_pose.rotation.matrix(),
-            velocity: Vector3::new(twist[0], twist[1], twist[2]),
-            angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
-        };
-        let TaskGram {
-            sigma_min,
-            factor: gram,
-        } = task_gram(&jacobian, &mut self.sigma_vector, 2);
-        if let Some(vision) = self.guidance.vision_mut() {
-            let flange = self.data.flange_pose;
-            let marker =
-                flange.translation.vector + base_rot_flange * vision.params().marker_in_flange;
-            vision.record_kinematics(t, &tip_state.position, &marker);
+        let contact = self.sense_contact(t, dt, &wrench, &terms);
+        self.answer_silence(t, wrench.availability, &terms.tip.position);
+        // The task's transitions (none while a silent F/T pauses the motion).
+        if self.task.pause.is_none() {
+            self.transitions(t, dt, &terms.tip, &contact);
         }
-
-        self.last_tip = Some(tip_state.position);
-        if first_tick {
-            self.posture_target = self.params.posture.target.unwrap_or(q);
-            self.hold_position = tip_state.position;
-            self.start_rotation = tip_state.rotation;
-            self.state_since = t;
-        }
-
-        // Force sensing: tare in free space, then the contact estimate.
-        let contact = if self.state == TaskState::Tare {
-            if fresh && t - self.state_since >= 0.5 * self.params.tare_s {
-                let motion = self.tool_motion(&jacobian, &chol, &jdot_qd, &twist, &base_rot_flange);
-                self.sensing
-                    .add_tare_sample(&wrench, &base_rot_flange, &motion);
-            }
-            ContactEstimate {
-                force: Vector3::zeros(),
-                normal: -self.approach_dir,
-                normal_rate: Vector3::zeros(),
-                lambda: 0.0,
-                moment_residual: 0.0,
-            }
-        } else if fresh {
-            let motion = self.tool_motion(&jacobian, &chol, &jdot_qd, &twist, &base_rot_flange);
-            let c = self.sensing.update(&wrench, &base_rot_flange, &motion, dt);
-            self.last_contact = Some((c, tip_state.position));
-            c
-        } else {
-            self.ride_through_contact(&tip_state.position)
-        };
-        self.answer_silence(t, availability, &tip_state.position);
-
-        if self.pause.is_none() {
-            self.transitions(t, dt, &tip_state, &contact);
-        }
-
-        // Normal-direction quantities for the hybrid law: Mᵀ = J D⁻¹ J_vᵀ n, Φ = n·J_v D⁻¹ J_vᵀ n.
-        let n = contact.normal;
-        let jv_t_n = jacobian.fixed_rows::<3>(0).transpose() * n;
-        let w = chol.solve(&jv_t_n);
-        let m_t = jacobian * w;
-        let phi = jv_t_n.dot(&w).max(1e-9);
-        let ForceGains { kf, kdn, kpf } = self.force_gains(phi);
-
-        if self.pause.is_some() {
+        let normal = NormalTerms::new(&terms, &contact.normal);
+        let gains = self.gains(normal.phi);
+        if self.task.pause.is_some() {
             self.end_probe();
         }
-        let (reference, mut lambda_ref, force_active) = self.reference(t, dt, &tip_state, &contact);
-        if force_active {
-            lambda_ref += self.params.force * self.probe.offset(t).0;
-        }
-        let normal_velocity = n.dot(&tip_state.velocity);
-        let mut lambda_cmd = 0.0;
-        let u = if force_active {
-            // λ_cmd = λ_d + K_f ∫(λ_d − λ) dt with anti-windup — paper (3.19). The integrand is
-            // clamped too: the integral trims small steady errors; a large one (a surface that
-            // jumped towards the tool) is undone by the contact itself through the dynamics, and
-            // integrating it would wind the loop up into an undershoot.
-            let limit = self.params.integral_limit * self.params.force;
-            let band = self.params.integral_error_band * self.params.force;
-            if kf > 0.0 {
-                let error = (lambda_ref - contact.lambda).clamp(-band, band);
-                self.integral = (self.integral + error * dt).clamp(-limit / kf, limit / kf);
-            }
-            // λ_cmd gains K_pf(λ_d − λ), an addition to the paper like K_dn: on a soft contact
-            // the integral alone is too slow to follow a change of the surface.
-            let band = self.params.proportional_error_band * self.params.force;
-            let error = (lambda_ref - contact.lambda).clamp(-band, band);
-            lambda_cmd = lambda_ref + kpf * error + kf * self.integral;
-            hybrid_motion(
-                self.params.normal_law,
-                &self.params.gains,
-                &reference,
-                &tip_state,
-                &n,
-                &contact.normal_rate,
-            ) + hybrid_force(
-                &m_t,
-                phi,
-                lambda_cmd,
-                kdn,
-                normal_velocity,
-                self.ramp_feedforward(t),
-            )
-        } else {
-            self.integral = 0.0;
-            motion_control(&self.params.gains, &reference, &tip_state)
-        };
-
-        let arm = ArmDynamics {
-            dof: self.model.dof(),
-            jacobian: &jacobian,
-            mass_matrix: &mass,
-            mass_cholesky: &chol,
-            gram: gram.as_ref(),
-            bias: &bias,
-            jdot_qd: &jdot_qd,
-        };
-        let posture = if arm.dof > 6 {
-            let p = &self.params.posture;
-            posture_torque(
-                &mass,
-                &q,
-                &qd,
-                &self.posture_target,
-                p.stiffness,
-                p.damping,
-                arm.dof,
-            )
-        } else {
-            JointVector::zeros()
-        };
-        let inner =
-            feedback_linearisation(&arm, &u, &posture, sigma_min, self.params.sigma_threshold);
-        let mut tau = inner.tau;
-        // A model trusted only to a fraction is completed by a disturbance observer: `d̂`
-        // integrates the residual the model leaves, the observer predicts with it and the law
-        // cancels it, `τ −= d̂`. While pressing, the part of the residual a normal force at the
-        // tip would explain, `J_vᵀn (nᵀJ_v D⁻¹ τ_r)/Φ`, is the contact estimate's error, not the
-        // model's, and is left out.
-        let disturbance_on = self.params.joint_monitor.model_uncertainty > 0.0
-            && self.velocity.method() == VelocityMethod::Observer;
-        // Failed, it stops learning but still cancels what it learnt: the safe stop runs on
-        // the corrected model.
-        if disturbance_on {
-            if self.state != TaskState::Failed && self.joints.warmed_up(t) {
-                let mut residual = *self.joints.residual();
-                if self.pressing() {
-                    let normal_force = w.dot(&residual) / phi;
-                    residual -= jv_t_n * normal_force;
-                }
-                self.disturbance += residual * (dt / DISTURBANCE_TIME_CONSTANT);
-            }
-            tau -= self.disturbance;
-        }
-
-        self.check_safety(t, &mut tau, &qd, &tip_state, contact.lambda);
-        if !tau.iter().all(|v| v.is_finite()) {
-            // Never let a NaN reach the motors: keep the last safe torque and stop the task.
-            tau = self.output.tau;
-            self.fail(t, FailureReason::NonFiniteCommand);
-        }
-        // Observer prediction with the torque actually applied and the measured contact force.
-        let contact_torque = jacobian.fixed_rows::<3>(0).transpose() * contact.force;
-        let qdd_pred = chol.solve(&(tau + contact_torque + self.disturbance - bias));
-        if qdd_pred.iter().all(|v| v.is_finite()) {
-            self.last_qdd = qdd_pred;
-            self.velocity.predict(&qdd_pred, dt);
-            // The dead reckoning of a frozen reading integrates twice: in free space a force
-            // within the sensor's noise (3σ) is noise, which would walk a light wrist joint's
-            // reckoning off its reading (the Panda's), so it is left out there.
-            let touching = matches!(
-                self.state,
-                TaskState::Ramp
-                    | TaskState::Track
-                    | TaskState::Done
-                    | TaskState::Lost
-                    | TaskState::Hold
-            );
-            let qdd_reckoned = if touching || contact.force.norm() > FREE_SPACE_FORCE_NOISE {
-                qdd_pred
-            } else {
-                chol.solve(&(tau - bias))
-            };
-            self.joints
-                .reckon(&qd, &qdd_reckoned, self.velocity.bandwidth(), dt);
-        }
-
+        let refs = self.references(t, dt, &terms.tip, &contact);
+        let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
+        let inner = self.inner_loop(&terms, &command.u, &q, &qd);
+        let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
+        let tau = self.limit(t, tau, &qd, &terms.tip, contact.lambda);
+        self.predict(&terms, &tau, &qd, &contact, dt);
         self.output = Output {
             tau,
-            telemetry: Telemetry {
-                state: if (self.pause.is_some() && self.state != TaskState::Failed) || self.blind(t)
-                {
-                    TaskState::Hold
-                } else {
-                    self.state
-                },
-                tip_position: tip_state.position,
-                tip_desired: reference.position,
-                lambda_est: contact.lambda,
-                lambda_ref,
-                lambda_cmd,
-                normal_est: n,
-                sigma_min,
-                damped: inner.damped,
-                phi,
-                moment_residual: contact.moment_residual,
-                kf,
-                kdn,
-                kpf,
-                stiffness_estimate: self.stiffness.estimate(),
-                qd_est: qd,
-                path_progress: self.output.telemetry.path_progress,
-                tool_pixel: self.frame.tool_pixel.map(|p| [p.x, p.y]),
-                target_pixel: self.frame.target_pixel.map(|p| [p.x, p.y]),
-                ft_spikes_rejected: self.wrench_guard.rejected(),
-                encoder_glitches: self.joints.glitches(),
-                joint_residual: *self.joints.residual(),
-                ft_bias_correction: self.bias_correction,
-                stiffness_probes: self.probe.probes(),
-            },
+            telemetry: self.telemetry(
+                t, &terms, &refs, &command, &contact, &normal, &gains, &inner, &qd,
+            ),
         };
-        if let Some(progress) = self.guidance.progress() {
-            self.output.telemetry.path_progress = progress;
-        }
         Ok(())
     }
 
-    pub(super) fn force_gains(&self, phi: f64) -> ForceGains {
-        let g = &self.params.gains;
-        // Making contact may use the damping a stiff surface needs to be met without a bounce;
-        // while tracking, the cap keeps encoder noise through K_dn in bounds.
-        let kdn_max = if self.state == TaskState::Ramp {
-            250.0
-        } else {
-            100.0
-        };
-        let fixed = |kdn| ForceGains {
-            kf: g.kf,
-            kdn,
-            kpf: g.kpf,
-        };
-        let doubt = if self.probe.softer_in_doubt() {
-            self.params.probe.doubt_factor
-        } else {
-            1.0
-        };
-        match (self.params.gain_schedule, self.stiffness.estimate()) {
-            (true, Some(k)) => scheduled_force_gains(
-                phi,
-                k * doubt,
-                0.0,
-                ForceSchedule {
-                    kdn_max,
-                    omega_min: self.params.force_bandwidth_min,
-                    kpf_max: self.params.kpf_max,
-                },
-            ),
-            (true, None) if self.state == TaskState::Ramp => fixed(self.params.kdn_contact),
-            _ => fixed(g.kdn),
+    /// The model residual judges the joints (a joint that does not move as its torque says
+    /// stops the task); on a fresh sample, after the warm-up, the bias observer follows a
+    /// drifting F/T.
+    fn supervise(&mut self, t: f64, dt: f64, terms: &Terms, fresh: bool) {
+        if !self.joints.observer_on() {
+            return;
         }
+        let d = *self.disturbance.estimate();
+        if let Some(fault) = self
+            .joints
+            .supervise(t, dt, &terms.mass, &self.output.tau, &d)
+        {
+            self.fail(t, FailureReason::Joint(fault));
+        }
+        // A model trusted only to a fraction cannot tell a drifting sensor from its own error
+        // (a 10 % heavy arm's residual read as 3 N of sensor drift): no observer then.
+        let rate = self.params.bias_observer_rate;
+        let trusted = self.params.joint_monitor.model_uncertainty == 0.0;
+        let observing = rate > 0.0
+            && trusted
+            && !matches!(self.task.state, TaskState::Tare | TaskState::Failed);
+        if fresh && self.joints.warmed_up(t) && self.contact.tared() && observing {
+            let residual = self.joints.residual();
+            let r = &terms.base_rot_flange;
+            if let Some(step) = bias_step(&terms.jacobian, r, residual, rate, dt) {
+                self.contact.correct_bias(step);
+            }
+        }
+    }
+
+    /// The vision loop pairs the tool marker's image with the kinematics at its capture time.
+    fn record_kinematics(&mut self, t: f64, terms: &Terms) {
+        if let Some(vision) = self.guidance.vision_mut() {
+            let marker_in_flange = vision.params().marker_in_flange;
+            let marker = terms.flange_position + terms.base_rot_flange * marker_in_flange;
+            vision.record_kinematics(t, &terms.tip.position, &marker);
+        }
+    }
+
+    /// Force sensing: tare samples in the second half of the tare, then the contact from each
+    /// fresh sample, ridden through on the last one while the F/T is silent.
+    fn sense_contact(
+        &mut self,
+        t: f64,
+        dt: f64,
+        wrench: &ScreenedWrench,
+        terms: &Terms,
+    ) -> ContactEstimate {
+        let motion = || {
+            tool_motion(
+                &self.params.sensing,
+                terms,
+                &self.joints.accelerations(&terms.chol),
+            )
+        };
+        let r = &terms.base_rot_flange;
+        if self.task.state == TaskState::Tare {
+            if wrench.fresh() && self.task.elapsed(t) >= 0.5 * self.params.tare_s {
+                let m = motion();
+                self.contact.tare(&wrench.wrench, r, &m);
+            }
+            no_contact(-self.approach_dir)
+        } else if wrench.fresh() {
+            let m = motion();
+            self.contact
+                .update(&wrench.wrench, r, &m, &terms.tip.position, dt)
+        } else {
+            let k = self.stiffness.estimate();
+            self.contact
+                .ride_through(&terms.tip.position, k, -self.approach_dir)
+        }
+    }
+
+    /// The force loop's gains for `Φ` in the current state.
+    fn gains(&self, phi: f64) -> ForceGains {
+        let ramp = self.task.state == TaskState::Ramp;
+        let k = self.stiffness.estimate();
+        force_gains(&self.params, phi, ramp, k, self.probe.softer_in_doubt())
     }
 
     /// A stiffness probe under way stops (a state change, a pause); the estimate stays.
@@ -342,68 +166,318 @@ impl Controller {
         self.probe.reset();
     }
 
-    /// Normal-motion feed-forward of the smoothstep force ramp and of a stiffness probe's
-    /// bump: `v_ref = −λ̇_ref/k̂`, `a_ref = −λ̈_ref/k̂` (none before a stiffness estimate exists
-    /// or outside both).
-    pub(super) fn ramp_feedforward(&self, t: f64) -> NormalFeedforward {
-        if let (true, Some(k), None) =
-            (self.probe.probing(), self.stiffness.estimate(), &self.pause)
-        {
-            let (_, rate, accel) = self.probe.offset(t);
-            return NormalFeedforward {
-                velocity: -self.params.force * rate / k,
-                acceleration: -self.params.force * accel / k,
+    /// The references of the state, with a stiffness probe's bump on the force reference.
+    fn references(
+        &mut self,
+        t: f64,
+        dt: f64,
+        tip: &TipState,
+        contact: &ContactEstimate,
+    ) -> References {
+        let inputs = ReferenceInputs {
+            params: &self.params,
+            approach_dir: &self.approach_dir,
+            stiffness: self.stiffness.estimate(),
+            t,
+            dt,
+            tip,
+            contact,
+        };
+        let mut refs = references(&mut self.task, self.guidance.as_mut(), &inputs);
+        if refs.force_active {
+            refs.lambda_ref += self.params.force * self.probe.offset(t).0;
+        }
+        refs
+    }
+
+    /// The hybrid law: `u_m + u_f` with `λ_cmd` of (3.19) while the force loop is on
+    /// (SPEC (S.2), (S.3)); position control `u_m` alone otherwise, the integral emptied.
+    #[allow(clippy::too_many_arguments)]
+    fn hybrid_law(
+        &mut self,
+        t: f64,
+        dt: f64,
+        refs: &References,
+        terms: &Terms,
+        contact: &ContactEstimate,
+        normal: &NormalTerms,
+        gains: &ForceGains,
+    ) -> Command {
+        let p = &self.params;
+        let lambda_ref = refs.lambda_ref;
+        if !refs.force_active {
+            self.force_loop.reset();
+            let u = motion_control(&p.gains, &refs.motion, &terms.tip);
+            return Command {
+                u,
+                lambda_ref,
+                lambda_cmd: 0.0,
             };
         }
-        let (TaskState::Ramp, Some(k), None) = (self.state, self.stiffness.estimate(), &self.pause)
-        else {
+        let lambda_cmd = self
+            .force_loop
+            .command(p, gains, lambda_ref, contact.lambda, dt);
+        let n = contact.normal;
+        let u_m = hybrid_motion(
+            p.normal_law,
+            &p.gains,
+            &refs.motion,
+            &terms.tip,
+            &n,
+            &contact.normal_rate,
+        );
+        let normal_velocity = n.dot(&terms.tip.velocity);
+        let ff = self.normal_feedforward(t);
+        let u_f = hybrid_force(
+            &normal.m_t,
+            normal.phi,
+            lambda_cmd,
+            gains.kdn,
+            normal_velocity,
+            ff,
+        );
+        Command {
+            u: u_m + u_f,
+            lambda_ref,
+            lambda_cmd,
+        }
+    }
+
+    /// The normal motion the force reference's change needs: a stiffness probe's bump, or the
+    /// smoothstep ramp (none before a stiffness estimate exists, while paused, or outside both).
+    fn normal_feedforward(&self, t: f64) -> NormalFeedforward {
+        let (Some(k), None) = (self.stiffness.estimate(), &self.task.pause) else {
             return NormalFeedforward::default();
         };
-        let duration = self.params.ramp_s;
-        let x = ((t - self.state_since) / duration).clamp(0.0, 1.0);
-        let span = self.params.force - self.ramp_from;
-        let rate = span * (6.0 * x - 6.0 * x * x) / duration;
-        let accel = span * (6.0 - 12.0 * x) / (duration * duration);
-        NormalFeedforward {
-            velocity: -rate / k,
-            acceleration: -accel / k,
+        if self.probe.probing() {
+            let (_, rate, accel) = self.probe.offset(t);
+            let force = self.params.force;
+            return normal_feedforward(force * rate, force * accel, k);
+        }
+        if self.task.state != TaskState::Ramp {
+            return NormalFeedforward::default();
+        }
+        let ramp = ForceRamp {
+            from: self.task.ramp_from,
+            to: self.params.force,
+            duration: self.params.ramp_s,
+        };
+        let (rate, accel) = ramp.rates(self.task.elapsed(t));
+        normal_feedforward(rate, accel, k)
+    }
+
+    /// The inner loop (S.1), with a redundant arm's posture task in the null space.
+    fn inner_loop(
+        &self,
+        terms: &Terms,
+        u: &Vector6<f64>,
+        q: &JointVector,
+        qd: &JointVector,
+    ) -> InnerLoop {
+        let arm = ArmDynamics {
+            dof: self.model.dof(),
+            jacobian: &terms.jacobian,
+            mass_matrix: &terms.mass,
+            mass_cholesky: &terms.chol,
+            gram: terms.gram.as_ref(),
+            bias: &terms.bias,
+            jdot_qd: &terms.jdot_qd,
+        };
+        let posture = if arm.dof > 6 {
+            let p = &self.params.posture;
+            let target = &self.task.posture_target;
+            posture_torque(&terms.mass, q, qd, target, p.stiffness, p.damping, arm.dof)
+        } else {
+            JointVector::zeros()
+        };
+        let p = &self.params;
+        feedback_linearisation(&arm, u, &posture, terms.sigma_min, p.sigma_threshold)
+    }
+
+    /// A model trusted only to a fraction is completed by the disturbance observer: it learns
+    /// (not once failed: the safe stop runs on the corrected model) and `τ −= d̂`.
+    fn cancel_disturbance(
+        &mut self,
+        t: f64,
+        dt: f64,
+        tau: JointVector,
+        normal: &NormalTerms,
+    ) -> JointVector {
+        let on = self.params.joint_monitor.model_uncertainty > 0.0 && self.joints.observer_on();
+        if !on {
+            return tau;
+        }
+        if self.task.state != TaskState::Failed && self.joints.warmed_up(t) {
+            let pressing = self.pressing().then_some(normal);
+            self.disturbance.learn(self.joints.residual(), pressing, dt);
+        }
+        tau - self.disturbance.estimate()
+    }
+
+    /// The safety limits (the first exceeded stops the task; torques clamped), then the guard
+    /// that never lets a NaN reach the motors: the last safe torque is kept and the task stops.
+    fn limit(
+        &mut self,
+        t: f64,
+        mut tau: JointVector,
+        qd: &JointVector,
+        tip: &TipState,
+        lambda: f64,
+    ) -> JointVector {
+        let inputs = LimitInputs {
+            dof: self.model.dof(),
+            qd,
+            tip_velocity: &tip.velocity,
+            lambda,
+            lambda_d: self.params.force,
+        };
+        if let Some(reason) = check_limits(&self.params.safety, &mut tau, &inputs) {
+            self.fail(t, reason);
+        }
+        if !tau.iter().all(|v| v.is_finite()) {
+            tau = self.output.tau;
+            self.fail(t, FailureReason::NonFiniteCommand);
+        }
+        tau
+    }
+
+    /// The observers' prediction with the torque actually applied and the measured contact
+    /// force.
+    fn predict(
+        &mut self,
+        terms: &Terms,
+        tau: &JointVector,
+        qd: &JointVector,
+        contact: &ContactEstimate,
+        dt: f64,
+    ) {
+        let contact_torque = terms.jacobian.fixed_rows::<3>(0).transpose() * contact.force;
+        let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
+        self.joints.predict(&Prediction {
+            chol: &terms.chol,
+            tau,
+            contact_torque: &contact_torque,
+            disturbance: self.disturbance.estimate(),
+            bias: &terms.bias,
+            qd,
+            contact_real,
+            dt,
+        });
+    }
+
+    /// The tick's telemetry. The state reads `Hold` while the motion is paused (a silent F/T)
+    /// or tracking is blind.
+    #[allow(clippy::too_many_arguments)]
+    fn telemetry(
+        &self,
+        t: f64,
+        terms: &Terms,
+        refs: &References,
+        command: &Command,
+        contact: &ContactEstimate,
+        normal: &NormalTerms,
+        gains: &ForceGains,
+        inner: &InnerLoop,
+        qd: &JointVector,
+    ) -> Telemetry {
+        let state = self.task.state;
+        let paused = self.task.pause.is_some() && state != TaskState::Failed;
+        Telemetry {
+            state: if paused || self.blind(t) {
+                TaskState::Hold
+            } else {
+                state
+            },
+            tip_position: terms.tip.position,
+            tip_desired: refs.motion.position,
+            lambda_est: contact.lambda,
+            lambda_ref: command.lambda_ref,
+            lambda_cmd: command.lambda_cmd,
+            normal_est: contact.normal,
+            sigma_min: terms.sigma_min,
+            damped: inner.damped,
+            phi: normal.phi,
+            moment_residual: contact.moment_residual,
+            kf: gains.kf,
+            kdn: gains.kdn,
+            kpf: gains.kpf,
+            stiffness_estimate: self.stiffness.estimate(),
+            qd_est: *qd,
+            path_progress: self
+                .guidance
+                .progress()
+                .unwrap_or(self.output.telemetry.path_progress),
+            tool_pixel: self.frame.tool_pixel.map(|p| [p.x, p.y]),
+            target_pixel: self.frame.target_pixel.map(|p| [p.x, p.y]),
+            ft_spikes_rejected: self.wrench.spikes_rejected(),
+            encoder_glitches: self.joints.glitches(),
+            joint_residual: *self.joints.residual(),
+            ft_bias_correction: self.contact.bias_correction(),
+            stiffness_probes: self.probe.probes(),
         }
     }
 }
 
-impl Controller {
-    /// How the tool's centre of mass accelerates, from the last tick's predicted `q̈` (the
-    /// plant is still under that torque when the reading is taken, and the prediction holds
-    /// the filtered contact force) plus the observer's unexplained acceleration `D⁻¹ τ_r`: `a_c = a_tip + α × r + ω × (ω × r)` with
-    /// `(a_tip; α) = J q̈ + J̇q̇` and `r` from the tip to the centre of mass.
-    ///
-    /// The admittance is left at zero: with the contact force already in `q̈`, the estimate
-    /// converges to the exact solve `(I − m A)⁻¹(…)` of [`ForceSensing::update`] over a few
-    /// ticks, without its amplification of the sensor's tick-to-tick noise (which on the
-    /// Panda, whose 0.76 kg hand hangs beyond the sensor, raised false encoder alarms).
-    fn tool_motion(
-        &self,
-        jacobian: &TaskJacobian,
-        chol: &SpdFactor<MAX_DOF>,
-        jdot_qd: &Vector6<f64>,
-        twist: &Vector6<f64>,
-        base_rot_flange: &Matrix3<f64>,
-    ) -> ToolMotion {
-        let sensing = &self.params.sensing;
-        let r = base_rot_flange * (sensing.tool_com - sensing.tip);
-        // The model's prediction corrected by what the observer saw it miss (the residual
-        // torque through D⁻¹): an arm held back by something the model does not know does not
-        // shake its tool.
-        let mut qdd = self.last_qdd;
-        if self.velocity.method() == VelocityMethod::Observer {
-            qdd += chol.solve(self.joints.residual());
-        }
-        let a = jacobian * qdd + jdot_qd;
-        let (a_tip, alpha) = (a.fixed_rows::<3>(0), a.fixed_rows::<3>(3));
-        let omega = twist.fixed_rows::<3>(3);
-        ToolMotion {
-            acceleration: a_tip + alpha.cross(&r) + omega.cross(&omega.cross(&r)),
-            admittance: Matrix3::zeros(),
-        }
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    use super::super::fixtures::{at, controller, params, pose, run};
+    use super::*;
+    use crate::law::Gains;
+
+    #[test]
+    fn in_the_tare_the_arm_holds_still_under_gravity_compensation() {
+        let mut c = controller();
+        run(&mut c, 0, 100, &Vector3::zeros());
+        let out = c.output();
+        assert_eq!(out.telemetry.state, TaskState::Tare);
+        // At rest at its start, the arm's torque is its gravity load: c + p at q̇ = 0.
+        let model = c.model().clone();
+        let mut data = visforce_model::Data::new(&model);
+        let zero = JointVector::zeros();
+        let g = visforce_model::tick_terms(&model, &mut data, &pose(), &zero).bias;
+        assert!((out.tau - g).amax() < 1e-6, "{} vs {}", out.tau, g);
+        assert_eq!(out.telemetry.lambda_est, 0.0);
+        assert_eq!(out.telemetry.tip_desired, out.telemetry.tip_position);
+    }
+
+    #[test]
+    fn a_torque_beyond_its_limit_stops_the_task_and_is_clamped() {
+        let mut p = params();
+        p.safety.torque[1] = 1.0; // far below the gravity load of joint 2
+        let model = super::super::fixtures::model();
+        let mut c = Controller::new(model, p, Box::new(crate::HoldContact)).unwrap();
+        c.step(&at(0, &Vector3::zeros())).unwrap();
+        assert!(matches!(
+            c.failure(),
+            Some(FailureReason::TorqueLimit { joint: 2, .. })
+        ));
+        assert!(c.output().tau[1].abs() <= 1.0);
+    }
+
+    #[test]
+    fn a_rejected_input_is_answered_in_the_same_tick_with_the_safe_stop() {
+        let mut c = controller();
+        run(&mut c, 0, 10, &Vector3::zeros());
+        let mut bad = at(10, &Vector3::zeros());
+        bad.wrench.as_mut().unwrap()[2] = f64::NAN;
+        assert!(c.step(&bad).is_err());
+        assert_eq!(c.state(), TaskState::Failed);
+        let out = c.output();
+        assert!(out.tau.iter().all(|v| v.is_finite()));
+        assert_eq!(out.telemetry.state, TaskState::Failed);
+        // The next good tick goes on from there (the clock moved on with the rejected one).
+        assert!(c.step(&at(11, &Vector3::zeros())).is_ok());
+    }
+
+    #[test]
+    fn the_fixed_gains_are_reported_until_a_stiffness_is_estimated() {
+        let mut c = controller();
+        run(&mut c, 0, 3, &Vector3::zeros());
+        let g = Gains::default();
+        let t = c.output().telemetry;
+        assert_eq!((t.kf, t.kdn, t.kpf), (g.kf, g.kdn, g.kpf));
+        assert!(t.phi > 0.0 && t.sigma_min > 0.0);
     }
 }

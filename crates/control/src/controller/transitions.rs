@@ -1,31 +1,40 @@
 //! The task state transitions of SPEC §3: the events the state machine ([`machine`]) sees,
 //! and the actions it asks for, carried out.
 
+use nalgebra::Vector3;
+
 use super::machine::{self, Action, EstimateEvent, Events, GuidanceKind};
 use super::patterns::{calibration_pattern, surface_pattern};
-use super::*;
+use super::{Controller, FailureReason, TaskState};
+use crate::force::ContactEstimate;
+use crate::guidance::DoneCriteria;
+use crate::law::TipState;
+use crate::probe::ProbeEvent;
+use crate::recovery::RecoveryTurns;
 use crate::vision::estimate::EstimateStatus;
+use crate::vision::guidance::VisionGuidance;
 
 impl Controller {
     pub(super) fn enter(&mut self, state: TaskState, t: f64) {
-        if state != self.state {
+        let from = self.task.state;
+        if state != from {
             self.end_probe();
         }
-        if state == TaskState::Approach && self.state != TaskState::Approach {
+        if state == TaskState::Approach && from != TaskState::Approach {
             // Whatever pushed on the tool before (a calibration move's jerk) was not the
             // surface: the first touch gives the normal afresh.
-            self.sensing.forget_normal(-self.approach_dir);
+            self.contact.forget_normal(-self.approach_dir);
         }
         // Lost, the search presses along the last normal (SPEC §3); contact regained, the
         // readings give it again.
         if state == TaskState::Lost {
-            self.sensing.hold_normal();
-        } else if self.state == TaskState::Lost {
-            self.sensing.release_normal();
+            self.contact.hold_normal(true);
+        } else if from == TaskState::Lost {
+            self.contact.hold_normal(false);
         }
-        self.state = state;
-        self.state_since = t;
-        self.lost_since = None;
+        self.task.state = state;
+        self.task.since = t;
+        self.task.lost_since = None;
     }
 
     /// State transitions of SPEC §3: the tick's [`Events`], the pure [`machine::next`], and
@@ -38,7 +47,7 @@ impl Controller {
         contact: &ContactEstimate,
     ) {
         let events = self.events(t, tip, contact);
-        let transition = machine::next(self.state, &events, &self.params);
+        let transition = machine::next(self.task.state, &events, &self.params);
         for action in transition.actions() {
             if let Err(reason) = self.act(action, t, dt, tip, contact) {
                 self.fail(t, reason);
@@ -52,9 +61,9 @@ impl Controller {
 
     /// What this tick observed, for the state machine.
     fn events(&mut self, t: f64, tip: &TipState, contact: &ContactEstimate) -> Events {
-        let elapsed = t - self.state_since;
-        let contact_lost = Events::loss_evaluated(self.state, self.pattern_on_surface)
-            && self.loss_test(t, contact.lambda);
+        let elapsed = self.task.elapsed(t);
+        let contact_lost = Events::loss_evaluated(self.task.state, self.task.pattern_on_surface)
+            && self.task.loss_test(&self.params, t, contact.lambda);
         let (guidance, move_pending, camera_moved) = match self.guidance.vision() {
             Some(v) => (GuidanceKind::Vision, v.move_pending(), v.camera_moved()),
             None => (GuidanceKind::Path, false, false),
@@ -63,7 +72,7 @@ impl Controller {
             tolerance: self.params.done_tolerance,
             settle_s: self.params.done_settle_s,
         };
-        let finished = matches!(self.state, TaskState::Ramp | TaskState::Track)
+        let finished = matches!(self.task.state, TaskState::Ramp | TaskState::Track)
             && self.guidance.finished(&tip.position, &criteria);
         Events {
             t,
@@ -75,11 +84,12 @@ impl Controller {
             camera_moved,
             finished,
             pattern_done: self
+                .task
                 .pattern
                 .as_ref()
                 .is_none_or(|m| elapsed >= m.duration() + 0.1),
-            on_surface_pass: self.pattern_on_surface,
-            recovery_since: self.recovery_since,
+            on_surface_pass: self.task.pattern_on_surface,
+            recovery_since: self.task.recovery_since,
             estimate: match self.guidance.vision().map(VisionGuidance::estimate_status) {
                 None | Some(EstimateStatus::Idle) => EstimateEvent::Idle,
                 Some(EstimateStatus::Waiting { since }) => EstimateEvent::Waiting { since },
@@ -99,13 +109,82 @@ impl Controller {
         contact: &ContactEstimate,
     ) -> Result<(), FailureReason> {
         match action {
-            Action::FinishTare => {
-                self.sensing.finish_tare();
-            }
+            Action::FinishTare => self.contact.finish_tare(),
             // Out of the tare the arm holds where it started, not where it is: a model that is
             // off has sagged from there while its disturbance observer learned the error.
-            Action::HoldAtTip if self.state == TaskState::Tare => {}
-            Action::HoldAtTip => self.hold_position = tip.position,
+            Action::HoldAtTip if self.task.state == TaskState::Tare => {}
+            Action::HoldAtTip => self.task.hold_position = tip.position,
+            Action::RestartTracking => self.guidance.restart(&tip.position),
+            Action::BeginRamp => {
+                self.task.ramp_from = contact.lambda;
+                self.force_loop.reset();
+                // The ramp holds the point of the approach line level with the tip: on a
+                // frictionless slope the touch itself slides the tool down it by
+                // `f tan θ / (Λ k_p)` (0.8 mm on a 20° slope with the Panda's light arm), which
+                // the ramp then takes back.
+                // (From a lost contact the tool came back along the normal, not the approach:
+                // there the ramp holds the tip.)
+                self.task.hold_position = if self.task.state == TaskState::Approach {
+                    let start = self.task.hold_position;
+                    let along = (tip.position - start).dot(&self.approach_dir);
+                    start + self.approach_dir * along
+                } else {
+                    tip.position
+                };
+            }
+            Action::FitStiffness | Action::FinishStiffness | Action::ProbeStiffness => {
+                self.act_on_stiffness(action, t, dt, tip, contact);
+            }
+            Action::SkipSurfacePass => self.task.pattern_on_surface = true,
+            Action::RestartRecovery => self.task.since = t,
+            Action::ClearRecovery => self.task.recovery_since = None,
+            Action::Fail(reason) => return Err(reason.clone()),
+            _ => return self.act_on_vision(action, t, tip, contact),
+        }
+        Ok(())
+    }
+
+    /// The stiffness fit's and probe's actions.
+    fn act_on_stiffness(
+        &mut self,
+        action: &Action,
+        t: f64,
+        dt: f64,
+        tip: &TipState,
+        contact: &ContactEstimate,
+    ) {
+        match action {
+            Action::FitStiffness => {
+                self.stiffness
+                    .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+            }
+            Action::FinishStiffness => self.stiffness.finish(),
+            Action::ProbeStiffness => {
+                let lambda_d = self.params.force;
+                match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
+                    ProbeEvent::Start => self.stiffness.restart(),
+                    ProbeEvent::Finish => self.stiffness.finish(),
+                    ProbeEvent::None => {}
+                }
+                if self.probe.probing() {
+                    self.stiffness
+                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The camera loop's actions: the calibration passes, the estimate, the camera-move
+    /// recovery (no-ops without a camera loop).
+    fn act_on_vision(
+        &mut self,
+        action: &Action,
+        t: f64,
+        tip: &TipState,
+        contact: &ContactEstimate,
+    ) -> Result<(), FailureReason> {
+        match action {
             Action::StartFreeSpacePass => self.start_free_space_pass(&tip.position),
             Action::StopCollecting => {
                 if let Some(vision) = self.guidance.vision_mut() {
@@ -117,8 +196,8 @@ impl Controller {
             }
             Action::EnterRecovery => {
                 self.take_camera_move();
-                self.hold_position = tip.position;
-                self.recovery_since = None;
+                self.task.hold_position = tip.position;
+                self.task.recovery_since = None;
             }
             Action::RequestEstimate(pass) => {
                 if let Some(vision) = self.guidance.vision_mut() {
@@ -141,45 +220,10 @@ impl Controller {
                     }
                 }
             }
-            Action::RestartTracking => self.guidance.restart(&tip.position),
-            Action::BeginRamp => {
-                self.ramp_from = contact.lambda;
-                self.integral = 0.0;
-                // The ramp holds the point of the approach line level with the tip: on a
-                // frictionless slope the touch itself slides the tool down it by
-                // `f tan θ / (Λ k_p)` (0.8 mm on a 20° slope with the Panda's light arm), which
-                // the ramp then takes back.
-                // (From a lost contact the tool came back along the normal, not the approach:
-                // there the ramp holds the tip.)
-                self.hold_position = if self.state == TaskState::Approach {
-                    let start = self.hold_position;
-                    let along = (tip.position - start).dot(&self.approach_dir);
-                    start + self.approach_dir * along
-                } else {
-                    tip.position
-                };
-            }
-            Action::FitStiffness => {
-                self.stiffness
-                    .add(contact.lambda, &tip.velocity, &contact.normal, dt);
-            }
-            Action::FinishStiffness => self.stiffness.finish(),
-            Action::ProbeStiffness => {
-                let lambda_d = self.params.force;
-                match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
-                    ProbeEvent::Start => self.stiffness.restart(),
-                    ProbeEvent::Finish => self.stiffness.finish(),
-                    ProbeEvent::None => {}
-                }
-                if self.probe.probing() {
-                    self.stiffness
-                        .add(contact.lambda, &tip.velocity, &contact.normal, dt);
-                }
-            }
             Action::StartSurfacePass => {
-                self.pattern_on_surface = true;
+                self.task.pattern_on_surface = true;
                 if let Some(vision) = self.guidance.vision_mut() {
-                    self.pattern = Some(surface_pattern(
+                    self.task.pattern = Some(surface_pattern(
                         &tip.position,
                         &contact.normal,
                         vision.params(),
@@ -187,28 +231,10 @@ impl Controller {
                     vision.resume_collecting();
                 }
             }
-            Action::SkipSurfacePass => self.pattern_on_surface = true,
             Action::BeginRecoveryTurns => self.begin_recovery_turns(t, tip, contact)?,
-            Action::RestartRecovery => self.state_since = t,
-            Action::ClearRecovery => self.recovery_since = None,
-            Action::Fail(reason) => return Err(reason.clone()),
+            _ => {}
         }
         Ok(())
-    }
-
-    /// The loss test of SPEC §3 on a state that presses on the surface: λ below the loss level
-    /// for `lost_delay_s`. The level is below half the one that started force control, so
-    /// that the first instants of a ramp begun there cannot read as a loss.
-    fn loss_test(&mut self, t: f64, lambda: f64) -> bool {
-        let lambda_d = self.params.force;
-        let entry = (self.params.contact_fraction * lambda_d).max(self.params.touch_force);
-        let lost_level = (self.params.lost_fraction * lambda_d).min(0.5 * entry);
-        if lambda >= lost_level {
-            self.lost_since = None;
-            return false;
-        }
-        let since = *self.lost_since.get_or_insert(t);
-        t - since > self.params.lost_delay_s
     }
 
     /// Plans the free-space calibration pass (SPEC §4 (1)) from `from`, by way of its start
@@ -216,9 +242,9 @@ impl Controller {
     /// before contact (the points collected so far are void).
     fn start_free_space_pass(&mut self, from: &Vector3<f64>) {
         if let Some(vision) = self.guidance.vision_mut() {
-            self.pattern = Some(calibration_pattern(
+            self.task.pattern = Some(calibration_pattern(
                 from,
-                &self.hold_position,
+                &self.task.hold_position,
                 &self.approach_dir,
                 vision.params(),
             ));
@@ -235,7 +261,7 @@ impl Controller {
     /// plan may age (SPEC §3 `Hold`, vision lost: the view blocked, frames missing): the plan
     /// has gone stale, the tool presses where it stopped, and the state is reported as `Hold`.
     pub(super) fn blind(&self, t: f64) -> bool {
-        self.state == TaskState::Track && self.vision().is_some_and(|v| v.blind(t))
+        self.task.state == TaskState::Track && self.vision().is_some_and(|v| v.blind(t))
     }
 
     /// The recovery's tool turns (SPEC §4, after a camera move): planned on the model first,
@@ -250,16 +276,124 @@ impl Controller {
         let Some(vision) = self.guidance.vision_mut() else {
             return Ok(());
         };
-        let surface_point = tip.position + self.surface_offset;
+        let surface_point = tip.position + self.task.surface_offset;
         let joint_speed = self.params.safety.joint_speed;
-        let turns = RecoveryTurns::plan(&self.model, &mut self.plan_data, &self.q, joint_speed)
+        let q = self.joints.q();
+        let turns = RecoveryTurns::plan(&self.model, &mut self.task.plan_data, q, joint_speed)
             .and_then(|turns| {
                 vision.begin_recovery(&surface_point, &contact.normal)?;
                 Ok(turns)
             })
             .map_err(FailureReason::Vision)?;
-        self.recovery_turns = turns;
-        self.recovery_since = Some(t);
+        self.task.recovery_turns = turns;
+        self.task.recovery_since = Some(t);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{at, controller, params, run};
+    use super::*;
+
+    fn tip_at(position: Vector3<f64>) -> TipState {
+        TipState {
+            position,
+            rotation: nalgebra::Matrix3::identity(),
+            velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+        }
+    }
+
+    fn touching(lambda: f64) -> ContactEstimate {
+        ContactEstimate {
+            force: Vector3::z() * lambda,
+            normal: Vector3::z(),
+            normal_rate: Vector3::zeros(),
+            lambda,
+            moment_residual: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_tare_ends_in_the_approach_without_a_camera() {
+        let mut c = controller();
+        let ticks = (params().tare_s / 1e-3) as u32 + 2;
+        run(&mut c, 0, ticks, &Vector3::zeros());
+        assert_eq!(c.state(), TaskState::Approach);
+        assert!(c.contact.tared());
+    }
+
+    #[test]
+    fn the_ramp_begins_on_the_approach_line_level_with_the_tip() {
+        let mut c = controller();
+        c.task.state = TaskState::Approach;
+        c.task.hold_position = Vector3::new(0.6, 0.0, 0.2);
+        c.approach_dir = -Vector3::z();
+        // The touch slid the tip 1 mm sideways and 5 mm down.
+        let tip = tip_at(Vector3::new(0.601, 0.0, 0.195));
+        c.act(&Action::BeginRamp, 1.0, 1e-3, &tip, &touching(0.4))
+            .unwrap();
+        assert_eq!(c.task.ramp_from, 0.4);
+        assert!((c.task.hold_position - Vector3::new(0.6, 0.0, 0.195)).norm() < 1e-15);
+        // From a lost contact the ramp holds the tip.
+        c.task.state = TaskState::Lost;
+        c.act(&Action::BeginRamp, 2.0, 1e-3, &tip, &touching(0.4))
+            .unwrap();
+        assert_eq!(c.task.hold_position, tip.position);
+    }
+
+    #[test]
+    fn entering_lost_holds_the_normal_and_a_failing_action_fails_the_task() {
+        let mut c = controller();
+        c.enter(TaskState::Lost, 1.0);
+        assert_eq!((c.task.state, c.task.since), (TaskState::Lost, 1.0));
+        let reason = FailureReason::ContactNotRegained { after_s: 5.0 };
+        assert_eq!(
+            c.act(
+                &Action::Fail(reason.clone()),
+                2.0,
+                1e-3,
+                &tip_at(Vector3::zeros()),
+                &touching(0.0)
+            ),
+            Err(reason)
+        );
+    }
+
+    #[test]
+    fn a_lost_contact_is_found_by_the_loss_test_while_pressing() {
+        let mut c = controller();
+        run(&mut c, 0, 5, &Vector3::zeros());
+        // Done presses too (holding the contact has no path: it is done at once).
+        c.task.state = TaskState::Done;
+        let tip = tip_at(Vector3::new(0.6, 0.0, 0.1));
+        let delay = params().lost_delay_s;
+        c.transitions(1.0, 1e-3, &tip, &touching(0.0));
+        assert_eq!(c.task.state, TaskState::Done);
+        c.transitions(1.0 + 2.0 * delay, 1e-3, &tip, &touching(0.0));
+        assert_eq!(c.task.state, TaskState::Lost);
+        assert_eq!(c.task.hold_position, tip.position);
+    }
+
+    #[test]
+    fn vision_actions_without_a_camera_loop_do_nothing() {
+        let mut c = controller();
+        let tip = tip_at(Vector3::new(0.6, 0.0, 0.1));
+        for action in [
+            Action::StartFreeSpacePass,
+            Action::StopCollecting,
+            Action::TakeMove,
+            Action::ConsumeEstimate,
+            Action::FailEstimate,
+            Action::StartSurfacePass,
+            Action::BeginRecoveryTurns,
+        ] {
+            assert_eq!(c.act(&action, 1.0, 1e-3, &tip, &touching(1.0)), Ok(()));
+        }
+        assert!(c.task.pattern.is_none());
+        assert!(c.task.recovery_since.is_none());
+        assert!(!c.blind(1.0));
+        c.step(&at(0, &Vector3::zeros())).unwrap();
     }
 }

@@ -1,7 +1,11 @@
 //! The task states, failure reasons, guidance and safety limits.
 
-use super::*;
+use visforce_model::JointVector;
+
+use crate::joint_monitor::JointFault;
 use crate::vision::guidance::CalibrationPass;
+use crate::vision::guidance::VisionError;
+use crate::ControlError;
 
 /// The task states of SPEC §3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

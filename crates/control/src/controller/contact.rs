@@ -1,0 +1,306 @@
+//! The contact sensing stage (SPEC §3 Force sensing): the tare in free space, then the contact
+//! force, the normal and λ from each fresh F/T sample; riding through on the last estimate while
+//! the sensor is silent; and the bias observer that follows a drifting sensor.
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+use visforce_model::{JointVector, TaskJacobian};
+
+use super::terms::Terms;
+use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams, ToolMotion};
+
+/// The largest tare correction the bias observer takes from one tick's residual, N: a drift is
+/// slow and small; larger residuals are transients or faults, which the joint monitor judges.
+const BIAS_ERROR_CLAMP_N: f64 = 0.5;
+
+/// A tool axis whose unit force moves the joints less than this (`|J_vᵀ R z|²`, (N·m/N)²)
+/// tells the bias observer nothing.
+const BIAS_MIN_LEVER: f64 = 1e-6;
+
+/// No contact: zero force along `normal`.
+pub(super) fn no_contact(normal: Vector3<f64>) -> ContactEstimate {
+    ContactEstimate {
+        force: Vector3::zeros(),
+        normal,
+        normal_rate: Vector3::zeros(),
+        lambda: 0.0,
+        moment_residual: 0.0,
+    }
+}
+
+/// How the tool's centre of mass accelerates, from the joint accelerations `qdd`:
+/// `a_c = a_tip + α × r + ω × (ω × r)` with `(a_tip; α) = J q̈ + J̇q̇` and `r` from the tip to the
+/// centre of mass (SPEC §3: the inertial term `m·a`, "where cheap").
+///
+/// The admittance is left at zero: with the contact force already in `q̈` (the observer's
+/// prediction), the estimate converges to the exact solve `(I − m A)⁻¹(…)` of
+/// [`ForceSensing::update`] over a few ticks, without its amplification of the sensor's
+/// tick-to-tick noise (which on the Panda, whose 0.76 kg hand hangs beyond the sensor, raised
+/// false encoder alarms).
+pub(super) fn tool_motion(
+    params: &ForceSensingParams,
+    terms: &Terms,
+    qdd: &JointVector,
+) -> ToolMotion {
+    let r = terms.base_rot_flange * (params.tool_com - params.tip);
+    let a = terms.jacobian * qdd + terms.jdot_qd;
+    let (a_tip, alpha) = (a.fixed_rows::<3>(0), a.fixed_rows::<3>(3));
+    let omega = terms.twist.fixed_rows::<3>(3);
+    ToolMotion {
+        acceleration: a_tip + alpha.cross(&r) + omega.cross(&omega.cross(&r)),
+        admittance: Matrix3::zeros(),
+    }
+}
+
+/// The bias observer's step (SPEC §3, issue 7): an error `ε` in the tared Fz puts `−g ε` into
+/// the model residual `τ_r`, `g = J_vᵀ R z` the joint torques of a unit force along the tool
+/// axis, so `ε̂ = −g·τ_r / |g|²`, followed with time constant `1/rate`. `None` where the axis
+/// moves no joint.
+pub(super) fn bias_step(
+    jacobian: &TaskJacobian,
+    base_rot_flange: &Matrix3<f64>,
+    residual: &JointVector,
+    rate: f64,
+    dt: f64,
+) -> Option<f64> {
+    let axis = base_rot_flange.column(2).into_owned();
+    let g = jacobian.fixed_rows::<3>(0).transpose() * axis;
+    let g2 = g.norm_squared();
+    if g2 < BIAS_MIN_LEVER {
+        return None;
+    }
+    let error = (-g.dot(residual) / g2).clamp(-BIAS_ERROR_CLAMP_N, BIAS_ERROR_CLAMP_N);
+    Some(error * (rate * dt).min(1.0))
+}
+
+/// The contact sensing stage's state.
+#[derive(Debug, Clone)]
+pub(super) struct ContactSensing {
+    sensing: ForceSensing,
+    /// The last estimate from a fresh F/T sample and the tip position then.
+    last: Option<(ContactEstimate, Vector3<f64>)>,
+    /// The bias observer's total correction of the tared Fz so far, N.
+    bias_correction: f64,
+}
+
+impl ContactSensing {
+    /// Before the tare, the normal guessed against the approach.
+    pub fn new(params: ForceSensingParams, initial_normal: Vector3<f64>) -> Self {
+        Self {
+            sensing: ForceSensing::new(params, initial_normal),
+            last: None,
+            bias_correction: 0.0,
+        }
+    }
+
+    /// One tare sample (free space, at rest): the reading, the flange's rotation, the tool's
+    /// motion.
+    pub fn tare(&mut self, wrench: &Vector6<f64>, base_rot_flange: &Matrix3<f64>, m: &ToolMotion) {
+        self.sensing.add_tare_sample(wrench, base_rot_flange, m);
+    }
+
+    /// The tare ends: the bias is taken.
+    pub fn finish_tare(&mut self) {
+        self.sensing.finish_tare();
+    }
+
+    /// Whether the tare has been taken.
+    pub fn tared(&self) -> bool {
+        self.sensing.bias().is_some()
+    }
+
+    /// The contact from a fresh sample taken with the tip at `tip`.
+    pub fn update(
+        &mut self,
+        wrench: &Vector6<f64>,
+        base_rot_flange: &Matrix3<f64>,
+        motion: &ToolMotion,
+        tip: &Vector3<f64>,
+        dt: f64,
+    ) -> ContactEstimate {
+        let c = self.sensing.update(wrench, base_rot_flange, motion, dt);
+        self.last = Some((c, *tip));
+        c
+    }
+
+    /// The contact while the F/T is silent: the last estimate, its λ moved by the stiffness
+    /// estimate times the tip's travel into the surface since, `λ ≈ λ₀ + k̂ (−n̂·Δp)`; before any
+    /// estimate, no contact along `free_normal`.
+    pub fn ride_through(
+        &self,
+        tip: &Vector3<f64>,
+        stiffness: Option<f64>,
+        free_normal: Vector3<f64>,
+    ) -> ContactEstimate {
+        let Some((mut c, at)) = self.last else {
+            return no_contact(free_normal);
+        };
+        if let (Some(k), true) = (stiffness, c.lambda > 0.0) {
+            let lambda = (c.lambda - k * c.normal.dot(&(tip - at))).max(0.0);
+            c.force = c.normal * lambda;
+            c.lambda = lambda;
+        }
+        c.normal_rate = Vector3::zeros();
+        c
+    }
+
+    /// Moves the tared Fz by `step`, N (the bias observer).
+    pub fn correct_bias(&mut self, step: f64) {
+        self.sensing
+            .adjust_force_bias(&Vector3::new(0.0, 0.0, step));
+        self.bias_correction += step;
+    }
+
+    /// The bias observer's total correction so far, N.
+    pub fn bias_correction(&self) -> f64 {
+        self.bias_correction
+    }
+
+    /// The normal is taken afresh at the next touch (guessed as `guess` until then).
+    pub fn forget_normal(&mut self, guess: Vector3<f64>) {
+        self.sensing.forget_normal(guess);
+    }
+
+    /// The normal is held as it is (contact lost), or follows the readings again.
+    pub fn hold_normal(&mut self, hold: bool) {
+        if hold {
+            self.sensing.hold_normal();
+        } else {
+            self.sensing.release_normal();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector6;
+    use visforce_model::{puma560, JointVector};
+
+    use super::super::terms::ModelTerms;
+    use super::*;
+
+    fn params() -> ForceSensingParams {
+        ForceSensingParams {
+            tool_mass: 0.2,
+            tool_com: Vector3::new(0.0, 0.0, 0.07),
+            tip: Vector3::new(0.0, 0.0, 0.15),
+            gravity: Vector3::new(0.0, 0.0, -visforce_model::GRAVITY.norm()),
+            force_time_constant: 0.005,
+            normal_bandwidth: 20.0,
+            normal_lead: 0.0,
+            normal_min_force: 0.5,
+        }
+    }
+
+    fn pressing(lambda: f64, at: Vector3<f64>) -> ContactSensing {
+        let mut s = ContactSensing::new(params(), Vector3::z());
+        s.last = Some((
+            ContactEstimate {
+                force: Vector3::z() * lambda,
+                normal: Vector3::z(),
+                normal_rate: Vector3::x(),
+                lambda,
+                moment_residual: 0.0,
+            },
+            at,
+        ));
+        s
+    }
+
+    #[test]
+    fn riding_through_moves_lambda_by_the_stiffness_times_the_travel_into_the_surface() {
+        let at = Vector3::new(0.6, 0.0, 0.1);
+        let s = pressing(3.0, at);
+        // 0.1 mm further in on a 1e4 N/m surface: 1 N more.
+        let c = s.ride_through(&(at - Vector3::z() * 1e-4), Some(1e4), -Vector3::z());
+        assert!((c.lambda - 4.0).abs() < 1e-9, "{}", c.lambda);
+        assert!((c.force - Vector3::z() * c.lambda).norm() < 1e-12);
+        assert_eq!(c.normal_rate, Vector3::zeros());
+        // Out of the surface λ does not go below zero; without a stiffness it stays.
+        let c = s.ride_through(&(at + Vector3::z() * 1e-2), Some(1e4), -Vector3::z());
+        assert_eq!(c.lambda, 0.0);
+        assert_eq!(s.ride_through(&at, None, -Vector3::z()).lambda, 3.0);
+    }
+
+    #[test]
+    fn riding_through_before_any_estimate_is_no_contact() {
+        let s = ContactSensing::new(params(), Vector3::z());
+        let c = s.ride_through(&Vector3::zeros(), Some(1e4), Vector3::x());
+        assert_eq!(c, no_contact(Vector3::x()));
+    }
+
+    #[test]
+    fn the_tool_at_rest_does_not_accelerate_and_a_spinning_one_turns_its_mass_inwards() {
+        let model = puma560();
+        let mut stage = ModelTerms::new(&model);
+        let q = JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0]);
+        let zero = JointVector::zeros();
+        let terms = stage.at(&model, &q, &zero).unwrap();
+        let m = tool_motion(&params(), &terms, &zero);
+        assert!(m.acceleration.norm() < 1e-12);
+        assert_eq!(m.admittance, Matrix3::zeros());
+        // Joint 6 alone spinning at ω: the centripetal acceleration ω² r_⊥ towards its axis.
+        let mut qd = zero;
+        qd[5] = 2.0;
+        let terms = stage.at(&model, &q, &qd).unwrap();
+        let m = tool_motion(&params(), &terms, &zero);
+        let omega = terms.twist.fixed_rows::<3>(3).into_owned();
+        let r = terms.base_rot_flange * (params().tool_com - params().tip);
+        let expected = terms.jdot_qd.fixed_rows::<3>(0)
+            + omega.cross(&omega.cross(&r))
+            + terms.jdot_qd.fixed_rows::<3>(3).cross(&r);
+        assert!((m.acceleration - expected).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_bias_observer_steps_towards_the_drift_the_residual_shows_and_is_clamped() {
+        let model = puma560();
+        let mut stage = ModelTerms::new(&model);
+        let q = JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0]);
+        let terms = stage.at(&model, &q, &JointVector::zeros()).unwrap();
+        let axis = terms.base_rot_flange.column(2).into_owned();
+        let g = terms.jacobian.fixed_rows::<3>(0).transpose() * axis;
+        // A tare 0.2 N off along the tool axis: τ_r = −g ε.
+        let residual = -g * 0.2;
+        let step = bias_step(
+            &terms.jacobian,
+            &terms.base_rot_flange,
+            &residual,
+            0.5,
+            1e-3,
+        );
+        assert!((step.unwrap() - 0.2 * 0.5e-3).abs() < 1e-12, "{step:?}");
+        // A residual worth 10 N is a transient: at most 0.5 N of it is taken.
+        let step = bias_step(
+            &terms.jacobian,
+            &terms.base_rot_flange,
+            &(-g * 10.0),
+            1e3,
+            1.0,
+        );
+        assert_eq!(step, Some(BIAS_ERROR_CLAMP_N));
+        // An axis that moves no joint says nothing.
+        let none = bias_step(
+            &TaskJacobian::zeros(),
+            &Matrix3::identity(),
+            &residual,
+            0.5,
+            1e-3,
+        );
+        assert_eq!(none, None);
+    }
+
+    #[test]
+    fn a_correction_is_added_up() {
+        let mut s = ContactSensing::new(params(), Vector3::z());
+        s.tare(
+            &Vector6::zeros(),
+            &Matrix3::identity(),
+            &ToolMotion::at_rest(),
+        );
+        s.finish_tare();
+        assert!(s.tared());
+        s.correct_bias(0.1);
+        s.correct_bias(-0.03);
+        assert!((s.bias_correction() - 0.07).abs() < 1e-15);
+    }
+}
