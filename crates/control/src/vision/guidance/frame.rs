@@ -109,152 +109,237 @@ impl VisionGuidance {
         tip_offset: &Vector3<f64>,
     ) -> Result<(), VisionError> {
         let mut outcome = FrameOutcome::default();
-        // The tool marker: the single bright blob of the right size. One touching a dark blob
-        // (over a path marker or beside the stylus) has a centroid biased by a fraction of a
-        // pixel: good enough to steer by — stopping instead could leave the tool parked in that
-        // very spot — but not to calibrate with.
-        let mut tool = None;
-        let mut clean = false;
-        let mut count = 0;
-        for blob in blobs.iter().filter(|b| b.class == BlobClass::ToolMarker) {
-            count += 1;
-            tool = Some(blob.centroid);
-            clean = !blob.touches_opposite;
-        }
-        if count != 1 {
-            tool = None;
-        }
-        // What the static markers say about the camera: they moved (a residual jump, or most
-        // of them gone from their places while as many marker blobs appear elsewhere), the
-        // view is blocked (none seen and nothing like them anywhere: no evidence either way),
-        // or they confirm the camera is where the map says.
-        let (mut blocked, mut jumped, mut confirmed, mut markers) = (false, false, false, 0);
-        if let Some(tracker) = &mut self.tracker {
-            let report = tracker.update(blobs);
-            outcome.static_residual_px = report.static_residual_px;
-            if let ToolObservation::Seen {
-                centroid,
-                touches_opposite,
-            } = report.tool
-            {
-                tool = Some(centroid);
-                clean = !touches_opposite;
-            }
-            markers = tracker.map().len();
-            let elsewhere = blobs
-                .iter()
-                .filter(|b| b.class == BlobClass::PathMarker)
-                .count()
-                .saturating_sub(report.seen);
-            jumped = report
-                .static_residual_px
-                .is_some_and(|r| r > self.params.move_threshold_px)
-                || (report.seen * 2 < markers && elsewhere * 2 >= markers);
-            blocked = report.seen == 0 && !jumped;
-            confirmed = !jumped && report.seen * 2 >= markers;
-            if self.map_stale {
-                // Re-measured from the first frame that matches the old map.
-                if let Some(map) = remeasured(tracker.map(), blobs) {
-                    tracker.set_map(map);
-                    self.reference = Some(map);
-                    self.map_stale = false;
-                }
-            } else if jumped {
-                self.over_threshold += 1;
-            } else if !blocked {
-                self.over_threshold = 0;
-            }
-            if self.over_threshold >= self.params.move_frames {
-                self.over_threshold = 0;
-                self.moved = true;
-                self.move_pending = true;
-                self.map_stale = true;
-                // An estimate under way, or not yet taken, is of the old camera.
-                if matches!(self.estimate_state, EstimateState::Pending { .. }) {
-                    self.epoch += 1;
-                }
-                self.estimate_state = EstimateState::Idle;
-                if let Some(map) = remeasured(tracker.map(), blobs) {
-                    tracker.set_map(map);
-                    self.reference = Some(map);
-                    self.map_stale = false;
-                }
-            }
-        }
-        outcome.marker_pixel = tool;
+        let mut tool = tool_marker(blobs);
+        let watch = self.watch_markers(blobs, &mut outcome, &mut tool);
+        outcome.marker_pixel = tool.map(|(pixel, _)| pixel);
         let kinematics = self.kinematics_at(capture_t);
         // The frame is delivered now: the latest kinematics are this tick's (or the last).
         let latest = self.latest_kinematics();
         let delivered = latest.map_or(capture_t, |(t, _, _)| t);
-        if !blocked {
+        if !watch.blocked {
             self.view_time = delivered;
         }
-        if self.collecting {
-            let seen = &mut self.pass_frames;
-            seen.frames += 1;
-            seen.tool_seen += usize::from(tool.is_some());
-            seen.clean += usize::from(tool.is_some() && clean);
-        }
-        if let (true, true, Some(pixel), Some((_, mark))) =
-            (self.collecting, clean, tool, kinematics)
-        {
-            if self.points.len() < MAX_POINTS {
-                self.points.push(Correspondence { point: mark, pixel });
-                self.pass_frames.points += 1;
-            }
-        }
+        self.collect(tool, kinematics.map(|(_, mark)| mark));
         if let (Some(estimate), Some(path), Some((_, mark)), Some((_, tip_now, mark_now))) =
             (self.estimate, self.path, kinematics, latest)
         {
-            let k = &self.params.intrinsics;
-            // The tool marker's image; when it cannot be seen (lost against a saturated
-            // background) but the static markers confirm the camera, its projection through the
-            // estimate (SPEC (4.30)–(4.31) with R̂, Ŝ).
-            let marker_pixel = tool.or_else(|| {
-                (confirmed && !self.moved)
-                    .then(|| estimate.pose.project(k, &mark))
-                    .flatten()
-            });
-            // The tool point's image now, from the marker's at capture and the kinematics
-            // since: m ≈ m_mark(t_c) + π(R̂ p(now) + Ŝ) − π(R̂ p_mark(t_c) + Ŝ) (SPEC §4 Tool
-            // point, with the frame's latency compensated through its capture time stamp).
-            let point_now = match self.params.tool_point {
-                ToolPoint::Tip => tip_now + tip_offset,
-                ToolPoint::Marker => mark_now,
+            let frame = PlanFrame {
+                estimate,
+                path,
+                mark,
+                tip_now,
+                mark_now,
+                delivered,
             };
-            let tool_pixel = marker_pixel
-                .and_then(|pixel| predict_tip_pixel(k, &estimate.pose, &pixel, &point_now, &mark));
-            outcome.tool_pixel = tool_pixel;
-            // A frame that disagrees with the map (a move not yet confirmed) is not steered by:
-            // its tool image would be read against the old path.
-            if let (true, Some(tp)) = (tracking && !self.moved && !jumped, tool_pixel) {
-                let projection = path.project(&tp, self.progress_px);
-                self.progress_px = self.progress_px.max(projection.arc_length);
-                let p = &self.params.planner;
-                let Target {
-                    pixel: target,
-                    final_approach,
-                } = path.lookahead(self.progress_px, p);
-                outcome.target_pixel = Some(target);
-                if final_approach && (tp - path.end()).norm() <= p.finish_px {
-                    self.finished = true;
-                }
-                self.velocity = if self.finished {
-                    Vector3::zeros()
-                } else {
-                    planned_velocity(k, &estimate.pose, normal, &tp, &target, p, final_approach)
-                };
-                // A plan's age counts from its frame's delivery, not its capture.
-                self.plan_time = delivered;
-            }
+            let steer = tracking && !self.moved && !watch.jumped;
+            let tool = tool.map(|(pixel, _)| pixel);
+            self.plan(
+                &frame,
+                tool,
+                watch.confirmed,
+                steer,
+                normal,
+                tip_offset,
+                &mut outcome,
+            );
         }
         if !tracking || self.moved {
             self.velocity = Vector3::zeros();
         }
         self.last = outcome;
-        if blocked {
-            return Err(VisionError::ViewBlocked { markers });
+        if watch.blocked {
+            return Err(VisionError::ViewBlocked {
+                markers: watch.markers,
+            });
         }
         Ok(())
     }
+
+    /// What the static markers say about the camera: they moved (a residual jump, or most of
+    /// them gone from their places while as many marker blobs appear elsewhere), the view is
+    /// blocked (none seen and nothing like them anywhere: no evidence either way), or they
+    /// confirm the camera is where the map says. A move confirmed over `move_frames` frames is
+    /// reported, and the map re-measured. The tracker's view of the tool marker replaces
+    /// `tool`'s.
+    fn watch_markers(
+        &mut self,
+        blobs: &[Blob],
+        outcome: &mut FrameOutcome,
+        tool: &mut Option<(Vector2<f64>, bool)>,
+    ) -> MarkerWatch {
+        let mut watch = MarkerWatch::default();
+        let Some(tracker) = &mut self.tracker else {
+            return watch;
+        };
+        let report = tracker.update(blobs);
+        outcome.static_residual_px = report.static_residual_px;
+        if let ToolObservation::Seen {
+            centroid,
+            touches_opposite,
+        } = report.tool
+        {
+            *tool = Some((centroid, !touches_opposite));
+        }
+        let markers = tracker.map().len();
+        let elsewhere = blobs
+            .iter()
+            .filter(|b| b.class == BlobClass::PathMarker)
+            .count()
+            .saturating_sub(report.seen);
+        let jumped = report
+            .static_residual_px
+            .is_some_and(|r| r > self.params.move_threshold_px)
+            || (report.seen * 2 < markers && elsewhere * 2 >= markers);
+        watch = MarkerWatch {
+            blocked: report.seen == 0 && !jumped,
+            jumped,
+            confirmed: !jumped && report.seen * 2 >= markers,
+            markers,
+        };
+        if self.map_stale {
+            // Re-measured from the first frame that matches the old map.
+            if let Some(map) = remeasured(tracker.map(), blobs) {
+                tracker.set_map(map);
+                self.reference = Some(map);
+                self.map_stale = false;
+            }
+        } else if jumped {
+            self.over_threshold += 1;
+        } else if !watch.blocked {
+            self.over_threshold = 0;
+        }
+        if self.over_threshold >= self.params.move_frames {
+            self.over_threshold = 0;
+            self.moved = true;
+            self.move_pending = true;
+            self.map_stale = true;
+            // An estimate under way, or not yet taken, is of the old camera.
+            if matches!(self.estimate_state, EstimateState::Pending { .. }) {
+                self.epoch += 1;
+            }
+            self.estimate_state = EstimateState::Idle;
+            if let Some(map) = remeasured(tracker.map(), blobs) {
+                tracker.set_map(map);
+                self.reference = Some(map);
+                self.map_stale = false;
+            }
+        }
+        watch
+    }
+
+    /// While a calibration pass collects: the frame counted, and a clean view of the tool
+    /// marker paired with the marker's position at the capture time.
+    fn collect(&mut self, tool: Option<(Vector2<f64>, bool)>, mark: Option<Vector3<f64>>) {
+        if !self.collecting {
+            return;
+        }
+        let clean = tool.is_some_and(|(_, clean)| clean);
+        let seen = &mut self.pass_frames;
+        seen.frames += 1;
+        seen.tool_seen += usize::from(tool.is_some());
+        seen.clean += usize::from(clean);
+        if let (true, Some((pixel, _)), Some(mark)) = (clean, tool, mark) {
+            if self.points.len() < MAX_POINTS {
+                self.points.push(Correspondence { point: mark, pixel });
+                self.pass_frames.points += 1;
+            }
+        }
+    }
+
+    /// The tool point's image and, when the frame may steer (`steer`), the visual plan
+    /// (SPEC (S.4)/(S.5)) towards the look-ahead target.
+    #[allow(clippy::too_many_arguments)]
+    fn plan(
+        &mut self,
+        frame: &PlanFrame,
+        tool: Option<Vector2<f64>>,
+        confirmed: bool,
+        steer: bool,
+        normal: &Vector3<f64>,
+        tip_offset: &Vector3<f64>,
+        outcome: &mut FrameOutcome,
+    ) {
+        let k = &self.params.intrinsics;
+        let pose = &frame.estimate.pose;
+        // The tool marker's image; when it cannot be seen (lost against a saturated
+        // background) but the static markers confirm the camera, its projection through the
+        // estimate (SPEC (4.30)–(4.31) with R̂, Ŝ).
+        let marker_pixel = tool.or_else(|| {
+            (confirmed && !self.moved)
+                .then(|| pose.project(k, &frame.mark))
+                .flatten()
+        });
+        // The tool point's image now, from the marker's at capture and the kinematics since:
+        // m ≈ m_mark(t_c) + π(R̂ p(now) + Ŝ) − π(R̂ p_mark(t_c) + Ŝ) (SPEC §4 Tool point, with
+        // the frame's latency compensated through its capture time stamp).
+        let point_now = match self.params.tool_point {
+            ToolPoint::Tip => frame.tip_now + tip_offset,
+            ToolPoint::Marker => frame.mark_now,
+        };
+        let tool_pixel = marker_pixel
+            .and_then(|pixel| predict_tip_pixel(k, pose, &pixel, &point_now, &frame.mark));
+        outcome.tool_pixel = tool_pixel;
+        // A frame that disagrees with the map (a move not yet confirmed) is not steered by:
+        // its tool image would be read against the old path.
+        let (true, Some(tp)) = (steer, tool_pixel) else {
+            return;
+        };
+        let path = &frame.path;
+        let projection = path.project(&tp, self.progress_px);
+        self.progress_px = self.progress_px.max(projection.arc_length);
+        let p = &self.params.planner;
+        let Target {
+            pixel: target,
+            final_approach,
+        } = path.lookahead(self.progress_px, p);
+        outcome.target_pixel = Some(target);
+        if final_approach && (tp - path.end()).norm() <= p.finish_px {
+            self.finished = true;
+        }
+        self.velocity = if self.finished {
+            Vector3::zeros()
+        } else {
+            planned_velocity(k, pose, normal, &tp, &target, p, final_approach)
+        };
+        // A plan's age counts from its frame's delivery, not its capture.
+        self.plan_time = frame.delivered;
+    }
+}
+
+/// The tool marker: the single bright blob of the right size, and whether it is clean. One
+/// touching a dark blob (over a path marker or beside the stylus) has a centroid biased by a
+/// fraction of a pixel: good enough to steer by — stopping instead could leave the tool parked
+/// in that very spot — but not to calibrate with.
+fn tool_marker(blobs: &[Blob]) -> Option<(Vector2<f64>, bool)> {
+    let mut tool = None;
+    let mut count = 0;
+    for blob in blobs.iter().filter(|b| b.class == BlobClass::ToolMarker) {
+        count += 1;
+        tool = Some((blob.centroid, !blob.touches_opposite));
+    }
+    if count == 1 {
+        tool
+    } else {
+        None
+    }
+}
+
+/// What the static markers said of one frame.
+#[derive(Debug, Clone, Copy, Default)]
+struct MarkerWatch {
+    blocked: bool,
+    jumped: bool,
+    confirmed: bool,
+    markers: usize,
+}
+
+/// What a frame is planned from: the camera estimate, the path in the image, the marker's
+/// position at capture, the tip's and the marker's now, and when the frame was delivered.
+struct PlanFrame {
+    estimate: Estimate,
+    path: ImagePath,
+    mark: Vector3<f64>,
+    tip_now: Vector3<f64>,
+    mark_now: Vector3<f64>,
+    delivered: f64,
 }

@@ -154,58 +154,92 @@ impl Perception {
                 continue;
             };
             for x in lo.saturating_sub(1)..=(hi + 1).min(w - 1) {
-                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
                 let i = y * w + x;
                 let contrast = f64::from(pixels[i]) - background;
-                let (xf, yf) = (x as f64, y as f64);
                 let label = labels[i];
+                let window = Window { labels, w, h, x, y };
                 if label != 0 {
                     let Some(acc) = accumulators.get_mut(label as usize - 1) else {
                         continue;
                     };
-                    acc.polarity = if class[usize::from(pixels[i])] == DARK {
-                        Polarity::Dark
-                    } else {
-                        Polarity::Bright
-                    };
-                    acc.pixel_count += 1;
-                    acc.bbox.x_min = acc.bbox.x_min.min(x);
-                    acc.bbox.y_min = acc.bbox.y_min.min(y);
-                    acc.bbox.x_max = acc.bbox.x_max.max(x);
-                    acc.bbox.y_max = acc.bbox.y_max.max(y);
-                    acc.touches_border |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
-                    // An 8-neighbour with another label has the other polarity (same-polarity
-                    // neighbours share the component).
-                    let mut opposite = false;
-                    for ny in y0..=y1 {
-                        for &l in &labels[ny * w + x0..=ny * w + x1] {
-                            opposite |= l != 0 && l != label;
-                        }
-                    }
-                    acc.touches_opposite |= opposite;
-                    acc.mask.add(contrast, xf, yf);
+                    let dark = class[usize::from(pixels[i])] == DARK;
+                    add_mask_pixel(acc, &window, label, dark, contrast);
                 } else {
-                    // The distinct blobs among the 8 neighbours (at most 8).
-                    let mut seen = [0u32; 8];
-                    let mut n = 0;
-                    for ny in y0..=y1 {
-                        for &l in &labels[ny * w + x0..=ny * w + x1] {
-                            if l != 0 && n < seen.len() && !seen[..n].contains(&l) {
-                                seen[n] = l;
-                                n += 1;
-                            }
-                        }
-                    }
-                    for &l in &seen[..n] {
-                        if let Some(acc) = accumulators.get_mut(l as usize - 1) {
-                            if contrast > 0.0 {
-                                acc.rim_bright.add(contrast, xf, yf);
-                            } else {
-                                acc.rim_dark.add(contrast, xf, yf);
-                            }
-                        }
-                    }
+                    add_rim_pixel(accumulators, &window, contrast);
                 }
+            }
+        }
+    }
+}
+
+/// A pixel of the sweep, at `(x, y)` of a `w × h` labelled image: its 8-neighbourhood.
+struct Window<'a> {
+    labels: &'a [u32],
+    w: usize,
+    h: usize,
+    x: usize,
+    y: usize,
+}
+
+impl Window<'_> {
+    /// The labels of the pixel's 8-neighbourhood (and its own), row by row.
+    #[inline(always)]
+    fn rows(&self) -> impl Iterator<Item = &[u32]> {
+        let (w, h) = (self.w, self.h);
+        let (x0, x1) = (self.x.saturating_sub(1), (self.x + 1).min(w - 1));
+        let (y0, y1) = (self.y.saturating_sub(1), (self.y + 1).min(h - 1));
+        (y0..=y1).map(move |ny| &self.labels[ny * w + x0..=ny * w + x1])
+    }
+}
+
+/// A pixel of blob `label` adds to its count, box, flags and mask moments.
+#[inline(always)]
+fn add_mask_pixel(acc: &mut Accumulator, p: &Window, label: u32, dark: bool, contrast: f64) {
+    let (x, y, w, h) = (p.x, p.y, p.w, p.h);
+    acc.polarity = if dark {
+        Polarity::Dark
+    } else {
+        Polarity::Bright
+    };
+    acc.pixel_count += 1;
+    acc.bbox.x_min = acc.bbox.x_min.min(x);
+    acc.bbox.y_min = acc.bbox.y_min.min(y);
+    acc.bbox.x_max = acc.bbox.x_max.max(x);
+    acc.bbox.y_max = acc.bbox.y_max.max(y);
+    acc.touches_border |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+    // An 8-neighbour with another label has the other polarity (same-polarity neighbours
+    // share the component).
+    let mut opposite = false;
+    for row in p.rows() {
+        for &l in row {
+            opposite |= l != 0 && l != label;
+        }
+    }
+    acc.touches_opposite |= opposite;
+    acc.mask.add(contrast, x as f64, y as f64);
+}
+
+/// A background pixel adds to the rim moments of every distinct blob among its 8 neighbours
+/// (at most 8), bright or dark by its contrast.
+#[inline(always)]
+fn add_rim_pixel(accumulators: &mut [Accumulator], p: &Window, contrast: f64) {
+    let mut seen = [0u32; 8];
+    let mut n = 0;
+    for row in p.rows() {
+        for &l in row {
+            if l != 0 && n < seen.len() && !seen[..n].contains(&l) {
+                seen[n] = l;
+                n += 1;
+            }
+        }
+    }
+    let (xf, yf) = (p.x as f64, p.y as f64);
+    for &l in &seen[..n] {
+        if let Some(acc) = accumulators.get_mut(l as usize - 1) {
+            if contrast > 0.0 {
+                acc.rim_bright.add(contrast, xf, yf);
+            } else {
+                acc.rim_dark.add(contrast, xf, yf);
             }
         }
     }

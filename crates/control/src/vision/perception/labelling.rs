@@ -60,7 +60,6 @@ impl Labeller {
             return None;
         }
         let parent = &mut self.parent;
-        let same = |i: usize, c: u8| class[usize::from(pixels[i])] == c;
         // The background levels, when they form one interval (thresholds around a level): a
         // row with every pixel inside it has no foreground, is all 0, and is skipped by a test
         // that vectorises — the same labels as the pixel-by-pixel scan gives it.
@@ -89,59 +88,16 @@ impl Labeller {
                         continue;
                     }
                 }
-                for x in start..end {
-                    let i = y * w + x;
-                    let c = class[usize::from(pixels[i])];
-                    if c == 0 {
-                        labels[i] = 0;
-                        continue;
-                    }
-                    let west = x > 0 && same(i - 1, c);
-                    let (north_west, north, north_east) = if y > 0 {
-                        let up = i - w;
-                        (
-                            x > 0 && same(up - 1, c),
-                            same(up, c),
-                            x + 1 < w && same(up + 1, c),
-                        )
-                    } else {
-                        (false, false, false)
-                    };
-                    labels[i] = if north {
-                        labels[i - w]
-                    } else if north_east {
-                        let ne = labels[i - w + 1];
-                        if west {
-                            union(parent, ne, labels[i - 1])
-                        } else if north_west {
-                            union(parent, ne, labels[i - w - 1])
-                        } else {
-                            ne
-                        }
-                    } else if north_west {
-                        labels[i - w - 1]
-                    } else if west {
-                        labels[i - 1]
-                    } else {
-                        next += 1;
-                        parent[next as usize] = next;
-                        next
-                    };
-                }
+                let run = Run {
+                    pixels,
+                    class,
+                    w,
+                    y,
+                };
+                label_run(&run, start..end, labels, parent, &mut next);
             }
         }
-
-        // Roots in increasing order get 1, 2, …; a non-root's parent is smaller, hence resolved.
-        let mut count = 0u32;
-        for l in 1..=next as usize {
-            let p = parent[l];
-            parent[l] = if p as usize == l {
-                count += 1;
-                count
-            } else {
-                parent[p as usize]
-            };
-        }
+        let count = resolve(parent, next);
         if count as usize > limit {
             return None;
         }
@@ -156,6 +112,114 @@ impl Labeller {
         }
         Some(count as usize)
     }
+}
+
+/// A row of the image being labelled.
+struct Run<'a> {
+    pixels: &'a [u8],
+    class: &'a [u8; 256],
+    w: usize,
+    y: usize,
+}
+
+/// Labels the pixels `xs` of row `run.y`: background 0, the rest provisionally from their
+/// neighbours ([`provisional`]).
+#[inline(always)]
+fn label_run(
+    run: &Run,
+    xs: std::ops::Range<usize>,
+    labels: &mut [u32],
+    parent: &mut [u32],
+    next: &mut u32,
+) {
+    let (pixels, class, w, y) = (run.pixels, run.class, run.w, run.y);
+    let same = |i: usize, c: u8| class[usize::from(pixels[i])] == c;
+    for x in xs {
+        let i = y * w + x;
+        let c = class[usize::from(pixels[i])];
+        if c == 0 {
+            labels[i] = 0;
+            continue;
+        }
+        let west = x > 0 && same(i - 1, c);
+        let near = if y > 0 {
+            let up = i - w;
+            Neighbours {
+                west,
+                north_west: x > 0 && same(up - 1, c),
+                north: same(up, c),
+                north_east: x + 1 < w && same(up + 1, c),
+            }
+        } else {
+            Neighbours {
+                west,
+                north_west: false,
+                north: false,
+                north_east: false,
+            }
+        };
+        labels[i] = provisional(labels, parent, next, i, w, near);
+    }
+}
+
+/// Which of a pixel's already scanned neighbours share its class.
+#[derive(Debug, Clone, Copy)]
+struct Neighbours {
+    west: bool,
+    north_west: bool,
+    north: bool,
+    north_east: bool,
+}
+
+/// The provisional label of pixel `i` (row width `w`) from its neighbours of the same class:
+/// the north one's, or the north-east one's joined with the west or north-west one's, or
+/// either of those, or a new label `next + 1` (then `next` is it).
+#[inline(always)]
+fn provisional(
+    labels: &[u32],
+    parent: &mut [u32],
+    next: &mut u32,
+    i: usize,
+    w: usize,
+    near: Neighbours,
+) -> u32 {
+    if near.north {
+        labels[i - w]
+    } else if near.north_east {
+        let ne = labels[i - w + 1];
+        if near.west {
+            union(parent, ne, labels[i - 1])
+        } else if near.north_west {
+            union(parent, ne, labels[i - w - 1])
+        } else {
+            ne
+        }
+    } else if near.north_west {
+        labels[i - w - 1]
+    } else if near.west {
+        labels[i - 1]
+    } else {
+        *next += 1;
+        parent[*next as usize] = *next;
+        *next
+    }
+}
+
+/// Numbers the roots of labels `1..=next` 1, 2, … in increasing order, each label's entry
+/// becoming its component's number (a non-root's parent is smaller, hence resolved first);
+/// returns the number of components.
+fn resolve(parent: &mut [u32], next: u32) -> u32 {
+    let mut count = 0u32;
+    for l in 1..=next as usize {
+        let p = parent[l];
+        parent[l] = if p as usize == l {
+            count += 1;
+            count
+        } else {
+            parent[p as usize]
+        };
+    }
+    count
 }
 
 /// Pixels a label row is tested in for a run of background to skip.
