@@ -42,7 +42,7 @@ pub(super) fn tool_motion(
     qdd: &JointVector,
 ) -> ToolMotion {
     let r = terms.base_rot_flange * (params.tool_com - params.tip);
-    let a = terms.jacobian * qdd + terms.jdot_qd;
+    let a = terms.arm.jacobian * qdd + terms.arm.jdot_qd;
     let (a_tip, alpha) = (a.fixed_rows::<3>(0), a.fixed_rows::<3>(3));
     let omega = terms.twist.fixed_rows::<3>(3);
     ToolMotion {
@@ -245,9 +245,9 @@ mod tests {
         let m = tool_motion(&params(), &terms, &zero);
         let omega = terms.twist.fixed_rows::<3>(3).into_owned();
         let r = terms.base_rot_flange * (params().tool_com - params().tip);
-        let expected = terms.jdot_qd.fixed_rows::<3>(0)
+        let expected = terms.arm.jdot_qd.fixed_rows::<3>(0)
             + omega.cross(&omega.cross(&r))
-            + terms.jdot_qd.fixed_rows::<3>(3).cross(&r);
+            + terms.arm.jdot_qd.fixed_rows::<3>(3).cross(&r);
         assert!((m.acceleration - expected).norm() < 1e-12);
     }
 
@@ -258,11 +258,11 @@ mod tests {
         let q = JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0]);
         let terms = stage.at(&model, &q, &JointVector::zeros()).unwrap();
         let axis = terms.base_rot_flange.column(2).into_owned();
-        let g = terms.jacobian.fixed_rows::<3>(0).transpose() * axis;
+        let g = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * axis;
         // A tare 0.2 N off along the tool axis: τ_r = −g ε.
         let residual = -g * 0.2;
         let step = bias_step(
-            &terms.jacobian,
+            &terms.arm.jacobian,
             &terms.base_rot_flange,
             &residual,
             0.5,
@@ -271,7 +271,7 @@ mod tests {
         assert!((step.unwrap() - 0.2 * 0.5e-3).abs() < 1e-12, "{step:?}");
         // A residual worth 10 N is a transient: at most 0.5 N of it is taken.
         let step = bias_step(
-            &terms.jacobian,
+            &terms.arm.jacobian,
             &terms.base_rot_flange,
             &(-g * 10.0),
             1e3,

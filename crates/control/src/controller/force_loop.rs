@@ -26,9 +26,9 @@ pub(super) struct NormalTerms {
 impl NormalTerms {
     /// `Mᵀ = J D⁻¹ J_vᵀ n`, `Φ = n·J_v D⁻¹ J_vᵀ n` — SPEC (S.2).
     pub fn new(terms: &Terms, n: &Vector3<f64>) -> Self {
-        let jv_t_n = terms.jacobian.fixed_rows::<3>(0).transpose() * n;
+        let jv_t_n = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * n;
         let w = terms.chol.solve(&jv_t_n);
-        let m_t = terms.jacobian * w;
+        let m_t = terms.arm.jacobian * w;
         let phi = jv_t_n.dot(&w).max(PHI_MIN);
         Self {
             jv_t_n,
@@ -298,8 +298,9 @@ mod tests {
         let n = Vector3::new(0.1, -0.3, 0.9).normalize();
         let nt = NormalTerms::new(&terms, &n);
         // Against Λ⁻¹ = J D⁻¹ Jᵀ formed with an explicit inverse.
-        let j = terms.jacobian.fixed_columns::<6>(0).into_owned();
+        let j = terms.arm.jacobian.fixed_columns::<6>(0).into_owned();
         let d_inv = terms
+            .arm
             .mass
             .fixed_view::<6, 6>(0, 0)
             .into_owned()

@@ -17,15 +17,10 @@ const SIGMA_ITERATIONS: usize = 2;
 /// One tick's model terms at `(q, q̇)`.
 #[derive(Debug, Clone)]
 pub(super) struct Terms {
-    /// Tip Jacobian `J` (6×n, linear rows first).
-    pub jacobian: TaskJacobian,
-    /// `J̇q̇` of the tip.
-    pub jdot_qd: Vector6<f64>,
-    /// `D(q)` and its Cholesky factor.
-    pub mass: JointMatrix,
+    /// The tip Jacobian `J` (6×n, linear rows first), its `J̇q̇`, `D(q)` and `c(q, q̇) + p(q)`.
+    pub arm: TickTerms,
+    /// The Cholesky factor of `D`.
     pub chol: SpdFactor<MAX_DOF>,
-    /// `c(q, q̇) + p(q)`.
-    pub bias: JointVector,
     /// `σ_min(J)` and the factor of `JJᵀ` (`None`: `J` is rank-deficient).
     pub sigma_min: f64,
     pub gram: Option<SpdFactor<6>>,
@@ -38,11 +33,40 @@ pub(super) struct Terms {
     pub flange_position: Vector3<f64>,
 }
 
-/// The model terms stage's state: the model's workspace and the warm start of `σ_min(J)`.
+impl Terms {
+    fn zero() -> Self {
+        let identity = JointMatrix::identity();
+        Self {
+            arm: TickTerms {
+                jacobian: TaskJacobian::zeros(),
+                jdot_qd: Vector6::zeros(),
+                mass: identity,
+                bias: JointVector::zeros(),
+            },
+            chol: SpdFactor::new(&identity).expect("the identity is positive definite"),
+            sigma_min: 0.0,
+            gram: None,
+            tip: TipState {
+                position: Vector3::zeros(),
+                rotation: Matrix3::identity(),
+                velocity: Vector3::zeros(),
+                angular_velocity: Vector3::zeros(),
+            },
+            twist: Vector6::zeros(),
+            base_rot_flange: Matrix3::identity(),
+            flange_position: Vector3::zeros(),
+        }
+    }
+}
+
+/// The model terms stage's state: the model's workspace, the warm start of `σ_min(J)`, and
+/// the terms' buffer (allocated once; lent to the tick and given back, so that ~2 kB of terms
+/// are written in place rather than copied through return values).
 #[derive(Debug, Clone)]
 pub(super) struct ModelTerms {
     data: Data,
     sigma_vector: Vector6<f64>,
+    buffer: Option<Box<Terms>>,
 }
 
 impl ModelTerms {
@@ -50,51 +74,66 @@ impl ModelTerms {
         Self {
             data: Data::new(model),
             sigma_vector: Vector6::zeros(),
+            buffer: Some(Box::new(Terms::zero())),
         }
     }
 
     /// The terms at `(q, q̇)`: one kinematics pass (`tick_terms`), the factor of `D` — refused
     /// if `D` is not positive definite (a model with a non-physical inertia) — and `σ_min(J)`.
+    /// The buffer is lent: give it back with [`Self::give_back`] before the next call (a
+    /// buffer not given back is made anew, which allocates).
     pub fn at(
         &mut self,
         model: &Model,
         q: &JointVector,
         qd: &JointVector,
-    ) -> Result<Terms, ModelError> {
-        let TickTerms {
-            jacobian,
-            jdot_qd,
-            mass,
-            bias,
-        } = tick_terms(model, &mut self.data, q, qd);
+    ) -> Result<Box<Terms>, ModelError> {
+        let mut out = self
+            .buffer
+            .take()
+            .unwrap_or_else(|| Box::new(Terms::zero()));
+        match self.fill(&mut out, model, q, qd) {
+            Ok(()) => Ok(out),
+            Err(e) => {
+                self.buffer = Some(out);
+                Err(e)
+            }
+        }
+    }
+
+    /// The buffer lent by [`Self::at`], back for the next tick.
+    pub fn give_back(&mut self, terms: Box<Terms>) {
+        self.buffer = Some(terms);
+    }
+
+    fn fill(
+        &mut self,
+        out: &mut Terms,
+        model: &Model,
+        q: &JointVector,
+        qd: &JointVector,
+    ) -> Result<(), ModelError> {
+        out.arm = tick_terms(model, &mut self.data, q, qd);
+        let arm = &out.arm;
+        out.chol =
+            SpdFactor::<MAX_DOF>::new(&arm.mass).ok_or(ModelError::InertiaNotPositiveDefinite)?;
         let tip_pose = self.data.base_from_tip;
         let flange = self.data.base_from_flange();
-        let base_rot_flange = *flange.rotation.matrix();
-        let flange_position = flange.translation.vector;
-        let chol =
-            SpdFactor::<MAX_DOF>::new(&mass).ok_or(ModelError::InertiaNotPositiveDefinite)?;
-        let twist = jacobian * qd;
-        let tip = TipState {
+        out.base_rot_flange = *flange.rotation.matrix();
+        out.flange_position = flange.translation.vector;
+        let twist = arm.jacobian * qd;
+        out.twist = twist;
+        out.tip = TipState {
             position: tip_pose.translation.vector,
             rotation: *tip_pose.rotation.matrix(),
             velocity: Vector3::new(twist[0], twist[1], twist[2]),
             angular_velocity: Vector3::new(twist[3], twist[4], twist[5]),
         };
         let TaskGram { sigma_min, factor } =
-            task_gram(&jacobian, &mut self.sigma_vector, SIGMA_ITERATIONS);
-        Ok(Terms {
-            jacobian,
-            jdot_qd,
-            mass,
-            chol,
-            bias,
-            sigma_min,
-            gram: factor,
-            tip,
-            twist,
-            base_rot_flange,
-            flange_position,
-        })
+            task_gram(&out.arm.jacobian, &mut self.sigma_vector, SIGMA_ITERATIONS);
+        out.sigma_min = sigma_min;
+        out.gram = factor;
+        Ok(())
     }
 }
 
@@ -115,17 +154,18 @@ mod tests {
         let q = pose();
         let qd = JointVector::from_column_slice(&[0.1, -0.2, 0.3, 0.0, 0.1, -0.1, 0.0]);
         let terms = stage.at(&model, &q, &qd).unwrap();
+        stage.give_back(terms.clone());
         let mut data = Data::new(&model);
         let tip = forward_kinematics(&model, &mut data, &q);
         assert!((terms.tip.position - tip.translation.vector).norm() < 1e-12);
         let j = *tip_jacobian(&model, &mut data, &q);
-        assert!((terms.jacobian - j).amax() < 1e-12);
+        assert!((terms.arm.jacobian - j).amax() < 1e-12);
         let twist = j * qd;
         assert!((terms.tip.velocity - twist.fixed_rows::<3>(0)).norm() < 1e-12);
         assert!((terms.tip.angular_velocity - twist.fixed_rows::<3>(3)).norm() < 1e-12);
         // D's factor solves D x = b.
         let b = JointVector::from_column_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0]);
-        assert!((terms.mass * terms.chol.solve(&b) - b).amax() < 1e-9);
+        assert!((terms.arm.mass * terms.chol.solve(&b) - b).amax() < 1e-9);
         // σ_min(J) after a few warm-started ticks: the SVD's smallest singular value.
         for _ in 0..20 {
             stage.at(&model, &q, &qd).unwrap();

@@ -75,6 +75,7 @@ impl Controller {
                 t, &terms, &refs, &command, &contact, &normal, &gains, &inner, &qd,
             ),
         };
+        self.terms.give_back(terms);
         Ok(())
     }
 
@@ -88,7 +89,7 @@ impl Controller {
         let d = *self.disturbance.estimate();
         if let Some(fault) = self
             .joints
-            .supervise(t, dt, &terms.mass, &self.output.tau, &d)
+            .supervise(t, dt, &terms.arm.mass, &self.output.tau, &d)
         {
             self.fail(t, FailureReason::Joint(fault));
         }
@@ -102,7 +103,7 @@ impl Controller {
         if fresh && self.joints.warmed_up(t) && self.contact.tared() && observing {
             let residual = self.joints.residual();
             let r = &terms.base_rot_flange;
-            if let Some(step) = bias_step(&terms.jacobian, r, residual, rate, dt) {
+            if let Some(step) = bias_step(&terms.arm.jacobian, r, residual, rate, dt) {
                 self.contact.correct_bias(step);
             }
         }
@@ -276,17 +277,25 @@ impl Controller {
     ) -> InnerLoop {
         let arm = ArmDynamics {
             dof: self.model.dof(),
-            jacobian: &terms.jacobian,
-            mass_matrix: &terms.mass,
+            jacobian: &terms.arm.jacobian,
+            mass_matrix: &terms.arm.mass,
             mass_cholesky: &terms.chol,
             gram: terms.gram.as_ref(),
-            bias: &terms.bias,
-            jdot_qd: &terms.jdot_qd,
+            bias: &terms.arm.bias,
+            jdot_qd: &terms.arm.jdot_qd,
         };
         let posture = if arm.dof > 6 {
             let p = &self.params.posture;
             let target = &self.task.posture_target;
-            posture_torque(&terms.mass, q, qd, target, p.stiffness, p.damping, arm.dof)
+            posture_torque(
+                &terms.arm.mass,
+                q,
+                qd,
+                target,
+                p.stiffness,
+                p.damping,
+                arm.dof,
+            )
         } else {
             JointVector::zeros()
         };
@@ -351,14 +360,14 @@ impl Controller {
         contact: &ContactEstimate,
         dt: f64,
     ) {
-        let contact_torque = terms.jacobian.fixed_rows::<3>(0).transpose() * contact.force;
+        let contact_torque = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * contact.force;
         let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
         self.joints.predict(&Prediction {
             chol: &terms.chol,
             tau,
             contact_torque: &contact_torque,
             disturbance: self.disturbance.estimate(),
-            bias: &terms.bias,
+            bias: &terms.arm.bias,
             qd,
             contact_real,
             dt,
