@@ -298,18 +298,7 @@ fn line(a: Vector2<f64>, b: Vector2<f64>) -> Piece {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const S_PATH: [[f64; 2]; 9] = [
-        [0.52, -0.10],
-        [0.55, -0.075],
-        [0.58, -0.05],
-        [0.60, -0.02],
-        [0.61, 0.01],
-        [0.62, 0.04],
-        [0.64, 0.07],
-        [0.66, 0.095],
-        [0.68, 0.12],
-    ];
+    use visforce_test_support::S_PATH;
 
     #[test]
     fn s_path_length_is_the_polyline_length_minus_the_blend_cuts() {

@@ -1,45 +1,17 @@
 //! `Controller::step` runs without touching the heap (a counting global allocator proves it,
 //! SPEC §7), and rejected inputs give typed errors while the torque stays finite.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 mod common;
 
 use nalgebra::Vector3;
 use visforce_control::{ControlError, FailureReason, Measurement, TaskState};
 use visforce_model::ModelError;
+use visforce_test_support::alloc::{on_this_thread, Counting};
 
 use common::{controller, flange_and_tip, model, pose, reading, FORCE};
 
-struct Counting;
-
-// Counted per thread, so that the harness and the other test of this binary, running on their
-// own threads, do not disturb the count. A `const`-initialised `Cell<usize>` has no destructor:
-// its thread-local slot is never lazily registered and touching it never allocates.
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-// SAFETY: forwards every call unchanged to the system allocator, which upholds the
-// `GlobalAlloc` contract; the counter is a thread-local `Cell` and has no effect on the memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        // `try_with`: during thread teardown the slot may be gone; the count then does not matter.
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same layout, caller's obligations passed through.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Counted per thread, so that the harness and the binary's other tests, running on their own
+// threads, do not disturb the count.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
@@ -57,17 +29,20 @@ fn controller_step_does_not_allocate() {
         (rotation * Vector3::z()).z < -0.99,
         "the tool should point down"
     );
-    let built = allocations();
+    let built = on_this_thread();
     let mut ctl = controller(&model, &q);
     // The counter is live: building the controller (the path) allocates.
-    assert!(allocations() > built, "the counting allocator saw nothing");
+    assert!(
+        on_this_thread() > built,
+        "the counting allocator saw nothing"
+    );
     // Free space, then (after the tare and some approach) the surface pushing up with λ_d.
     let free = reading(&rotation, &Vector3::zeros());
     let pressed = reading(&rotation, &Vector3::new(0.0, 0.0, FORCE));
 
     let mut checksum = 0.0;
     let mut reached_track = false;
-    let before = allocations();
+    let before = on_this_thread();
     for tick in 0..2000u32 {
         let input = Measurement {
             t: f64::from(tick) * 1e-3,
@@ -78,7 +53,7 @@ fn controller_step_does_not_allocate() {
         checksum += out.tau.sum();
         reached_track |= out.telemetry.state == TaskState::Track;
     }
-    let after = allocations();
+    let after = on_this_thread();
     assert!(checksum.is_finite());
     assert_eq!(ctl.failure(), None);
     assert!(

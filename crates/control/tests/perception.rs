@@ -2,9 +2,6 @@
 //! centroid accuracy on anti-aliased noisy disks, classification, the marker map, the tracker,
 //! and no heap allocation per frame (a counting global allocator proves it).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use image::{GrayImage, Luma};
 use imageproc::region_labelling::{connected_components, Connectivity};
 use nalgebra::Vector2;
@@ -13,35 +10,11 @@ use visforce_control::vision::perception::{
     Polarity, ToolObservation, Tracker,
 };
 use visforce_control::vision::GreyImage;
+use visforce_test_support::alloc::{on_this_thread, Counting};
+use visforce_test_support::S_PATH;
 
-struct Counting;
-
-// Counted per thread, so that the harness and the other tests of this binary, running on their
-// own threads, do not disturb the count. A `const`-initialised `Cell<usize>` has no destructor:
-// its thread-local slot is never lazily registered and touching it never allocates.
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-// SAFETY: forwards every call unchanged to the system allocator, which upholds the
-// `GlobalAlloc` contract; the counter is a thread-local `Cell` and has no effect on the memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        // `try_with`: during thread teardown the slot may be gone; the count then does not matter.
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same layout, caller's obligations passed through.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Counted per thread, so that the harness and the binary's other tests, running on their own
+// threads, do not disturb the count.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
@@ -463,17 +436,6 @@ const IMAGE_SIZE: usize = 256;
 
 /// The S-path of SPEC §5 seen from above at ≈ 2.56 mm per pixel.
 fn s_path_pixels() -> Vec<Vector2<f64>> {
-    const S_PATH: [[f64; 2]; 9] = [
-        [0.52, -0.10],
-        [0.55, -0.075],
-        [0.58, -0.05],
-        [0.60, -0.02],
-        [0.61, 0.01],
-        [0.62, 0.04],
-        [0.64, 0.07],
-        [0.66, 0.095],
-        [0.68, 0.12],
-    ];
     S_PATH
         .iter()
         .map(|[x, y]| Vector2::new(127.3 + (x - 0.60) / 2.56e-3, 130.1 + (y - 0.01) / 2.56e-3))
@@ -646,13 +608,13 @@ fn detect_and_update_do_not_allocate() {
         let blobs = perception.detect(image).unwrap();
         checksum += tracker.update(blobs).static_residual_px.unwrap_or(0.0);
     }
-    let before = allocations();
+    let before = on_this_thread();
     for k in 0..100 {
         let blobs = perception.detect(&frames[k % frames.len()]).unwrap();
         let report = tracker.update(blobs);
         checksum += report.static_residual_px.unwrap_or(0.0) + report.seen as f64;
     }
-    let after = allocations();
+    let after = on_this_thread();
     assert!(checksum.is_finite());
     assert_eq!(after - before, 0, "heap allocations in detect() + update()");
 }
@@ -694,20 +656,20 @@ fn the_vision_loop_allocates_nothing_per_frame_through_the_camera_faults() {
     let marker = Vector3::new(0.6, 0.0, 0.3);
     guidance.set_collecting(true);
     let mut frames = 0;
-    let mut before = allocations();
+    let mut before = on_this_thread();
     for (k, image) in sequence.enumerate() {
         let t = k as f64 / 30.0;
         guidance.record_kinematics(t, &(marker - Vector3::z() * 0.1), &marker);
         let result = guidance.on_frame(image, t, false, &Vector3::z(), &Vector3::zeros());
         if k == 0 {
-            before = allocations();
+            before = on_this_thread();
         }
         match result {
             Ok(_) | Err(VisionError::ViewBlocked { .. }) => frames += 1,
             Err(e) => panic!("frame {k}: {e}"),
         }
     }
-    let after = allocations();
+    let after = on_this_thread();
     assert_eq!(frames, 13);
     assert!(guidance.camera_moved(), "the turn was not seen");
     assert!(guidance.point_count() > 5, "no calibration points kept");

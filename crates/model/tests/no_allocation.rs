@@ -1,32 +1,13 @@
 //! Every algorithm runs without touching the heap (a counting global allocator proves it).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use visforce_model::{
     aba, coriolis_torque, crba, forward_dynamics_cholesky, forward_kinematics, gravity_torque,
     inverse_task_inertia, nonlinear_effects, point_bias_acceleration, puma560, rnea, tip_jacobian,
     AttachedPoint, Data, JointVector, RigidBody, Tool,
 };
+use visforce_test_support::alloc::{in_process, Counting};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to the system allocator, which upholds the
-// `GlobalAlloc` contract; the counter is a relaxed atomic and has no effect on the memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same layout, caller's obligations passed through.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Counted over the process: this binary's one test runs alone, so nothing else allocates.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
@@ -41,7 +22,7 @@ fn algorithms_do_not_allocate() {
     let q = JointVector::from_column_slice(&[0.1, 0.7, -2.4, 0.2, 0.5, -0.3, 0.0]);
     let qd = JointVector::from_column_slice(&[0.3, -0.2, 0.5, 0.4, -0.6, 0.7, 0.0]);
     let tip = AttachedPoint::tip(&model);
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = in_process();
     let mut checksum = 0.0;
     for _ in 0..10 {
         checksum += forward_kinematics(&model, &mut data, &q).translation.x;
@@ -56,7 +37,7 @@ fn algorithms_do_not_allocate() {
         checksum += forward_dynamics_cholesky(&model, &mut data, &q, &qd, &qd).unwrap()[0];
         checksum += inverse_task_inertia(&model, &mut data, &q).unwrap()[(2, 2)];
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = in_process();
     assert!(checksum.is_finite());
     assert_eq!(after - before, 0, "heap allocations in the algorithms");
 }

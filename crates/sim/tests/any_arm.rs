@@ -4,27 +4,15 @@
 //! contact without disturbing the force or the tip; the controller's model can be made to
 //! differ from the plant's.
 
-use std::sync::atomic::AtomicBool;
-
 use visforce_control::TaskState;
 use visforce_model::{joint_rates_for_twist, tip_jacobian, Data, JointVector, Model};
 use visforce_sim::targets::{misses, FORCE, VISION_PATH};
-use visforce_sim::{NullSink, Scenario, Simulation, StepOutcome, Summary, VecSink};
+use visforce_sim::{NullSink, Simulation, StepOutcome, Summary, VecSink};
+use visforce_test_support::scenario as support;
 
 fn run(name: &str, overrides: &[&str]) -> Summary {
-    let mut scenario = Scenario::builtin(name).expect("builtin");
-    for o in overrides {
-        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
-    }
-    let mut sim = Simulation::new(&scenario).expect("valid scenario");
-    let summary = sim
-        .run(&mut NullSink, &mut |_| {}, &AtomicBool::new(false))
-        .expect("run");
-    eprintln!(
-        "{name} {overrides:?}: {}",
-        serde_json::to_string(&summary).unwrap()
-    );
-    summary
+    let label = format!("{name} {overrides:?}");
+    support::run(&support::builtin(name, overrides), &label, &mut NullSink)
 }
 
 fn assert_paper_targets(label: &str, s: &Summary) {
@@ -56,11 +44,7 @@ fn the_panda_meets_the_paper_targets_on_the_slope_and_the_cylinder() {
 #[test]
 fn a_wrong_model_in_the_controller_leaves_the_plant_alone() {
     let scale = |overrides: &[&str]| {
-        let mut scenario = Scenario::builtin("flat").unwrap();
-        for o in overrides {
-            scenario.set(o).unwrap();
-        }
-        let mut sim = Simulation::new(&scenario).unwrap();
+        let mut sim = Simulation::new(&support::builtin("flat", overrides)).unwrap();
         let believed = sim.controller_mut().model().moving_mass();
         (believed, sim.plant_model().moving_mass())
     };
@@ -98,14 +82,14 @@ fn null_direction(model: &Model, data: &mut Data, q: &JointVector) -> JointVecto
 
 #[test]
 fn the_pandas_elbow_returns_to_its_posture_in_contact_while_the_force_holds() {
-    let mut scenario = Scenario::builtin("flat").unwrap();
-    for o in [
-        "robot.model=panda",
-        "task.guidance=known_path",
-        "log.rate_hz=1000",
-    ] {
-        scenario.set(o).unwrap();
-    }
+    let scenario = support::builtin(
+        "flat",
+        &[
+            "robot.model=panda",
+            "task.guidance=known_path",
+            "log.rate_hz=1000",
+        ],
+    );
     let lambda_d = scenario.task.force_n;
     let mut sim = Simulation::new(&scenario).unwrap();
     let model = sim.plant_model().clone();

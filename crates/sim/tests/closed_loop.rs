@@ -11,44 +11,27 @@ use std::sync::atomic::AtomicBool;
 use visforce_control::TaskState;
 use visforce_sim::targets::{FORCE, KNOWN_PATH};
 use visforce_sim::{NullSink, Record, Scenario, SimError, Simulation, Summary, VecSink};
+use visforce_test_support::scenario::{self as support, state_sequence};
 
 /// The expected first contact: 20 mm above the surface at 2 mm/s after the 0.3 s tare.
 const EXPECTED_FIRST_CONTACT_S: f64 = 0.3 + 0.020 / 0.002;
 
+/// Builtin `name` with known-path guidance, then `overrides`.
 fn scenario(name: &str, overrides: &[&str]) -> Scenario {
-    let mut scenario = Scenario::builtin(name).expect("builtin");
-    scenario.set("task.guidance=known_path").unwrap();
-    for o in overrides {
-        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
-    }
-    scenario
-}
-
-fn print(name: &str, overrides: &[&str], summary: &Summary) {
-    eprintln!(
-        "{name} {overrides:?}: {}",
-        serde_json::to_string(summary).unwrap()
-    );
+    support::builtin(name, &[&["task.guidance=known_path"], overrides].concat())
 }
 
 /// Runs builtin `name` with `overrides` (known-path guidance) and prints the summary.
 fn run(name: &str, overrides: &[&str]) -> Summary {
-    let mut sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
-    let summary = sim
-        .run(&mut NullSink, &mut |_| {}, &AtomicBool::new(false))
-        .expect("run");
-    print(name, overrides, &summary);
-    summary
+    let label = format!("{name} {overrides:?}");
+    support::run(&scenario(name, overrides), &label, &mut NullSink)
 }
 
 /// As [`run`], keeping the records.
 fn run_recorded(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
-    let mut sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
+    let label = format!("{name} {overrides:?}");
     let mut sink = VecSink::default();
-    let summary = sim
-        .run(&mut sink, &mut |_| {}, &AtomicBool::new(false))
-        .expect("run");
-    print(name, overrides, &summary);
+    let summary = support::run(&scenario(name, overrides), &label, &mut sink);
     (summary, sink.0)
 }
 
@@ -79,17 +62,6 @@ fn assert_known_path_targets(label: &str, s: &Summary) {
         "{label}: path RMS {path:.4} mm > {} mm",
         KNOWN_PATH.rms_mm
     );
-}
-
-/// The state sequence with consecutive repeats removed.
-fn state_sequence(records: &[Record]) -> Vec<TaskState> {
-    let mut out: Vec<TaskState> = Vec::new();
-    for r in records {
-        if out.last() != Some(&r.state) {
-            out.push(r.state);
-        }
-    }
-    out
 }
 
 /// RMS of `λ_true − λ_d` over the last `window_s` of tracking, as a fraction of λ_d.

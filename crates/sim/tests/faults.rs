@@ -3,26 +3,18 @@
 //!
 //! Every run prints its summary as JSON on stderr (`--nocapture` shows it).
 
-use std::sync::atomic::AtomicBool;
-
 use visforce_control::TaskState;
 use visforce_sim::{Record, Scenario, Simulation, Summary, VecSink};
+use visforce_test_support::scenario as support;
 
+/// Builtin `name` logged at every tick, then `overrides`.
 fn scenario(name: &str, overrides: &[&str]) -> Scenario {
-    let mut scenario = Scenario::builtin(name).expect("builtin");
-    scenario.set("log.rate_hz=1000").unwrap();
-    for o in overrides {
-        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
-    }
-    scenario
+    support::builtin(name, &[&["log.rate_hz=1000"], overrides].concat())
 }
 
 fn run_sim(mut sim: Simulation, label: &str) -> (Summary, Vec<Record>) {
     let mut sink = VecSink::default();
-    let summary = sim
-        .run(&mut sink, &mut |_| {}, &AtomicBool::new(false))
-        .expect("run");
-    eprintln!("{label}: {}", serde_json::to_string(&summary).unwrap());
+    let summary = support::run_sim(&mut sim, label, &mut sink);
     (summary, sink.0)
 }
 

@@ -15,6 +15,7 @@ use visforce_sim::plant::{Plant, RigidBodyPlant};
 use visforce_sim::runner::{stylus, surface_of};
 use visforce_sim::surface::{Plane, SurfaceShape};
 use visforce_sim::Scenario;
+use visforce_test_support::scenario as support;
 
 /// Gravity compensation plus a chirp on every joint, 0.2 → 2 Hz over 2 s, amplitude
 /// `0.5 D_ii` N·m (≈ 0.5 rad/s² each).
@@ -228,11 +229,8 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
 /// Runs built-in `name` (with `overrides`) on `engine`: the same workcell, controller,
 /// sensors and metrics; the plant the engine's arm against the scenario's surface.
 fn run_on(engine: &str, name: &str, overrides: &[&str]) -> visforce_sim::Summary {
-    let mut scenario = Scenario::builtin(name).unwrap();
-    scenario.set(&format!("sim.engine={engine}")).unwrap();
-    for o in overrides {
-        scenario.set(o).unwrap();
-    }
+    let engine_key = format!("sim.engine={engine}");
+    let scenario = support::builtin(name, &[&[engine_key.as_str()], overrides].concat());
     let mut sim = visforce_sim::Simulation::new(&scenario).unwrap();
     assert_eq!(
         matches!(sim.plant(), visforce_sim::engine::EnginePlant::Mujoco(_)),

@@ -3,66 +3,37 @@
 //! in place: counted with a global allocator over every thread of the process (this file's
 //! one test runs alone in its binary, so nothing else allocates meanwhile).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use nalgebra::Vector3;
 use visforce_control::vision::perception::{Perception, PerceptionConfig};
 use visforce_sim::camera::TrueCamera;
 use visforce_sim::camera_rig::CameraRig;
 use visforce_sim::faults::FaultClock;
 use visforce_sim::render::ToolGeometry;
-use visforce_sim::scenario::{FaultPhase, Scenario};
+use visforce_sim::scenario::FaultPhase;
+use visforce_test_support::alloc::{in_process, Counting};
+use visforce_test_support::scenario::builtin;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to the system allocator, which upholds the
-// `GlobalAlloc` contract; the counter is an atomic with no effect on the memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same layout, the caller's obligations passed through.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: as for `alloc`; `ptr` and `layout` are the caller's, passed through.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+// Counted over every thread of the process, the painting thread's too.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.load(Ordering::SeqCst)
-}
 
 /// Runs a rig with every camera fault on — drops, latency (several frames in flight),
 /// specks, a lighting change from 0.2 s, a blocked view from 0.5 s to 0.7 s, lens distortion
 /// — for 1 s; the allocations from the first capture on, and the frames delivered.
 fn run_rig(threaded: bool) -> (usize, usize) {
-    let mut scenario = Scenario::builtin("sloped").unwrap();
-    for key in [
-        "faults.frame_drop_rate=0.3",
-        "faults.frame_latency_s=0.2",
-        "faults.spurious_blobs=20",
-        "faults.lighting_at_s=0.2",
-        "faults.lighting_gain=1.5",
-        "faults.occlusion_at_s=0.5",
-        "faults.occlusion_s=0.2",
-        "camera.distortion_k1=0.5",
-    ] {
-        scenario.set(key).unwrap();
-    }
+    let scenario = builtin(
+        "sloped",
+        &[
+            "faults.frame_drop_rate=0.3",
+            "faults.frame_latency_s=0.2",
+            "faults.spurious_blobs=20",
+            "faults.lighting_at_s=0.2",
+            "faults.lighting_gain=1.5",
+            "faults.occlusion_at_s=0.5",
+            "faults.occlusion_s=0.2",
+            "camera.distortion_k1=0.5",
+        ],
+    );
     let surface = visforce_sim::runner::surface_of(&scenario);
     let lifted = [Vector3::new(0.55, -0.07, 0.2), Vector3::new(0.6, 0.0, 0.2)];
     let k = TrueCamera::new(&scenario.camera).intrinsics;
@@ -88,10 +59,10 @@ fn run_rig(threaded: bool) -> (usize, usize) {
         }
         if rig.due(t) {
             rig.capture(t, &tool, &clock);
-            before.get_or_insert_with(allocations);
+            before.get_or_insert_with(in_process);
         }
     }
-    let allocated = allocations() - before.unwrap();
+    let allocated = in_process() - before.unwrap();
     assert!(delivered > 10 && rig.dropped() > 0, "{delivered} delivered");
     assert!(blobs > delivered, "{blobs} blobs in {delivered} frames");
     (allocated, delivered)

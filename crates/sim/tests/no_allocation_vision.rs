@@ -5,36 +5,11 @@
 //! sensors. The camera estimates are served between steps, outside the count, as a worker
 //! thread would serve them on a robot.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use visforce_control::TaskState;
 use visforce_sim::{NullSink, Scenario, Simulation, StepOutcome};
+use visforce_test_support::alloc::{on_this_thread, Counting};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-// SAFETY: forwards every call unchanged to the system allocator, which upholds the
-// `GlobalAlloc` contract; the counter is a thread-local `Cell` and has no effect on the memory.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same layout, caller's obligations passed through.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Counted on the thread that runs the steps.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
@@ -48,9 +23,9 @@ fn vision_guided_steps_and_frames_do_not_allocate_through_a_camera_move() {
     let mut estimates = 0;
     let mut step_allocations = Vec::new();
     loop {
-        let before = allocations();
+        let before = on_this_thread();
         let outcome = sim.step(&mut sink).expect("step");
-        step_allocations.push(allocations() - before);
+        step_allocations.push(on_this_thread() - before);
         let controller = sim.controller_mut();
         let state = controller.state();
         if states.last() != Some(&state) {

@@ -124,3 +124,9 @@ fn the_tool_marker_is_found_where_it_projects_and_the_marker_under_the_tool_is_h
         8
     );
 }
+
+/// The built-in scenarios' markers are SPEC §5's S-path that the other crates' tests share.
+#[test]
+fn the_builtin_markers_are_the_s_path_the_tests_share() {
+    assert_eq!(S_PATH, visforce_test_support::S_PATH);
+}

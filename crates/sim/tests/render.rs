@@ -1,45 +1,17 @@
 //! The renderer allocates nothing per frame after its first (SPEC §4 Images; STYLE "Fixed
 //! sizes, no allocation"): counted with a global allocator, per thread.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use nalgebra::{Matrix3, Vector3};
 use visforce_control::vision::{CameraIntrinsics, CameraPose, GreyImage};
 use visforce_sim::camera::LensDistortion;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
+use visforce_test_support::alloc::{on_this_thread, Counting};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; the counter is a const-initialised thread-local
-// `Cell`, which neither allocates nor needs a destructor.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|n| n.set(n.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|n| n.set(n.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+// Counted per thread, so that the harness and the binary's other tests, running on their own
+// threads, do not disturb the count.
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
 
 #[test]
 fn rendering_a_frame_does_not_allocate() {
@@ -72,12 +44,17 @@ fn rendering_a_frame_does_not_allocate() {
         let mut out = GreyImage::new(k.width, k.height);
         let mut noise = Gaussian::new(3, 0);
         renderer.render(&pose, &markers, Some(&tool), &mut noise, &mut out);
-        let before = allocations();
+        let before = on_this_thread();
         for _ in 0..5 {
             renderer.render(&pose, &markers, Some(&tool), &mut noise, &mut out);
             renderer.render(&pose, &markers[..3], None, &mut noise, &mut out);
         }
-        assert_eq!(allocations() - before, 0, "blur σ {}", config.blur_sigma_px);
+        assert_eq!(
+            on_this_thread() - before,
+            0,
+            "blur σ {}",
+            config.blur_sigma_px
+        );
     }
 }
 
@@ -92,9 +69,9 @@ fn distorting_a_frame_does_not_allocate_after_the_first() {
     let mut lens = LensDistortion::new(2.0);
     lens.apply(&k, &mut frame);
     assert_ne!(frame, original, "k1 = 2 changed nothing");
-    let before = allocations();
+    let before = on_this_thread();
     for _ in 0..5 {
         lens.apply(&k, &mut frame);
     }
-    assert_eq!(allocations() - before, 0);
+    assert_eq!(on_this_thread() - before, 0);
 }

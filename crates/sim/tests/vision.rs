@@ -9,41 +9,19 @@
 
 use std::sync::atomic::AtomicBool;
 
-use visforce_control::vision::GreyImage;
 use visforce_control::TaskState;
 use visforce_sim::scenario::Guidance;
-use visforce_sim::targets::{
-    self, PathTarget, CAMERA_ANGLE_DEG, FORCE, VISION_PATH, VISION_PATH_TODAY,
-};
-use visforce_sim::{NullSink, Record, Scenario, Simulation, Sink, Summary, VecSink};
+use visforce_sim::targets::{PathTarget, CAMERA_ANGLE_DEG, VISION_PATH, VISION_PATH_TODAY};
+use visforce_sim::{NullSink, Record, Simulation, Sink, Summary, VecSink};
+use visforce_test_support::scenario::{self as support, builtin, state_sequence, HashingSink};
 
 /// Image size of the simulated camera (SPEC §1), px.
 const IMAGE_PX: f64 = 256.0;
 
-/// Builtin `name` (vision guidance, the default) with `overrides` applied.
-fn scenario(name: &str, overrides: &[&str]) -> Scenario {
-    let mut scenario = Scenario::builtin(name).expect("builtin");
-    for o in overrides {
-        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
-    }
-    scenario
-}
-
-fn print(name: &str, overrides: &[&str], summary: &Summary) {
-    eprintln!(
-        "{name} {overrides:?}: {}",
-        serde_json::to_string(summary).unwrap()
-    );
-}
-
 /// Runs builtin `name` with `overrides` into `sink` and prints the summary.
 fn run_into(name: &str, overrides: &[&str], sink: &mut dyn Sink) -> Summary {
-    let mut sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
-    let summary = sim
-        .run(sink, &mut |_| {}, &AtomicBool::new(false))
-        .expect("run");
-    print(name, overrides, &summary);
-    summary
+    let label = format!("{name} {overrides:?}");
+    support::run(&builtin(name, overrides), &label, sink)
 }
 
 fn run(name: &str, overrides: &[&str]) -> Summary {
@@ -56,46 +34,22 @@ fn run_recorded(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
     (summary, sink.0)
 }
 
-/// The state sequence with consecutive repeats removed.
-fn state_sequence(records: &[Record]) -> Vec<TaskState> {
-    let mut out: Vec<TaskState> = Vec::new();
-    for r in records {
-        if out.last() != Some(&r.state) {
-            out.push(r.state);
-        }
-    }
-    out
-}
-
 /// Whether `pattern` occurs in `seq` in order (not necessarily contiguously).
 fn contains_in_order(seq: &[TaskState], pattern: &[TaskState]) -> bool {
     let mut rest = seq.iter();
     pattern.iter().all(|p| rest.any(|s| s == p))
 }
 
-/// SPEC §7's force and camera targets, no contact loss, and the path within `path`
-/// ([`VISION_PATH`], SPEC §7's, or [`VISION_PATH_TODAY`], the bound under faults); returns every
-/// miss, so that all runs can be reported at once.
+/// Vision guidance, and [`support::misses`]: completed, no contact loss, SPEC §7's force and
+/// camera targets and the path within `path` ([`VISION_PATH`], SPEC §7's, or
+/// [`VISION_PATH_TODAY`], the bound under faults); every miss, so that all runs can be reported
+/// at once.
 fn vision_target_misses(label: &str, s: &Summary, path: PathTarget) -> Vec<String> {
     let mut misses = Vec::new();
-    if !s.completed {
-        misses.push(format!(
-            "{label}: not completed ({}, {:?})",
-            s.final_state.as_str(),
-            s.failure_reason
-        ));
-    }
     if s.guidance != Guidance::Vision {
         misses.push(format!("{label}: guidance {:?}, not vision", s.guidance));
     }
-    if s.contact_losses != 0 {
-        misses.push(format!("{label}: {} contact loss(es)", s.contact_losses));
-    }
-    misses.extend(
-        targets::misses(s, FORCE, path)
-            .iter()
-            .map(|m| format!("{label}: {m}")),
-    );
+    misses.extend(support::misses(label, s, path));
     misses
 }
 
@@ -127,31 +81,9 @@ fn vision_guided_scenarios_meet_the_force_path_and_camera_targets() {
     assert!(misses.is_empty(), "{misses:#?}");
 }
 
-/// Runs every `(builtin, overrides)` job on two workers, each taking every other job; the
-/// results keep the job order.
+/// Runs every `(builtin, overrides)` job on two workers; the results keep the job order.
 fn run_all(jobs: &[(&str, Vec<&str>)]) -> Vec<Summary> {
-    let mut results: Vec<Option<Summary>> = vec![None; jobs.len()];
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..2)
-            .map(|worker| {
-                scope.spawn(move || {
-                    (worker..jobs.len())
-                        .step_by(2)
-                        .map(|i| (i, run(jobs[i].0, &jobs[i].1)))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        for h in handles {
-            for (i, s) in h.join().expect("worker panicked") {
-                results[i] = Some(s);
-            }
-        }
-    });
-    results
-        .into_iter()
-        .map(|s| s.expect("every job ran"))
-        .collect()
+    support::on_two_workers(jobs.len(), |i| run(jobs[i].0, &jobs[i].1))
 }
 
 /// Paths beyond the built-in S (on `flat`, seed 1), with what the corner-aware look-ahead
@@ -341,39 +273,12 @@ fn lens_distortion_is_tolerated_and_its_cost_reported() {
     );
 }
 
-/// Keeps the records and an FNV-1a hash of every frame with its capture time.
-#[derive(Default)]
-struct HashingSink {
-    records: Vec<Record>,
-    frames: Vec<(u64, u64)>,
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
-impl Sink for HashingSink {
-    fn record(&mut self, record: &Record) -> std::io::Result<()> {
-        self.records.push(*record);
-        Ok(())
-    }
-
-    fn frame(&mut self, capture_t: f64, image: &GreyImage) -> std::io::Result<()> {
-        let mut h = fnv1a(image.pixels());
-        h = fnv1a(&[h.to_le_bytes(), (image.width() as u64).to_le_bytes()].concat());
-        self.frames.push((capture_t.to_bits(), h));
-        Ok(())
-    }
-}
-
 /// The frames painted on the camera's thread or in place, perceived there or by the
 /// controller: the same records to the bit, through a camera move and its recovery (whose
 /// marker match reads the latest frame's blobs, wherever they were found).
 #[test]
 fn camera_thread_and_perception_outside_the_controller_change_nothing() {
-    let scenario = scenario("camera-moved", &[]);
+    let scenario = builtin("camera-moved", &[]);
     let runs: Vec<Vec<Record>> = [(false, false), (true, false), (false, true), (true, true)]
         .into_iter()
         .map(|(threaded, perceive_on_rig)| {

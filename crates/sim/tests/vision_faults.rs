@@ -8,87 +8,28 @@
 //! `tests/vision.rs`). Every run prints its summary as JSON
 //! on stderr (`--nocapture` shows it).
 
-use std::sync::atomic::AtomicBool;
-
-use visforce_control::vision::GreyImage;
 use visforce_control::TaskState;
-use visforce_sim::targets::{self, CAMERA_ANGLE_DEG, FORCE, VISION_PATH_TODAY};
-use visforce_sim::{Record, Scenario, Simulation, Sink, Summary};
-
-/// Builtin `name` (vision guidance, the default) with `overrides` applied.
-fn scenario(name: &str, overrides: &[&str]) -> Scenario {
-    let mut scenario = Scenario::builtin(name).expect("builtin");
-    for o in overrides {
-        scenario.set(o).unwrap_or_else(|e| panic!("--set {o}: {e}"));
-    }
-    scenario
-}
-
-/// Records and a hash of every frame delivered.
-#[derive(Default)]
-struct Recorder {
-    records: Vec<Record>,
-    frames: Vec<(u64, u64)>,
-}
-
-impl Sink for Recorder {
-    fn record(&mut self, record: &Record) -> std::io::Result<()> {
-        self.records.push(*record);
-        Ok(())
-    }
-
-    fn frame(&mut self, capture_t: f64, image: &GreyImage) -> std::io::Result<()> {
-        let hash = image
-            .pixels()
-            .iter()
-            .fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-                (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-            });
-        self.frames.push((capture_t.to_bits(), hash));
-        Ok(())
-    }
-}
+use visforce_sim::targets::{self, CAMERA_ANGLE_DEG, VISION_PATH_TODAY};
+use visforce_sim::{Record, Simulation, Summary};
+use visforce_test_support::scenario::{self as support, builtin, HashingSink};
 
 /// Runs `sim` and prints its summary.
-fn run_sim(mut sim: Simulation, label: &str) -> (Summary, Recorder) {
-    let mut sink = Recorder::default();
-    let summary = sim
-        .run(&mut sink, &mut |_| {}, &AtomicBool::new(false))
-        .expect("run");
-    eprintln!("{label}: {}", serde_json::to_string(&summary).unwrap());
+fn run_sim(mut sim: Simulation, label: &str) -> (Summary, HashingSink) {
+    let mut sink = HashingSink::default();
+    let summary = support::run_sim(&mut sim, label, &mut sink);
     (summary, sink)
 }
 
 fn run(name: &str, overrides: &[&str]) -> (Summary, Vec<Record>) {
-    let sim = Simulation::new(&scenario(name, overrides)).expect("valid scenario");
+    let sim = Simulation::new(&builtin(name, overrides)).expect("valid scenario");
     let (summary, sink) = run_sim(sim, &format!("{name} {overrides:?}"));
     (summary, sink.records)
 }
 
 /// Completed, with the force targets of SPEC §7, no contact loss, the path within today's
-/// bound ([`VISION_PATH_TODAY`]) and the camera estimate within SPEC §7's bound; every miss.
-fn misses(label: &str, s: &Summary) -> Vec<String> {
-    let mut misses = Vec::new();
-    if !s.completed {
-        misses.push(format!(
-            "{label}: not completed ({}, {:?})",
-            s.final_state.as_str(),
-            s.failure_reason
-        ));
-    }
-    if s.contact_losses != 0 {
-        misses.push(format!("{label}: {} contact loss(es)", s.contact_losses));
-    }
-    misses.extend(
-        targets::misses(s, FORCE, VISION_PATH_TODAY)
-            .iter()
-            .map(|m| format!("{label}: {m}")),
-    );
-    misses
-}
-
+/// bound ([`VISION_PATH_TODAY`]) and the camera estimate within SPEC §7's bound.
 fn assert_meets_targets(label: &str, s: &Summary) {
-    let misses = misses(label, s);
+    let misses = support::misses(label, s, VISION_PATH_TODAY);
     assert!(misses.is_empty(), "{misses:#?}");
 }
 
@@ -242,10 +183,10 @@ fn same_seed_same_faulty_frames_and_log() {
         "faults.spurious_blobs=5",
         "sim.max_duration_s=3",
     ];
-    let runs: Vec<(Summary, Recorder)> = [5, 5, 6]
+    let runs: Vec<(Summary, HashingSink)> = [5, 5, 6]
         .iter()
         .map(|seed| {
-            let mut scenario = scenario("sloped", &overrides);
+            let mut scenario = builtin("sloped", &overrides);
             scenario.seed = *seed;
             run_sim(Simulation::new(&scenario).unwrap(), &format!("seed {seed}"))
         })
@@ -344,36 +285,17 @@ fn a_camera_knocked_in_any_phase_is_recalibrated() {
             None,
         ),
     ];
-    let mut results: Vec<Option<(Summary, Vec<Record>)>> = (0..cases.len()).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..2)
-            .map(|worker| {
-                let cases = &cases;
-                scope.spawn(move || {
-                    (worker..cases.len())
-                        .step_by(2)
-                        .map(|i| {
-                            let (label, name, overrides, again) = &cases[i];
-                            let mut sim = Simulation::new(&scenario(name, overrides)).unwrap();
-                            if let Some(delay) = again {
-                                sim.move_camera_again(*delay);
-                            }
-                            let (s, sink) = run_sim(sim, label);
-                            (i, (s, sink.records))
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        for h in handles {
-            for (i, r) in h.join().expect("worker panicked") {
-                results[i] = Some(r);
-            }
+    let results = support::on_two_workers(cases.len(), |i| {
+        let (label, name, overrides, again) = &cases[i];
+        let mut sim = Simulation::new(&builtin(name, overrides)).unwrap();
+        if let Some(delay) = again {
+            sim.move_camera_again(*delay);
         }
+        let (s, sink) = run_sim(sim, label);
+        (s, sink.records)
     });
     let mut misses = Vec::new();
-    for ((label, _, _, again), result) in cases.iter().zip(&results) {
-        let (s, records) = result.as_ref().expect("every case ran");
+    for ((label, _, _, again), (s, records)) in cases.iter().zip(&results) {
         let reason = s.failure_reason.as_deref().unwrap_or("");
         eprintln!(
             "{label}: completed {}, camera {:?}°, recalibrations {}, path RMS {:?} / max {:?} mm, force RMS {:?} / max {:?} %, σ_min {:.3}, {reason}",

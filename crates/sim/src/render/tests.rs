@@ -1,6 +1,7 @@
 //! Whole frames: geometry of the blobs, occlusion, noise, blur, degenerate input.
 
 use super::*;
+use crate::scenario::S_PATH;
 use nalgebra::{Matrix3, Rotation3, Vector2};
 use std::time::Instant;
 
@@ -50,20 +51,7 @@ fn flat_marker(x: f64, y: f64) -> MarkerDisk {
 
 /// The S path of SPEC §5 on the plane z = 0.20.
 fn s_path() -> Vec<MarkerDisk> {
-    [
-        (0.52, -0.10),
-        (0.55, -0.075),
-        (0.58, -0.05),
-        (0.60, -0.02),
-        (0.61, 0.01),
-        (0.62, 0.04),
-        (0.64, 0.07),
-        (0.66, 0.095),
-        (0.68, 0.12),
-    ]
-    .iter()
-    .map(|&(x, y)| flat_marker(x, y))
-    .collect()
+    S_PATH.iter().map(|&[x, y]| flat_marker(x, y)).collect()
 }
 
 /// A vertical stylus with its tip `height` above `point`, top 0.15 m and marker 0.10 m
