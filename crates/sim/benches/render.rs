@@ -9,8 +9,8 @@ use visforce_control::vision::GreyImage;
 use visforce_sim::camera::TrueCamera;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, Renderer, ToolGeometry};
-use visforce_sim::runner::render_config;
 use visforce_sim::scenario::{CameraConfig, S_PATH};
+use visforce_sim::workcell::render_config;
 
 fn main() {
     divan::main();

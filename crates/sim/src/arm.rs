@@ -7,9 +7,9 @@ use visforce_model::urdf::Urdf;
 use visforce_model::{BuiltinRobot, Chain, JointVector, Model, RigidBody, Tool, GRAVITY};
 
 use crate::ik::Preference;
-use crate::runner::stylus;
 use crate::scenario::RobotConfig;
 use crate::sensors::ToolInertia;
+use crate::workcell::stylus;
 use crate::SimError;
 
 /// The arm of a scenario, ready for the simulator.

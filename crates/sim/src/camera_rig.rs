@@ -19,9 +19,9 @@ use crate::faults::FaultClock;
 use crate::noise::Gaussian;
 use crate::painter::{Canvas, Painted, Painter, Shot, Studio};
 use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
-use crate::runner::{render_config, FRAME_DT, MARKER_FROM_TIP};
 use crate::scenario::{FaultsConfig, Scenario};
 use crate::surface::{Surface, SurfaceShape};
+use crate::workcell::{render_config, FRAME_DT, MARKER_FROM_TIP};
 
 /// Random streams of the camera faults (distinct from the image noise's 23 and the F/T's 11).
 const DROP_STREAM: u64 = 29;
@@ -418,7 +418,7 @@ mod tests {
     /// Capture at every due tick of `seconds` s (1 kHz), delivering what has arrived first;
     /// the capture and arrival times of the delivered frames.
     fn delivered(scenario: &Scenario, seconds: f64) -> (Vec<(f64, f64)>, CameraRig) {
-        let surface = crate::runner::surface_of(scenario);
+        let surface = crate::workcell::surface_of(scenario);
         let lifted = [Vector3::new(0.6, 0.0, 0.2), Vector3::new(0.62, 0.02, 0.2)];
         let mut rig = CameraRig::new(scenario, &surface, &lifted, None);
         let clock = FaultClock::new(FaultPhase::Run);
@@ -464,7 +464,7 @@ mod tests {
         ] {
             scenario.set(key).unwrap();
         }
-        let surface = crate::runner::surface_of(&scenario);
+        let surface = crate::workcell::surface_of(&scenario);
         let lifted = [Vector3::new(0.6, 0.0, 0.2), Vector3::new(0.62, 0.02, 0.2)];
         let intrinsics = TrueCamera::new(&scenario.camera).intrinsics;
         let perception = perceive.then(|| {
@@ -496,7 +496,7 @@ mod tests {
     #[test]
     fn captures_never_delivered_paint_over_their_slots_in_both_modes() {
         let scenario = Scenario::default();
-        let surface = crate::runner::surface_of(&scenario);
+        let surface = crate::workcell::surface_of(&scenario);
         let lifted = [Vector3::new(0.6, 0.0, 0.2)];
         let clock = FaultClock::new(FaultPhase::Run);
         let tip = Vector3::new(0.6, 0.0, 0.25);
@@ -514,7 +514,7 @@ mod tests {
     #[test]
     fn a_thread_told_the_cores_are_taken_paints_in_place() {
         let scenario = Scenario::default();
-        let surface = crate::runner::surface_of(&scenario);
+        let surface = crate::workcell::surface_of(&scenario);
         let lifted = [Vector3::new(0.6, 0.0, 0.2)];
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let rig = CameraRig::new(&scenario, &surface, &lifted, None);

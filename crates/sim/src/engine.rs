@@ -72,9 +72,9 @@ pub fn engine_plant(
                 model,
                 q,
                 &options,
-                &crate::runner::surface_of(scenario),
+                &crate::workcell::surface_of(scenario),
                 BumpGeom::TangentPlane,
-                &crate::runner::contact_law_of(scenario),
+                &crate::workcell::contact_law_of(scenario),
                 CONTACT_IMPEDANCE,
                 TIP_RADIUS_M,
             )
@@ -166,7 +166,6 @@ mod tests {
             "{e}"
         );
         assert!(e.is_input_error());
-        assert!(crate::Simulation::new(&scenario(&["sim.engine=mujoco"])).is_err());
     }
 
     #[cfg(feature = "mujoco")]

@@ -146,10 +146,10 @@ mod tests {
     fn the_ur5_with_its_stylus_converges_from_its_home_pose() {
         // This seed used to stall at a rotation error of 2e-8 (`acos` of the trace resolves
         // nothing finer), then turn NaN: the orientation error is `rotation_log`'s now.
-        let (_, stylus) = crate::runner::stylus();
+        let (_, stylus) = crate::workcell::stylus();
         let model = visforce_model::ur5().with_tool(stylus).unwrap();
         let home = JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, -1.57, 0.0]);
-        let down = crate::runner::tool_down();
+        let down = crate::workcell::tool_down();
         for target in [Vector3::new(0.55, 0.0, 0.30), Vector3::new(0.5, 0.1, 0.25)] {
             let mut data = Data::new(&model);
             let q = solve_from(&model, &mut data, &target, &down, &home).expect("reachable");

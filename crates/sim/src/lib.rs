@@ -27,6 +27,7 @@ pub mod sensors;
 pub mod surface;
 pub mod sweep;
 pub mod targets;
+pub mod workcell;
 
 pub use error::SimError;
 pub use fmt::fmt_value;

@@ -12,8 +12,8 @@ use visforce_model::{gravity_torque, Data, JointVector, Model};
 use visforce_sim::contact::KelvinVoigt;
 use visforce_sim::mujoco::{MjcfOptions, MujocoPlant};
 use visforce_sim::plant::{Plant, RigidBodyPlant};
-use visforce_sim::runner::{stylus, surface_of};
 use visforce_sim::surface::{Plane, SurfaceShape};
+use visforce_sim::workcell::{stylus, surface_of};
 use visforce_sim::Scenario;
 use visforce_test_support::scenario as support;
 
@@ -146,7 +146,7 @@ fn ur5_tool_down_at(tip: &nalgebra::Vector3<f64>) -> (Model, JointVector) {
         &model,
         &mut Data::new(&model),
         tip,
-        &visforce_sim::runner::tool_down(),
+        &visforce_sim::workcell::tool_down(),
         &home,
     )
     .expect("reachable");

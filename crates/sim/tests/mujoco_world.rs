@@ -11,9 +11,9 @@ use visforce_sim::arm::Arm;
 use visforce_sim::contact::KelvinVoigt;
 use visforce_sim::mujoco::{BumpGeom, MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
 use visforce_sim::plant::Plant;
-use visforce_sim::runner::tool_down;
 use visforce_sim::sensors::{FlangeMotion, FtSensor, ToolInertia};
 use visforce_sim::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
+use visforce_sim::workcell::tool_down;
 use visforce_sim::Scenario;
 
 const DT: f64 = 5e-4;

@@ -34,7 +34,7 @@ fn run_rig(threaded: bool) -> (usize, usize) {
             "camera.distortion_k1=0.5",
         ],
     );
-    let surface = visforce_sim::runner::surface_of(&scenario);
+    let surface = visforce_sim::workcell::surface_of(&scenario);
     let lifted = [Vector3::new(0.55, -0.07, 0.2), Vector3::new(0.6, 0.0, 0.2)];
     let k = TrueCamera::new(&scenario.camera).intrinsics;
     let perception = Perception::new(PerceptionConfig::default(), k.width, k.height).unwrap();

@@ -8,9 +8,9 @@ use visforce_control::vision::GreyImage;
 use visforce_sim::camera::TrueCamera;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, Renderer, ToolGeometry};
-use visforce_sim::runner::render_config;
 use visforce_sim::scenario::{CameraConfig, Scenario, S_PATH};
 use visforce_sim::surface::Surface;
+use visforce_sim::workcell::render_config;
 
 /// The nearest blob of `class` to `pixel`, and its distance.
 fn nearest(
@@ -29,7 +29,7 @@ fn nearest(
 fn marker_centroids_on_rendered_frames_are_within_a_tenth_of_a_pixel_rms() {
     // The sloped plane: tilted disks, perspective, σ = 2 grey levels of camera noise.
     let scenario = Scenario::builtin("sloped").unwrap();
-    let surface = visforce_sim::runner::surface_of(&scenario);
+    let surface = visforce_sim::workcell::surface_of(&scenario);
     let camera = TrueCamera::new(&CameraConfig::default());
     let markers: Vec<MarkerDisk> = S_PATH
         .iter()

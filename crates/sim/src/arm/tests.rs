@@ -1,5 +1,5 @@
 use super::*;
-use crate::runner::tool_down;
+use crate::workcell::tool_down;
 use visforce_model::{forward_kinematics, Data};
 
 fn robot(model: &str) -> RobotConfig {
@@ -17,7 +17,7 @@ fn the_puma_is_the_paper_arm_with_the_stylus() {
     assert_eq!(arm.tool, stylus);
     assert!(arm.home.is_none());
     let reference = visforce_model::puma560()
-        .with_tool(crate::runner::stylus().1)
+        .with_tool(crate::workcell::stylus().1)
         .unwrap();
     let q = JointVector::from_column_slice(&[0.1, -0.4, 0.3, 0.2, -0.5, 0.6, 0.0]);
     let (mut a, mut b) = (Data::new(&arm.model), Data::new(&reference));

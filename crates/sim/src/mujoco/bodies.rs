@@ -5,8 +5,6 @@
 use nalgebra::{Matrix3, Vector3};
 use visforce_model::{Model, RigidBody};
 
-use super::mjcf::MjcfOptions;
-
 /// A body's inertia made physical with the least change (Frobenius): its principal moments
 /// `e₁ ≤ e₂ ≤ e₃` projected onto `e₁ + e₂ ≥ e₃` (each moved by a third of the deficit), the
 /// axes kept. `None` when it already is physical.
@@ -28,8 +26,12 @@ pub fn physical_inertia(body: &RigidBody) -> Option<RigidBody> {
 }
 
 /// The links' bodies as MuJoCo gets them (the tool not merged, the first link made a body
-/// MuJoCo takes), with a sentence for each link whose inertia was made physical.
-pub fn mujoco_bodies(model: &Model, options: &MjcfOptions) -> (Vec<RigidBody>, Vec<String>) {
+/// MuJoCo takes, with `nearest_physical_inertia` each link's inertia made physical), with a
+/// sentence for each link whose inertia was made physical.
+pub fn mujoco_bodies(
+    model: &Model,
+    nearest_physical_inertia: bool,
+) -> (Vec<RigidBody>, Vec<String>) {
     let bare = model.clone().without_tool();
     let mut changes = Vec::new();
     let bodies = (0..model.dof())
@@ -39,7 +41,7 @@ pub fn mujoco_bodies(model: &Model, options: &MjcfOptions) -> (Vec<RigidBody>, V
             } else {
                 *bare.effective_body(i)
             };
-            match physical_inertia(&body).filter(|_| options.nearest_physical_inertia) {
+            match physical_inertia(&body).filter(|_| nearest_physical_inertia) {
                 Some(made) => {
                     let (from, to) = (principal(&body), principal(&made));
                     changes.push(format!(
@@ -128,11 +130,7 @@ mod tests {
         let fine = RigidBody::new(1.0, Vector3::zeros(), Vector3::new(0.01, 0.02, 0.025));
         assert!(physical_inertia(&fine).is_none());
         // The PUMA's link 3 is the only change, and says so.
-        let options = MjcfOptions {
-            nearest_physical_inertia: true,
-            ..MjcfOptions::default()
-        };
-        let (_, changes) = mujoco_bodies(&puma560(), &options);
+        let (_, changes) = mujoco_bodies(&puma560(), true);
         assert_eq!(changes.len(), 1, "{changes:?}");
         assert!(
             changes[0].starts_with("link 3's principal inertias (0.0125, 0.0660, 0.0860)"),
@@ -144,7 +142,7 @@ mod tests {
             "{}",
             changes[0]
         );
-        let (_, none) = mujoco_bodies(&puma560(), &MjcfOptions::default());
+        let (_, none) = mujoco_bodies(&puma560(), false);
         assert!(none.is_empty());
     }
 }

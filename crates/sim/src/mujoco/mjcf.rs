@@ -143,7 +143,7 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
         let _ = writeln!(xml, "    </body>");
     }
     let joints = model.joints();
-    let (bodies, _) = mujoco_bodies(model, options);
+    let (bodies, _) = mujoco_bodies(model, options.nearest_physical_inertia);
     for (i, (joint, body)) in joints.iter().zip(&bodies).enumerate() {
         let indent = "  ".repeat(i + 2);
         let a = joint.axis.normalize();
@@ -282,7 +282,7 @@ mod tests {
                 ..MjcfOptions::default()
             };
             let xml = arm_mjcf(&model, &options);
-            let (bodies, _) = mujoco_bodies(&model, &options);
+            let (bodies, _) = mujoco_bodies(&model, options.nearest_physical_inertia);
             // Every body's inertia is a physical one, as MuJoCo requires.
             for (i, b) in bodies.iter().enumerate() {
                 let e = b.inertia_com.symmetric_eigenvalues();

@@ -78,7 +78,7 @@ impl MujocoPlant {
         let n = model.dof();
         data.qpos_mut()[..n].copy_from_slice(&q.as_slice()[..n]);
         data.forward();
-        let (_, notes) = mujoco_bodies(&model, options);
+        let (_, notes) = mujoco_bodies(&model, options.nearest_physical_inertia);
         let tip_geom = data
             .model()
             .name_to_id(MjtObjBase::mjOBJ_GEOM, "tip")

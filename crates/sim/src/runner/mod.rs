@@ -13,7 +13,6 @@ use nalgebra::Vector3;
 use visforce_control::Controller;
 use visforce_model::{Data, JointVector, Model};
 
-pub use setup::{contact_law_of, render_config, stylus, surface_of, tool_down};
 pub use step::StepTiming;
 
 use crate::camera_rig::CameraRig;
@@ -25,19 +24,9 @@ use crate::record::{Sink, Summary};
 use crate::scenario::{Guidance, Scenario};
 use crate::sensors::{Encoders, FtSensor, ToolInertia};
 use crate::surface::SurfaceShape;
+use crate::workcell::{contact_law_of, CONTROL_DT};
 use crate::SimError;
 use step::RunState;
-
-/// The controller's tick, s (SPEC §1: 1 kHz).
-pub const CONTROL_DT: f64 = 1e-3;
-
-/// The camera's frame period, s (SPEC §1: 30 Hz).
-pub const FRAME_DT: f64 = 1.0 / 30.0;
-
-/// The tool marker, from the stylus tip back up the stylus (tip frame), m: SPEC §1's
-/// `t_mark = (0, 0, 0.05)` in the PUMA's flange, 0.10 m above the 0.15 m stylus's tip. Every
-/// arm carries the same stylus, so the camera sees the same tool whatever holds it.
-pub const MARKER_FROM_TIP: Vector3<f64> = Vector3::new(0.0, 0.0, 0.10);
 
 /// What a [`Simulation::step`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -352,6 +341,13 @@ mod tests {
             scenario.set(o).unwrap();
         }
         scenario
+    }
+
+    /// The engine check of `engine.rs` runs before anything is built.
+    #[cfg(not(feature = "mujoco"))]
+    #[test]
+    fn a_build_without_mujoco_refuses_a_mujoco_scenario() {
+        assert!(Simulation::new(&short(&["sim.engine=mujoco"])).is_err());
     }
 
     fn run_all<P: Plant>(sim: &mut Simulation<P>) -> (Summary, Collect) {

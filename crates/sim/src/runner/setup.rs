@@ -1,92 +1,23 @@
-//! A scenario mapped onto the workcell (SPEC §1, §5): the stylus, the surface, the markers
-//! lifted onto it and checked reachable, the start pose, the controller's parameters and
-//! guidance, and the sensors.
+//! A scenario mapped onto the workcell (SPEC §1, §5; its facts in [`crate::workcell`]): the arm,
+//! the markers lifted onto the surface and checked reachable, the start pose, the controller's
+//! parameters and guidance, and the sensors.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use visforce_control::vision::guidance::{VisionGuidance, VisionParams};
 use visforce_control::{
     CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
     PathGuidance,
 };
-use visforce_model::{Data, JointVector, Model, RigidBody, Tool};
+use visforce_model::{Data, JointVector, Model};
 
 use crate::arm::Arm;
-
-use super::MARKER_FROM_TIP;
-use crate::contact::KelvinVoigt;
 use crate::ik;
 use crate::metrics::TruePath;
-use crate::render::RenderConfig;
-use crate::scenario::{Guidance, Scenario, SurfaceKind, TaskConfig};
+use crate::scenario::{Guidance, Scenario, TaskConfig};
 use crate::sensors::{FtSensor, FtSensorSpec, ToolInertia};
-use crate::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
+use crate::surface::{Surface, SurfaceShape};
+use crate::workcell::{surface_of, tool_down, MARKER_FROM_TIP};
 use crate::SimError;
-
-/// The stylus of SPEC §1: 0.2 kg at (0, 0, 0.07) m, a thin rod's inertia, tip at (0, 0, 0.15).
-pub fn stylus() -> (ToolInertia, Tool) {
-    let inertia = ToolInertia {
-        mass: 0.2,
-        com: Vector3::new(0.0, 0.0, 0.07),
-        inertia_com: Matrix3::from_diagonal(&Vector3::new(3.75e-4, 3.75e-4, 1e-5)),
-        tip: Vector3::new(0.0, 0.0, 0.15),
-    };
-    let tool = Tool::new(
-        RigidBody {
-            mass: inertia.mass,
-            com: inertia.com,
-            inertia_com: inertia.inertia_com,
-        },
-        inertia.tip,
-    );
-    (inertia, tool)
-}
-
-/// Tool pointing down: tip frame x along `x_B`, z along `−z_B`.
-pub fn tool_down() -> Matrix3<f64> {
-    Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
-}
-
-/// The surface of a scenario.
-pub fn surface_of(scenario: &Scenario) -> SurfaceShape {
-    let s = &scenario.surface;
-    let c = Vector3::from(s.center_m);
-    match s.kind {
-        SurfaceKind::Plane => SurfaceShape::Plane(Plane::tilted(
-            Vector3::new(c.x, c.y, s.height_m),
-            s.tilt_deg.to_radians(),
-            s.tilt_axis_deg.to_radians(),
-        )),
-        SurfaceKind::Cylinder => SurfaceShape::Cylinder(Cylinder {
-            axis_point: c,
-            radius: s.radius_m,
-        }),
-        SurfaceKind::Bump => SurfaceShape::Bump(Bump {
-            center_xy: [c.x, c.y],
-            base: s.height_m,
-            height: s.bump_height_m,
-            width: s.bump_width_m,
-        }),
-    }
-}
-
-/// The frames of the workcell: SPEC §4's defaults, with the stylus body a grey close to the
-/// table's (a matt, light stylus) so that it hides what is under it without itself reading as a
-/// dark path marker.
-pub fn render_config() -> RenderConfig {
-    RenderConfig {
-        tool_level: 125.0,
-        ..RenderConfig::default()
-    }
-}
-
-/// The surface's contact law (SPEC §1: Kelvin–Voigt with Coulomb friction).
-pub fn contact_law_of(scenario: &Scenario) -> KelvinVoigt {
-    KelvinVoigt {
-        stiffness: scenario.surface.stiffness_n_per_m,
-        damping: scenario.surface.damping_ns_per_m,
-        friction: scenario.surface.friction,
-    }
-}
 
 /// Everything a run starts from, built from a scenario.
 pub(super) struct Workcell {

@@ -11,7 +11,7 @@ use visforce_model::{
     JointVector,
 };
 
-use super::{Simulation, StepOutcome, CONTROL_DT};
+use super::{Simulation, StepOutcome};
 use crate::camera_rig::stylus_seen;
 use crate::faults::{FaultClock, FaultInjector};
 use crate::metrics::{ForceGains, Metrics, TickSample, TruePath};
@@ -20,6 +20,7 @@ use crate::record::{Record, Sink};
 use crate::scenario::Scenario;
 use crate::sensors::{FlangeMotion, FtSensor};
 use crate::surface::Surface;
+use crate::workcell::CONTROL_DT;
 use crate::SimError;
 
 /// Where a run is: the tick, the timing faults, the fault clock and injector, the metrics.
