@@ -14,6 +14,9 @@
 //! | task space `Λ⁻¹ = J D⁻¹ Jᵀ` | [`inverse_task_inertia`] |
 //! | energy (for checks) | [`kinetic_energy`], [`potential_energy`] |
 //!
+//! and, outside the tick, the tip's inverse kinematics ([`ik`]; it allocates its workspace)
+//! with the orientation error it shares with the control law ([`orientation_error`]).
+//!
 //! ```
 //! use visforce_model::{puma560, rnea, Data, JointVector};
 //! let model = puma560().with_armature(false);
@@ -31,12 +34,14 @@ mod data;
 mod energy;
 mod error;
 mod forward_dynamics;
+pub mod ik;
 mod jacobian;
 mod kinematics;
 mod model;
 mod puma560;
 mod rnea;
 mod robots;
+mod rotation;
 mod spatial;
 mod spd;
 mod terms;
@@ -60,5 +65,6 @@ pub use model::{Dh, JointMatrix, JointVector, Link, Model, TaskJacobian, Tool, M
 pub use puma560::{puma560, puma560_links, GRAVITY, PUMA560_EFFORT, PUMA560_VELOCITY};
 pub use rnea::{coriolis_torque, gravity_torque, nonlinear_effects, rnea};
 pub use robots::{panda, ur5, BuiltinRobot, MENAGERIE_ARMATURE, PANDA_URDF, UR5_URDF};
+pub use rotation::{orientation_error, rotation_log};
 pub use spd::SpdFactor;
 pub use terms::{tick_terms, TickTerms};

@@ -3,10 +3,10 @@
 //! sensor (a hand, the stylus) is the tool the sensor weighs.
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
+use visforce_model::ik::Preference;
 use visforce_model::urdf::Urdf;
 use visforce_model::{BuiltinRobot, Chain, JointVector, Model, RigidBody, Tool, GRAVITY};
 
-use crate::ik::Preference;
 use crate::scenario::RobotConfig;
 use crate::sensors::ToolInertia;
 use crate::workcell::stylus;

@@ -13,7 +13,6 @@ pub mod engine;
 mod error;
 pub mod faults;
 mod fmt;
-pub mod ik;
 pub mod metrics;
 pub mod mujoco;
 pub mod noise;

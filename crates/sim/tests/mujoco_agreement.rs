@@ -142,7 +142,7 @@ fn ur5_tool_down_at(tip: &nalgebra::Vector3<f64>) -> (Model, JointVector) {
     let (_, stylus) = stylus();
     let model = visforce_model::ur5().with_tool(stylus).unwrap();
     let home = JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, -1.57, 0.0]);
-    let q = visforce_sim::ik::solve_from(
+    let q = visforce_model::ik::solve_from(
         &model,
         &mut Data::new(&model),
         tip,

@@ -35,7 +35,7 @@ fn arm_at(name: &str, tip: &Vector3<f64>) -> (Model, ToolInertia, JointVector) {
     let seed = arm
         .home
         .unwrap_or_else(|| JointVector::from_column_slice(&[0.0, 0.7, -2.4, 0.0, -0.9, 0.0, 0.0]));
-    let q = visforce_sim::ik::solve_from(
+    let q = visforce_model::ik::solve_from(
         &arm.model,
         &mut Data::new(&arm.model),
         tip,

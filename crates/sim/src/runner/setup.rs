@@ -8,10 +8,9 @@ use visforce_control::{
     CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
     PathGuidance,
 };
-use visforce_model::{Data, JointVector, Model};
+use visforce_model::{ik, Data, JointVector, Model};
 
 use crate::arm::Arm;
-use crate::ik;
 use crate::metrics::TruePath;
 use crate::scenario::{Guidance, Scenario, TaskConfig};
 use crate::sensors::{FtSensor, FtSensorSpec, ToolInertia};

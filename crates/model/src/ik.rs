@@ -1,11 +1,12 @@
-//! Inverse kinematics of the tip (damped least squares with seeded restarts): used to place
-//! the arm at the start and to check that every marker is reachable.
+//! Inverse kinematics of the tip (damped least squares with seeded restarts): what places the
+//! simulated arm at its start and checks that every marker is reachable, and what a real
+//! robot's user needs for the same.
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
-use visforce_control::law::orientation_error;
-use visforce_model::{forward_kinematics, tip_jacobian, Data, JointVector, Model};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
-use crate::noise::Gaussian;
+use crate::{forward_kinematics, orientation_error, tip_jacobian, Data, JointVector, Model};
 
 /// Smallest normalised distance of `q` to a joint limit, in `[0, 0.5]` (a continuous joint
 /// counts as 0.5).
@@ -95,7 +96,9 @@ pub fn solve_preferring(
     preference: Preference,
 ) -> Option<JointVector> {
     let mut data = Data::new(model);
-    let mut rng = Gaussian::new(0x1c, 0);
+    // The restarts' seeds: ChaCha8 from seed 0x1c, stream 0, always the same.
+    let mut rng = ChaCha8Rng::seed_from_u64(0x1c);
+    rng.set_stream(0);
     let mut best: Option<(f64, JointVector)> = None;
     for _ in 0..48 {
         let mut seed = JointVector::zeros();
@@ -103,7 +106,7 @@ pub fn solve_preferring(
             let (lower, upper) = seed_range(model, i);
             let mid = 0.5 * (lower + upper);
             let half = 0.35 * (upper - lower);
-            seed[i] = rng.uniform(mid - half, mid + half);
+            seed[i] = rng.random_range(mid - half..mid + half);
         }
         if let Some(q) = solve_from(model, &mut data, position, rotation, &seed) {
             let margin = limit_margin(model, &q);
@@ -135,7 +138,7 @@ pub fn solve_preferring(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use visforce_model::puma560;
+    use crate::{puma560, ur5, RigidBody, Tool};
 
     fn sigma_min(model: &Model, q: &JointVector) -> f64 {
         let j = *tip_jacobian(model, &mut Data::new(model), q);
@@ -146,10 +149,14 @@ mod tests {
     fn the_ur5_with_its_stylus_converges_from_its_home_pose() {
         // This seed used to stall at a rotation error of 2e-8 (`acos` of the trace resolves
         // nothing finer), then turn NaN: the orientation error is `rotation_log`'s now.
-        let (_, stylus) = crate::workcell::stylus();
-        let model = visforce_model::ur5().with_tool(stylus).unwrap();
+        // SPEC §1's stylus: only its tip, 0.15 m along the flange's z, matters to the IK.
+        let stylus = Tool::new(
+            RigidBody::point_mass(0.2, Vector3::new(0.0, 0.0, 0.07)),
+            Vector3::new(0.0, 0.0, 0.15),
+        );
+        let model = ur5().with_tool(stylus).unwrap();
         let home = JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, -1.57, 0.0]);
-        let down = crate::workcell::tool_down();
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
         for target in [Vector3::new(0.55, 0.0, 0.30), Vector3::new(0.5, 0.1, 0.25)] {
             let mut data = Data::new(&model);
             let q = solve_from(&model, &mut data, &target, &down, &home).expect("reachable");
@@ -162,7 +169,7 @@ mod tests {
     #[test]
     fn the_conditioning_preference_keeps_a_well_conditioned_solution() {
         // The UR5's joints turn ±2π: by limit margin alone its start pose lands anywhere.
-        let model = visforce_model::ur5();
+        let model = ur5();
         let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
         let target = Vector3::new(0.52, -0.10, 0.22);
         let by_margin = solve(&model, &target, &down).expect("reachable");
