@@ -13,7 +13,6 @@ pub mod engine;
 mod error;
 pub mod faults;
 mod fmt;
-pub mod ik;
 pub mod metrics;
 pub mod mujoco;
 pub mod noise;
@@ -27,6 +26,7 @@ pub mod sensors;
 pub mod surface;
 pub mod sweep;
 pub mod targets;
+pub mod workcell;
 
 pub use error::SimError;
 pub use fmt::fmt_value;

@@ -12,9 +12,10 @@ use visforce_model::{gravity_torque, Data, JointVector, Model};
 use visforce_sim::contact::KelvinVoigt;
 use visforce_sim::mujoco::{MjcfOptions, MujocoPlant};
 use visforce_sim::plant::{Plant, RigidBodyPlant};
-use visforce_sim::runner::{stylus, surface_of};
 use visforce_sim::surface::{Plane, SurfaceShape};
+use visforce_sim::workcell::{stylus, surface_of};
 use visforce_sim::Scenario;
+use visforce_test_support::scenario as support;
 
 /// Gravity compensation plus a chirp on every joint, 0.2 → 2 Hz over 2 s, amplitude
 /// `0.5 D_ii` N·m (≈ 0.5 rad/s² each).
@@ -141,11 +142,11 @@ fn ur5_tool_down_at(tip: &nalgebra::Vector3<f64>) -> (Model, JointVector) {
     let (_, stylus) = stylus();
     let model = visforce_model::ur5().with_tool(stylus).unwrap();
     let home = JointVector::from_column_slice(&[0.0, -1.57, 1.57, -1.57, -1.57, -1.57, 0.0]);
-    let q = visforce_sim::ik::solve_from(
+    let q = visforce_model::ik::solve_from(
         &model,
         &mut Data::new(&model),
         tip,
-        &visforce_sim::runner::tool_down(),
+        &visforce_sim::workcell::tool_down(),
         &home,
     )
     .expect("reachable");
@@ -228,11 +229,8 @@ fn a_static_press_on_the_plane_holds_the_specs_stiffness() {
 /// Runs built-in `name` (with `overrides`) on `engine`: the same workcell, controller,
 /// sensors and metrics; the plant the engine's arm against the scenario's surface.
 fn run_on(engine: &str, name: &str, overrides: &[&str]) -> visforce_sim::Summary {
-    let mut scenario = Scenario::builtin(name).unwrap();
-    scenario.set(&format!("sim.engine={engine}")).unwrap();
-    for o in overrides {
-        scenario.set(o).unwrap();
-    }
+    let engine_key = format!("sim.engine={engine}");
+    let scenario = support::builtin(name, &[&[engine_key.as_str()], overrides].concat());
     let mut sim = visforce_sim::Simulation::new(&scenario).unwrap();
     assert_eq!(
         matches!(sim.plant(), visforce_sim::engine::EnginePlant::Mujoco(_)),

@@ -11,9 +11,9 @@ use visforce_sim::arm::Arm;
 use visforce_sim::contact::KelvinVoigt;
 use visforce_sim::mujoco::{BumpGeom, MjcfOptions, MujocoPlant, CONTACT_IMPEDANCE, TIP_RADIUS_M};
 use visforce_sim::plant::Plant;
-use visforce_sim::runner::tool_down;
 use visforce_sim::sensors::{FlangeMotion, FtSensor, ToolInertia};
 use visforce_sim::surface::{Bump, Cylinder, Plane, Surface, SurfaceShape};
+use visforce_sim::workcell::tool_down;
 use visforce_sim::Scenario;
 
 const DT: f64 = 5e-4;
@@ -35,7 +35,7 @@ fn arm_at(name: &str, tip: &Vector3<f64>) -> (Model, ToolInertia, JointVector) {
     let seed = arm
         .home
         .unwrap_or_else(|| JointVector::from_column_slice(&[0.0, 0.7, -2.4, 0.0, -0.9, 0.0, 0.0]));
-    let q = visforce_sim::ik::solve_from(
+    let q = visforce_model::ik::solve_from(
         &arm.model,
         &mut Data::new(&arm.model),
         tip,
