@@ -2,7 +2,9 @@
 //! §III, corrected), guidance along the surface (a known path, the camera, or a user's [`Guidance`]), joint-velocity estimation and the task state machine.
 //!
 //! The crate takes sensor readings (joint angles, a wrench, a time stamp) and returns torques; it
-//! owns no clock, no I/O and no threads, and [`Controller::step`] does not allocate.
+//! owns no clock and no I/O, and [`Controller::step`] does not allocate. Neither the tick nor a
+//! camera frame starts a thread; only `vision::calibration::estimate_camera_on`, the camera
+//! estimate made off the tick, shares its starts among scoped threads when a caller asks.
 
 mod controller;
 mod error;
