@@ -242,3 +242,45 @@ impl ControllerParams {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> ControllerParams {
+        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
+    }
+
+    #[test]
+    fn the_defaults_are_valid_and_enter_force_control_at_the_larger_level() {
+        let p = params();
+        assert_eq!(p.validate(), Ok(()));
+        assert_eq!(p.entry_force(), (0.1f64 * 3.0).max(0.25));
+        let mut light = p.clone();
+        light.force = 1.0;
+        assert_eq!(light.entry_force(), light.touch_force);
+    }
+
+    #[test]
+    fn a_bad_parameter_is_refused_by_name() {
+        type Spoil = fn(&mut ControllerParams);
+        let cases: [(&str, Spoil); 5] = [
+            ("force", |p| p.force = 0.0),
+            ("max_dt", |p| p.max_dt = f64::NAN),
+            ("kf", |p| p.gains.kf = -1.0),
+            ("joint_monitor.model_uncertainty", |p| {
+                p.joint_monitor.model_uncertainty = f64::INFINITY
+            }),
+            ("approach_dir", |p| p.approach_dir = Vector3::zeros()),
+        ];
+        for (name, spoil) in cases {
+            let mut p = params();
+            spoil(&mut p);
+            assert!(
+                matches!(p.validate(), Err(ControlError::InvalidParameter { name: n, .. }) if n == name),
+                "{name}: {:?}",
+                p.validate()
+            );
+        }
+    }
+}

@@ -92,3 +92,56 @@ pub(super) fn surface_pattern(
     ];
     WaypointMove::new(&points, 0.015, 0.5)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::guidance::VisionParams;
+
+    #[test]
+    fn the_free_space_pattern_starts_and_ends_at_the_start_and_only_moves_away_from_the_surface() {
+        let params = VisionParams::default();
+        let start = Vector3::new(0.6, 0.0, 0.2);
+        let approach = -Vector3::z();
+        let m = calibration_pattern(&start, &start, &approach, &params);
+        assert!((m.sample(0.0).position - start).norm() < 1e-12);
+        assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
+        let mut highest: f64 = 0.0;
+        let steps = 200;
+        for k in 0..=steps {
+            let p = m
+                .sample(m.duration() * f64::from(k) / f64::from(steps))
+                .position;
+            assert!(p.z >= start.z - 1e-12, "below the start at {p}");
+            highest = highest.max(p.z - start.z);
+            let across = (p - start).xy().amax();
+            assert!(across <= params.pattern_half_size_m + 1e-12, "{p}");
+        }
+        let top = params.pattern_lift_m + params.layer_gap_m;
+        assert!((highest - top).abs() < 1e-9, "{highest} vs {top}");
+    }
+
+    #[test]
+    fn a_pass_started_again_goes_back_to_its_start_first() {
+        let params = VisionParams::default();
+        let start = Vector3::new(0.6, 0.0, 0.2);
+        let from = Vector3::new(0.62, 0.01, 0.25);
+        let m = calibration_pattern(&from, &start, &-Vector3::z(), &params);
+        assert!((m.sample(0.0).position - from).norm() < 1e-12);
+        let again = calibration_pattern(&start, &start, &-Vector3::z(), &params);
+        assert!(m.duration() > again.duration());
+    }
+
+    #[test]
+    fn the_surface_pattern_stays_in_the_tangent_plane_and_returns() {
+        let params = VisionParams::default();
+        let start = Vector3::new(0.6, 0.0, 0.1);
+        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let m = surface_pattern(&start, &n, &params);
+        for k in 0..=100 {
+            let p = m.sample(m.duration() * f64::from(k) / 100.0).position;
+            assert!(n.dot(&(p - start)).abs() < 1e-12, "off the plane at {p}");
+        }
+        assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
+    }
+}

@@ -193,3 +193,39 @@ impl Default for SafetyLimits {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_limits_of_a_model_are_its_actuators_and_its_slowest_joint() {
+        let model = visforce_model::puma560();
+        let limits = SafetyLimits::for_model(&model);
+        assert_eq!(limits.torque, *model.effort_limits());
+        let slowest = model
+            .velocity_limits()
+            .iter()
+            .take(6)
+            .fold(f64::INFINITY, |a, &b| a.min(b));
+        assert_eq!(limits.joint_speed, slowest);
+        assert_eq!(limits.tip_speed, SafetyLimits::default().tip_speed);
+    }
+
+    #[test]
+    fn a_failure_says_what_went_over_which_limit() {
+        let text = FailureReason::TorqueLimit {
+            joint: 2,
+            value: -260.0,
+            limit: 250.0,
+        }
+        .to_string();
+        assert_eq!(
+            text,
+            "joint 2 torque -260.00 N·m exceeds the limit 250.00 N·m"
+        );
+        let text = FailureReason::ForceSensorSilent { after_s: 0.5 }.to_string();
+        assert_eq!(text, "F/T sensor silent: no new sample for 0.50 s");
+        assert_eq!(TaskState::Failed.as_str(), "failed");
+    }
+}
