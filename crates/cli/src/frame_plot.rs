@@ -6,9 +6,9 @@ use std::path::Path;
 
 use anyhow::{anyhow, Context};
 use plotters::prelude::*;
-use visforce_control::vision::guidance::VisionParams;
-use visforce_control::vision::perception::{BlobClass, Perception};
-use visforce_control::vision::GreyImage;
+use visforce_vision::guidance::VisionParams;
+use visforce_vision::perception::{BlobClass, Perception};
+use visforce_vision::GreyImage;
 
 /// Upscaling of the 256×256 frame.
 const SCALE: u32 = 3;

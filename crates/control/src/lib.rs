@@ -3,8 +3,8 @@
 //!
 //! The crate takes sensor readings (joint angles, a wrench, a time stamp) and returns torques; it
 //! owns no clock and no I/O, and [`Controller::step`] does not allocate. Neither the tick nor a
-//! camera frame starts a thread; only `vision::calibration::estimate_camera_on`, the camera
-//! estimate made off the tick, shares its starts among scoped threads when a caller asks.
+//! camera frame starts a thread, and the crate owns none: the camera loop is `visforce-vision`'s,
+//! whose camera estimate (made off the tick) may share its starts among scoped threads.
 
 mod controller;
 mod error;
@@ -20,7 +20,6 @@ pub mod safe_stop;
 mod stiffness;
 pub mod trajectory;
 pub mod velocity;
-pub mod vision;
 pub mod wrench_guard;
 
 pub use controller::{

@@ -5,7 +5,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector3, Vector6};
 use visforce_model::{joint_rates_for_twist, tip_jacobian, Data, JointVector, Model};
 
-use crate::vision::guidance::VisionError;
+use visforce_vision::guidance::VisionError;
 
 /// Settling time before the recovery's turns start, s.
 pub const RECOVERY_SETTLE_S: f64 = 0.3;

@@ -3,14 +3,14 @@
 
 use divan::{black_box, Bencher};
 use nalgebra::Vector3;
-use visforce_control::vision::guidance::VisionParams;
-use visforce_control::vision::perception::Perception;
-use visforce_control::vision::GreyImage;
 use visforce_sim::camera::TrueCamera;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, Renderer, ToolGeometry};
 use visforce_sim::scenario::{CameraConfig, S_PATH};
 use visforce_sim::workcell::render_config;
+use visforce_vision::guidance::VisionParams;
+use visforce_vision::perception::Perception;
+use visforce_vision::GreyImage;
 
 fn main() {
     divan::main();

@@ -14,10 +14,10 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rtrb::RingBuffer;
-use visforce_control::vision::estimate::{EstimateRequest, EstimateResult};
-use visforce_control::vision::guidance::ESTIMATE_CAPACITY;
-use visforce_control::vision::CameraIntrinsics;
 use visforce_sim::{NullSink, Scenario, Simulation, StepOutcome};
+use visforce_vision::estimate::{EstimateRequest, EstimateResult};
+use visforce_vision::guidance::ESTIMATE_CAPACITY;
+use visforce_vision::CameraIntrinsics;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let name = std::env::args()

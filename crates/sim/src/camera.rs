@@ -2,7 +2,7 @@
 //! `camera-moved` scenario, and radial distortion. The controller never sees any of this.
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector2, Vector3};
-use visforce_control::vision::{CameraIntrinsics, CameraPose};
+use visforce_vision::{CameraIntrinsics, CameraPose};
 
 use crate::scenario::{CameraConfig, MoveAxis};
 
@@ -171,7 +171,7 @@ mod tests {
     fn distortion_moves_a_point_outwards_by_k1_r2() {
         // A bright pixel off-centre moves to where TrueCamera::project puts the distorted point.
         let k = CameraIntrinsics::default();
-        let mut image = visforce_control::vision::GreyImage::new(256, 256);
+        let mut image = visforce_vision::GreyImage::new(256, 256);
         for y in 0..256 {
             for x in 0..256 {
                 // A smooth ramp: its warped value at a pixel reveals the source position.
@@ -364,11 +364,7 @@ impl LensDistortion {
     }
 
     /// Warps `image` in place (no-op for `k₁ = 0`).
-    pub fn apply(
-        &mut self,
-        intrinsics: &CameraIntrinsics,
-        image: &mut visforce_control::vision::GreyImage,
-    ) {
+    pub fn apply(&mut self, intrinsics: &CameraIntrinsics, image: &mut visforce_vision::GreyImage) {
         if !self.active() {
             return;
         }

@@ -10,9 +10,9 @@
 
 use nalgebra::{IsometryMatrix3, Vector3};
 use serde::Serialize;
-use visforce_control::vision::guidance::VisionError;
-use visforce_control::vision::perception::{Blob, Perception, PerceptionError};
-use visforce_control::vision::GreyImage;
+use visforce_vision::guidance::VisionError;
+use visforce_vision::perception::{Blob, Perception, PerceptionError};
+use visforce_vision::GreyImage;
 
 use crate::camera::{LensDistortion, TrueCamera};
 use crate::faults::FaultClock;

@@ -14,10 +14,10 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendE
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use visforce_control::vision::perception::{Blob, Perception, PerceptionError};
-use visforce_control::vision::GreyImage;
+use visforce_vision::perception::{Blob, Perception, PerceptionError};
+use visforce_vision::GreyImage;
 
-use visforce_control::vision::{CameraIntrinsics, CameraPose};
+use visforce_vision::{CameraIntrinsics, CameraPose};
 
 use crate::camera::LensDistortion;
 use crate::noise::Gaussian;

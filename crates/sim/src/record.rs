@@ -117,7 +117,7 @@ pub trait Sink {
     fn frame(
         &mut self,
         _capture_t: f64,
-        _image: &visforce_control::vision::GreyImage,
+        _image: &visforce_vision::GreyImage,
     ) -> std::io::Result<()> {
         Ok(())
     }

@@ -4,7 +4,6 @@
 //! one test runs alone in its binary, so nothing else allocates meanwhile).
 
 use nalgebra::Vector3;
-use visforce_control::vision::perception::{Perception, PerceptionConfig};
 use visforce_sim::camera::TrueCamera;
 use visforce_sim::camera_rig::CameraRig;
 use visforce_sim::faults::FaultClock;
@@ -12,6 +11,7 @@ use visforce_sim::render::ToolGeometry;
 use visforce_sim::scenario::FaultPhase;
 use visforce_test_support::alloc::{in_process, Counting};
 use visforce_test_support::scenario::builtin;
+use visforce_vision::perception::{Perception, PerceptionConfig};
 
 // Counted over every thread of the process, the painting thread's too.
 #[global_allocator]

@@ -2,19 +2,19 @@
 //! the projections of the markers' true centres (SPEC §4: ≤ 0.1 px RMS), and the tool marker.
 
 use nalgebra::Vector3;
-use visforce_control::vision::guidance::VisionParams;
-use visforce_control::vision::perception::{BlobClass, Perception};
-use visforce_control::vision::GreyImage;
 use visforce_sim::camera::TrueCamera;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, Renderer, ToolGeometry};
 use visforce_sim::scenario::{CameraConfig, Scenario, S_PATH};
 use visforce_sim::surface::Surface;
 use visforce_sim::workcell::render_config;
+use visforce_vision::guidance::VisionParams;
+use visforce_vision::perception::{BlobClass, Perception};
+use visforce_vision::GreyImage;
 
 /// The nearest blob of `class` to `pixel`, and its distance.
 fn nearest(
-    blobs: &[visforce_control::vision::perception::Blob],
+    blobs: &[visforce_vision::perception::Blob],
     class: BlobClass,
     pixel: &nalgebra::Vector2<f64>,
 ) -> Option<f64> {

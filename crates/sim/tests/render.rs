@@ -2,11 +2,11 @@
 //! sizes, no allocation"): counted with a global allocator, per thread.
 
 use nalgebra::{Matrix3, Vector3};
-use visforce_control::vision::{CameraIntrinsics, CameraPose, GreyImage};
 use visforce_sim::camera::LensDistortion;
 use visforce_sim::noise::Gaussian;
 use visforce_sim::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 use visforce_test_support::alloc::{on_this_thread, Counting};
+use visforce_vision::{CameraIntrinsics, CameraPose, GreyImage};
 
 // Counted per thread, so that the harness and the binary's other tests, running on their own
 // threads, do not disturb the count.

@@ -6,10 +6,10 @@
 
 use std::sync::atomic::AtomicBool;
 
-use visforce_control::vision::GreyImage;
 use visforce_control::TaskState;
 use visforce_sim::targets::{self, PathTarget, FORCE};
 use visforce_sim::{Record, Scenario, Simulation, Sink, Summary};
+use visforce_vision::GreyImage;
 
 /// Applies `overrides` (`key=value`, as `--set` takes them) in order.
 fn set_all(scenario: &mut Scenario, overrides: &[&str]) {

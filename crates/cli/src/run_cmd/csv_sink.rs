@@ -30,7 +30,7 @@ pub(super) struct CsvSink {
     frames: Option<FrameOptions>,
     frame_count: u64,
     /// A frame 5 s into tracking and the controller's tool point and target for it.
-    pub(super) snapshot: Option<visforce_control::vision::GreyImage>,
+    pub(super) snapshot: Option<visforce_vision::GreyImage>,
     pub(super) snapshot_pixels: Option<ToolAndTarget>,
     track_since: Option<f64>,
 }
@@ -87,11 +87,7 @@ impl CsvSink {
 }
 
 impl Sink for CsvSink {
-    fn frame(
-        &mut self,
-        capture_t: f64,
-        image: &visforce_control::vision::GreyImage,
-    ) -> std::io::Result<()> {
+    fn frame(&mut self, capture_t: f64, image: &visforce_vision::GreyImage) -> std::io::Result<()> {
         if self.snapshot.is_none() && self.track_since.is_some_and(|t0| capture_t >= t0 + 5.0) {
             self.snapshot = Some(image.clone());
         }

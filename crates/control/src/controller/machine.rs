@@ -4,7 +4,7 @@
 //! (`transitions.rs`); everything that decides lives here, testable with synthetic events.
 
 use super::{ControllerParams, FailureReason, TaskState};
-use crate::vision::guidance::CalibrationPass;
+use visforce_vision::guidance::CalibrationPass;
 
 /// What the machine needs to know of the guidance: whether it has a camera loop (SPEC §4's
 /// calibration passes and camera-move recovery) or only a path to follow.

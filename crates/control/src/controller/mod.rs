@@ -8,11 +8,11 @@ use visforce_model::{JointVector, Model};
 use crate::guidance::Guidance;
 use crate::probe::StiffnessProbe;
 use crate::stiffness::StiffnessEstimator;
-use crate::vision::estimate::{EstimateRequest, EstimateResult};
-use crate::vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
-use crate::vision::perception::{Blob, Perception, PerceptionError};
-use crate::vision::GreyImage;
 use crate::ControlError;
+use visforce_vision::estimate::{EstimateRequest, EstimateResult};
+use visforce_vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
+use visforce_vision::perception::{Blob, Perception, PerceptionError};
+use visforce_vision::GreyImage;
 
 mod contact;
 mod disturbance;

@@ -14,7 +14,7 @@ pub(super) fn calibration_pattern(
     from: &Vector3<f64>,
     start: &Vector3<f64>,
     approach_dir: &Vector3<f64>,
-    params: &crate::vision::guidance::VisionParams,
+    params: &visforce_vision::guidance::VisionParams,
 ) -> WaypointMove {
     let up = -approach_dir;
     let e1 = {
@@ -68,7 +68,7 @@ pub(super) fn calibration_pattern(
 pub(super) fn surface_pattern(
     start: &Vector3<f64>,
     normal: &Vector3<f64>,
-    params: &crate::vision::guidance::VisionParams,
+    params: &visforce_vision::guidance::VisionParams,
 ) -> WaypointMove {
     let e1 = {
         let guess = if normal.x.abs() < 0.9 {
@@ -96,7 +96,7 @@ pub(super) fn surface_pattern(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vision::guidance::VisionParams;
+    use visforce_vision::guidance::VisionParams;
 
     #[test]
     fn the_free_space_pattern_starts_and_ends_at_the_start_and_only_moves_away_from_the_surface() {

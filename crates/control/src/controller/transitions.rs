@@ -11,8 +11,8 @@ use crate::guidance::DoneCriteria;
 use crate::law::TipState;
 use crate::probe::ProbeEvent;
 use crate::recovery::RecoveryTurns;
-use crate::vision::estimate::EstimateStatus;
-use crate::vision::guidance::VisionGuidance;
+use visforce_vision::estimate::EstimateStatus;
+use visforce_vision::guidance::VisionGuidance;
 
 impl Controller {
     pub(super) fn enter(&mut self, state: TaskState, t: f64) {

@@ -3,9 +3,9 @@
 use visforce_model::JointVector;
 
 use crate::joint_monitor::JointFault;
-use crate::vision::guidance::CalibrationPass;
-use crate::vision::guidance::VisionError;
 use crate::ControlError;
+use visforce_vision::guidance::CalibrationPass;
+use visforce_vision::guidance::VisionError;
 
 /// The task states of SPEC §3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -5,7 +5,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::{Anchor, DoneCriteria, Guidance, TrackContext};
 use crate::law::MotionReference;
-use crate::vision::guidance::VisionGuidance;
+use visforce_vision::guidance::VisionGuidance;
 
 /// The uncalibrated camera's guidance: the [`VisionGuidance`] loop (perception, the camera
 /// estimate, the visual plan) and the tracking reference it drives.
@@ -80,8 +80,8 @@ impl Guidance for CameraGuidance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vision::guidance::VisionParams;
     use nalgebra::Matrix3;
+    use visforce_vision::guidance::VisionParams;
 
     #[test]
     fn without_a_plan_the_reference_rests_at_the_restart_point_on_the_tangent_plane() {

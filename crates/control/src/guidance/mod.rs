@@ -13,7 +13,7 @@ pub use path::PathGuidance;
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::law::MotionReference;
-use crate::vision::guidance::VisionGuidance;
+use visforce_vision::guidance::VisionGuidance;
 
 /// When the task asks for an anchor: while the force ramps up, or after the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -5,7 +5,7 @@
 use std::sync::OnceLock;
 
 use nalgebra::Vector3;
-use visforce_control::vision::CameraPose;
+use visforce_vision::CameraPose;
 
 use super::shapes::{Disk, Interval};
 use super::{MarkerDisk, Renderer, MAX_SUPERSAMPLING};

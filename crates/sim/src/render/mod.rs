@@ -20,7 +20,7 @@ mod tool;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use visforce_control::vision::{CameraIntrinsics, CameraPose, GreyImage};
+use visforce_vision::{CameraIntrinsics, CameraPose, GreyImage};
 
 use crate::noise::Gaussian;
 use draw::SampleGrid;

@@ -4,7 +4,7 @@
 
 use std::sync::OnceLock;
 
-use visforce_control::vision::GreyImage;
+use visforce_vision::GreyImage;
 
 use super::normal::{NormalTable, SplitMix64};
 use super::{Renderer, Span};
@@ -157,7 +157,7 @@ mod tests {
     use super::*;
     use crate::render::{MarkerDisk, RenderConfig, ToolGeometry};
     use nalgebra::{Matrix3, Vector3};
-    use visforce_control::vision::{CameraIntrinsics, CameraPose};
+    use visforce_vision::{CameraIntrinsics, CameraPose};
 
     fn pose() -> CameraPose {
         let rotation = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));

@@ -8,7 +8,7 @@
 //! samples in both runs are ray-cast, to see which is nearer.
 
 use nalgebra::Vector3;
-use visforce_control::vision::CameraPose;
+use visforce_vision::CameraPose;
 
 use super::draw::{union, PixelBox, SampleGrid};
 use super::shapes::{Cylinder, Disk, Interval, Sphere};
@@ -278,7 +278,7 @@ mod tests {
     use crate::noise::Gaussian;
     use crate::render::RenderConfig;
     use nalgebra::{Matrix3, Rotation3, Unit};
-    use visforce_control::vision::CameraIntrinsics;
+    use visforce_vision::CameraIntrinsics;
 
     fn grid_of(k: &CameraIntrinsics, n: usize) -> SampleGrid {
         let mut offsets = [0.0; MAX_SUPERSAMPLING];

@@ -307,8 +307,8 @@ impl<P: Plant> Simulation<P> {
 #[cfg(test)]
 mod tests {
     use nalgebra::IsometryMatrix3;
-    use visforce_control::vision::GreyImage;
     use visforce_control::TaskState;
+    use visforce_vision::GreyImage;
 
     use super::*;
     use crate::contact::ContactState;

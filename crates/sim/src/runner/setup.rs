@@ -3,12 +3,12 @@
 //! parameters and guidance, and the sensors.
 
 use nalgebra::Vector3;
-use visforce_control::vision::guidance::{VisionGuidance, VisionParams};
 use visforce_control::{
     CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
     PathGuidance,
 };
 use visforce_model::{ik, Data, JointVector, Model};
+use visforce_vision::guidance::{VisionGuidance, VisionParams};
 
 use crate::arm::Arm;
 use crate::metrics::TruePath;

@@ -4,12 +4,12 @@
 use std::time::Instant;
 
 use nalgebra::{Vector3, Vector6};
-use visforce_control::vision::estimate::EstimateResult;
 use visforce_control::{Measurement, Output, TaskState};
 use visforce_model::{
     forward_kinematics, point_bias_from_frames, point_jacobian_from_frames, AttachedPoint,
     JointVector,
 };
+use visforce_vision::estimate::EstimateResult;
 
 use super::{Simulation, StepOutcome};
 use crate::camera_rig::stylus_seen;

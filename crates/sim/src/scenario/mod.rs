@@ -22,11 +22,11 @@ mod tests;
 pub use error::ScenarioError;
 pub use ranges::{range_of, KeyRange, RANGES};
 pub use robot::RobotConfig;
+pub use visforce_control::{NormalLaw, OrientationMode, VelocityMethod};
 /// The controller's own option enums, serialised as the scenario files spell them
 /// (`"projected"`/`"paper_w"`, `"observer"`/`"filtered_difference"`, `"constant"`/`"normal"`,
 /// `"tip"`/`"paper"`).
-pub use visforce_control::vision::guidance::ToolPoint;
-pub use visforce_control::{NormalLaw, OrientationMode, VelocityMethod};
+pub use visforce_vision::guidance::ToolPoint;
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -6,7 +6,7 @@ use super::{Guidance, Scenario, ScenarioError};
 use crate::fmt::fmt_value;
 use crate::render::MARKER_DIAMETER_M;
 use toml::{Table, Value};
-use visforce_control::vision::perception::MarkerMap;
+use visforce_vision::perception::MarkerMap;
 
 /// The control rate, Hz; the plant rate must be a multiple of it.
 const CONTROL_RATE_HZ: f64 = 1000.0;

@@ -5,13 +5,13 @@
 use image::{GrayImage, Luma};
 use imageproc::region_labelling::{connected_components, Connectivity};
 use nalgebra::Vector2;
-use visforce_control::vision::perception::{
+use visforce_test_support::alloc::{on_this_thread, Counting};
+use visforce_test_support::S_PATH;
+use visforce_vision::perception::{
     Blob, BlobClass, MarkerMap, MarkerState, Perception, PerceptionConfig, PerceptionError,
     Polarity, ToolObservation, Tracker,
 };
-use visforce_control::vision::GreyImage;
-use visforce_test_support::alloc::{on_this_thread, Counting};
-use visforce_test_support::S_PATH;
+use visforce_vision::GreyImage;
 
 // Counted per thread, so that the harness and the binary's other tests, running on their own
 // threads, do not disturb the count.
@@ -622,7 +622,7 @@ fn detect_and_update_do_not_allocate() {
 #[test]
 fn the_vision_loop_allocates_nothing_per_frame_through_the_camera_faults() {
     use nalgebra::Vector3;
-    use visforce_control::vision::guidance::{VisionError, VisionGuidance, VisionParams};
+    use visforce_vision::guidance::{VisionError, VisionGuidance, VisionParams};
 
     let path = s_path_pixels();
     let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();

@@ -12,7 +12,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Matrix4, SymmetricEigen, Vector2, Vector3};
 
 use super::{CalibrationError, Degeneracy, Method};
-use crate::vision::camera::CameraPose;
+use crate::camera::CameraPose;
 
 /// A stacked system whose second-smallest singular value is below this fraction of the
 /// largest has more than a one-dimensional null space.

@@ -7,7 +7,7 @@
 use nalgebra::{Matrix2x3, Matrix3, Matrix6, Rotation3, SMatrix, Vector2, Vector3, Vector6};
 
 use super::Correspondence;
-use crate::vision::camera::{CameraIntrinsics, CameraPose};
+use crate::camera::{CameraIntrinsics, CameraPose};
 
 /// Most LM iterations per start.
 const MAX_ITERATIONS: usize = 200;

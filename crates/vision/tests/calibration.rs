@@ -4,11 +4,11 @@
 use nalgebra::{Rotation3, Vector2, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
-use visforce_control::vision::calibration::{
+use visforce_vision::calibration::{
     estimate_camera, estimate_camera_from_layers, estimate_camera_on, CalibrationError,
     Correspondence, Degeneracy, Method, MIN_POINTS_DLT,
 };
-use visforce_control::vision::{CameraIntrinsics, CameraPose};
+use visforce_vision::{CameraIntrinsics, CameraPose};
 
 /// SplitMix64 with Box–Muller: seeded noise without a `rand` dependency.
 struct Noise(u64);

@@ -6,7 +6,7 @@ use super::config::PerceptionConfig;
 use super::labelling::Labeller;
 use super::moments::Accumulator;
 use super::{Blob, PerceptionError, Polarity};
-use crate::vision::GreyImage;
+use crate::GreyImage;
 
 /// Pixel class codes of the lookup table: 0 background, then the two polarities.
 const DARK: u8 = 1;

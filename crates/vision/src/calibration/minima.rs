@@ -4,7 +4,7 @@
 //! against 0.10 px at the truth).
 
 use super::CalibrationError;
-use crate::vision::camera::CameraPose;
+use crate::camera::CameraPose;
 
 /// Minima whose rotations are closer than this (deg) are the same minimum.
 pub(super) const DISTINCT_DEG: f64 = 1.0;

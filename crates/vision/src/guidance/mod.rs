@@ -407,7 +407,7 @@ use matching::{match_markers, remeasured, reorder_from};
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vision::CameraPose;
+    use crate::CameraPose;
 
     /// A mid-grey frame of the default camera's size with a bright tool marker (4.7 px across)
     /// at `tool` and, if given, a dark path marker (3.1 px) at `dark`.
