@@ -27,7 +27,7 @@ pub use controller::{
     PostureParams, SafetyLimits, TaskState, Telemetry,
 };
 pub use error::ControlError;
-pub use guidance::{CameraGuidance, Guidance, HoldContact, PathGuidance};
+pub use guidance::{Guidance, HoldContact, PathGuidance};
 pub use law::{Gains, NormalLaw};
 pub use path::KnownPath;
 pub use stiffness::StiffnessEstimator;

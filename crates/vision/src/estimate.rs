@@ -8,7 +8,13 @@
 
 use super::calibration::{estimate_camera_on, Correspondence, Estimate};
 use super::camera::CameraIntrinsics;
-use super::guidance::{CalibrationPass, PassFrames, VisionError, MAX_REPROJECTION_RMS_PX};
+use crate::error::VisionError;
+use crate::pass::{CalibrationPass, PassFrames};
+
+/// The largest RMS reprojection error of an accepted camera estimate, px: a static camera
+/// gives ≈ 0.02 px, 0.3 px with the strongest lens distortion modelled (k₁ = 2); points mixed
+/// from two camera poses a few px.
+pub const MAX_REPROJECTION_RMS_PX: f64 = 1.0;
 
 /// A camera estimate to make: the correspondences of one pass and what its frames showed.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,11 +12,15 @@
 
 pub mod calibration;
 pub mod camera;
+mod error;
 pub mod estimate;
 pub mod guidance;
 pub mod image;
+mod pass;
 pub mod perception;
 pub mod planner;
 
 pub use camera::{CameraIntrinsics, CameraPose};
+pub use error::VisionError;
 pub use image::GreyImage;
+pub use pass::{CalibrationPass, PassFrames};

@@ -8,6 +8,7 @@ use visforce_model::{forward_kinematics, puma560, Data, JointVector, Model, Rigi
 
 use super::{Controller, ControllerParams, Measurement};
 use crate::guidance::HoldContact;
+use visforce_vision::guidance::{VisionGuidance, VisionParams};
 
 pub const TOOL_MASS: f64 = 0.2;
 pub const FORCE: f64 = 2.942;
@@ -47,6 +48,13 @@ pub fn params() -> ControllerParams {
 /// A controller that holds the contact point (no path), with [`params`].
 pub fn controller() -> Controller {
     Controller::new(model(), params(), Box::new(HoldContact)).expect("controller")
+}
+
+/// A controller guided by a camera loop of the default camera (no reference image, no
+/// estimate), with [`params`].
+pub fn camera_controller() -> Controller {
+    let camera = VisionGuidance::new(VisionParams::default()).expect("camera loop");
+    Controller::with_camera(model(), params(), camera).expect("controller")
 }
 
 /// The flange rotation at the pose.

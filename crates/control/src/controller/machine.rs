@@ -3,8 +3,10 @@
 //! controller computes the events, calls [`next`], and carries the actions out in order
 //! (`transitions.rs`); everything that decides lives here, testable with synthetic events.
 
+use super::camera_move::CameraMoveRecovery;
 use super::{ControllerParams, FailureReason, TaskState};
 use visforce_vision::guidance::CalibrationPass;
+pub use visforce_vision::guidance::EstimateEvent;
 
 /// What the machine needs to know of the guidance: whether it has a camera loop (SPEC §4's
 /// calibration passes and camera-move recovery) or only a path to follow.
@@ -40,16 +42,6 @@ pub struct Events {
     pub recovery_since: Option<f64>,
     /// Vision: where the camera estimate requested off the tick stands.
     pub estimate: EstimateEvent,
-}
-
-/// Where the camera estimate stands (vision): none requested, waiting since `since`, or
-/// served — installed, or refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum EstimateEvent {
-    Idle,
-    Waiting { since: f64 },
-    Ready,
-    Refused,
 }
 
 impl Events {
@@ -134,7 +126,7 @@ impl Transition {
         }
     }
 
-    fn push(&mut self, action: Action) {
+    pub(super) fn push(&mut self, action: Action) {
         debug_assert!(self.len < MAX_ACTIONS, "too many actions");
         if let Some(slot) = self.actions.get_mut(self.len) {
             *slot = Some(action);
@@ -142,7 +134,7 @@ impl Transition {
         }
     }
 
-    fn go(&mut self, to: TaskState) {
+    pub(super) fn go(&mut self, to: TaskState) {
         self.to = Some(to);
     }
 
@@ -180,7 +172,7 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
                 return tr;
             }
             if vision {
-                recover(&mut tr, ev, p);
+                CameraMoveRecovery::next(&mut tr, ev, p);
             }
         }
         TaskState::Failed => {}
@@ -319,48 +311,18 @@ fn calibrate(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
 }
 
 /// Waiting for the estimate since `since`: past `estimate_timeout_s` the task fails.
-fn wait(tr: &mut Transition, ev: &Events, p: &ControllerParams, pass: CalibrationPass, since: f64) {
+pub(super) fn wait(
+    tr: &mut Transition,
+    ev: &Events,
+    p: &ControllerParams,
+    pass: CalibrationPass,
+    since: f64,
+) {
     if ev.t - since > p.estimate_timeout_s {
         tr.push(Action::Fail(FailureReason::EstimateTimeout {
             pass,
             after_s: ev.t - since,
         }));
-    }
-}
-
-/// `Hold` after a camera move (SPEC §4): settle, turn the tool about its tip, re-estimate.
-fn recover(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
-    use crate::recovery::{RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
-    match ev.recovery_since {
-        None if ev.elapsed >= RECOVERY_SETTLE_S => {
-            // A move while settling is answered by this (re)start.
-            tr.push(Action::TakeMove);
-            tr.push(Action::BeginRecoveryTurns);
-        }
-        Some(since) if ev.t - since >= RECOVERY_TURNS_S + 0.2 => {
-            if ev.move_pending {
-                // The camera moved again during the turns (or while estimating): their points
-                // are void, settle and turn again.
-                tr.push(Action::ClearRecovery);
-                tr.push(Action::TakeMove);
-                tr.push(Action::RestartRecovery);
-                return;
-            }
-            match ev.estimate {
-                EstimateEvent::Idle => tr.push(Action::RequestEstimate(CalibrationPass::Recovery)),
-                EstimateEvent::Waiting { since } => {
-                    wait(tr, ev, p, CalibrationPass::Recovery, since)
-                }
-                EstimateEvent::Ready => {
-                    tr.push(Action::ConsumeEstimate);
-                    tr.push(Action::ClearRecovery);
-                    tr.push(Action::RestartTracking);
-                    tr.go(TaskState::Track);
-                }
-                EstimateEvent::Refused => tr.push(Action::FailEstimate),
-            }
-        }
-        _ => {}
     }
 }
 

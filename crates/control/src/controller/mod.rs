@@ -5,7 +5,7 @@
 use nalgebra::Vector3;
 use visforce_model::{JointVector, Model};
 
-use crate::guidance::Guidance;
+use crate::guidance::{CameraGuidance, Guidance};
 use crate::probe::StiffnessProbe;
 use crate::stiffness::StiffnessEstimator;
 use crate::ControlError;
@@ -14,6 +14,7 @@ use visforce_vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
 use visforce_vision::perception::{Blob, Perception, PerceptionError};
 use visforce_vision::GreyImage;
 
+mod camera_move;
 mod contact;
 mod disturbance;
 mod faults;
@@ -53,6 +54,9 @@ pub struct Controller {
     params: ControllerParams,
     approach_dir: Vector3<f64>,
     guidance: Box<dyn Guidance>,
+    /// The uncalibrated camera's loop (SPEC §4), when the guidance is visual: told what the
+    /// task does ([`VisionAction`]), read for what it saw (its events).
+    camera: Option<Box<VisionGuidance>>,
     /// The input's validation and its clock.
     input: InputCheck,
     /// The F/T's silence watch, spike screen and last good reading.
@@ -82,11 +86,34 @@ pub struct Controller {
 pub const UNCERTAIN_MODEL_TARE_S: f64 = 1.0;
 
 impl Controller {
-    /// A controller for `model` (with its tool attached: the tool's inertia is in the model).
+    /// A controller for `model` (with its tool attached: the tool's inertia is in the model)
+    /// following `guidance`.
     pub fn new(
+        model: Model,
+        params: ControllerParams,
+        guidance: Box<dyn Guidance>,
+    ) -> Result<Self, ControlError> {
+        Self::build(model, params, guidance, None)
+    }
+
+    /// A controller for `model` guided by the uncalibrated camera (SPEC §4): the task runs
+    /// the calibration passes and the camera-move recovery through `camera`, and tracks its
+    /// plan. Feed it the frames ([`Self::on_frame`] or [`Self::on_perceived`]), the
+    /// reference image and the estimates served off the tick ([`Self::estimate_request`]).
+    pub fn with_camera(
+        model: Model,
+        params: ControllerParams,
+        camera: VisionGuidance,
+    ) -> Result<Self, ControlError> {
+        let guidance = Box::new(CameraGuidance::default());
+        Self::build(model, params, guidance, Some(Box::new(camera)))
+    }
+
+    fn build(
         model: Model,
         mut params: ControllerParams,
         guidance: Box<dyn Guidance>,
+        camera: Option<Box<VisionGuidance>>,
     ) -> Result<Self, ControlError> {
         params.validate()?;
         if params.joint_monitor.model_uncertainty > 0.0 {
@@ -114,6 +141,7 @@ impl Controller {
             model,
             approach_dir,
             guidance,
+            camera,
             params,
         })
     }
@@ -161,7 +189,7 @@ impl Controller {
 
     /// The vision loop, when the guidance is visual.
     pub fn vision(&self) -> Option<&VisionGuidance> {
-        self.guidance.vision()
+        self.camera.as_deref()
     }
 
     /// The camera estimate to make off the tick, handed out once (issue 8): serve it with
@@ -170,22 +198,22 @@ impl Controller {
     /// free-space pattern, or pressing where it stopped — and fails after
     /// `estimate_timeout_s`.
     pub fn estimate_request(&mut self) -> Option<&EstimateRequest> {
-        self.guidance.vision_mut()?.take_request()
+        self.camera.as_mut()?.take_request()
     }
 
     /// Installs a served camera estimate (between ticks); returns whether it was taken — one
     /// for a request withdrawn since (the camera moved) is discarded.
     pub fn install_estimate(&mut self, result: EstimateResult) -> bool {
         let (start, dir) = (self.task.hold_position, self.approach_dir);
-        self.guidance
-            .vision_mut()
+        self.camera
+            .as_mut()
             .is_some_and(|v| v.install_estimate(result, &start, &dir))
     }
 
     /// The image taken before the arm covers the markers (SPEC §4 Path): builds the marker
     /// map. Returns the number of markers found. A no-op without vision guidance.
     pub fn set_reference_image(&mut self, image: &GreyImage) -> Result<usize, VisionError> {
-        match self.guidance.vision_mut() {
+        match self.camera.as_mut() {
             Some(v) => v.set_reference_image(image),
             None => Ok(0),
         }
@@ -234,7 +262,7 @@ impl Controller {
         let tracking = self.task.state == TaskState::Track;
         let normal = self.output.telemetry.normal_est;
         let offset = self.task.surface_offset;
-        let Some(vision) = self.guidance.vision_mut() else {
+        let Some(vision) = self.camera.as_mut() else {
             return Ok(FrameOutcome::default());
         };
         let result = process(vision, tracking, &normal, &offset).copied();
@@ -245,7 +273,7 @@ impl Controller {
     /// The controller's frame perception (`None` without a camera loop), to copy and run
     /// beside the control loop — a camera thread — feeding [`Self::on_perceived`].
     pub fn perception(&self) -> Option<&Perception> {
-        self.guidance.vision().map(VisionGuidance::perception)
+        self.camera.as_deref().map(VisionGuidance::perception)
     }
 
     /// One control tick. On a rejected input the controller moves to `Failed`, keeps the last

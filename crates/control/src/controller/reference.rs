@@ -52,6 +52,8 @@ pub(super) struct ReferenceInputs<'a> {
     pub dt: f64,
     pub tip: &'a TipState,
     pub contact: &'a ContactEstimate,
+    /// The camera loop's planned velocity (SPEC §4), m/s; zero without one.
+    pub planned_velocity: Vector3<f64>,
 }
 
 /// The surface as the references see it this tick: the tip, the normal estimate, the shift of
@@ -151,8 +153,8 @@ pub(super) fn references(
         }
         TaskState::Hold => {
             let mut r = surface.hold(surface.here(task.hold_position.xy()));
-            if let Some(since) = task.recovery_since {
-                r.rotation = task.recovery_turns.rotation(x.t - since) * r.rotation;
+            if let Some(turn) = task.recovery.rotation(x.t) {
+                r.rotation = turn * r.rotation;
             }
             References::pressing(r, lambda_d)
         }
@@ -193,6 +195,7 @@ fn track(
         rotation: surface.rotation,
         max_position_error: x.params.max_position_error,
         max_accel: x.params.vision_max_accel,
+        planned_velocity: x.planned_velocity,
     };
     guidance.track(&ctx)
 }
@@ -316,6 +319,7 @@ mod tests {
                 dt: 1e-3,
                 tip: &tip,
                 contact: &contact,
+                planned_velocity: Vector3::zeros(),
             },
         )
     }

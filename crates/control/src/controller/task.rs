@@ -4,10 +4,10 @@
 //! task failed. The state machine ([`super::machine`]) decides; this is what it decides about.
 
 use nalgebra::{Matrix3, Vector3};
-use visforce_model::{Data, JointVector, Model};
+use visforce_model::{JointVector, Model};
 
+use super::camera_move::CameraMoveRecovery;
 use super::{ControllerParams, FailureReason, TaskState};
-use crate::recovery::RecoveryTurns;
 use crate::safe_stop::SafeStop;
 use crate::trajectory::WaypointMove;
 
@@ -41,11 +41,8 @@ pub(super) struct Task {
     pub pattern_on_surface: bool,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     pub surface_offset: Vector3<f64>,
-    /// When the camera-move recovery's tool turns began, the turns planned, and scratch for
-    /// planning them on the model.
-    pub recovery_since: Option<f64>,
-    pub recovery_turns: RecoveryTurns,
-    pub plan_data: Data,
+    /// The camera-move recovery under way, if any.
+    pub recovery: CameraMoveRecovery,
     /// The motion paused while the F/T is silent.
     pub pause: Option<SensorPause>,
     /// The reaction to a fault, once the task has failed.
@@ -69,9 +66,7 @@ impl Task {
             pattern: None,
             pattern_on_surface: false,
             surface_offset: Vector3::zeros(),
-            recovery_since: None,
-            recovery_turns: RecoveryTurns::FULL,
-            plan_data: Data::new(model),
+            recovery: CameraMoveRecovery::new(model),
             pause: None,
             safe_stop: None,
             last_tip: None,

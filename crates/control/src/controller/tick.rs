@@ -4,7 +4,7 @@
 //! (S.1), the disturbance observer, the safety limits, the observers' prediction and the
 //! telemetry. Each stage owns its state; this file passes what one returns to the next.
 
-use nalgebra::Vector6;
+use nalgebra::{Vector3, Vector6};
 use visforce_model::JointVector;
 
 use super::contact::{bias_step, no_contact, tool_motion};
@@ -21,6 +21,7 @@ use crate::law::{
     ArmDynamics, ForceGains, InnerLoop, NormalFeedforward, TipState,
 };
 use crate::ControlError;
+use visforce_vision::guidance::Kinematics;
 
 /// What the force loop and the hybrid law made of the references.
 struct Command {
@@ -111,10 +112,13 @@ impl Controller {
 
     /// The vision loop pairs the tool marker's image with the kinematics at its capture time.
     fn record_kinematics(&mut self, t: f64, terms: &Terms) {
-        if let Some(vision) = self.guidance.vision_mut() {
-            let marker_in_flange = vision.params().marker_in_flange;
-            let marker = terms.flange_position + terms.base_rot_flange * marker_in_flange;
-            vision.record_kinematics(t, &terms.tip.position, &marker);
+        if let Some(camera) = self.camera.as_mut() {
+            camera.record(&Kinematics {
+                t,
+                tip: terms.tip.position,
+                flange_position: terms.flange_position,
+                flange_rotation: terms.base_rot_flange,
+            });
         }
     }
 
@@ -183,6 +187,10 @@ impl Controller {
             dt,
             tip,
             contact,
+            planned_velocity: self
+                .camera
+                .as_ref()
+                .map_or_else(Vector3::zeros, |c| c.events(t).planned_velocity),
         };
         let mut refs = references(&mut self.task, self.guidance.as_mut(), &inputs);
         if refs.force_active {

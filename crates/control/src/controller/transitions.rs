@@ -1,8 +1,7 @@
 //! The task state transitions of SPEC §3: the events the state machine ([`machine`]) sees,
 //! and the actions it asks for, carried out.
 
-use nalgebra::Vector3;
-
+use super::camera_move::TurnsStart;
 use super::machine::{self, Action, EstimateEvent, Events, GuidanceKind};
 use super::patterns::{calibration_pattern, surface_pattern};
 use super::{Controller, FailureReason, TaskState};
@@ -10,9 +9,7 @@ use crate::force::ContactEstimate;
 use crate::guidance::DoneCriteria;
 use crate::law::TipState;
 use crate::probe::ProbeEvent;
-use crate::recovery::RecoveryTurns;
-use visforce_vision::estimate::EstimateStatus;
-use visforce_vision::guidance::VisionGuidance;
+use visforce_vision::guidance::VisionAction;
 
 impl Controller {
     pub(super) fn enter(&mut self, state: TaskState, t: f64) {
@@ -64,24 +61,28 @@ impl Controller {
         let elapsed = self.task.elapsed(t);
         let contact_lost = Events::loss_evaluated(self.task.state, self.task.pattern_on_surface)
             && self.task.loss_test(&self.params, t, contact.lambda);
-        let (guidance, move_pending, camera_moved) = match self.guidance.vision() {
-            Some(v) => (GuidanceKind::Vision, v.move_pending(), v.camera_moved()),
-            None => (GuidanceKind::Path, false, false),
-        };
+        let vision = self.camera.as_ref().map(|camera| camera.events(t));
         let criteria = DoneCriteria {
             tolerance: self.params.done_tolerance,
             settle_s: self.params.done_settle_s,
         };
+        // The camera loop says when its path is done; any other guidance, itself.
         let finished = matches!(self.task.state, TaskState::Ramp | TaskState::Track)
-            && self.guidance.finished(&tip.position, &criteria);
+            && vision.map_or_else(
+                || self.guidance.finished(&tip.position, &criteria),
+                |v| v.finished,
+            );
         Events {
             t,
             elapsed,
             lambda: contact.lambda,
             contact_lost,
-            guidance,
-            move_pending,
-            camera_moved,
+            guidance: match vision {
+                Some(_) => GuidanceKind::Vision,
+                None => GuidanceKind::Path,
+            },
+            move_pending: vision.is_some_and(|v| v.move_pending),
+            camera_moved: vision.is_some_and(|v| v.camera_moved),
             finished,
             pattern_done: self
                 .task
@@ -89,13 +90,8 @@ impl Controller {
                 .as_ref()
                 .is_none_or(|m| elapsed >= m.duration() + 0.1),
             on_surface_pass: self.task.pattern_on_surface,
-            recovery_since: self.task.recovery_since,
-            estimate: match self.guidance.vision().map(VisionGuidance::estimate_status) {
-                None | Some(EstimateStatus::Idle) => EstimateEvent::Idle,
-                Some(EstimateStatus::Waiting { since }) => EstimateEvent::Waiting { since },
-                Some(EstimateStatus::Done(Ok(()))) => EstimateEvent::Ready,
-                Some(EstimateStatus::Done(Err(_))) => EstimateEvent::Refused,
-            },
+            recovery_since: self.task.recovery.since(),
+            estimate: vision.map_or(EstimateEvent::Idle, |v| v.estimate),
         }
     }
 
@@ -137,7 +133,7 @@ impl Controller {
             }
             Action::SkipSurfacePass => self.task.pattern_on_surface = true,
             Action::RestartRecovery => self.task.since = t,
-            Action::ClearRecovery => self.task.recovery_since = None,
+            Action::ClearRecovery => self.task.recovery.clear(),
             Action::Fail(reason) => return Err(reason.clone()),
             _ => return self.act_on_vision(action, t, tip, contact),
         }
@@ -176,7 +172,8 @@ impl Controller {
     }
 
     /// The camera loop's actions: the calibration passes, the estimate, the camera-move
-    /// recovery (no-ops without a camera loop).
+    /// recovery (the task's part of them only, without a camera loop). What the loop cannot
+    /// follow fails the task.
     fn act_on_vision(
         &mut self,
         action: &Action,
@@ -185,116 +182,72 @@ impl Controller {
         contact: &ContactEstimate,
     ) -> Result<(), FailureReason> {
         match action {
-            Action::StartFreeSpacePass => self.start_free_space_pass(&tip.position),
-            Action::StopCollecting => {
-                if let Some(vision) = self.guidance.vision_mut() {
-                    vision.set_collecting(false);
-                }
-            }
-            Action::TakeMove => {
-                self.take_camera_move();
-            }
             Action::EnterRecovery => {
-                self.take_camera_move();
                 self.task.hold_position = tip.position;
-                self.task.recovery_since = None;
+                self.task.recovery.clear();
             }
-            Action::RequestEstimate(pass) => {
-                if let Some(vision) = self.guidance.vision_mut() {
-                    vision
-                        .request_estimate(*pass, t)
-                        .map_err(FailureReason::Vision)?;
-                }
-            }
-            Action::ConsumeEstimate => {
-                if let Some(vision) = self.guidance.vision_mut() {
-                    vision.clear_estimate();
-                }
-            }
-            Action::FailEstimate => {
-                if let Some(vision) = self.guidance.vision_mut() {
-                    let status = vision.estimate_status();
-                    vision.clear_estimate();
-                    if let EstimateStatus::Done(Err(err)) = status {
-                        return Err(FailureReason::Vision(err));
-                    }
-                }
-            }
-            Action::StartSurfacePass => {
-                self.task.pattern_on_surface = true;
-                if let Some(vision) = self.guidance.vision_mut() {
-                    self.task.pattern = Some(surface_pattern(
-                        &tip.position,
-                        &contact.normal,
-                        vision.params(),
-                    ));
-                    vision.resume_collecting();
-                }
-            }
-            Action::BeginRecoveryTurns => self.begin_recovery_turns(t, tip, contact)?,
+            Action::StartSurfacePass => self.task.pattern_on_surface = true,
             _ => {}
         }
-        Ok(())
-    }
-
-    /// Plans the free-space calibration pass (SPEC §4 (1)) from `from`, by way of its start
-    /// `hold_position`, and starts collecting: after the tare, and again after a camera move
-    /// before contact (the points collected so far are void).
-    fn start_free_space_pass(&mut self, from: &Vector3<f64>) {
-        if let Some(vision) = self.guidance.vision_mut() {
-            self.task.pattern = Some(calibration_pattern(
-                from,
-                &self.task.hold_position,
-                &self.approach_dir,
-                vision.params(),
-            ));
-            vision.set_collecting(true);
-        }
-    }
-
-    /// Whether the camera moved since this was last asked (the move is then answered).
-    pub(super) fn take_camera_move(&mut self) -> bool {
-        self.guidance.vision_mut().is_some_and(|v| v.take_move())
+        let Some(camera) = self.camera.as_mut() else {
+            return Ok(());
+        };
+        let order = match action {
+            // The free-space pass (SPEC §4 (1)) from the tip, by way of its start: after the
+            // tare, and again after a camera move before contact (the points so far void).
+            Action::StartFreeSpacePass => {
+                self.task.pattern = Some(calibration_pattern(
+                    &tip.position,
+                    &self.task.hold_position,
+                    &self.approach_dir,
+                    camera.params(),
+                ));
+                VisionAction::StartCollecting
+            }
+            Action::StopCollecting => VisionAction::StopCollecting,
+            Action::TakeMove | Action::EnterRecovery => VisionAction::TakeMove,
+            Action::RequestEstimate(pass) => VisionAction::RequestEstimate { pass: *pass, t },
+            Action::ConsumeEstimate => VisionAction::ConsumeEstimate,
+            Action::FailEstimate => VisionAction::FailEstimate,
+            Action::StartSurfacePass => {
+                let pattern = surface_pattern(&tip.position, &contact.normal, camera.params());
+                self.task.pattern = Some(pattern);
+                VisionAction::ResumeCollecting
+            }
+            // The recovery's tool turns, planned on the model first (SPEC §4, after a move).
+            Action::BeginRecoveryTurns => {
+                let start = TurnsStart {
+                    t,
+                    q: self.joints.q(),
+                    joint_speed: self.params.safety.joint_speed,
+                    surface_point: tip.position + self.task.surface_offset,
+                    normal: contact.normal,
+                };
+                let recovery = &mut self.task.recovery;
+                return recovery
+                    .begin(&self.model, camera, &start)
+                    .map_err(FailureReason::Vision);
+            }
+            _ => return Ok(()),
+        };
+        camera.act(order).map_err(FailureReason::Vision)
     }
 
     /// Whether tracking stands still because no frame has shown the markers for longer than a
     /// plan may age (SPEC §3 `Hold`, vision lost: the view blocked, frames missing): the plan
     /// has gone stale, the tool presses where it stopped, and the state is reported as `Hold`.
     pub(super) fn blind(&self, t: f64) -> bool {
-        self.task.state == TaskState::Track && self.vision().is_some_and(|v| v.blind(t))
-    }
-
-    /// The recovery's tool turns (SPEC §4, after a camera move): planned on the model first,
-    /// so that near the wrist singularity they are made smaller, or refused before any joint
-    /// limit trips; the tool marker's images are collected about the tip's surface point.
-    fn begin_recovery_turns(
-        &mut self,
-        t: f64,
-        tip: &TipState,
-        contact: &ContactEstimate,
-    ) -> Result<(), FailureReason> {
-        let Some(vision) = self.guidance.vision_mut() else {
-            return Ok(());
-        };
-        let surface_point = tip.position + self.task.surface_offset;
-        let joint_speed = self.params.safety.joint_speed;
-        let q = self.joints.q();
-        let turns = RecoveryTurns::plan(&self.model, &mut self.task.plan_data, q, joint_speed)
-            .and_then(|turns| {
-                vision.begin_recovery(&surface_point, &contact.normal)?;
-                Ok(turns)
-            })
-            .map_err(FailureReason::Vision)?;
-        self.task.recovery_turns = turns;
-        self.task.recovery_since = Some(t);
-        Ok(())
+        self.task.state == TaskState::Track
+            && self.camera.as_ref().is_some_and(|c| c.events(t).blind)
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{at, controller, params, run};
+    use super::super::fixtures::{at, camera_controller, controller, params, run};
     use super::*;
+    use nalgebra::Vector3;
+    use visforce_vision::guidance::{CalibrationPass, EstimateEvent, VisionError};
 
     fn tip_at(position: Vector3<f64>) -> TipState {
         TipState {
@@ -392,8 +345,42 @@ mod tests {
             assert_eq!(c.act(&action, 1.0, 1e-3, &tip, &touching(1.0)), Ok(()));
         }
         assert!(c.task.pattern.is_none());
-        assert!(c.task.recovery_since.is_none());
+        assert!(c.task.recovery.since().is_none());
         assert!(!c.blind(1.0));
         c.step(&at(0, &Vector3::zeros())).unwrap();
+    }
+
+    #[test]
+    fn with_a_camera_loop_the_passes_and_the_recovery_go_through_its_actions() {
+        let mut c = camera_controller();
+        run(&mut c, 0, 5, &Vector3::zeros());
+        let tip = tip_at(Vector3::new(0.6, 0.0, 0.1));
+        let contact = touching(1.0);
+        let act = |c: &mut Controller, action: Action| c.act(&action, 1.0, 1e-3, &tip, &contact);
+        // The free-space pass: a pattern to trace, the loop collecting.
+        assert_eq!(act(&mut c, Action::StartFreeSpacePass), Ok(()));
+        assert!(c.task.pattern.is_some() && !c.task.pattern_on_surface);
+        // Its estimate requested at the tick's time: the loop reports it waiting.
+        let request = Action::RequestEstimate(CalibrationPass::FreeSpace);
+        assert_eq!(act(&mut c, request), Ok(()));
+        let events = c.events(1.1, &tip, &contact);
+        assert_eq!(events.guidance, GuidanceKind::Vision);
+        assert_eq!(events.estimate, EstimateEvent::Waiting { since: 1.0 });
+        assert!(c.estimate_request().is_some());
+        assert_eq!(act(&mut c, Action::ConsumeEstimate), Ok(()));
+        assert_eq!(c.events(1.2, &tip, &contact).estimate, EstimateEvent::Idle);
+        // The on-surface pass keeps collecting with a pattern in the tangent plane.
+        assert_eq!(act(&mut c, Action::StartSurfacePass), Ok(()));
+        assert!(c.task.pattern_on_surface);
+        // A recovery without a camera estimate cannot back-project the markers: the task
+        // fails with the loop's reason, and no turns start.
+        assert_eq!(
+            act(&mut c, Action::BeginRecoveryTurns),
+            Err(FailureReason::Vision(VisionError::NoEstimate))
+        );
+        assert!(c.task.recovery.since().is_none());
+        // No frame has shown the markers: tracking would stand still, blind.
+        c.task.state = TaskState::Track;
+        assert!(c.blind(1.0));
     }
 }

@@ -5,26 +5,15 @@ use nalgebra::{Vector2, Vector3};
 
 use super::{Anchor, DoneCriteria, Guidance, TrackContext};
 use crate::law::MotionReference;
-use visforce_vision::guidance::VisionGuidance;
 
-/// The uncalibrated camera's guidance: the [`VisionGuidance`] loop (perception, the camera
-/// estimate, the visual plan) and the tracking reference it drives.
-#[derive(Debug, Clone)]
-pub struct CameraGuidance {
-    vision: VisionGuidance,
+/// The tracking reference the camera loop's plan drives ([`TrackContext::planned_velocity`]),
+/// for a controller made with [`crate::Controller::with_camera`]: the loop itself (perception,
+/// the camera estimate, the plan) is the controller's, and says when the path is done.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct CameraGuidance {
     /// The tracking reference: position and velocity, rate-limited towards the plan.
     position: Vector3<f64>,
     velocity: Vector3<f64>,
-}
-
-impl CameraGuidance {
-    pub fn new(vision: VisionGuidance) -> Self {
-        Self {
-            vision,
-            position: Vector3::zeros(),
-            velocity: Vector3::zeros(),
-        }
-    }
 }
 
 impl Guidance for CameraGuidance {
@@ -36,7 +25,7 @@ impl Guidance for CameraGuidance {
     /// ≈ 0.2 m/s²) and is integrated to a position on the measured tangent plane.
     fn track(&mut self, ctx: &TrackContext) -> MotionReference {
         let (n, dt) = (ctx.normal, ctx.dt);
-        let planned = self.vision.velocity_at(ctx.t);
+        let planned = ctx.planned_velocity;
         let planned = planned - n * n.dot(&planned);
         let change = planned - self.velocity;
         let limit = ctx.max_accel * dt;
@@ -64,16 +53,9 @@ impl Guidance for CameraGuidance {
         self.velocity = Vector3::zeros();
     }
 
+    /// Never by itself: the camera loop reports the end of its path.
     fn finished(&self, _tip: &Vector3<f64>, _criteria: &DoneCriteria) -> bool {
-        self.vision.finished()
-    }
-
-    fn vision(&self) -> Option<&VisionGuidance> {
-        Some(&self.vision)
-    }
-
-    fn vision_mut(&mut self) -> Option<&mut VisionGuidance> {
-        Some(&mut self.vision)
+        false
     }
 }
 
@@ -81,12 +63,10 @@ impl Guidance for CameraGuidance {
 mod tests {
     use super::*;
     use nalgebra::Matrix3;
-    use visforce_vision::guidance::VisionParams;
 
     #[test]
     fn without_a_plan_the_reference_rests_at_the_restart_point_on_the_tangent_plane() {
-        let vision = VisionGuidance::new(VisionParams::default()).expect("vision");
-        let mut g = CameraGuidance::new(vision);
+        let mut g = CameraGuidance::default();
         let tip = Vector3::new(0.6, 0.02, 0.2);
         g.restart(&tip);
         let normal = Vector3::new(0.0, -0.34, 0.94).normalize();
@@ -100,22 +80,18 @@ mod tests {
             rotation: Matrix3::identity(),
             max_position_error: 0.005,
             max_accel: 0.2,
+            planned_velocity: Vector3::zeros(),
         };
         for _ in 0..100 {
             let r = g.track(&ctx);
             assert_eq!(r.velocity, Vector3::zeros());
             assert!((r.position - tip).norm() < 1e-15);
         }
-        assert!(
-            g.vision().is_some()
-                && !g.finished(
-                    &tip,
-                    &DoneCriteria {
-                        tolerance: 1.0,
-                        settle_s: 0.0
-                    }
-                )
-        );
+        let criteria = DoneCriteria {
+            tolerance: 1.0,
+            settle_s: 0.0,
+        };
+        assert!(!g.finished(&tip, &criteria));
         assert_eq!(g.anchor(Anchor::Done), None);
     }
 }

@@ -1,19 +1,21 @@
 //! Guidance: how the tip moves along the surface while the task presses on it (SPEC §3–§4).
 //! The task state machine is one; what it follows is a [`Guidance`]: a known path
-//! ([`PathGuidance`]), the uncalibrated camera ([`CameraGuidance`]), holding the contact point
-//! ([`HoldContact`]), or anything a user plugs in — a waypoint list, a trajectory from their
-//! own planner. Each implementation owns its state; none may allocate per tick.
+//! ([`PathGuidance`]), holding the contact point ([`HoldContact`]), or anything a user plugs
+//! in — a waypoint list, a trajectory from their own planner. The uncalibrated camera's
+//! reference (`CameraGuidance`) is the controller's own, made with
+//! [`crate::Controller::with_camera`] and fed the camera loop's plan through
+//! [`TrackContext::planned_velocity`]. Each implementation owns its state; none may allocate
+//! per tick.
 
 mod camera;
 mod path;
 
-pub use camera::CameraGuidance;
+pub(crate) use camera::CameraGuidance;
 pub use path::PathGuidance;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::law::MotionReference;
-use visforce_vision::guidance::VisionGuidance;
 
 /// When the task asks for an anchor: while the force ramps up, or after the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,6 +50,8 @@ pub struct TrackContext {
     pub max_position_error: f64,
     /// Rate limit of a velocity plan, m/s² (SPEC §4: ≈ 0.2).
     pub max_accel: f64,
+    /// The camera loop's planned velocity (SPEC §4), m/s; zero without a camera loop.
+    pub planned_velocity: Vector3<f64>,
 }
 
 impl TrackContext {
@@ -110,17 +114,6 @@ pub trait Guidance: std::fmt::Debug + Send {
     fn progress(&self) -> Option<f64> {
         None
     }
-
-    /// The camera loop, for a guidance that has one: the task then runs SPEC §4's
-    /// calibration passes and camera-move recovery through it.
-    fn vision(&self) -> Option<&VisionGuidance> {
-        None
-    }
-
-    /// The camera loop, mutably.
-    fn vision_mut(&mut self) -> Option<&mut VisionGuidance> {
-        None
-    }
 }
 
 /// No path: after the ramp, hold the contact point (force control only).
@@ -177,6 +170,7 @@ mod tests {
             rotation: Matrix3::identity(),
             max_position_error: 0.005,
             max_accel: 0.2,
+            planned_velocity: Vector3::zeros(),
         }
     }
 
@@ -219,6 +213,6 @@ mod tests {
             }
         ));
         assert_eq!(g.anchor(Anchor::Ramp), None);
-        assert!(g.vision().is_none() && g.progress().is_none());
+        assert!(g.progress().is_none());
     }
 }

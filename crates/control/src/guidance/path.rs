@@ -89,6 +89,7 @@ mod tests {
             rotation: Matrix3::identity(),
             max_position_error: 0.005,
             max_accel: 0.2,
+            planned_velocity: Vector3::zeros(),
         }
     }
 

@@ -4,8 +4,7 @@
 
 use nalgebra::Vector3;
 use visforce_control::{
-    CameraGuidance, Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath,
-    PathGuidance,
+    Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath, PathGuidance,
 };
 use visforce_model::{ik, Data, JointVector, Model};
 use visforce_vision::guidance::{VisionGuidance, VisionParams};
@@ -61,7 +60,10 @@ pub(super) fn workcell(scenario: &Scenario) -> Result<Workcell, SimError> {
             .with_link_masses_scaled(scale)
             .map_err(visforce_control::ControlError::from)?,
     };
-    let controller = Controller::new(believed, params, guidance)?;
+    let controller = match guidance {
+        Guided::Path(guidance) => Controller::new(believed, params, guidance)?,
+        Guided::Camera(camera) => Controller::with_camera(believed, params, *camera)?,
+    };
     let ft = ft_sensor_of(scenario);
     let true_path = TruePath::new(&task.markers, &surface).ok_or(SimError::MarkerOffSurface {
         index: 0,
@@ -160,19 +162,22 @@ fn start_pose(
         })
 }
 
+/// What guides the controller: a known path, or the camera loop (SPEC §4).
+enum Guided {
+    Path(Box<dyn ControlGuidance>),
+    Camera(Box<VisionGuidance>),
+}
+
 /// The controller's motion reference: the known path, or the vision loop (SPEC §4).
-fn guidance_of(
-    scenario: &Scenario,
-    tool: &ToolInertia,
-) -> Result<Box<dyn ControlGuidance>, SimError> {
+fn guidance_of(scenario: &Scenario, tool: &ToolInertia) -> Result<Guided, SimError> {
     let task = &scenario.task;
     Ok(match task.guidance {
-        Guidance::KnownPath => Box::new(PathGuidance::new(KnownPath::new(
+        Guidance::KnownPath => Guided::Path(Box::new(PathGuidance::new(KnownPath::new(
             &task.markers,
             1e-3,
             task.vmax_m_s,
             task.max_accel_m_s2,
-        )?)),
+        )?))),
         Guidance::Vision => {
             let mut params = VisionParams {
                 marker_in_flange: tool.tip - MARKER_FROM_TIP,
@@ -186,7 +191,7 @@ fn guidance_of(
                 value: "\"vision\"".into(),
                 reason: "the vision loop could not be set up for the camera",
             })?;
-            Box::new(CameraGuidance::new(vision))
+            Guided::Camera(Box::new(vision))
         }
     })
 }

@@ -38,16 +38,16 @@ impl VisionGuidance {
         self.estimate = Some(estimate);
         let map = self.reference.ok_or(VisionError::NoMap)?;
         let k = &self.params.intrinsics;
-        let (a, b) = (
+        let image_of = |point: Vector3<f64>| {
             estimate
                 .pose
-                .project(k, start)
-                .ok_or(VisionError::NoStart)?,
-            estimate
-                .pose
-                .project(k, &(start + approach_dir * 0.2))
-                .ok_or(VisionError::NoStart)?,
-        );
+                .project(k, &point)
+                .ok_or(VisionError::ApproachLineBehindCamera {
+                    point: point.into(),
+                })
+        };
+        let line_end = start + approach_dir * self.params.start_line_m;
+        let (a, b) = (image_of(*start)?, image_of(line_end)?);
         let distance = |p: &Vector2<f64>| {
             let ab = b - a;
             let u = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
@@ -58,9 +58,13 @@ impl VisionGuidance {
             .iter()
             .min_by(|x, y| distance(x).total_cmp(&distance(y)))
             .copied()
-            .ok_or(VisionError::NoStart)?;
-        if distance(&first) > 6.0 {
-            return Err(VisionError::NoStart);
+            .ok_or(VisionError::NoMap)?;
+        let limit_px = self.params.start_gate_px;
+        if distance(&first) > limit_px {
+            return Err(VisionError::StartNotNearApproachLine {
+                distance_px: distance(&first),
+                limit_px,
+            });
         }
         let ordered = reorder_from(&map, first)?;
         self.path = ImagePath::new(ordered.positions());

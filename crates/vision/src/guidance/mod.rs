@@ -7,7 +7,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::calibration::{CalibrationError, Correspondence, Estimate};
+use super::calibration::{Correspondence, Estimate};
 use super::camera::CameraIntrinsics;
 use super::estimate::{EstimateRequest, EstimateResult, EstimateStatus};
 use super::image::GreyImage;
@@ -16,6 +16,10 @@ use super::perception::{
     Tracker,
 };
 use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerParams, Target};
+
+pub use crate::error::VisionError;
+pub use crate::estimate::MAX_REPROJECTION_RMS_PX;
+pub use crate::pass::{CalibrationPass, PassFrames};
 
 /// Which point of the tool follows the path in the image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,6 +55,11 @@ pub struct VisionParams {
     /// A camera move: the static markers' residual above this, px, for `move_frames` frames.
     pub move_threshold_px: f64,
     pub move_frames: usize,
+    /// The path's first marker is the one whose image lies nearest the image of the approach
+    /// line (from the start, this long along the approach direction, m), and no farther from
+    /// it than `start_gate_px`, px.
+    pub start_line_m: f64,
+    pub start_gate_px: f64,
 }
 
 impl Default for VisionParams {
@@ -72,143 +81,15 @@ impl Default for VisionParams {
             pattern_speed_m_s: 0.1,
             move_threshold_px: 2.5,
             move_frames: 5,
+            start_line_m: 0.2,
+            start_gate_px: 6.0,
         }
     }
-}
-
-/// The calibration pass whose points a camera estimate is made from (SPEC §4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CalibrationPass {
-    /// Pass (1): the pattern traced in free space, in two layers.
-    FreeSpace,
-    /// Passes (1) and (2): the free-space points with the pattern traced on the surface.
-    OnSurface,
-    /// The camera-move recovery: the tool turned about its tip, with the static markers.
-    Recovery,
-}
-
-impl std::fmt::Display for CalibrationPass {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            CalibrationPass::FreeSpace => "free-space pass",
-            CalibrationPass::OnSurface => "on-surface pass",
-            CalibrationPass::Recovery => "camera-move recovery",
-        })
-    }
-}
-
-/// What the frames of a calibration pass showed, counted since its points were last cleared.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct PassFrames {
-    /// Frames processed while collecting.
-    pub frames: usize,
-    /// Frames showing exactly one tool-marker blob.
-    pub tool_seen: usize,
-    /// Of those, the frames where it touched no dark blob (a centroid fit to calibrate with).
-    pub clean: usize,
-    /// Of those, the frames paired with the kinematics of their capture time: the points.
-    pub points: usize,
-}
-
-/// Why the vision loop cannot go on.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum VisionError {
-    /// A frame could not be analysed.
-    #[error("perception: {0}")]
-    Perception(#[from] PerceptionError),
-    /// No frame arrived while the pass collected points.
-    #[error("camera estimation after the {pass}: no frame arrived during the pass")]
-    NoFrames {
-        /// The pass.
-        pass: CalibrationPass,
-    },
-    /// Frames arrived, but none showed the tool marker.
-    #[error("camera estimation after the {pass}: the tool marker was never found in the frames (got 0 points of {frames} frames)")]
-    ToolMarkerNotFound {
-        /// The pass.
-        pass: CalibrationPass,
-        /// Frames of the pass.
-        frames: usize,
-    },
-    /// The tool marker was seen, but always touching a dark blob (over a path marker or
-    /// beside the stylus), so that its centroid is biased and no point was kept.
-    #[error("camera estimation after the {pass}: the tool marker was seen in {seen} of {frames} frames but always touching a dark blob (got 0 points)")]
-    ToolMarkerNeverClean {
-        /// The pass.
-        pass: CalibrationPass,
-        /// Frames of the pass.
-        frames: usize,
-        /// Frames in which the tool marker was seen.
-        seen: usize,
-    },
-    /// The tool marker was seen cleanly, but no kinematics were recorded within 2 ms of any
-    /// of those frames' capture times.
-    #[error("camera estimation after the {pass}: no kinematics recorded within 2 ms of the capture times of the {clean} frames with a clean tool marker (got 0 points of {frames} frames)")]
-    NoKinematics {
-        /// The pass.
-        pass: CalibrationPass,
-        /// Frames of the pass.
-        frames: usize,
-        /// Frames with a clean tool marker.
-        clean: usize,
-    },
-    /// The points were collected, but the camera estimate from them failed.
-    #[error("camera estimation after the {pass} ({} points from {} frames): {error}", .seen.points, .seen.frames)]
-    Calibration {
-        /// The pass.
-        pass: CalibrationPass,
-        /// What the pass's frames showed.
-        seen: PassFrames,
-        /// Why the estimate failed.
-        error: CalibrationError,
-    },
-    /// The reference image showed no path.
-    #[error("no marker map: the reference image showed no path")]
-    NoMap,
-    /// No marker's image lies near the image of the approach line.
-    #[error("the path's first marker is not found near the approach line")]
-    NoStart,
-    /// The frame showed none of the map's markers and nothing like a marker elsewhere: the
-    /// view is blocked (the frame is not used; the plan of the last good frame ages).
-    #[error("view blocked: none of the {markers} markers seen")]
-    ViewBlocked {
-        /// Markers in the map.
-        markers: usize,
-    },
-    /// The estimate fits its own points too badly to come from one camera pose (a camera that
-    /// moved while the points were collected): refused.
-    #[error("camera estimation after the {pass}: reprojection RMS {rms_px:.3} px exceeds {limit_px} px, the points do not come from one camera pose")]
-    Inconsistent {
-        /// The pass.
-        pass: CalibrationPass,
-        /// The estimate's RMS reprojection error, px.
-        rms_px: f64,
-        /// The most accepted, px.
-        limit_px: f64,
-    },
-    /// The camera-move recovery's tool turns would drive the wrist into its singularity:
-    /// refused before any joint limit is reached.
-    #[error("camera-move recovery refused: the tool turns would drive the wrist near its singularity (predicted σ_min(J) {sigma_min:.3}, joint {joint} at {speed:.2} rad/s; limits σ_min ≥ {sigma_floor}, {speed_limit:.2} rad/s)")]
-    RecoveryNearSingularity {
-        /// Smallest σ_min(J) predicted over the turns.
-        sigma_min: f64,
-        /// The fastest joint (from 1) and its predicted speed, rad/s.
-        joint: usize,
-        speed: f64,
-        /// The least σ_min(J) and the highest joint speed a turn may reach.
-        sigma_floor: f64,
-        speed_limit: f64,
-    },
 }
 
 /// A plan older than this (4.5 frame periods at 30 Hz), counted from the delivery of its
 /// frame, is not used, s.
 pub const PLAN_MAX_AGE_S: f64 = 0.15;
-
-/// The largest RMS reprojection error of an accepted camera estimate, px: a static camera
-/// gives ≈ 0.02 px, 0.3 px with the strongest lens distortion modelled (k₁ = 2); points mixed
-/// from two camera poses a few px.
-pub const MAX_REPROJECTION_RMS_PX: f64 = 1.0;
 
 /// Kinematics kept for pairing frames with their capture time (1 s at 1 kHz).
 const HISTORY: usize = 1024;
@@ -401,12 +282,16 @@ mod calibration;
 mod frame;
 mod matching;
 mod recovery;
+mod task_link;
+
+pub use task_link::{EstimateEvent, Kinematics, VisionAction, VisionEvents};
 
 use matching::{match_markers, remeasured, reorder_from};
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calibration::CalibrationError;
     use crate::CameraPose;
 
     /// A mid-grey frame of the default camera's size with a bright tool marker (4.7 px across)

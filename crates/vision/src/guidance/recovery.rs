@@ -14,17 +14,21 @@ impl VisionGuidance {
         contact: &Vector3<f64>,
         normal: &Vector3<f64>,
     ) -> Result<(), VisionError> {
-        let (Some(estimate), Some(map)) = (self.estimate, &self.map_of_estimate) else {
+        let Some(estimate) = self.estimate else {
+            return Err(VisionError::NoEstimate);
+        };
+        let Some(map) = &self.map_of_estimate else {
             return Err(VisionError::NoMap);
         };
         let k = &self.params.intrinsics;
         let centre = estimate.pose.centre();
-        for (slot, pixel) in self.marker_points.iter_mut().zip(map.positions()) {
+        let slots = self.marker_points.iter_mut().zip(map.positions());
+        for (marker, (slot, pixel)) in slots.enumerate() {
             let x = k.pixel_to_normalised(pixel);
             let ray = estimate.pose.rotation.transpose() * Vector3::new(x.x, x.y, 1.0);
             let along = ray.dot(normal);
             if along.abs() < 1e-9 {
-                return Err(VisionError::NoStart);
+                return Err(VisionError::MarkerRayAlongSurface { marker });
             }
             *slot = centre + ray * ((contact - centre).dot(normal) / along);
         }
