@@ -12,7 +12,7 @@ use visforce_vision::guidance::{
     CalibrationPass, EstimateEvent, VisionAction, VisionError, VisionGuidance,
 };
 
-use super::machine::{wait, Action, Events, Transition};
+use super::events::{Action, Events, Transition};
 use super::{ControllerParams, TaskState};
 use crate::recovery::{RecoveryTurns, RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
 
@@ -106,7 +106,7 @@ impl CameraMoveRecovery {
                         tr.push(Action::RequestEstimate(CalibrationPass::Recovery))
                     }
                     EstimateEvent::Waiting { since } => {
-                        wait(tr, ev, p, CalibrationPass::Recovery, since)
+                        tr.wait_for_estimate(ev, p, CalibrationPass::Recovery, since)
                     }
                     EstimateEvent::Ready => {
                         tr.push(Action::ConsumeEstimate);

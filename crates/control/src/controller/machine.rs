@@ -4,145 +4,9 @@
 //! (`transitions.rs`); everything that decides lives here, testable with synthetic events.
 
 use super::camera_move::CameraMoveRecovery;
+use super::events::{Action, EstimateEvent, Events, GuidanceKind, Transition};
 use super::{ControllerParams, FailureReason, TaskState};
 use visforce_vision::guidance::CalibrationPass;
-pub use visforce_vision::guidance::EstimateEvent;
-
-/// What the machine needs to know of the guidance: whether it has a camera loop (SPEC §4's
-/// calibration passes and camera-move recovery) or only a path to follow.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GuidanceKind {
-    Path,
-    Vision,
-}
-
-/// What one tick observed, for the transitions.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Events {
-    pub t: f64,
-    /// Time in the current state, s.
-    pub elapsed: f64,
-    /// The contact force estimate λ̂, N.
-    pub lambda: f64,
-    /// The loss test (SPEC §3) fired this tick; only evaluated where the task presses
-    /// ([`Events::loss_evaluated`]).
-    pub contact_lost: bool,
-    pub guidance: GuidanceKind,
-    /// Vision: a camera move was reported and not yet answered.
-    pub move_pending: bool,
-    /// Vision: the camera moved and has not been recovered from.
-    pub camera_moved: bool,
-    /// `Ramp`, `Track`: the guidance's path is complete ([`crate::guidance::Guidance::finished`]).
-    pub finished: bool,
-    /// `Calibrate`: the pattern is traced (or there is none), and whether it is the on-surface
-    /// pass (SPEC §4 (2)) rather than the free-space one.
-    pub pattern_done: bool,
-    pub on_surface_pass: bool,
-    /// `Hold`: when the recovery's tool turns began, if they have.
-    pub recovery_since: Option<f64>,
-    /// Vision: where the camera estimate requested off the tick stands.
-    pub estimate: EstimateEvent,
-}
-
-impl Events {
-    /// Whether the loss test runs in `state` (it keeps a timer: where it does not run, its
-    /// result is ignored).
-    pub fn loss_evaluated(state: TaskState, on_surface_pass: bool) -> bool {
-        match state {
-            TaskState::Calibrate => on_surface_pass,
-            TaskState::Ramp | TaskState::Track | TaskState::Done | TaskState::Hold => true,
-            _ => false,
-        }
-    }
-}
-
-/// What the controller does, in order, for a transition.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Action {
-    /// Ends the tare (SPEC §3): the F/T bias is taken.
-    FinishTare,
-    /// The hold position becomes the tip's.
-    HoldAtTip,
-    /// Plans the free-space calibration pass from the tip to the hold position and starts
-    /// collecting (with `to: Calibrate`).
-    StartFreeSpacePass,
-    /// The vision loop stops collecting calibration points.
-    StopCollecting,
-    /// The reported camera move is answered (taken).
-    TakeMove,
-    /// Stops on the surface to recover from a camera move: takes the move, holds at the tip,
-    /// forgets any recovery under way (with `to: Hold`).
-    EnterRecovery,
-    /// Requests the camera estimate of a pass, to be made off the tick.
-    RequestEstimate(CalibrationPass),
-    /// The served estimate's outcome is taken (an on-surface refinement refused keeps the
-    /// free-space estimate).
-    ConsumeEstimate,
-    /// The served estimate was refused: the task fails with its reason.
-    FailEstimate,
-    /// The guidance's tracking restarts at the tip ([`crate::guidance::Guidance::restart`]).
-    RestartTracking,
-    /// Force control begins: the ramp starts from λ̂, the integral is emptied, the hold
-    /// position is the tip.
-    BeginRamp,
-    /// One tick of the contact stiffness fit.
-    FitStiffness,
-    /// The first ramp's stiffness fit is taken.
-    FinishStiffness,
-    /// The stiffness probe's watch (and its fit while it bumps).
-    ProbeStiffness,
-    /// The on-surface pass begins: planned at the tip, collecting resumed (with `to:
-    /// Calibrate`).
-    StartSurfacePass,
-    /// The on-surface pass is left out (a camera move voided the free-space points).
-    SkipSurfacePass,
-    /// Plans the recovery's tool turns and starts them (fails the task if refused).
-    BeginRecoveryTurns,
-    /// The camera moved again during the turns: settle and turn again.
-    RestartRecovery,
-    /// A recovery under way is forgotten (contact lost during it).
-    ClearRecovery,
-    /// The task fails.
-    Fail(FailureReason),
-}
-
-/// At most this many actions per transition.
-pub const MAX_ACTIONS: usize = 6;
-
-/// The next state (if it changes, or is entered again) and the actions, in order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Transition {
-    pub to: Option<TaskState>,
-    actions: [Option<Action>; MAX_ACTIONS],
-    len: usize,
-}
-
-impl Transition {
-    fn stay() -> Self {
-        Self {
-            to: None,
-            actions: Default::default(),
-            len: 0,
-        }
-    }
-
-    pub(super) fn push(&mut self, action: Action) {
-        debug_assert!(self.len < MAX_ACTIONS, "too many actions");
-        if let Some(slot) = self.actions.get_mut(self.len) {
-            *slot = Some(action);
-            self.len += 1;
-        }
-    }
-
-    pub(super) fn go(&mut self, to: TaskState) {
-        self.to = Some(to);
-    }
-
-    /// The actions, in order.
-    pub fn actions(&self) -> impl Iterator<Item = &Action> {
-        self.actions[..self.len].iter().flatten()
-    }
-}
 
 /// The transitions of SPEC §3 (and of SPEC §4's calibration passes and camera-move recovery).
 pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
@@ -295,7 +159,7 @@ fn calibrate(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
     };
     match ev.estimate {
         EstimateEvent::Idle => tr.push(Action::RequestEstimate(pass)),
-        EstimateEvent::Waiting { since } => wait(tr, ev, p, pass, since),
+        EstimateEvent::Waiting { since } => tr.wait_for_estimate(ev, p, pass, since),
         // A refined estimate refused keeps the free-space one.
         EstimateEvent::Ready | EstimateEvent::Refused if ev.on_surface_pass => {
             tr.push(Action::ConsumeEstimate);
@@ -307,22 +171,6 @@ fn calibrate(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
             tr.go(TaskState::Approach);
         }
         EstimateEvent::Refused => tr.push(Action::FailEstimate),
-    }
-}
-
-/// Waiting for the estimate since `since`: past `estimate_timeout_s` the task fails.
-pub(super) fn wait(
-    tr: &mut Transition,
-    ev: &Events,
-    p: &ControllerParams,
-    pass: CalibrationPass,
-    since: f64,
-) {
-    if ev.t - since > p.estimate_timeout_s {
-        tr.push(Action::Fail(FailureReason::EstimateTimeout {
-            pass,
-            after_s: ev.t - since,
-        }));
     }
 }
 

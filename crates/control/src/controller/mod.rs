@@ -17,6 +17,7 @@ use visforce_vision::GreyImage;
 mod camera_move;
 mod contact;
 mod disturbance;
+mod events;
 mod faults;
 mod force_loop;
 mod io;

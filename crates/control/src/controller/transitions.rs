@@ -2,7 +2,8 @@
 //! and the actions it asks for, carried out.
 
 use super::camera_move::TurnsStart;
-use super::machine::{self, Action, EstimateEvent, Events, GuidanceKind};
+use super::events::{Action, EstimateEvent, Events, GuidanceKind};
+use super::machine;
 use super::patterns::{calibration_pattern, surface_pattern};
 use super::{Controller, FailureReason, TaskState};
 use crate::force::ContactEstimate;

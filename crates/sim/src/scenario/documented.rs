@@ -4,7 +4,8 @@
 //! back to the same scenario.
 
 use super::keys::enum_choices;
-use super::ranges::{ranges_of_key, KeyRange};
+use super::range_table::ranges_of_key;
+use super::ranges::KeyRange;
 use super::validate::{
     MAX_MARKERS, MAX_VISION_MARKERS, MIN_MARKERS, MIN_SEGMENT_M, MIN_VISION_SPACING_M,
 };
@@ -129,7 +130,7 @@ fn is_bare_key(key: &str) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::super::ranges::{range_of, RANGES};
+    use super::super::range_table::{range_of, RANGES};
     use super::super::validate::numeric_paths;
     use super::*;
 

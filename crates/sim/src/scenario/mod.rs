@@ -20,7 +20,8 @@ mod validate;
 mod tests;
 
 pub use error::ScenarioError;
-pub use ranges::{range_of, KeyRange, RANGES};
+pub use range_table::{range_of, RANGES};
+pub use ranges::KeyRange;
 pub use robot::RobotConfig;
 pub use visforce_control::{NormalLaw, OrientationMode, VelocityMethod};
 /// The controller's own option enums, serialised as the scenario files spell them

@@ -1,7 +1,7 @@
 //! Range checks of a parsed scenario: every number against its entry of [`RANGES`], then the
 //! checks that involve more than one key. Reachability of the markers is the simulator's check.
 
-use super::ranges::RANGES;
+use super::range_table::RANGES;
 use super::{Guidance, Scenario, ScenarioError};
 use crate::fmt::fmt_value;
 use crate::render::MARKER_DIAMETER_M;
