@@ -36,6 +36,7 @@ pub(super) fn no_contact(normal: Vector3<f64>) -> ContactEstimate {
 /// [`ForceSensing::update`] over a few ticks, without its amplification of the sensor's
 /// tick-to-tick noise (which on the Panda, whose 0.76 kg hand hangs beyond the sensor, raised
 /// false encoder alarms).
+#[inline]
 pub(super) fn tool_motion(
     params: &ForceSensingParams,
     terms: &Terms,
@@ -55,6 +56,7 @@ pub(super) fn tool_motion(
 /// the model residual `τ_r`, `g = J_vᵀ R z` the joint torques of a unit force along the tool
 /// axis, so `ε̂ = −g·τ_r / |g|²`, followed with time constant `1/rate`. `None` where the axis
 /// moves no joint.
+#[inline]
 pub(super) fn bias_step(
     jacobian: &TaskJacobian,
     base_rot_flange: &Matrix3<f64>,

@@ -55,8 +55,31 @@ impl Events {
     }
 }
 
+/// A failure the machine decides itself (the stages report theirs): a few bytes, so that a
+/// transition is a small copy with nothing to drop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MachineFailure {
+    /// `Lost` for longer than `lost_timeout_s`.
+    ContactNotRegained { after_s: f64 },
+    /// The camera estimate of `pass` not served within `estimate_timeout_s`.
+    EstimateTimeout { pass: CalibrationPass, after_s: f64 },
+}
+
+impl From<MachineFailure> for FailureReason {
+    fn from(failure: MachineFailure) -> Self {
+        match failure {
+            MachineFailure::ContactNotRegained { after_s } => {
+                FailureReason::ContactNotRegained { after_s }
+            }
+            MachineFailure::EstimateTimeout { pass, after_s } => {
+                FailureReason::EstimateTimeout { pass, after_s }
+            }
+        }
+    }
+}
+
 /// What the controller does, in order, for a transition.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action {
     /// Ends the tare (SPEC §3): the F/T bias is taken.
     FinishTare,
@@ -102,14 +125,14 @@ pub enum Action {
     /// A recovery under way is forgotten (contact lost during it).
     ClearRecovery,
     /// The task fails.
-    Fail(FailureReason),
+    Fail(MachineFailure),
 }
 
 /// At most this many actions per transition.
 pub const MAX_ACTIONS: usize = 6;
 
 /// The next state (if it changes, or is entered again) and the actions, in order.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transition {
     pub to: Option<TaskState>,
     actions: [Option<Action>; MAX_ACTIONS],
@@ -147,7 +170,7 @@ impl Transition {
         since: f64,
     ) {
         if ev.t - since > p.estimate_timeout_s {
-            self.push(Action::Fail(FailureReason::EstimateTimeout {
+            self.push(Action::Fail(MachineFailure::EstimateTimeout {
                 pass,
                 after_s: ev.t - since,
             }));
@@ -204,7 +227,7 @@ mod tests {
         let late = 1.0 + p.estimate_timeout_s + 0.5;
         tr.wait_for_estimate(&at(late), &p, pass, 1.0);
         let actions: Vec<_> = tr.actions().cloned().collect();
-        let Action::Fail(FailureReason::EstimateTimeout { pass: got, after_s }) = &actions[0]
+        let Action::Fail(MachineFailure::EstimateTimeout { pass: got, after_s }) = &actions[0]
         else {
             panic!("{actions:?}");
         };

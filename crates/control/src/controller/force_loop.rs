@@ -25,6 +25,7 @@ pub(super) struct NormalTerms {
 
 impl NormalTerms {
     /// `Mᵀ = J D⁻¹ J_vᵀ n`, `Φ = n·J_v D⁻¹ J_vᵀ n` — SPEC (S.2).
+    #[inline]
     pub fn new(terms: &Terms, n: &Vector3<f64>) -> Self {
         let jv_t_n = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * n;
         let w = terms.chol.solve(&jv_t_n);

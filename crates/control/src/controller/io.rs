@@ -130,6 +130,7 @@ impl InputCheck {
     /// the task has failed and holds, so any finite joint angles will do and the wrench is not
     /// checked (a bad one is replaced by the last good one). The joint limits are checked
     /// later, on the screened reading (a one-tick glitch is no violation).
+    #[inline]
     pub(super) fn check(
         &self,
         input: &Measurement,

@@ -122,6 +122,7 @@ impl JointInput {
     /// The observer's prediction over the next tick, `q̈ = D⁻¹(τ + J_vᵀf + d̂ − c − p)`, and the
     /// dead reckoning of frozen readings (without the contact force where it is only noise).
     /// A prediction that is not finite is not used.
+    #[inline]
     pub fn predict(&mut self, p: &Prediction) {
         let qdd = p
             .chol

@@ -21,6 +21,7 @@ pub(super) struct LimitInputs<'a> {
 /// Checks `tau` and the tick's state against `limits`: every torque beyond its limit is
 /// clamped to it, and the first limit exceeded — in the order joint torques and speeds (joint
 /// by joint), tip speed, force — is returned.
+#[inline]
 pub(super) fn check_limits(
     limits: &SafetyLimits,
     tau: &mut JointVector,

@@ -4,8 +4,8 @@
 //! (`transitions.rs`); everything that decides lives here, testable with synthetic events.
 
 use super::camera_move::CameraMoveRecovery;
-use super::events::{Action, EstimateEvent, Events, GuidanceKind, Transition};
-use super::{ControllerParams, FailureReason, TaskState};
+use super::events::{Action, EstimateEvent, Events, GuidanceKind, MachineFailure, Transition};
+use super::{ControllerParams, TaskState};
 use visforce_vision::guidance::CalibrationPass;
 
 /// The transitions of SPEC §3 (and of SPEC §4's calibration passes and camera-move recovery).
@@ -62,7 +62,7 @@ fn approach(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
         tr.push(Action::BeginRamp);
         tr.go(TaskState::Ramp);
     } else if state == TaskState::Lost && ev.elapsed > p.lost_timeout_s {
-        tr.push(Action::Fail(FailureReason::ContactNotRegained {
+        tr.push(Action::Fail(MachineFailure::ContactNotRegained {
             after_s: ev.elapsed,
         }));
     }
@@ -265,7 +265,7 @@ mod tests {
         match run(TaskState::Calibrate, late) {
             (None, actions) => assert!(matches!(
                 actions[..],
-                [Fail(FailureReason::EstimateTimeout {
+                [Fail(MachineFailure::EstimateTimeout {
                     pass: CalibrationPass::FreeSpace,
                     ..
                 })]
@@ -365,7 +365,7 @@ mod tests {
             run(TaskState::Lost, late),
             (
                 None,
-                vec![Fail(FailureReason::ContactNotRegained {
+                vec![Fail(MachineFailure::ContactNotRegained {
                     after_s: p.lost_timeout_s + 0.1
                 })]
             )
@@ -583,7 +583,7 @@ mod tests {
         };
         assert!(matches!(
             run(TaskState::Hold, late).1[..],
-            [Fail(FailureReason::EstimateTimeout {
+            [Fail(MachineFailure::EstimateTimeout {
                 pass: CalibrationPass::Recovery,
                 ..
             })]

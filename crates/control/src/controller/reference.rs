@@ -97,6 +97,7 @@ impl Surface {
 
 /// The references of `task`'s state at `x.t`. Also records the contact offset `n̂·δ̂` (tip to
 /// the undeformed surface) in the task, and starts the safe stop of a failure that had none.
+#[inline]
 pub(super) fn references(
     task: &mut Task,
     guidance: &mut dyn Guidance,

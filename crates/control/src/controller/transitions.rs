@@ -135,7 +135,7 @@ impl Controller {
             Action::SkipSurfacePass => self.task.pattern_on_surface = true,
             Action::RestartRecovery => self.task.since = t,
             Action::ClearRecovery => self.task.recovery.clear(),
-            Action::Fail(reason) => return Err(reason.clone()),
+            Action::Fail(failure) => return Err((*failure).into()),
             _ => return self.act_on_vision(action, t, tip, contact),
         }
         Ok(())
@@ -247,6 +247,7 @@ impl Controller {
 mod tests {
     use super::super::fixtures::{at, camera_controller, controller, params, run};
     use super::*;
+    use crate::controller::events::MachineFailure;
     use nalgebra::Vector3;
     use visforce_vision::guidance::{CalibrationPass, EstimateEvent, VisionError};
 
@@ -302,10 +303,11 @@ mod tests {
         let mut c = controller();
         c.enter(TaskState::Lost, 1.0);
         assert_eq!((c.task.state, c.task.since), (TaskState::Lost, 1.0));
+        let failure = MachineFailure::ContactNotRegained { after_s: 5.0 };
         let reason = FailureReason::ContactNotRegained { after_s: 5.0 };
         assert_eq!(
             c.act(
-                &Action::Fail(reason.clone()),
+                &Action::Fail(failure),
                 2.0,
                 1e-3,
                 &tip_at(Vector3::zeros()),

@@ -45,6 +45,7 @@ impl WrenchInput {
     /// range goes through the spike screen (a jump is held back a tick); anything else keeps
     /// the last good reading. The input stage has already refused a bad reading unless the
     /// task holds after a fault: then this is what keeps it out of the torque.
+    #[inline]
     pub fn screen(
         &mut self,
         t: f64,
