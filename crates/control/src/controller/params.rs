@@ -1,7 +1,7 @@
 //! The controller's configuration (SPEC §3 defaults) and its validation.
 
 use nalgebra::Vector3;
-use visforce_model::JointVector;
+use visforce_model::{JointVector, GRAVITY};
 
 use super::{OrientationMode, SafetyLimits};
 use crate::force::ForceSensingParams;
@@ -177,7 +177,7 @@ impl ControllerParams {
                 tool_mass,
                 tool_com,
                 tip,
-                gravity: Vector3::new(0.0, 0.0, -9.81),
+                gravity: GRAVITY,
                 force_time_constant: 0.005,
                 normal_bandwidth: 20.0,
                 normal_lead: 0.0,

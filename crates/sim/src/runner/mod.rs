@@ -28,12 +28,28 @@ use crate::workcell::{contact_law_of, CONTROL_DT};
 use crate::SimError;
 use step::RunState;
 
+/// How long a run goes on once the task is `Done`, s: the tool pressing at the path's end,
+/// so that the log shows it settled there.
+pub const DONE_LINGER_S: f64 = 0.25;
+
+/// How long a run goes on once the task has `Failed`, s: long enough for the whole safe stop
+/// (the force ramp-down and the retract, 0.5 s each at most; SPEC §3) to show in the log and
+/// its metrics.
+pub const FAILED_LINGER_S: f64 = 1.0;
+
+// The whole safe stop fits in a failed run's linger (checked when compiling).
+const _: () = assert!(
+    FAILED_LINGER_S
+        >= visforce_control::safe_stop::FORCE_RAMP_S + visforce_control::safe_stop::RETRACT_S
+);
+
 /// What a [`Simulation::step`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StepOutcome {
     /// A control tick ran; the run goes on.
     Running,
-    /// A control tick ran and ended the run: `Done` for 0.25 s, `Failed` for 1 s, or
+    /// A control tick ran and ended the run: `Done` for [`DONE_LINGER_S`], `Failed` for
+    /// [`FAILED_LINGER_S`], or
     /// `sim.max_duration_s` reached. Further steps do nothing.
     Finished,
     /// The plant diverged on its way to the tick: the run failed, the log's last row says so

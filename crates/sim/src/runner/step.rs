@@ -11,7 +11,7 @@ use visforce_model::{
 };
 use visforce_vision::estimate::EstimateResult;
 
-use super::{Simulation, StepOutcome};
+use super::{Simulation, StepOutcome, DONE_LINGER_S, FAILED_LINGER_S};
 use crate::camera_rig::stylus_seen;
 use crate::faults::{FaultClock, FaultInjector};
 use crate::metrics::{ForceGains, Metrics, TickSample, TruePath};
@@ -135,8 +135,10 @@ impl<P: Plant> Simulation<P> {
             sink.record(&record)?;
         }
         let metrics = &self.run.metrics;
-        let stop = metrics.done_since().is_some_and(|s| t - s >= 0.25)
-            || metrics.failed_since().is_some_and(|s| t - s >= 1.0)
+        let stop = metrics.done_since().is_some_and(|s| t - s >= DONE_LINGER_S)
+            || metrics
+                .failed_since()
+                .is_some_and(|s| t - s >= FAILED_LINGER_S)
             || tick >= self.run.max_ticks;
         self.run.last = Some((record, acted.applied));
         self.run.tick += 1;
