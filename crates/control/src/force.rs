@@ -279,16 +279,11 @@ mod bias_tests {
 mod tests {
     use super::*;
 
+    /// The controller's force sensing of the stylus, unfiltered (each reading taken whole).
     fn params() -> ForceSensingParams {
         ForceSensingParams {
-            tool_mass: 0.2,
-            tool_com: Vector3::new(0.0, 0.0, 0.07),
-            tip: Vector3::new(0.0, 0.0, 0.15),
-            gravity: visforce_model::GRAVITY,
             force_time_constant: 0.0,
-            normal_bandwidth: 20.0,
-            normal_lead: 0.0,
-            normal_min_force: 0.5,
+            ..crate::controller::fixtures::plain_params().sensing
         }
     }
 

@@ -1,12 +1,15 @@
 //! Helpers the workspace's tests share, each in one place (issue 20, "Everything in its home"):
 //! a counting global allocator for the no-allocation tests ([`alloc`]), SPEC §5's S-path
-//! ([`S_PATH`]), and, with the `sim` feature, scenario builders and runs ([`scenario`]).
+//! ([`S_PATH`]), with the `arm` feature the PUMA 560 with SPEC §1's stylus ([`stylus`]), and
+//! with the `sim` feature scenario builders and runs ([`scenario`]).
 //!
 //! A dev-dependency only; never published.
 
 pub mod alloc;
 #[cfg(feature = "sim")]
 pub mod scenario;
+#[cfg(feature = "arm")]
+pub mod stylus;
 
 /// The S-path of SPEC §5 (0.277 m, turns ≤ 17°): (x, y) in B, m, in order — the markers of the
 /// built-in `flat`, `sloped` and `camera-moved` scenarios (`visforce_sim::scenario::S_PATH`,

@@ -180,17 +180,9 @@ mod tests {
     use super::super::terms::ModelTerms;
     use super::*;
 
+    /// The controller's force sensing of the stylus.
     fn params() -> ForceSensingParams {
-        ForceSensingParams {
-            tool_mass: 0.2,
-            tool_com: Vector3::new(0.0, 0.0, 0.07),
-            tip: Vector3::new(0.0, 0.0, 0.15),
-            gravity: Vector3::new(0.0, 0.0, -visforce_model::GRAVITY.norm()),
-            force_time_constant: 0.005,
-            normal_bandwidth: 20.0,
-            normal_lead: 0.0,
-            normal_min_force: 0.5,
-        }
+        super::super::fixtures::plain_params().sensing
     }
 
     fn pressing(lambda: f64, at: Vector3<f64>) -> ContactSensing {

@@ -185,24 +185,11 @@ impl Transition {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::params;
+    use super::super::fixtures::{params, quiet_events};
     use super::*;
 
     fn at(t: f64) -> Events {
-        Events {
-            t,
-            elapsed: 0.0,
-            lambda: 0.0,
-            contact_lost: false,
-            guidance: GuidanceKind::Vision,
-            move_pending: false,
-            camera_moved: false,
-            finished: false,
-            pattern_done: false,
-            on_surface_pass: false,
-            recovery_since: None,
-            estimate: EstimateEvent::Waiting { since: 1.0 },
-        }
+        quiet_events(t, GuidanceKind::Vision)
     }
 
     #[test]

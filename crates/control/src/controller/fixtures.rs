@@ -3,40 +3,25 @@
 //! a contact force.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
-use visforce_model::GRAVITY;
-use visforce_model::{forward_kinematics, puma560, Data, JointVector, Model, RigidBody, Tool};
+use visforce_model::{forward_kinematics, Data, JointVector};
+use visforce_test_support::stylus;
+pub use visforce_test_support::stylus::{model, pose, tool_com, tool_tip, FORCE, TOOL_MASS};
 
+use super::events::{EstimateEvent, Events, GuidanceKind};
 use super::{Controller, ControllerParams, Measurement};
+use crate::force::ContactEstimate;
 use crate::guidance::HoldContact;
+use crate::law::TipState;
 use visforce_vision::guidance::{VisionGuidance, VisionParams};
 
-pub const TOOL_MASS: f64 = 0.2;
-pub const FORCE: f64 = 2.942;
-
-pub fn tool_com() -> Vector3<f64> {
-    Vector3::new(0.0, 0.0, 0.07)
+/// The controller's defaults for the stylus and the paper's force.
+pub fn plain_params() -> ControllerParams {
+    ControllerParams::new(FORCE, TOOL_MASS, tool_com(), tool_tip())
 }
 
-pub fn tool_tip() -> Vector3<f64> {
-    Vector3::new(0.0, 0.0, 0.15)
-}
-
-pub fn model() -> Model {
-    puma560()
-        .with_tool(Tool::new(
-            RigidBody::point_mass(TOOL_MASS, tool_com()),
-            tool_tip(),
-        ))
-        .expect("tool")
-}
-
-/// A pose inside the joint limits, away from singularities, the tool pointing down.
-pub fn pose() -> JointVector {
-    JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0])
-}
-
+/// [`plain_params`] with the joint monitor's stuck-encoder and actuator checks off.
 pub fn params() -> ControllerParams {
-    let mut params = ControllerParams::new(FORCE, TOOL_MASS, tool_com(), tool_tip());
+    let mut params = plain_params();
     // The joint readings are held still while the controller drives the arm: to the model
     // residual that is a stuck encoder, which these tests do not exercise.
     params.joint_monitor.stuck_limit = f64::INFINITY;
@@ -65,15 +50,10 @@ pub fn flange_rotation() -> Matrix3<f64> {
     *data.base_from_flange().rotation.matrix()
 }
 
-/// The raw F/T reading (flange frame) for the tool's weight plus a contact force `f_base` at
-/// the tip: `(Rᵀ(m g + f); c × Rᵀ m g + t × Rᵀ f)`.
+/// The raw F/T reading (flange frame) at the pose for the tool's weight plus a contact force
+/// `f_base` at the tip.
 pub fn reading(f_base: &Vector3<f64>) -> Vector6<f64> {
-    let rotation = flange_rotation();
-    let weight = rotation.transpose() * (GRAVITY * TOOL_MASS);
-    let contact = rotation.transpose() * f_base;
-    let force = weight + contact;
-    let moment = tool_com().cross(&weight) + tool_tip().cross(&contact);
-    Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+    stylus::reading(&flange_rotation(), f_base)
 }
 
 /// The measurement at tick `k` (1 ms ticks) at the pose, with a contact force `f_base`.
@@ -89,5 +69,44 @@ pub fn at(k: u32, f_base: &Vector3<f64>) -> Measurement {
 pub fn run(controller: &mut Controller, from: u32, ticks: u32, f_base: &Vector3<f64>) {
     for k in from..from + ticks {
         controller.step(&at(k, f_base)).expect("tick");
+    }
+}
+
+/// A tick's events at `t` with nothing happening: no contact, no camera news, no estimate.
+pub fn quiet_events(t: f64, guidance: GuidanceKind) -> Events {
+    Events {
+        t,
+        elapsed: 0.0,
+        lambda: 0.0,
+        contact_lost: false,
+        guidance,
+        move_pending: false,
+        camera_moved: false,
+        finished: false,
+        pattern_done: false,
+        on_surface_pass: false,
+        recovery_since: None,
+        estimate: EstimateEvent::Idle,
+    }
+}
+
+/// A tip at rest at `position`, the tool pointing as the base frame.
+pub fn tip_at(position: Vector3<f64>) -> TipState {
+    TipState {
+        position,
+        rotation: Matrix3::identity(),
+        velocity: Vector3::zeros(),
+        angular_velocity: Vector3::zeros(),
+    }
+}
+
+/// A contact pressing `lambda` (N) along `+z`, the surface's normal.
+pub fn touching(lambda: f64) -> ContactEstimate {
+    ContactEstimate {
+        force: Vector3::z() * lambda,
+        normal: Vector3::z(),
+        normal_rate: Vector3::zeros(),
+        lambda,
+        moment_residual: 0.0,
     }
 }

@@ -181,7 +181,7 @@ mod tests {
     use super::*;
 
     fn params() -> ControllerParams {
-        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
+        super::super::fixtures::plain_params()
     }
 
     fn gains(kf: f64, kpf: f64) -> ForceGains {

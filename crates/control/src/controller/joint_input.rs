@@ -146,12 +146,11 @@ impl JointInput {
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::Vector3;
 
     use super::*;
 
     fn params() -> ControllerParams {
-        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
+        super::super::fixtures::plain_params()
     }
 
     #[test]

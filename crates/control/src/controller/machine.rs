@@ -176,30 +176,17 @@ fn calibrate(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::fixtures::quiet_events;
     use super::*;
     use crate::recovery::{RECOVERY_SETTLE_S, RECOVERY_TURNS_S};
-    use nalgebra::Vector3;
     use Action::*;
 
     fn params() -> ControllerParams {
-        ControllerParams::new(2.942, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.1))
+        super::super::fixtures::plain_params()
     }
 
     fn ev(guidance: GuidanceKind) -> Events {
-        Events {
-            t: 10.0,
-            elapsed: 0.0,
-            lambda: 0.0,
-            contact_lost: false,
-            guidance,
-            move_pending: false,
-            camera_moved: false,
-            finished: false,
-            pattern_done: false,
-            on_surface_pass: false,
-            recovery_since: None,
-            estimate: EstimateEvent::Idle,
-        }
+        quiet_events(10.0, guidance)
     }
 
     fn run(state: TaskState, ev: Events) -> (Option<TaskState>, Vec<Action>) {

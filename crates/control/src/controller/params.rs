@@ -248,14 +248,16 @@ mod tests {
     use super::*;
 
     fn params() -> ControllerParams {
-        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
+        super::super::fixtures::plain_params()
     }
 
     #[test]
     fn the_defaults_are_valid_and_enter_force_control_at_the_larger_level() {
         let p = params();
         assert_eq!(p.validate(), Ok(()));
-        assert_eq!(p.entry_force(), (0.1f64 * 3.0).max(0.25));
+        // 10 % of 2.942 N is above the 0.25 N touch level: the fraction's level.
+        assert!(0.1 * p.force > p.touch_force);
+        assert_eq!(p.entry_force(), 0.1 * p.force);
         let mut light = p.clone();
         light.force = 1.0;
         assert_eq!(light.entry_force(), light.touch_force);

@@ -271,30 +271,12 @@ pub(super) fn desired_rotation(
 mod tests {
     use visforce_model::puma560;
 
+    use super::super::fixtures::{tip_at, touching};
     use super::*;
     use crate::guidance::HoldContact;
 
     fn params() -> ControllerParams {
-        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
-    }
-
-    fn tip() -> TipState {
-        TipState {
-            position: Vector3::new(0.6, 0.0, 0.1),
-            rotation: Matrix3::identity(),
-            velocity: Vector3::zeros(),
-            angular_velocity: Vector3::zeros(),
-        }
-    }
-
-    fn contact(lambda: f64) -> ContactEstimate {
-        ContactEstimate {
-            force: Vector3::z() * lambda,
-            normal: Vector3::z(),
-            normal_rate: Vector3::zeros(),
-            lambda,
-            moment_residual: 0.0,
-        }
+        super::super::fixtures::plain_params()
     }
 
     fn task(state: TaskState) -> Task {
@@ -308,7 +290,7 @@ mod tests {
     fn refs(task: &mut Task, t: f64, stiffness: Option<f64>, lambda: f64) -> References {
         let p = params();
         let approach = -Vector3::z();
-        let (tip, contact) = (tip(), contact(lambda));
+        let (tip, contact) = (tip_at(Vector3::new(0.6, 0.0, 0.1)), touching(lambda));
         references(
             task,
             &mut HoldContact,
@@ -344,11 +326,12 @@ mod tests {
         t.ramp_from = 0.5;
         let r = refs(&mut t, 1.5, None, 1.0);
         assert!(r.force_active);
-        assert_eq!(r.lambda_ref, 0.5 + (3.0 - 0.5) * 0.5);
+        let lambda_d = params().force;
+        assert_eq!(r.lambda_ref, 0.5 + (lambda_d - 0.5) * 0.5);
         // On the tangent plane through the tip, at the held (x, y).
         assert_eq!(r.motion.position, Vector3::new(0.6, 0.0, 0.1));
         let after = refs(&mut t, 9.0, None, 3.0);
-        assert_eq!(after.lambda_ref, 3.0);
+        assert_eq!(after.lambda_ref, lambda_d);
     }
 
     #[test]
@@ -386,7 +369,10 @@ mod tests {
         let r = refs(&mut t, 2.0, None, 0.0);
         assert!(t.safe_stop.is_some());
         assert!(!r.force_active);
-        assert_eq!(r.motion.position, tip().position);
+        assert_eq!(
+            r.motion.position,
+            tip_at(Vector3::new(0.6, 0.0, 0.1)).position
+        );
     }
 
     #[test]

@@ -245,30 +245,13 @@ impl Controller {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{at, camera_controller, controller, params, run};
+    use super::super::fixtures::{
+        at, camera_controller, controller, params, run, tip_at, touching,
+    };
     use super::*;
     use crate::controller::events::MachineFailure;
     use nalgebra::Vector3;
     use visforce_vision::guidance::{CalibrationPass, EstimateEvent, VisionError};
-
-    fn tip_at(position: Vector3<f64>) -> TipState {
-        TipState {
-            position,
-            rotation: nalgebra::Matrix3::identity(),
-            velocity: Vector3::zeros(),
-            angular_velocity: Vector3::zeros(),
-        }
-    }
-
-    fn touching(lambda: f64) -> ContactEstimate {
-        ContactEstimate {
-            force: Vector3::z() * lambda,
-            normal: Vector3::z(),
-            normal_rate: Vector3::zeros(),
-            lambda,
-            moment_residual: 0.0,
-        }
-    }
 
     #[test]
     fn the_tare_ends_in_the_approach_without_a_camera() {

@@ -81,12 +81,11 @@ impl WrenchInput {
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::Vector3;
 
     use super::*;
 
     fn params() -> ControllerParams {
-        ControllerParams::new(3.0, 0.2, Vector3::zeros(), Vector3::new(0.0, 0.0, 0.15))
+        super::super::fixtures::plain_params()
     }
 
     fn fz(v: f64) -> Vector6<f64> {

@@ -2,38 +2,15 @@
 //! a pose with the tool pointing down, a known-path controller starting under its tip, and the
 //! F/T reading a contact force gives.
 
-#![allow(dead_code)]
+// Each test binary uses a part of these.
+#![allow(dead_code, unused_imports)]
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3};
 use visforce_control::{Controller, ControllerParams, KnownPath, PathGuidance};
-use visforce_model::{
-    forward_kinematics, puma560, Data, JointVector, Model, RigidBody, Tool, GRAVITY,
+use visforce_model::{forward_kinematics, Data, JointVector, Model};
+pub use visforce_test_support::stylus::{
+    model, pose, reading, tool_com, tool_tip, FORCE, TOOL_MASS,
 };
-
-pub const TOOL_MASS: f64 = 0.2;
-pub const FORCE: f64 = 2.942;
-
-pub fn tool_com() -> Vector3<f64> {
-    Vector3::new(0.0, 0.0, 0.07)
-}
-
-pub fn tool_tip() -> Vector3<f64> {
-    Vector3::new(0.0, 0.0, 0.15)
-}
-
-pub fn model() -> Model {
-    puma560()
-        .with_tool(Tool::new(
-            RigidBody::point_mass(TOOL_MASS, tool_com()),
-            tool_tip(),
-        ))
-        .expect("tool")
-}
-
-/// A pose inside the joint limits, away from singularities, the tool pointing down.
-pub fn pose() -> JointVector {
-    JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0])
-}
 
 /// The flange rotation and the tip position at `q`.
 pub fn flange_and_tip(model: &Model, q: &JointVector) -> (Matrix3<f64>, Vector3<f64>) {
@@ -58,14 +35,4 @@ pub fn controller(model: &Model, q: &JointVector) -> Controller {
     params.joint_monitor.stuck_counts = f64::INFINITY;
     params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
     Controller::new(model.clone(), params, Box::new(PathGuidance::new(path))).expect("controller")
-}
-
-/// The raw F/T reading (flange frame) for the tool's weight plus a contact force `f_base` at
-/// the tip: `(Rᵀ(m g + f); c × Rᵀ m g + t × Rᵀ f)`.
-pub fn reading(rotation: &Matrix3<f64>, f_base: &Vector3<f64>) -> Vector6<f64> {
-    let weight = rotation.transpose() * (GRAVITY * TOOL_MASS);
-    let contact = rotation.transpose() * f_base;
-    let force = weight + contact;
-    let moment = tool_com().cross(&weight) + tool_tip().cross(&contact);
-    Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
 }
