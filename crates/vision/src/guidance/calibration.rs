@@ -191,3 +191,58 @@ impl VisionGuidance {
         self.collecting = true;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{overhead, with_markers};
+    use super::*;
+
+    const DOWN: Vector3<f64> = Vector3::new(0.0, 0.0, -1.0);
+
+    #[test]
+    fn the_path_starts_at_the_marker_under_the_approach_line() {
+        let start = Vector3::new(0.6, 0.0, 0.25);
+        let mut v = with_markers(Vector3::new(0.6, 0.0, 0.0));
+        assert_eq!(v.install_free_space(overhead(), &start, &DOWN), Ok(()));
+        assert!(v.path.is_some() && v.estimate.is_some());
+    }
+
+    #[test]
+    fn a_first_marker_away_from_the_approach_line_is_refused_with_its_distance() {
+        let start = Vector3::new(0.6, 0.0, 0.25);
+        // 5 cm from the line on the table: 20 px from its image at 2 m.
+        let mut v = with_markers(Vector3::new(0.65, 0.0, 0.0));
+        let Err(VisionError::StartNotNearApproachLine {
+            distance_px,
+            limit_px,
+        }) = v.install_free_space(overhead(), &start, &DOWN)
+        else {
+            panic!("accepted a start 5 cm off the approach line");
+        };
+        assert_eq!(limit_px, VisionParams::default().start_gate_px);
+        assert!((distance_px - 20.0).abs() < 0.5, "{distance_px} px");
+    }
+
+    #[test]
+    fn an_approach_line_behind_the_camera_is_refused_naming_the_point() {
+        let mut v = with_markers(Vector3::new(0.6, 0.0, 0.0));
+        // The start above the camera.
+        let start = Vector3::new(0.6, 0.0, 2.5);
+        assert_eq!(
+            v.install_free_space(overhead(), &start, &DOWN),
+            Err(VisionError::ApproachLineBehindCamera {
+                point: [0.6, 0.0, 2.5]
+            })
+        );
+    }
+
+    #[test]
+    fn without_a_reference_image_there_is_no_map() {
+        let mut v = VisionGuidance::new(VisionParams::default()).expect("vision");
+        let start = Vector3::new(0.6, 0.0, 0.25);
+        assert_eq!(
+            v.install_free_space(overhead(), &start, &DOWN),
+            Err(VisionError::NoMap)
+        );
+    }
+}

@@ -279,6 +279,8 @@ impl VisionGuidance {
 }
 
 mod calibration;
+#[cfg(test)]
+mod fixtures;
 mod frame;
 mod matching;
 mod recovery;

@@ -125,3 +125,43 @@ impl VisionGuidance {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{overhead, with_markers};
+    use super::*;
+
+    #[test]
+    fn a_marker_ray_along_the_tangent_plane_cannot_be_back_projected() {
+        // The first marker straight under the camera: its ray is vertical.
+        let mut v = with_markers(Vector3::new(0.6, 0.0, 0.0));
+        v.estimate = Some(overhead());
+        v.map_of_estimate = v.reference;
+        let vertical_plane = Vector3::x();
+        assert_eq!(
+            v.begin_recovery(&Vector3::new(0.6, 0.0, 0.0), &vertical_plane),
+            Err(VisionError::MarkerRayAlongSurface { marker: 0 })
+        );
+        assert!(!v.recovering);
+        // On the table the markers are back-projected where they are.
+        let table = Vector3::z();
+        assert_eq!(v.begin_recovery(&Vector3::zeros(), &table), Ok(()));
+        assert!(v.marker_points[0].norm() > 0.5 && v.marker_points[0].z.abs() < 1e-12);
+        assert!(v.recovering && v.collecting);
+    }
+
+    #[test]
+    fn a_recovery_needs_an_estimate_and_its_map() {
+        let mut v = with_markers(Vector3::new(0.6, 0.0, 0.0));
+        let table = Vector3::z();
+        assert_eq!(
+            v.begin_recovery(&Vector3::zeros(), &table),
+            Err(VisionError::NoEstimate)
+        );
+        v.estimate = Some(overhead());
+        assert_eq!(
+            v.begin_recovery(&Vector3::zeros(), &table),
+            Err(VisionError::NoMap)
+        );
+    }
+}
