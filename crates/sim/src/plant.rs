@@ -8,7 +8,7 @@ use visforce_model::{
     AttachedPoint, Data, JointVector, Model, TaskJacobian,
 };
 
-use crate::contact::{ContactState, KelvinVoigt};
+use crate::contact::{ContactState, KelvinVoigt, Stick};
 use crate::surface::SurfaceShape;
 
 /// The joint state of a plant: angles, rad, rates, rad/s, and the accelerations of the last
@@ -53,7 +53,7 @@ pub trait Plant {
         tip: &Vector3<f64>,
         v: &Vector3<f64>,
     ) -> ContactState {
-        law.evaluate(surface, tip, v)
+        law.at(surface, tip, v, &Stick::default())
     }
     /// The wrench the tool exerts on the F/T sensor (flange frame, about the flange origin),
     /// when the plant measures it itself (MuJoCo's sensors); `None`: the runner computes it
@@ -92,6 +92,8 @@ pub struct RigidBodyPlant {
     contact: ContactState,
     /// The `q` whose forward kinematics and tip Jacobian `data` holds (`None`: stale).
     kinematics_at: Option<JointVector>,
+    /// The friction's stick (where a sticking tip is anchored).
+    stick: Stick,
 }
 
 impl RigidBodyPlant {
@@ -111,6 +113,7 @@ impl RigidBodyPlant {
                 normal: Vector3::z(),
             },
             kinematics_at: None,
+            stick: Stick::default(),
         }
     }
 
@@ -150,6 +153,17 @@ impl Plant for RigidBodyPlant {
         &self.contact
     }
 
+    /// The contact at the current state, held by the stick of the last step.
+    fn contact_at(
+        &self,
+        surface: &SurfaceShape,
+        law: &KelvinVoigt,
+        tip: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> ContactState {
+        law.at(surface, tip, v, &self.stick)
+    }
+
     /// Tip pose and linear velocity at the current state.
     fn tip(&mut self) -> (IsometryMatrix3<f64>, Vector3<f64>) {
         let j = *self.tip_kinematics();
@@ -178,7 +192,7 @@ impl Plant for RigidBodyPlant {
         let jv = j.fixed_rows::<3>(0);
         let tip = self.data.base_from_tip.translation.vector;
         let v = jv * self.qd;
-        self.contact = law.evaluate(surface, &tip, &v);
+        self.contact = law.step(surface, &tip, &v, &mut self.stick, dt);
         let total = tau + jv.transpose() * self.contact.force;
         // The frames are the tip Jacobian's, at this `q`.
         self.qdd = *aba_from_frames(&self.model, &mut self.data, &self.qd, &total);
