@@ -2,34 +2,136 @@
 //! types and non-finite numbers are named by their dotted path before serde sees the table.
 
 use super::robot::NUMBER_LISTS;
-use super::ScenarioError;
+use super::{
+    Engine, FaultPhase, Guidance, MoveAxis, NormalLaw, OrientationMode, ScenarioError, SurfaceKind,
+    ToolPoint, VelocityMethod,
+};
 use crate::fmt::fmt_value;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::sync::OnceLock;
 use toml::{Table, Value};
 
-/// The accepted strings of each enum-valued key, as serde spells them (`rename_all`).
-pub(super) fn enum_choices(key: &str) -> Option<&'static [&'static str]> {
-    Some(match key {
-        "surface.kind" => &["plane", "cylinder", "bump"],
-        "camera.move_axis" => &["optical", "vertical"],
-        "task.guidance" => &["vision", "known_path"],
-        "controller.tool_point" => &["tip", "paper"],
-        "controller.normal_law" => &["projected", "paper_w"],
-        "controller.velocity_estimator" => &["observer", "filtered_difference"],
-        "controller.orientation" => &["constant", "normal"],
-        "sim.engine" => &["builtin", "mujoco"],
-        "faults.phase" => &[
-            "run",
-            "tare",
-            "calibrate",
-            "approach",
-            "ramp",
-            "track",
-            "hold",
-            "lost",
-            "done",
-        ],
-        _ => return None,
-    })
+/// An enum a scenario key takes: serde (`rename_all`, `rename`) spells its variants, and
+/// [`ALL`](Self::ALL) lists every one of them, in the order the choices are shown.
+trait Choices: Serialize + DeserializeOwned + Copy + 'static {
+    /// Every variant.
+    const ALL: &'static [Self];
+}
+
+/// Implements [`Choices`] for an enum from the list of its variants. The list is also the
+/// arms of a `match`, so that the compiler refuses a list that misses a variant.
+macro_rules! choices {
+    ($ty:ty: $($variant:path),+ $(,)?) => {
+        impl Choices for $ty {
+            const ALL: &'static [Self] = &[$($variant),+];
+        }
+        const _: () = {
+            fn _every_variant_listed(variant: $ty) {
+                match variant {
+                    $($variant)|+ => {}
+                }
+            }
+        };
+    };
+}
+
+choices!(SurfaceKind: SurfaceKind::Plane, SurfaceKind::Cylinder, SurfaceKind::Bump);
+choices!(MoveAxis: MoveAxis::Optical, MoveAxis::Vertical);
+choices!(Guidance: Guidance::Vision, Guidance::KnownPath);
+choices!(ToolPoint: ToolPoint::Tip, ToolPoint::Marker);
+choices!(NormalLaw: NormalLaw::Projected, NormalLaw::PaperW);
+choices!(
+    VelocityMethod: VelocityMethod::Observer,
+    VelocityMethod::FilteredDifference,
+);
+choices!(
+    OrientationMode: OrientationMode::Constant,
+    OrientationMode::AlignNormal,
+);
+choices!(Engine: Engine::Builtin, Engine::Mujoco);
+choices!(
+    FaultPhase: FaultPhase::Run,
+    FaultPhase::Tare,
+    FaultPhase::Calibrate,
+    FaultPhase::Approach,
+    FaultPhase::Ramp,
+    FaultPhase::Track,
+    FaultPhase::Hold,
+    FaultPhase::Lost,
+    FaultPhase::Done,
+);
+
+/// An enum-valued key and what serde makes of its enum.
+struct EnumKey {
+    /// The dotted key, e.g. `surface.kind`.
+    key: &'static str,
+    /// The spelling of every variant, in [`Choices::ALL`] order.
+    spellings: fn() -> Vec<String>,
+    /// How many variants the enum lists.
+    #[cfg(test)]
+    variants: usize,
+    /// Reads a string as the enum and writes the variant back: `None` if serde refuses it.
+    #[cfg(test)]
+    read_back: fn(&str) -> Option<String>,
+}
+
+impl EnumKey {
+    const fn of<T: Choices>(key: &'static str) -> Self {
+        Self {
+            key,
+            spellings: spellings::<T>,
+            #[cfg(test)]
+            variants: T::ALL.len(),
+            #[cfg(test)]
+            read_back: read_back::<T>,
+        }
+    }
+}
+
+/// The enum-valued keys of a scenario.
+const ENUM_KEYS: [EnumKey; 9] = [
+    EnumKey::of::<SurfaceKind>("surface.kind"),
+    EnumKey::of::<MoveAxis>("camera.move_axis"),
+    EnumKey::of::<Guidance>("task.guidance"),
+    EnumKey::of::<ToolPoint>("controller.tool_point"),
+    EnumKey::of::<NormalLaw>("controller.normal_law"),
+    EnumKey::of::<VelocityMethod>("controller.velocity_estimator"),
+    EnumKey::of::<OrientationMode>("controller.orientation"),
+    EnumKey::of::<Engine>("sim.engine"),
+    EnumKey::of::<FaultPhase>("faults.phase"),
+];
+
+/// A variant as serde writes it into TOML: a string for the unit variants of a
+/// `rename_all`/`rename` enum.
+fn spelling<T: Serialize>(variant: &T) -> Option<String> {
+    match Value::try_from(variant) {
+        Ok(Value::String(text)) => Some(text),
+        _ => None,
+    }
+}
+
+/// The spelling of every variant of `T`. A variant that serde does not write as a string
+/// (not a unit variant) is a programming error that the tests catch; it is left out.
+fn spellings<T: Choices>() -> Vec<String> {
+    T::ALL.iter().filter_map(spelling).collect()
+}
+
+#[cfg(test)]
+fn read_back<T: Choices>(text: &str) -> Option<String> {
+    let variant: T = Value::String(text.to_owned()).try_into().ok()?;
+    spelling(&variant)
+}
+
+/// The accepted strings of each enum-valued key, as serde spells them (`rename_all`,
+/// `rename`), from the list of the enum's variants ([`Choices::ALL`]).
+pub(super) fn enum_choices(key: &str) -> Option<&'static [String]> {
+    static CHOICES: OnceLock<Vec<(&'static str, Vec<String>)>> = OnceLock::new();
+    CHOICES
+        .get_or_init(|| ENUM_KEYS.iter().map(|k| (k.key, (k.spellings)())).collect())
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map(|(_, choices)| choices.as_slice())
 }
 
 /// Checks `given` key by key against `reference` (the defaults with every key), and turns
@@ -100,7 +202,7 @@ impl Checker<'_> {
                 Ok(())
             }
             (Value::String(_), Value::String(s)) => match enum_choices(key) {
-                Some(choices) if !choices.contains(&s.as_str()) => {
+                Some(choices) if !choices.iter().any(|c| c == s) => {
                     Err(self.wrong(key, reference, given))
                 }
                 _ => Ok(()),
@@ -351,4 +453,81 @@ pub(super) fn one_line(message: &str) -> String {
         .filter(|line| !line.is_empty())
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    #[test]
+    fn every_choice_reads_back_through_serde_and_a_bogus_string_is_refused() {
+        for entry in &ENUM_KEYS {
+            let Some(choices) = enum_choices(entry.key) else {
+                panic!("{} has no choices", entry.key);
+            };
+            assert_eq!(
+                choices.len(),
+                entry.variants,
+                "{}: a variant is not a string",
+                entry.key
+            );
+            for (i, choice) in choices.iter().enumerate() {
+                assert_eq!(
+                    (entry.read_back)(choice).as_deref(),
+                    Some(choice.as_str()),
+                    "{}",
+                    entry.key
+                );
+                assert!(
+                    !choices[..i].contains(choice),
+                    "{}: {choice} twice",
+                    entry.key
+                );
+            }
+            for bogus in ["bogus", "", "Plane", "PLANE"] {
+                assert_eq!((entry.read_back)(bogus), None, "{}: {bogus}", entry.key);
+            }
+        }
+        assert_eq!(enum_choices("surface.height_m"), None);
+    }
+
+    #[test]
+    fn every_enum_key_is_a_string_of_the_defaults() {
+        let defaults = Scenario::default().to_table("test").unwrap();
+        for entry in &ENUM_KEYS {
+            let (section, leaf) = entry.key.split_once('.').unwrap();
+            let value = defaults
+                .get(section)
+                .and_then(Value::as_table)
+                .and_then(|t| t.get(leaf));
+            let Some(Value::String(default)) = value else {
+                panic!(
+                    "{} is not a string key of the defaults: {value:?}",
+                    entry.key
+                );
+            };
+            assert!(
+                enum_choices(entry.key).unwrap().contains(default),
+                "{}",
+                entry.key
+            );
+        }
+    }
+
+    #[test]
+    fn the_choices_are_the_serde_names_in_the_listed_order() {
+        let choices = |key| enum_choices(key).unwrap().join(" ");
+        assert_eq!(choices("surface.kind"), "plane cylinder bump");
+        assert_eq!(choices("controller.tool_point"), "tip paper");
+        assert_eq!(choices("controller.orientation"), "constant normal");
+        assert_eq!(
+            choices("controller.velocity_estimator"),
+            "observer filtered_difference"
+        );
+        assert_eq!(
+            choices("faults.phase"),
+            "run tare calibrate approach ramp track hold lost done"
+        );
+    }
 }
