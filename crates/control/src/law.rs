@@ -22,16 +22,29 @@ pub enum NormalLaw {
     PaperW,
 }
 
-/// Gains of the motion loops and of the force loop.
+/// Gains of the motion loops and of the force loop (SPEC §3). With the `serde` feature they
+/// (de)serialise by their field names, a missing one taking its [`Gains::default`] value: the
+/// simulator's scenario `[controller]` section and its summary embed them.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default)
+)]
 pub struct Gains {
+    /// Position gain K_p, s⁻².
     pub kp: f64,
+    /// Velocity gain K_v, s⁻¹.
     pub kv: f64,
+    /// Orientation gain K_po, s⁻².
     pub kpo: f64,
+    /// Angular velocity gain K_vo, s⁻¹.
     pub kvo: f64,
+    /// Force integral gain K_f, s⁻¹.
     pub kf: f64,
+    /// Normal damping K_dn, s⁻¹ (0: the paper's law).
     pub kdn: f64,
-    /// Proportional force gain (an addition to the paper; 0 recovers (3.19)).
+    /// Proportional force gain K_pf (an addition to the paper; 0 recovers (3.19)).
     pub kpf: f64,
 }
 

@@ -66,8 +66,8 @@ pub fn summary_text(s: &Summary) -> String {
             "gains",
             format!(
                 "K_f {:.2}, K_dn {:.2} ({}), k̂ {} N/m",
-                s.gains.kf,
-                s.gains.kdn,
+                s.gains.in_use.kf,
+                s.gains.in_use.kdn,
                 if s.gains.scheduled {
                     "scheduled"
                 } else {

@@ -3,7 +3,7 @@
 //! contact, and [`Metrics::finish`] turns them, with what is known only at the end, into the
 //! [`Summary`]. A new metric is a field here, its update and its line of the summary.
 
-use visforce_control::TaskState;
+use visforce_control::{Gains, TaskState};
 use visforce_model::{JointVector, MAX_DOF};
 
 use super::summary::{GainReport, Summary};
@@ -13,14 +13,6 @@ use crate::scenario::{ControllerConfig, Guidance, Scenario};
 
 /// The controller's tick, s (SPEC §1: 1 kHz): the unit of the time metrics.
 const TICK_S: f64 = 1e-3;
-
-/// The force-loop gains `K_f`, `K_dn`, `K_pf` in use at a tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ForceGains {
-    pub kf: f64,
-    pub kdn: f64,
-    pub kpf: f64,
-}
 
 /// What one control tick shows the metrics: the controller's report and the simulator's truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,12 +28,13 @@ pub struct TickSample {
     /// The true penetration into the surface, m (0 out of contact).
     pub penetration_m: f64,
     /// The controller's σ_min(J), whether it used damped least squares, its largest moment
-    /// not explained by a tip contact (N·m), its joint model residual (N·m) and its gains.
+    /// not explained by a tip contact (N·m), its joint model residual (N·m) and the gains in
+    /// use (`K_f`, `K_dn`, `K_pf` scheduled or fixed).
     pub sigma_min: f64,
     pub damped: bool,
     pub moment_residual: f64,
     pub joint_residual: JointVector,
-    pub gains: ForceGains,
+    pub gains: Gains,
     /// Time the controller's step took, ns.
     pub control_ns: f64,
     /// Whether an injected actuator limit cut the commanded torque.
@@ -112,7 +105,7 @@ pub struct Metrics {
     ramp_peak: Option<f64>,
     ramp_end: Option<f64>,
     ramp_seen: bool,
-    gains_at_ramp_end: Option<ForceGains>,
+    gains_at_ramp_end: Option<Gains>,
     done_since: Option<f64>,
     failed_since: Option<f64>,
     stuck_moved: Option<f64>,
@@ -276,11 +269,6 @@ impl Metrics {
         let pct = |x: Option<f64>| x.map(|v| 100.0 * v / lambda_d);
         let final_state = end.final_state;
         let c = &self.controller;
-        let gains = self.gains_at_ramp_end.unwrap_or(ForceGains {
-            kf: c.kf,
-            kdn: c.kdn,
-            kpf: c.kpf,
-        });
         let failure_reason = end.diverged.clone().or(end.controller_failure).or_else(|| {
             (final_state != TaskState::Done && !end.interrupted).then(|| {
                 format!(
@@ -341,13 +329,7 @@ impl Metrics {
             interrupted: end.interrupted,
             failure_reason,
             gains: GainReport {
-                kp: c.kp,
-                kv: c.kv,
-                kpo: c.kpo,
-                kvo: c.kvo,
-                kf: gains.kf,
-                kdn: gains.kdn,
-                kpf: gains.kpf,
+                in_use: self.gains_at_ramp_end.unwrap_or(c.gains),
                 scheduled: c.gain_schedule,
                 stiffness_estimate_n_per_m: end.stiffness_estimate,
             },
@@ -368,7 +350,7 @@ mod tests {
         scenario
     }
 
-    /// A quiet tick: no contact, no residuals, the gains 1, 2, 3.
+    /// A quiet tick: no contact, no residuals, the force gains 1, 2, 3.
     fn sample(t: f64, state: TaskState, lambda_true: f64) -> TickSample {
         TickSample {
             t,
@@ -380,10 +362,11 @@ mod tests {
             damped: false,
             moment_residual: 0.0,
             joint_residual: JointVector::zeros(),
-            gains: ForceGains {
+            gains: Gains {
                 kf: 1.0,
                 kdn: 2.0,
                 kpf: 3.0,
+                ..Gains::default()
             },
             control_ns: 0.0,
             actuator_saturated: false,
@@ -588,19 +571,20 @@ mod tests {
         let scenario = scenario();
         let mut m = Metrics::new(&scenario);
         let s = m.finish(end(Approach));
-        let c = &scenario.controller;
-        assert_eq!((s.gains.kf, s.gains.kdn, s.gains.kpf), (c.kf, c.kdn, c.kpf));
+        assert_eq!(s.gains.in_use, scenario.controller.gains);
         feed(&mut m, 0.0, &[Ramp, Track], |_| 2.0);
         m.tick(&TickSample {
-            gains: ForceGains {
+            gains: Gains {
                 kf: 7.0,
                 kdn: 8.0,
                 kpf: 9.0,
+                ..Gains::default()
             },
             ..sample(0.002, Track, 2.0)
         });
         let s = m.finish(end(Track));
-        assert_eq!((s.gains.kf, s.gains.kdn, s.gains.kpf), (1.0, 2.0, 3.0));
+        let g = s.gains.in_use;
+        assert_eq!((g.kf, g.kdn, g.kpf), (1.0, 2.0, 3.0));
     }
 
     #[test]

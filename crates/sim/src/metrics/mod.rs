@@ -5,7 +5,7 @@
 mod accumulator;
 mod summary;
 
-pub use accumulator::{ForceGains, Metrics, RunEnd, TickSample};
+pub use accumulator::{Metrics, RunEnd, TickSample};
 pub use summary::{GainReport, Summary};
 
 use nalgebra::Vector3;

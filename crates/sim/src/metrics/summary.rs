@@ -1,22 +1,19 @@
 //! The [`Summary`] of a run (SPEC §6): what `summary.json` holds.
 
 use serde::{Serialize, Serializer};
-use visforce_control::TaskState;
+use visforce_control::{Gains, TaskState};
 
 use crate::camera_rig::FramesRejected;
 use crate::scenario::Guidance;
 
-/// Force-loop gains reported in the summary.
+/// The gains reported in the summary.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct GainReport {
-    pub kp: f64,
-    pub kv: f64,
-    pub kpo: f64,
-    pub kvo: f64,
-    /// `K_f`, `K_dn` and `K_pf` in use at the end of the ramp (scheduled or fixed).
-    pub kf: f64,
-    pub kdn: f64,
-    pub kpf: f64,
+    /// `K_p`, `K_v`, `K_po`, `K_vo` as configured, and `K_f`, `K_dn` and `K_pf` in use at the
+    /// end of the ramp (scheduled or fixed); in JSON the report's own keys (`kp`, …, `kpf`).
+    #[serde(flatten)]
+    pub in_use: Gains,
+    /// Whether `K_dn`, `K_f` and `K_pf` were scheduled (`controller.gain_schedule`).
     pub scheduled: bool,
     /// Stiffness estimate at the end of the run, N/m.
     pub stiffness_estimate_n_per_m: Option<f64>,

@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 use visforce_control::{
-    Controller, ControllerParams, Gains, Guidance as ControlGuidance, KnownPath, PathGuidance,
+    Controller, ControllerParams, Guidance as ControlGuidance, KnownPath, PathGuidance,
 };
 use visforce_model::{ik, Data, JointVector, Model};
 use visforce_vision::guidance::{VisionGuidance, VisionParams};
@@ -201,15 +201,7 @@ fn guidance_of(scenario: &Scenario, tool: &ToolInertia) -> Result<Guided, SimErr
 fn controller_params(scenario: &Scenario, tool: &ToolInertia) -> ControllerParams {
     let (task, c) = (&scenario.task, &scenario.controller);
     let mut params = ControllerParams::new(task.force_n, tool.mass, tool.com, tool.tip);
-    params.gains = Gains {
-        kp: c.kp,
-        kv: c.kv,
-        kpo: c.kpo,
-        kvo: c.kvo,
-        kf: c.kf,
-        kdn: c.kdn,
-        kpf: c.kpf,
-    };
+    params.gains = c.gains;
     params.gain_schedule = c.gain_schedule;
     params.force_bandwidth_min = c.force_bandwidth_min;
     params.kpf_max = c.kpf_max;

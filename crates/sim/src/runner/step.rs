@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use nalgebra::{Vector3, Vector6};
-use visforce_control::{Measurement, Output, TaskState};
+use visforce_control::{Gains, Measurement, Output, TaskState};
 use visforce_model::{
     forward_kinematics, point_bias_from_frames, point_jacobian_from_frames, AttachedPoint,
     JointVector,
@@ -14,7 +14,7 @@ use visforce_vision::estimate::EstimateResult;
 use super::{Simulation, StepOutcome};
 use crate::camera_rig::stylus_seen;
 use crate::faults::{FaultClock, FaultInjector};
-use crate::metrics::{ForceGains, Metrics, TickSample, TruePath};
+use crate::metrics::{Metrics, TickSample, TruePath};
 use crate::plant::{Plant, PointMotion};
 use crate::record::{Record, Sink};
 use crate::scenario::Scenario;
@@ -280,10 +280,11 @@ impl<P: Plant> Simulation<P> {
             damped: telemetry.damped,
             moment_residual: telemetry.moment_residual,
             joint_residual: telemetry.joint_residual,
-            gains: ForceGains {
+            gains: Gains {
                 kf: telemetry.kf,
                 kdn: telemetry.kdn,
                 kpf: telemetry.kpf,
+                ..self.controller.params().gains
             },
             control_ns: acted.control_ns,
             actuator_saturated: acted.applied != output.tau,

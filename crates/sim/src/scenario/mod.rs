@@ -346,20 +346,10 @@ impl Default for TaskConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// Position gain K_p, s⁻².
-    pub kp: f64,
-    /// Velocity gain K_v, s⁻¹.
-    pub kv: f64,
-    /// Orientation gain K_po, s⁻².
-    pub kpo: f64,
-    /// Angular velocity gain K_vo, s⁻¹.
-    pub kvo: f64,
-    /// Force integral gain K_f, s⁻¹.
-    pub kf: f64,
-    /// Normal damping K_dn, s⁻¹ (0: the paper's law).
-    pub kdn: f64,
-    /// Proportional force gain K_pf (0: the paper's law).
-    pub kpf: f64,
+    /// The gains K_p, K_v, K_po, K_vo, K_f, K_dn, K_pf ([`Gains`]), written as the section's
+    /// own keys: `controller.kp`, …, `controller.kpf`.
+    #[serde(flatten)]
+    pub gains: Gains,
     /// The point the camera guidance servoes.
     pub tool_point: ToolPoint,
     /// The form of the motion law's normal handling.
@@ -395,15 +385,8 @@ pub struct ControllerConfig {
 impl Default for ControllerConfig {
     /// The gains are the control crate's SPEC §3 starting gains ([`Gains::default`]).
     fn default() -> Self {
-        let gains = Gains::default();
         Self {
-            kp: gains.kp,
-            kv: gains.kv,
-            kpo: gains.kpo,
-            kvo: gains.kvo,
-            kf: gains.kf,
-            kdn: gains.kdn,
-            kpf: gains.kpf,
+            gains: Gains::default(),
             tool_point: ToolPoint::Tip,
             normal_law: NormalLaw::Projected,
             velocity_estimator: VelocityMethod::Observer,

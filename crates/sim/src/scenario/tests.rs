@@ -172,6 +172,36 @@ fn every_enum_choice_is_accepted_by_set() {
 }
 
 #[test]
+fn the_gains_are_the_controller_sections_own_keys() {
+    let mut scenario = builtin("flat");
+    assert_eq!(scenario.set("controller.kp=150"), Ok(()));
+    assert_eq!(scenario.set("controller.kpf=0.5"), Ok(()));
+    let expected = Gains {
+        kp: 150.0,
+        kpf: 0.5,
+        ..Gains::default()
+    };
+    assert_eq!(scenario.controller.gains, expected);
+    let text = scenario.to_toml_string();
+    assert!(
+        text.contains("[controller]\nkp = 150.0\nkv = 20.0\n"),
+        "{text}"
+    );
+    assert_eq!(Scenario::from_toml(&text, "test"), Ok(scenario));
+    // Without the key checker, serde alone: absent gains take their defaults, an unknown key
+    // beside the flattened gains is still refused.
+    let read: ControllerConfig = toml::from_str("kv = 30.0").unwrap();
+    assert_eq!(
+        read.gains,
+        Gains {
+            kv: 30.0,
+            ..Gains::default()
+        }
+    );
+    assert!(toml::from_str::<ControllerConfig>("kv = 30.0\nkpp = 1.0").is_err());
+}
+
+#[test]
 fn set_overrides_an_array_and_a_bool() {
     let mut scenario = Scenario::default();
     assert_eq!(scenario.set("task.approach_dir=[0, 0.5, -1]"), Ok(()));
