@@ -60,8 +60,21 @@ const _: () = assert!(
     VISION_PATH.rms_mm < VISION_PATH_TODAY.rms_mm && KNOWN_PATH.rms_mm < VISION_PATH.rms_mm
 );
 
+/// SPEC §7, force error: no contact loss (the first contact included: no bounce) — the most
+/// contact losses a run may have.
+pub const CONTACT_LOSSES: u32 = 0;
+
 /// SPEC §7, camera estimate: R̂ within 0.2° of the true camera rotation.
 pub const CAMERA_ANGLE_DEG: f64 = 0.2;
+
+/// SPEC §7, camera estimate: automatic recovery after a camera move. The built-in scenario
+/// that moves the camera ([`CAMERA_MOVE_RECOVERIES`] applies to its runs with vision
+/// guidance).
+pub const CAMERA_MOVE_SCENARIO: &str = "camera-moved";
+
+/// SPEC §7, camera estimate: the least recoveries (recalibrations) a vision-guided run of
+/// [`CAMERA_MOVE_SCENARIO`] makes.
+pub const CAMERA_MOVE_RECOVERIES: u32 = 1;
 
 /// SPEC §7, speed: each scenario of the `paper` suite at least 200× real time.
 pub const REALTIME_FACTOR: f64 = 200.0;
@@ -71,10 +84,54 @@ pub fn at_most(value: Option<f64>, bound: f64) -> bool {
     value.is_some_and(|v| v <= bound)
 }
 
+/// Whether a metric is known and at least `bound` (a missing metric does not meet a bound).
+pub fn at_least(value: Option<f64>, bound: f64) -> bool {
+    value.is_some_and(|v| v >= bound)
+}
+
+/// Whether `s` had at most [`CONTACT_LOSSES`] contact losses.
+// With the bound 0 this is `== 0`; `<=` states the rule for any bound.
+#[allow(clippy::absurd_extreme_comparisons)]
+pub fn contact_losses_met(s: &Summary) -> bool {
+    s.contact_losses <= CONTACT_LOSSES
+}
+
+/// Whether `s`'s camera estimate is known and within [`CAMERA_ANGLE_DEG`].
+pub fn camera_angle_met(s: &Summary) -> bool {
+    at_most(s.camera_angle_error_deg, CAMERA_ANGLE_DEG)
+}
+
+/// Whether `s` must show a camera-move recovery: a vision-guided run of
+/// [`CAMERA_MOVE_SCENARIO`].
+pub fn recovery_required(s: &Summary) -> bool {
+    s.scenario == CAMERA_MOVE_SCENARIO && s.guidance == Guidance::Vision
+}
+
+/// Whether `s` made at least [`CAMERA_MOVE_RECOVERIES`] recoveries (asked of the runs of
+/// [`recovery_required`]).
+pub fn recoveries_met(s: &Summary) -> bool {
+    s.recalibrations >= CAMERA_MOVE_RECOVERIES
+}
+
+/// Whether `s` ran at least [`REALTIME_FACTOR`] × real time.
+pub fn realtime_met(s: &Summary) -> bool {
+    at_least(Some(s.realtime_factor), REALTIME_FACTOR)
+}
+
 impl ForceTarget {
     /// Whether the force RMS and max of `s` are known and within the bounds.
     pub fn met(&self, s: &Summary) -> bool {
-        at_most(s.force_rms_pct, self.rms_pct) && at_most(s.force_max_pct, self.max_pct)
+        self.rms_met(s) && self.max_met(s)
+    }
+
+    /// Whether the force RMS of `s` is known and within [`rms_pct`](Self::rms_pct).
+    pub fn rms_met(&self, s: &Summary) -> bool {
+        at_most(s.force_rms_pct, self.rms_pct)
+    }
+
+    /// Whether the force max of `s` is known and within [`max_pct`](Self::max_pct).
+    pub fn max_met(&self, s: &Summary) -> bool {
+        at_most(s.force_max_pct, self.max_pct)
     }
 }
 
@@ -82,8 +139,18 @@ impl PathTarget {
     /// Whether the path RMS of `s` is known and within the bound, and so is its max where
     /// there is a max bound.
     pub fn met(&self, s: &Summary) -> bool {
+        self.rms_met(s) && self.max_met(s)
+    }
+
+    /// Whether the path RMS of `s` is known and within [`rms_mm`](Self::rms_mm).
+    pub fn rms_met(&self, s: &Summary) -> bool {
         at_most(s.path_rms_mm, self.rms_mm)
-            && self.max_mm.is_none_or(|max| at_most(s.path_max_mm, max))
+    }
+
+    /// Whether the path max of `s` is known and within [`max_mm`](Self::max_mm); met where
+    /// there is no max bound.
+    pub fn max_met(&self, s: &Summary) -> bool {
+        self.max_mm.is_none_or(|max| at_most(s.path_max_mm, max))
     }
 
     /// SPEC §7's path target for runs with this guidance.
@@ -168,6 +235,69 @@ mod tests {
     fn each_guidance_has_its_spec_path_target() {
         assert_eq!(PathTarget::for_guidance(Guidance::Vision), VISION_PATH);
         assert_eq!(PathTarget::for_guidance(Guidance::KnownPath), KNOWN_PATH);
+    }
+
+    /// The summary of an empty run of the built-in scenario `name`: `recalibrations`
+    /// recoveries, `losses` contact losses.
+    fn summary(name: &str, guidance: Guidance, recalibrations: u32, losses: u32) -> Summary {
+        use crate::metrics::{Metrics, RunEnd};
+        use visforce_control::TaskState;
+        let mut scenario = crate::scenario::Scenario::builtin(name).unwrap();
+        scenario.task.guidance = guidance;
+        let mut s = Metrics::new(&scenario).finish(RunEnd {
+            duration_s: 2.0,
+            wall_s: 0.5,
+            interrupted: false,
+            diverged: None,
+            final_state: TaskState::Done,
+            controller_failure: None,
+            stiffness_probes: 0,
+            ft_spikes_rejected: 0,
+            encoder_glitches: 0,
+            stiffness_estimate: None,
+            camera_angle_error_deg: Some(CAMERA_ANGLE_DEG),
+            reprojection_rms_px: None,
+            recalibrations,
+            frames_dropped: 0,
+            frames_rejected: Default::default(),
+            faults_origin_s: None,
+            path_length_m: 0.3,
+        });
+        s.contact_losses = losses;
+        s
+    }
+
+    #[test]
+    fn the_rules_without_a_metric_bound_read_their_constants() {
+        use Guidance::*;
+        assert!(contact_losses_met(&summary(
+            "flat",
+            Vision,
+            0,
+            CONTACT_LOSSES
+        )));
+        assert!(!contact_losses_met(&summary(
+            "flat",
+            Vision,
+            0,
+            CONTACT_LOSSES + 1
+        )));
+        let moved = summary(CAMERA_MOVE_SCENARIO, Vision, CAMERA_MOVE_RECOVERIES, 0);
+        assert!(recovery_required(&moved) && recoveries_met(&moved));
+        let none = summary(CAMERA_MOVE_SCENARIO, Vision, CAMERA_MOVE_RECOVERIES - 1, 0);
+        assert!(recovery_required(&none) && !recoveries_met(&none));
+        assert!(!recovery_required(&summary(
+            CAMERA_MOVE_SCENARIO,
+            KnownPath,
+            0,
+            0
+        )));
+        assert!(!recovery_required(&summary("flat", Vision, 0, 0)));
+        assert!(camera_angle_met(&moved));
+        // 2 s simulated in 0.5 s wall: 4× real time.
+        assert!(!realtime_met(&moved));
+        assert!(at_least(Some(REALTIME_FACTOR), REALTIME_FACTOR));
+        assert!(!at_least(None, REALTIME_FACTOR) && !at_least(Some(f64::NAN), 0.0));
     }
 
     #[test]

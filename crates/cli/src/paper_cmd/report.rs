@@ -5,19 +5,26 @@ use std::fmt::Write as _;
 
 use visforce_sim::scenario::Guidance;
 use visforce_sim::targets::{
-    PathTarget, CAMERA_ANGLE_DEG, FORCE, KNOWN_PATH, REALTIME_FACTOR, VISION_PATH,
+    self, PathTarget, CAMERA_ANGLE_DEG, CAMERA_MOVE_RECOVERIES, CAMERA_MOVE_SCENARIO,
+    CONTACT_LOSSES, FORCE, KNOWN_PATH, REALTIME_FACTOR, VISION_PATH,
 };
 use visforce_sim::Summary;
 
 use super::PaperArgs;
 
-/// One target of SPEC §7 and how a summary meets it (the bounds: [`visforce_sim::targets`]).
+/// One target of SPEC §7 and how a summary meets it: the bounds and the rules are
+/// [`visforce_sim::targets`]; here only how the report shows them.
 struct Target {
     name: &'static str,
     limit: String,
     value: fn(&Summary) -> Option<f64>,
     ok: fn(&Summary) -> Option<bool>,
     digits: usize,
+}
+
+/// `met` where `value` is known; `None` (no mark) for a metric the run did not produce.
+fn judged(value: Option<f64>, met: bool) -> Option<bool> {
+    value.map(|_| met)
 }
 
 fn targets() -> Vec<Target> {
@@ -34,21 +41,25 @@ fn targets() -> Vec<Target> {
             name: "force RMS %",
             limit: format!("≤ {}", FORCE.rms_pct),
             value: |s| s.force_rms_pct,
-            ok: |s| s.force_rms_pct.map(|v| v <= FORCE.rms_pct),
+            ok: |s| judged(s.force_rms_pct, FORCE.rms_met(s)),
             digits: 2,
         },
         Target {
             name: "force max %",
             limit: format!("≤ {}", FORCE.max_pct),
             value: |s| s.force_max_pct,
-            ok: |s| s.force_max_pct.map(|v| v <= FORCE.max_pct),
+            ok: |s| judged(s.force_max_pct, FORCE.max_met(s)),
             digits: 2,
         },
         Target {
             name: "contact losses",
-            limit: "0".to_owned(),
+            limit: if CONTACT_LOSSES == 0 {
+                "0".to_owned()
+            } else {
+                format!("≤ {CONTACT_LOSSES}")
+            },
             value: |s| Some(f64::from(s.contact_losses)),
-            ok: |s| Some(s.contact_losses == 0),
+            ok: |s| Some(targets::contact_losses_met(s)),
             digits: 0,
         },
         Target {
@@ -58,10 +69,7 @@ fn targets() -> Vec<Target> {
                 VISION_PATH.rms_mm, KNOWN_PATH.rms_mm
             ),
             value: |s| s.path_rms_mm,
-            ok: |s| {
-                let bound = PathTarget::for_summary(s).rms_mm;
-                s.path_rms_mm.map(|v| v <= bound)
-            },
+            ok: |s| judged(s.path_rms_mm, PathTarget::for_summary(s).rms_met(s)),
             digits: 3,
         },
         Target {
@@ -69,8 +77,9 @@ fn targets() -> Vec<Target> {
             limit: format!("≤ {vision_max} (vision)"),
             value: |s| s.path_max_mm,
             ok: |s| {
-                let bound = PathTarget::for_summary(s).max_mm?;
-                s.path_max_mm.map(|v| v <= bound)
+                let target = PathTarget::for_summary(s);
+                target.max_mm?;
+                judged(s.path_max_mm, target.max_met(s))
             },
             digits: 3,
         },
@@ -78,7 +87,7 @@ fn targets() -> Vec<Target> {
             name: "R̂ error deg",
             limit: format!("≤ {CAMERA_ANGLE_DEG}"),
             value: |s| s.camera_angle_error_deg,
-            ok: |s| s.camera_angle_error_deg.map(|v| v <= CAMERA_ANGLE_DEG),
+            ok: |s| judged(s.camera_angle_error_deg, targets::camera_angle_met(s)),
             digits: 3,
         },
         Target {
@@ -90,19 +99,16 @@ fn targets() -> Vec<Target> {
         },
         Target {
             name: "recalibrations",
-            limit: "camera-moved ≥ 1".to_owned(),
+            limit: format!("{CAMERA_MOVE_SCENARIO} ≥ {CAMERA_MOVE_RECOVERIES}"),
             value: |s| Some(f64::from(s.recalibrations)),
-            ok: |s| {
-                (s.scenario == "camera-moved" && s.guidance == Guidance::Vision)
-                    .then_some(s.recalibrations >= 1)
-            },
+            ok: |s| targets::recovery_required(s).then(|| targets::recoveries_met(s)),
             digits: 0,
         },
         Target {
             name: "real-time factor",
             limit: format!("≥ {REALTIME_FACTOR}"),
             value: |s| Some(s.realtime_factor),
-            ok: |s| Some(s.realtime_factor >= REALTIME_FACTOR),
+            ok: |s| Some(targets::realtime_met(s)),
             digits: 0,
         },
     ]

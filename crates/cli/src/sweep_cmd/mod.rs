@@ -239,7 +239,7 @@ fn run_case(
 /// A case's row: the lead columns, the swept values, the summary's scalars by name.
 fn row_of(case: &Case, keys: &[String], s: &Summary) -> Vec<(String, String)> {
     let misses = targets::misses(s, targets::FORCE, PathTarget::for_guidance(s.guidance));
-    let pass = s.completed && s.contact_losses == 0 && misses.is_empty();
+    let pass = s.completed && targets::contact_losses_met(s) && misses.is_empty();
     let mut row = vec![
         ("case".to_string(), case.index.to_string()),
         ("seed".to_string(), case.seed.to_string()),

@@ -69,10 +69,10 @@ fn summary_line(s: &Summary) -> String {
 }
 
 /// Completes within the force bounds `force` (SPEC §7's [`FORCE`] unless a case says otherwise)
-/// without a contact loss.
+/// without a contact loss ([`targets::CONTACT_LOSSES`]).
 fn completes_within(o: &Outcome, force: ForceTarget) -> bool {
     let s = &o.summary;
-    s.completed && s.contact_losses == 0 && force.met(s)
+    s.completed && targets::contact_losses_met(s) && force.met(s)
 }
 
 pub(super) fn check_ride_through(case: &FaultCase, o: &Outcome) -> Verdict {
