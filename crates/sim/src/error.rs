@@ -3,6 +3,7 @@
 use thiserror::Error;
 use visforce_control::ControlError;
 use visforce_model::urdf::UrdfError;
+use visforce_vision::VisionError;
 
 use crate::fmt::fmt_value;
 use crate::scenario::ScenarioError;
@@ -55,6 +56,17 @@ pub enum SimError {
     /// The controller refused its configuration.
     #[error("controller: {0}")]
     Control(#[from] ControlError),
+    /// The camera's reference image (taken before the arm covers the markers, before the
+    /// first tick) gave the controller no marker map: what perception found in it instead.
+    #[error(
+        "camera reference image of the {markers} markers of task.markers: no marker map: {cause}"
+    )]
+    ReferenceImage {
+        /// The markers of the scenario.
+        markers: usize,
+        /// Why the controller made no map of the image (e.g. too few path markers found).
+        cause: VisionError,
+    },
     /// The record sink failed (disk full, closed pipe).
     #[error("writing the log: {0}")]
     Sink(#[from] std::io::Error),

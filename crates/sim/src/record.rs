@@ -112,13 +112,19 @@ impl Record {
 pub trait Sink {
     /// Takes one record; an error stops the run.
     fn record(&mut self, record: &Record) -> std::io::Result<()>;
-    /// Sees each camera frame as the controller receives it (captured at `capture_t`); the
-    /// default ignores it.
+    /// Sees each camera frame as the controller receives it (captured at `capture_t` ≥ 0, s);
+    /// the default ignores it.
     fn frame(
         &mut self,
         _capture_t: f64,
         _image: &visforce_vision::GreyImage,
     ) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Sees the camera's reference image, taken before the arm covers the markers and given
+    /// to the controller (its marker map) before the first tick, before any
+    /// [`frame`](Self::frame); the default ignores it.
+    fn reference_frame(&mut self, _image: &visforce_vision::GreyImage) -> std::io::Result<()> {
         Ok(())
     }
 }

@@ -338,6 +338,11 @@ fn same_seed_same_frames_and_log() {
             a.frames[i], b.frames[i]
         );
     }
+    assert!(a.reference.is_some(), "no reference image");
+    assert_eq!(
+        a.reference, b.reference,
+        "same seed, different reference images"
+    );
     // The summaries agree apart from the wall-clock figures.
     assert_eq!(sa.path_rms_mm, sb.path_rms_mm);
     assert_eq!(sa.force_rms_pct, sb.force_rms_pct);

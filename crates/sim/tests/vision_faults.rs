@@ -195,6 +195,10 @@ fn same_seed_same_faulty_frames_and_log() {
     assert!(a.frames.len() > 40, "{} frames", a.frames.len());
     assert!(a.records == b.records, "same seed, different logs");
     assert_eq!(a.frames, b.frames, "same seed, different frames");
+    assert_eq!(
+        a.reference, b.reference,
+        "same seed, different reference images"
+    );
     assert_eq!(runs[0].0.frames_dropped, runs[1].0.frames_dropped);
     assert_ne!(a.frames, c.frames, "another seed, the same frames");
 }

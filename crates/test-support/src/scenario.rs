@@ -74,11 +74,18 @@ pub fn misses(label: &str, s: &Summary, path: PathTarget) -> Vec<String> {
 }
 
 /// Keeps the records and, for every frame delivered, its capture time's bits and an FNV-1a
-/// hash of its pixels and width.
+/// hash of its pixels and width; the reference image's hash apart.
 #[derive(Default)]
 pub struct HashingSink {
     pub records: Vec<Record>,
     pub frames: Vec<(u64, u64)>,
+    pub reference: Option<u64>,
+}
+
+/// FNV-1a of an image's pixels, then of that hash and the image's width.
+fn image_hash(image: &GreyImage) -> u64 {
+    let h = fnv1a(image.pixels());
+    fnv1a(&[h.to_le_bytes(), (image.width() as u64).to_le_bytes()].concat())
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -94,9 +101,12 @@ impl Sink for HashingSink {
     }
 
     fn frame(&mut self, capture_t: f64, image: &GreyImage) -> std::io::Result<()> {
-        let mut h = fnv1a(image.pixels());
-        h = fnv1a(&[h.to_le_bytes(), (image.width() as u64).to_le_bytes()].concat());
-        self.frames.push((capture_t.to_bits(), h));
+        self.frames.push((capture_t.to_bits(), image_hash(image)));
+        Ok(())
+    }
+
+    fn reference_frame(&mut self, image: &GreyImage) -> std::io::Result<()> {
+        self.reference = Some(image_hash(image));
         Ok(())
     }
 }

@@ -94,28 +94,22 @@ impl Sink for CsvSink {
         let Some(options) = &self.frames else {
             return Ok(());
         };
-        let reference = capture_t < 0.0;
-        let keep = reference || self.frame_count.is_multiple_of(options.every.max(1));
-        if !reference {
-            self.frame_count += 1;
-        }
+        let keep = self.frame_count.is_multiple_of(options.every.max(1));
+        self.frame_count += 1;
         if !keep {
             return Ok(());
         }
-        let name = if reference {
-            "reference.png".to_owned()
-        } else {
-            format!("frame-{:05}-t{:07.3}.png", self.frame_count - 1, capture_t)
-        };
-        let buffer = image::GrayImage::from_raw(
-            image.width() as u32,
-            image.height() as u32,
-            image.pixels().to_vec(),
-        )
-        .ok_or_else(|| std::io::Error::other("frame size mismatch"))?;
-        buffer
-            .save(options.dir.join(name))
-            .map_err(std::io::Error::other)
+        let name = format!("frame-{:05}-t{:07.3}.png", self.frame_count - 1, capture_t);
+        save_png(image, &options.dir.join(name))
+    }
+
+    /// With `--frames`, saves the reference image as `reference.png` (whatever
+    /// `--frame-every`); it is not counted among the frames.
+    fn reference_frame(&mut self, image: &visforce_vision::GreyImage) -> std::io::Result<()> {
+        match &self.frames {
+            Some(options) => save_png(image, &options.dir.join("reference.png")),
+            None => Ok(()),
+        }
     }
 
     fn record(&mut self, r: &Record) -> std::io::Result<()> {
@@ -151,4 +145,15 @@ impl Sink for CsvSink {
         }
         Ok(())
     }
+}
+
+/// Writes a camera image as a greyscale PNG.
+fn save_png(image: &visforce_vision::GreyImage, path: &std::path::Path) -> std::io::Result<()> {
+    let buffer = image::GrayImage::from_raw(
+        image.width() as u32,
+        image.height() as u32,
+        image.pixels().to_vec(),
+    )
+    .ok_or_else(|| std::io::Error::other("frame size mismatch"))?;
+    buffer.save(path).map_err(std::io::Error::other)
 }

@@ -204,7 +204,18 @@ pub fn run_scenario(
     let result = sim.run(&mut sink, &mut |t| progress.update(t), interrupt.flag());
     progress.finish();
     sink.finish().context("writing log.csv").map_err(env)?;
-    let mut summary = result.map_err(|e| env(e.into()))?;
+    let mut summary = match result {
+        Ok(summary) => summary,
+        // A workcell refused at the first step (the camera's reference image gave no marker
+        // map) is the input's error, as one refused before it: nothing of the run is kept
+        // (with `--frames`, the reference image is).
+        Err(e) if e.is_input_error() => {
+            drop(sink);
+            outdir::remove_marked(partial).map_err(env)?;
+            return Err(Failure::input(e.into()));
+        }
+        Err(e) => return Err(env(e.into())),
+    };
     write_outputs(partial, scenario, &sim, &sink, &mut summary, interrupt).map_err(env)?;
     outdir::remove_marked(dir).map_err(env)?;
     fs::rename(partial, dir)

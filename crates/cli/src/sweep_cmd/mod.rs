@@ -231,9 +231,14 @@ fn run_case(
             ))
         }
     };
-    sim.run(&mut NullSink, &mut |_| {}, interrupt)
-        .map(|s| Ran::Summary(Box::new(s)))
-        .map_err(|e| Failure::environment(anyhow!(e).context(format!("case {}", case.index))))
+    match sim.run(&mut NullSink, &mut |_| {}, interrupt) {
+        Ok(s) => Ok(Ran::Summary(Box::new(s))),
+        // Refused at the first step (the camera's reference image gave no marker map).
+        Err(e) if e.is_input_error() => Ok(Ran::Refused(e.to_string())),
+        Err(e) => Err(Failure::environment(
+            anyhow!(e).context(format!("case {}", case.index)),
+        )),
+    }
 }
 
 /// A case's row: the lead columns, the swept values, the summary's scalars by name.

@@ -315,7 +315,7 @@ mod tests {
     use crate::plant::JointState;
     use crate::record::Record;
 
-    /// Keeps the records and counts the frames.
+    /// Keeps the records and counts the frames, the reference image among them.
     #[derive(Default)]
     struct Collect {
         records: Vec<Record>,
@@ -328,6 +328,10 @@ mod tests {
             Ok(())
         }
         fn frame(&mut self, _capture_t: f64, _image: &GreyImage) -> std::io::Result<()> {
+            self.frames += 1;
+            Ok(())
+        }
+        fn reference_frame(&mut self, _image: &GreyImage) -> std::io::Result<()> {
             self.frames += 1;
             Ok(())
         }
@@ -356,6 +360,35 @@ mod tests {
             .run(&mut sink, &mut |_| {}, &AtomicBool::new(false))
             .unwrap();
         (summary, sink)
+    }
+
+    #[test]
+    fn a_reference_image_without_the_markers_ends_the_run_before_its_first_tick() {
+        use visforce_vision::perception::PerceptionError;
+        use visforce_vision::VisionError;
+        // The camera looks away from the path: its reference image shows no marker.
+        let scenario = short(&["camera.target_m=[1.5, 1, 0.2]"]);
+        let mut sim = Simulation::new(&scenario).unwrap();
+        let mut sink = Collect::default();
+        let error = sim.step(&mut sink).unwrap_err();
+        let SimError::ReferenceImage { markers, cause } = &error else {
+            panic!("{error}");
+        };
+        assert_eq!(*markers, scenario.task.markers.len());
+        assert_eq!(
+            *cause,
+            VisionError::Perception(PerceptionError::TooFewMarkers {
+                found: 0,
+                required: 2
+            })
+        );
+        assert!(error.is_input_error());
+        assert!(
+            error.to_string().contains("0 path marker(s) found"),
+            "{error}"
+        );
+        // The sink saw the reference image, and nothing else.
+        assert_eq!((sink.frames, sink.records.len()), (1, 0));
     }
 
     #[test]

@@ -313,15 +313,22 @@ impl<P: Plant> Simulation<P> {
     }
 
     /// Before the first tick: the limits the drives enforce, the camera's reference frame
-    /// (taken before the arm covers the markers) to the controller and the sink, and the
-    /// camera move held off while its phase is not known.
+    /// (taken before the arm covers the markers) to the sink and the controller, and the
+    /// camera move held off while its phase is not known. A reference frame the controller
+    /// makes no marker map of ends the run before it starts ([`SimError::ReferenceImage`]);
+    /// the sink has seen the frame.
     fn start(&mut self, sink: &mut dyn Sink) -> Result<(), SimError> {
         self.run.started = true;
         self.run.torque_limits = self.controller.params().safety.torque;
         if let Some(rig) = &mut self.vision {
             let reference = rig.reference_frame();
-            let _ = self.controller.set_reference_image(reference);
-            sink.frame(-1.0, reference)?;
+            sink.reference_frame(reference)?;
+            if let Err(cause) = self.controller.set_reference_image(reference) {
+                return Err(SimError::ReferenceImage {
+                    markers: self.scenario.task.markers.len(),
+                    cause,
+                });
+            }
             if self.run.clock.origin().is_none() {
                 rig.camera_mut().set_move_time(f64::INFINITY);
             }
