@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use nalgebra::{Vector3, Vector6};
-use visforce_control::{Measurement, Output, TaskState};
+use visforce_control::{Gains, Measurement, Output, TaskState};
 use visforce_model::{
     forward_kinematics, point_bias_from_frames, point_jacobian_from_frames, AttachedPoint,
     JointVector,
@@ -14,7 +14,7 @@ use visforce_vision::estimate::EstimateResult;
 use super::{Simulation, StepOutcome, DONE_LINGER_S, FAILED_LINGER_S};
 use crate::camera_rig::stylus_seen;
 use crate::faults::{FaultClock, FaultInjector};
-use crate::metrics::{ForceGains, Metrics, TickSample, TruePath};
+use crate::metrics::{Metrics, TickSample, TruePath};
 use crate::plant::{Plant, PointMotion};
 use crate::record::{Record, Sink};
 use crate::scenario::Scenario;
@@ -282,10 +282,11 @@ impl<P: Plant> Simulation<P> {
             damped: telemetry.damped,
             moment_residual: telemetry.moment_residual,
             joint_residual: telemetry.joint_residual,
-            gains: ForceGains {
+            gains: Gains {
                 kf: telemetry.kf,
                 kdn: telemetry.kdn,
                 kpf: telemetry.kpf,
+                ..self.controller.params().gains
             },
             control_ns: acted.control_ns,
             actuator_saturated: acted.applied != output.tau,
@@ -314,15 +315,22 @@ impl<P: Plant> Simulation<P> {
     }
 
     /// Before the first tick: the limits the drives enforce, the camera's reference frame
-    /// (taken before the arm covers the markers) to the controller and the sink, and the
-    /// camera move held off while its phase is not known.
+    /// (taken before the arm covers the markers) to the sink and the controller, and the
+    /// camera move held off while its phase is not known. A reference frame the controller
+    /// makes no marker map of ends the run before it starts ([`SimError::ReferenceImage`]);
+    /// the sink has seen the frame.
     fn start(&mut self, sink: &mut dyn Sink) -> Result<(), SimError> {
         self.run.started = true;
         self.run.torque_limits = self.controller.params().safety.torque;
         if let Some(rig) = &mut self.vision {
             let reference = rig.reference_frame();
-            let _ = self.controller.set_reference_image(reference);
-            sink.frame(-1.0, reference)?;
+            sink.reference_frame(reference)?;
+            if let Err(cause) = self.controller.set_reference_image(reference) {
+                return Err(SimError::ReferenceImage {
+                    markers: self.scenario.task.markers.len(),
+                    cause,
+                });
+            }
             if self.run.clock.origin().is_none() {
                 rig.camera_mut().set_move_time(f64::INFINITY);
             }
