@@ -6,6 +6,19 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 
 use crate::filter::{LowPass3, SecondOrder3};
 
+/// A tip sliding on the surface feels a force whose angle to its velocity has at least this
+/// cosine: friction against the motion within a cone of `μ ≤ 1` (45°), `cos = −μ/√(1 + μ²)`.
+/// Pressing into a 40° slope along the vertical gives −0.77: not sliding.
+pub const SLIDE_FORCE_COS: f64 = -0.7;
+
+/// Time constant of the low-passed `λ̇`, s: the F/T's noise differentiated at 1 kHz is tens
+/// of N/s; 20 ms brings it to a few tenths.
+pub const LAMBDA_RATE_TIME_S: f64 = 0.02;
+
+/// Below this μ̂ the surface is taken as frictionless (the normal is the force's direction);
+/// above twice it, as having friction.
+pub const FRICTION_FLOOR: f64 = 0.05;
+
 /// Parameters of the force-sensing pipeline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceSensingParams {
@@ -24,6 +37,12 @@ pub struct ForceSensingParams {
     pub normal_lead: f64,
     /// A new normal is accepted only while `|f̂_c|` exceeds this, N (0.5).
     pub normal_min_force: f64,
+    /// Above this tangential speed the tip slides, m/s: friction then acts against the slide,
+    /// and the normal is the force's direction with the estimated friction taken out (0: the
+    /// force's direction always, as SPEC §3 says for a frictionless surface).
+    pub slide_min_speed: f64,
+    /// Time constant of the friction estimate μ̂ while sliding, s.
+    pub friction_time_s: f64,
 }
 
 /// The processed contact force of one tick, base frame.
@@ -52,6 +71,11 @@ pub struct ToolMotion {
     pub acceleration: Vector3<f64>,
     /// `A`, m/s² per N.
     pub admittance: Matrix3<f64>,
+    /// The tip's linear velocity, m/s (the sliding direction, for the normal under friction).
+    pub tip_velocity: Vector3<f64>,
+    /// The surface's stiffness estimate `k̂`, N/m, once there is one: how fast the tip sinks
+    /// into the surface follows from how fast λ rises, `−n·v = λ̇/k̂`.
+    pub stiffness: Option<f64>,
 }
 
 impl ToolMotion {
@@ -60,6 +84,8 @@ impl ToolMotion {
         Self {
             acceleration: Vector3::zeros(),
             admittance: Matrix3::zeros(),
+            tip_velocity: Vector3::zeros(),
+            stiffness: None,
         }
     }
 }
@@ -76,6 +102,14 @@ pub struct ForceSensing {
     normal_accepted: bool,
     /// A lost contact holds the normal ([`ForceSensing::hold_normal`]).
     normal_held: bool,
+    /// The tip has slid on the surface since the normal was last set afresh: sticking, it
+    /// keeps the normal.
+    slid: bool,
+    /// The friction coefficient μ̂ (0 until the tip slides).
+    friction: f64,
+    /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
+    last_lambda: Option<f64>,
+    lambda_rate: f64,
     last_raw_normal: Vector3<f64>,
 }
 
@@ -91,6 +125,10 @@ impl ForceSensing {
             normal_filter: SecondOrder3::new(params.normal_bandwidth, initial_normal),
             normal_accepted: false,
             normal_held: false,
+            slid: false,
+            friction: 0.0,
+            last_lambda: None,
+            lambda_rate: 0.0,
             last_raw_normal: initial_normal,
         }
     }
@@ -156,6 +194,7 @@ impl ForceSensing {
     /// above the contact threshold sets it (as before the first contact).
     pub fn forget_normal(&mut self, guess: Vector3<f64>) {
         self.normal_accepted = false;
+        self.slid = false;
         self.last_raw_normal = guess;
         self.normal_filter.reset(guess);
     }
@@ -175,6 +214,88 @@ impl ForceSensing {
         }
     }
 
+    /// The normal a contact force `force` (of size `magnitude`) gives with the tip moving at
+    /// `v` (`k̂` the surface's stiffness estimate, if any), and μ̂ followed while it slides.
+    ///
+    /// Coulomb friction acts against the slide, tilting the force from the normal by up to
+    /// `atan μ`. A sliding tip's velocity is tangent to the surface but for the part that sinks
+    /// it in, `−n·v = λ̇/k̂`; with that part taken out, `v̂`, the force's part across it is `λ n`
+    /// whatever the estimate so far. That is the raw normal on a surface with friction. μ̂,
+    /// which says whether there is any, is measured as the force against the slide in the
+    /// estimated tangent plane, `−ŝ·f/λ` (a tilt of the estimate or a sinking tip enter it only
+    /// to second order), and followed slowly: without friction it stays near 0 and the normal
+    /// is the force's direction (SPEC §3), which a velocity estimate's own errors cannot tilt.
+    ///
+    /// Once the tip has slid on a surface with friction, a tip that sticks (slower than
+    /// `slide_min_speed`) keeps the normal it had: static friction then takes any direction
+    /// within the cone, which the force cannot tell from the normal's. The slide's weight grows
+    /// from `slide_min_speed` to twice that (a slow tip's velocity is mostly the observer's
+    /// noise); a force against the motion by more than a friction cone ([`SLIDE_FORCE_COS`]) is
+    /// pressing into the surface (the approach, even down a 40° slope), not sliding.
+    fn normal_of(
+        &mut self,
+        force: &Vector3<f64>,
+        magnitude: f64,
+        v: &Vector3<f64>,
+        k: Option<f64>,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let along = force / magnitude;
+        let min_speed = self.params.slide_min_speed;
+        if min_speed <= 0.0 {
+            return along;
+        }
+        let n = self
+            .normal_filter
+            .value()
+            .try_normalize(1e-9)
+            .unwrap_or(self.last_raw_normal);
+        // How much friction there is: from none (below FRICTION_FLOOR) to some.
+        let f = ((self.friction - FRICTION_FLOOR) / FRICTION_FLOOR).clamp(0.0, 1.0);
+        let with_friction = f * f * (3.0 - 2.0 * f);
+        let at_rest = if self.slid {
+            n * with_friction + along * (1.0 - with_friction)
+        } else {
+            along
+        };
+        let lambda = n.dot(force);
+        let speed = v.norm();
+        if speed <= min_speed || lambda <= 0.0 {
+            return at_rest.try_normalize(1e-9).unwrap_or(along);
+        }
+        if !(SLIDE_FORCE_COS..=-SLIDE_FORCE_COS).contains(&(v.dot(&along) / speed)) {
+            return along;
+        }
+        let x = (speed / min_speed - 1.0).min(1.0);
+        if x >= 1.0 {
+            self.slid = true;
+        }
+        let w = x * x * (3.0 - 2.0 * x);
+        // The force across the slide, the tip's sinking taken out of its velocity; μ̂ from the
+        // force against it.
+        let v = match k.filter(|k| *k > 0.0) {
+            Some(k) => v + n * (self.lambda_rate / k),
+            None => *v,
+        };
+        let Some(s) = v.try_normalize(1e-9) else {
+            return at_rest.try_normalize(1e-9).unwrap_or(along);
+        };
+        let normal_part = force - s * s.dot(force);
+        let across = normal_part.try_normalize(1e-9).unwrap_or(along);
+        let measured = -s.dot(force) / normal_part.norm().max(1e-9);
+        let rate = (w * dt / self.params.friction_time_s).min(1.0);
+        self.friction = (self.friction + (measured - self.friction) * rate).clamp(0.0, 1.0);
+        let sliding = across * with_friction + along * (1.0 - with_friction);
+        (at_rest * (1.0 - w) + sliding * w)
+            .try_normalize(1e-9)
+            .unwrap_or(along)
+    }
+
+    /// The friction coefficient μ̂ estimated while the tip slid (0 before).
+    pub fn friction(&self) -> f64 {
+        self.friction
+    }
+
     /// Processes one reading: `f̂_c = R(reading − b̂) − m (g_B − a_c)` (SPEC §3 with the tool's
     /// inertial term, which a heavy hand on a fast arm makes larger than the sensor's noise),
     /// filtered; the normal and its rate; `λ = n̂·f̂_c`; the moment residual.
@@ -191,7 +312,7 @@ impl ForceSensing {
     ) -> ContactEstimate {
         let bias = self.bias.unwrap_or_else(Vector6::zeros);
         let corrected = reading - bias;
-        let p = &self.params;
+        let p = self.params;
         // Newton on the tool: m a_c = m g + f_c − f_sensor, the sensor reading what the tool
         // pushes on it.
         let sensor_force = base_rot_flange * Vector3::new(corrected[0], corrected[1], corrected[2]);
@@ -216,8 +337,14 @@ impl ForceSensing {
 
         let force = self.force_filter.update(&raw_force, dt);
         let magnitude = force.norm();
-        if magnitude > p.normal_min_force && !self.normal_held {
-            let raw = force / magnitude;
+        if magnitude > self.params.normal_min_force && !self.normal_held {
+            let raw = self.normal_of(
+                &force,
+                magnitude,
+                &motion.tip_velocity,
+                motion.stiffness,
+                dt,
+            );
             if !self.normal_accepted {
                 self.normal_accepted = true;
                 self.normal_filter.reset(raw);
@@ -230,11 +357,16 @@ impl ForceSensing {
         let led = filtered + rate * p.normal_lead;
         let normal = led.try_normalize(1e-9).unwrap_or(self.last_raw_normal);
         let normal_rate = rate - normal * normal.dot(&rate);
+        let lambda = normal.dot(&force);
+        if let Some(last) = self.last_lambda.replace(lambda) {
+            let a = (dt / (LAMBDA_RATE_TIME_S + dt)).min(1.0);
+            self.lambda_rate += ((lambda - last) / dt - self.lambda_rate) * a;
+        }
         ContactEstimate {
             force,
             normal,
             normal_rate,
-            lambda: normal.dot(&force),
+            lambda,
             moment_residual,
         }
     }
@@ -247,14 +379,8 @@ mod bias_tests {
     #[test]
     fn an_adjusted_bias_moves_the_contact_force_by_the_adjustment() {
         let params = ForceSensingParams {
-            tool_mass: 0.2,
-            tool_com: Vector3::new(0.0, 0.0, 0.07),
-            tip: Vector3::new(0.0, 0.0, 0.15),
-            gravity: visforce_model::GRAVITY,
             force_time_constant: 0.0,
-            normal_bandwidth: 20.0,
-            normal_lead: 0.0,
-            normal_min_force: 0.5,
+            ..crate::controller::fixtures::plain_params().sensing
         };
         let mut sensing = ForceSensing::new(params, Vector3::z());
         let rotation = Matrix3::identity();
@@ -346,6 +472,7 @@ mod tests {
         let motion = ToolMotion {
             acceleration: Vector3::new(1.5, -2.0, 3.0),
             admittance: Matrix3::new(0.4, 0.1, 0.0, 0.1, 0.3, -0.05, 0.0, -0.05, 0.5),
+            ..ToolMotion::at_rest()
         };
         let p = params();
         let contact = Vector3::new(0.2, 0.1, 4.0);
@@ -445,5 +572,122 @@ mod tests {
         let m = Vector3::new(0.3, 0.0, 1.0).normalize();
         let turned = feed(&mut fs, m * 3.0, 500);
         assert!((turned.normal - m).norm() < 1e-3, "{}", turned.normal);
+    }
+
+    /// The normal after `ticks` readings of a contact force `λ n − μ λ ŝ` (friction against
+    /// the slide `ŝ`, tangent) with the tip sliding along `ŝ` at `speed`, from a tared sensor
+    /// with the tool pointing down.
+    fn sliding_normal(
+        n: &Vector3<f64>,
+        s: &Vector3<f64>,
+        mu: f64,
+        lambda: f64,
+        speed: f64,
+    ) -> Vector3<f64> {
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let mut fs = tared_at(&down);
+        let contact = n * lambda - s * (mu * lambda);
+        let motion = ToolMotion {
+            tip_velocity: s * speed,
+            ..ToolMotion::at_rest()
+        };
+        let mut c = fs.update(
+            &reading(&down, &contact, &Vector6::zeros()),
+            &down,
+            &motion,
+            1e-3,
+        );
+        // μ̂ settles within ten of its time constants.
+        for _ in 0..3000 {
+            c = fs.update(
+                &reading(&down, &contact, &Vector6::zeros()),
+                &down,
+                &motion,
+                1e-3,
+            );
+        }
+        c.normal
+    }
+
+    #[test]
+    fn under_friction_the_normal_is_across_the_slide_not_along_the_force() {
+        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let s = n.cross(&Vector3::x()).normalize();
+        for mu in [0.0, 0.1, 0.2, 0.6] {
+            let got = sliding_normal(&n, &s, mu, 3.0, 0.02);
+            assert!(
+                got.angle(&n).to_degrees() < 0.01,
+                "μ {mu}: {:.3}°",
+                got.angle(&n).to_degrees()
+            );
+        }
+        // At rest the friction's direction is unknown: the force's direction is the normal.
+        let held = sliding_normal(&n, &s, 0.3, 3.0, 0.0);
+        let force = (n * 3.0 - s * 0.9).normalize();
+        assert!(held.angle(&force) < 1e-6);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 64,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(21),
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+        /// Over the operating envelope (SPEC §7: μ ≤ 0.6, tilt ≤ 40° about any horizontal axis,
+        /// λ_d 1–20 N, sliding at 10–40 mm/s in any tangent direction) the normal is within
+        /// 0.05° of the surface's, but where μ is so small that it is taken for none (below
+        /// twice [`FRICTION_FLOOR`]: within `atan μ`, at most 2.3°).
+        #[test]
+        fn the_normal_under_friction_holds_over_the_envelope(
+            tilt_deg in 0.0f64..40.0,
+            azimuth in 0.0f64..std::f64::consts::TAU,
+            heading in 0.0f64..std::f64::consts::TAU,
+            mu in 0.0f64..0.6,
+            lambda in 1.0f64..20.0,
+            speed in 0.01f64..0.04,
+        ) {
+            let axis = Vector3::new(azimuth.cos(), azimuth.sin(), 0.0);
+            let n = nalgebra::Rotation3::from_axis_angle(
+                &nalgebra::Unit::new_normalize(axis),
+                tilt_deg.to_radians(),
+            ) * Vector3::z();
+            let a = n.cross(&Vector3::x()).normalize();
+            let b = n.cross(&a);
+            let s = a * heading.cos() + b * heading.sin();
+            let got = sliding_normal(&n, &s, mu, lambda, speed);
+            let bound = if mu < 2.0 * FRICTION_FLOOR { mu.atan().to_degrees() } else { 0.0 };
+            let error = got.angle(&n).to_degrees();
+            proptest::prop_assert!(error < bound + 0.05, "{error:.4}° (μ {mu:.3})");
+        }
+    }
+
+    #[test]
+    fn friction_is_estimated_while_sliding_and_a_sinking_tip_does_not_tilt_the_normal() {
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let n = Vector3::new(0.2, 0.0, 1.0).normalize();
+        let s = n.cross(&Vector3::y()).normalize();
+        let (k, mu, sink) = (5e3, 0.3, 2e-3);
+        let mut fs = tared_at(&down);
+        assert_eq!(fs.friction(), 0.0);
+        let mut normal = Vector3::z();
+        for i in 0..3000 {
+            // The force loop lets the tip sink at 2 mm/s: λ rises at k × 2 mm/s.
+            let lambda = 2.0 + k * sink * (i as f64 * 1e-3);
+            let contact = n * lambda - s * (mu * lambda);
+            let motion = ToolMotion {
+                tip_velocity: s * 0.01 - n * sink,
+                stiffness: Some(k),
+                ..ToolMotion::at_rest()
+            };
+            let r = reading(&down, &contact, &Vector6::zeros());
+            normal = fs.update(&r, &down, &motion, 1e-3).normal;
+        }
+        assert!((fs.friction() - mu).abs() < 0.01, "μ̂ {}", fs.friction());
+        // Unfiltered in these tests: λ's rate is exact but for the first ticks' filter.
+        assert!(
+            normal.angle(&n).to_degrees() < 0.1,
+            "{:.3}°",
+            normal.angle(&n).to_degrees()
+        );
     }
 }

@@ -6,6 +6,7 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 use visforce_model::{JointVector, TaskJacobian};
 
 use super::terms::Terms;
+use crate::filter::LowPass3;
 use crate::force::{ContactEstimate, ForceSensing, ForceSensingParams, ToolMotion};
 
 /// The largest tare correction the bias observer takes from one tick's residual, N: a drift is
@@ -49,6 +50,8 @@ pub(super) fn tool_motion(
     ToolMotion {
         acceleration: a_tip + alpha.cross(&r) + omega.cross(&omega.cross(&r)),
         admittance: Matrix3::zeros(),
+        tip_velocity: terms.tip.velocity,
+        stiffness: None,
     }
 }
 
@@ -74,10 +77,19 @@ pub(super) fn bias_step(
     Some(error * (rate * dt).min(1.0))
 }
 
+/// Time constant of the tip's velocity from its measured positions, s: the encoders'
+/// quantisation differentiated at 1 kHz is millimetres a second; 20 ms brings it to tenths.
+const SLIDE_VELOCITY_TIME_S: f64 = 0.02;
+
 /// The contact sensing stage's state.
 #[derive(Debug, Clone)]
 pub(super) struct ContactSensing {
     sensing: ForceSensing,
+    /// The tip's velocity from its measured positions (the encoders and the kinematics alone,
+    /// not the model's dynamics, which an arm trusted only to a fraction has wrong), low-passed:
+    /// the slide's direction for the normal under friction.
+    slide_velocity: LowPass3,
+    last_tip: Option<Vector3<f64>>,
     /// The last estimate from a fresh F/T sample and the tip position then.
     last: Option<(ContactEstimate, Vector3<f64>)>,
     /// The bias observer's total correction of the tared Fz so far, N.
@@ -89,6 +101,8 @@ impl ContactSensing {
     pub fn new(params: ForceSensingParams, initial_normal: Vector3<f64>) -> Self {
         Self {
             sensing: ForceSensing::new(params, initial_normal),
+            slide_velocity: LowPass3::new(SLIDE_VELOCITY_TIME_S),
+            last_tip: None,
             last: None,
             bias_correction: 0.0,
         }
@@ -119,7 +133,16 @@ impl ContactSensing {
         tip: &Vector3<f64>,
         dt: f64,
     ) -> ContactEstimate {
-        let c = self.sensing.update(wrench, base_rot_flange, motion, dt);
+        let moved = self
+            .last_tip
+            .replace(*tip)
+            .map_or(Vector3::zeros(), |p| (tip - p) / dt);
+        let slide = self.slide_velocity.update(&moved, dt);
+        let motion = ToolMotion {
+            tip_velocity: slide,
+            ..*motion
+        };
+        let c = self.sensing.update(wrench, base_rot_flange, &motion, dt);
         self.last = Some((c, *tip));
         c
     }
@@ -128,11 +151,13 @@ impl ContactSensing {
     /// estimate times the tip's travel into the surface since, `λ ≈ λ₀ + k̂ (−n̂·Δp)`; before any
     /// estimate, no contact along `free_normal`.
     pub fn ride_through(
-        &self,
+        &mut self,
         tip: &Vector3<f64>,
         stiffness: Option<f64>,
         free_normal: Vector3<f64>,
     ) -> ContactEstimate {
+        // The next fresh sample's tip is compared with none: the gap is not one tick.
+        self.last_tip = None;
         let Some((mut c, at)) = self.last else {
             return no_contact(free_normal);
         };
@@ -203,7 +228,7 @@ mod tests {
     #[test]
     fn riding_through_moves_lambda_by_the_stiffness_times_the_travel_into_the_surface() {
         let at = Vector3::new(0.6, 0.0, 0.1);
-        let s = pressing(3.0, at);
+        let mut s = pressing(3.0, at);
         // 0.1 mm further in on a 1e4 N/m surface: 1 N more.
         let c = s.ride_through(&(at - Vector3::z() * 1e-4), Some(1e4), -Vector3::z());
         assert!((c.lambda - 4.0).abs() < 1e-9, "{}", c.lambda);
@@ -217,7 +242,7 @@ mod tests {
 
     #[test]
     fn riding_through_before_any_estimate_is_no_contact() {
-        let s = ContactSensing::new(params(), Vector3::z());
+        let mut s = ContactSensing::new(params(), Vector3::z());
         let c = s.ride_through(&Vector3::zeros(), Some(1e4), Vector3::x());
         assert_eq!(c, no_contact(Vector3::x()));
     }
@@ -296,5 +321,25 @@ mod tests {
         s.correct_bias(0.1);
         s.correct_bias(-0.03);
         assert!((s.bias_correction() - 0.07).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_slide_velocity_is_the_tips_measured_motion_and_forgets_a_gap() {
+        let mut s = ContactSensing::new(params(), Vector3::z());
+        let wrench = Vector6::zeros();
+        let r = Matrix3::identity();
+        let v = Vector3::new(0.01, -0.005, 0.0);
+        for k in 0..200 {
+            let tip = Vector3::new(0.6, 0.0, 0.1) + v * (k as f64 * 1e-3);
+            s.update(&wrench, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        }
+        // Ten time constants: the filter has settled on the tip's velocity.
+        assert!((s.slide_velocity.value() - v).norm() < 1e-6);
+        // After a silent F/T the next sample's tip is not compared with the last one's.
+        let _ = s.ride_through(&Vector3::zeros(), None, Vector3::z());
+        let before = s.slide_velocity.value();
+        let far = Vector3::new(0.7, 0.1, 0.1);
+        s.update(&wrench, &r, &ToolMotion::at_rest(), &far, 1e-3);
+        assert!(s.slide_velocity.value().norm() < before.norm());
     }
 }

@@ -182,6 +182,8 @@ impl ControllerParams {
                 normal_bandwidth: 20.0,
                 normal_lead: 0.0,
                 normal_min_force: 0.5,
+                slide_min_speed: 3e-3,
+                friction_time_s: 0.3,
             },
         }
     }

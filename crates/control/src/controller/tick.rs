@@ -15,7 +15,7 @@ use super::reference::{references, ReferenceInputs, References};
 use super::terms::Terms;
 use super::wrench_input::ScreenedWrench;
 use super::{Controller, FailureReason, Measurement, Output, TaskState, Telemetry};
-use crate::force::ContactEstimate;
+use crate::force::{ContactEstimate, ToolMotion};
 use crate::law::{
     feedback_linearisation, hybrid_force, hybrid_motion, motion_control, posture_torque,
     ArmDynamics, ForceGains, InnerLoop, NormalFeedforward, TipState,
@@ -146,7 +146,10 @@ impl Controller {
             }
             no_contact(-self.approach_dir)
         } else if wrench.fresh() {
-            let m = motion();
+            let m = ToolMotion {
+                stiffness: self.stiffness.estimate(),
+                ..motion()
+            };
             self.contact
                 .update(&wrench.wrench, r, &m, &terms.tip.position, dt)
         } else {
