@@ -107,6 +107,9 @@ pub struct ForceSensing {
     slid: bool,
     /// The friction coefficient μ̂ (0 until the tip slides).
     friction: f64,
+    /// The friction force on the tool the last reading showed while the tip slid (zero
+    /// otherwise), N, base frame.
+    friction_force: Vector3<f64>,
     /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
     last_lambda: Option<f64>,
     lambda_rate: f64,
@@ -127,6 +130,7 @@ impl ForceSensing {
             normal_held: false,
             slid: false,
             friction: 0.0,
+            friction_force: Vector3::zeros(),
             last_lambda: None,
             lambda_rate: 0.0,
             last_raw_normal: initial_normal,
@@ -241,6 +245,7 @@ impl ForceSensing {
         dt: f64,
     ) -> Vector3<f64> {
         let along = force / magnitude;
+        self.friction_force = Vector3::zeros();
         let min_speed = self.params.slide_min_speed;
         if min_speed <= 0.0 {
             return along;
@@ -285,6 +290,7 @@ impl ForceSensing {
         let measured = -s.dot(force) / normal_part.norm().max(1e-9);
         let rate = (w * dt / self.params.friction_time_s).min(1.0);
         self.friction = (self.friction + (measured - self.friction) * rate).clamp(0.0, 1.0);
+        self.friction_force = -s * (self.friction * normal_part.norm() * w * with_friction);
         let sliding = across * with_friction + along * (1.0 - with_friction);
         (at_rest * (1.0 - w) + sliding * w)
             .try_normalize(1e-9)
@@ -294,6 +300,13 @@ impl ForceSensing {
     /// The friction coefficient μ̂ estimated while the tip slid (0 before).
     pub fn friction(&self) -> f64 {
         self.friction
+    }
+
+    /// The friction force on the tool, `−μ̂ λ ŝ`, base frame, N, while the last reading showed
+    /// the tip sliding on a surface with friction (weighted in as the slide is, zero at rest,
+    /// without friction, or when the reading showed no contact).
+    pub fn friction_force(&self) -> Vector3<f64> {
+        self.friction_force
     }
 
     /// Processes one reading: `f̂_c = R(reading − b̂) − m (g_B − a_c)` (SPEC §3 with the tool's
@@ -337,6 +350,7 @@ impl ForceSensing {
 
         let force = self.force_filter.update(&raw_force, dt);
         let magnitude = force.norm();
+        self.friction_force = Vector3::zeros();
         if magnitude > self.params.normal_min_force && !self.normal_held {
             let raw = self.normal_of(
                 &force,
@@ -683,6 +697,10 @@ mod tests {
             normal = fs.update(&r, &down, &motion, 1e-3).normal;
         }
         assert!((fs.friction() - mu).abs() < 0.01, "μ̂ {}", fs.friction());
+        // The friction force it reports is the one on the tool: μ̂ λ against the slide.
+        let lambda = 2.0 + k * sink * 2.999;
+        let expected = -s * (mu * lambda);
+        assert!((fs.friction_force() - expected).norm() < 0.02 * mu * lambda);
         // Unfiltered in these tests: λ's rate is exact but for the first ticks' filter.
         assert!(
             normal.angle(&n).to_degrees() < 0.1,

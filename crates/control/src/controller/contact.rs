@@ -81,6 +81,17 @@ pub(super) fn bias_step(
 /// quantisation differentiated at 1 kHz is millimetres a second; 20 ms brings it to tenths.
 const SLIDE_VELOCITY_TIME_S: f64 = 0.02;
 
+/// The joint torques that cancel `share` of a friction force `force` on the tip (base frame):
+/// `τ = −share·J_vᵀ f` (an addition to SPEC (S.1)), whose power against the joints' motion is
+/// minus that share of the friction's, `τ·q̇ = −share·f·v`.
+pub(super) fn friction_torque(
+    jacobian: &TaskJacobian,
+    force: &Vector3<f64>,
+    share: f64,
+) -> JointVector {
+    -(jacobian.fixed_rows::<3>(0).transpose() * (force * share))
+}
+
 /// The contact sensing stage's state.
 #[derive(Debug, Clone)]
 pub(super) struct ContactSensing {
@@ -168,6 +179,11 @@ impl ContactSensing {
         }
         c.normal_rate = Vector3::zeros();
         c
+    }
+
+    /// The friction force on the tool the last fresh reading showed while the tip slid, N.
+    pub fn friction_force(&self) -> Vector3<f64> {
+        self.sensing.friction_force()
     }
 
     /// Moves the tared Fz by `step`, N (the bias observer).
@@ -341,5 +357,24 @@ mod tests {
         let far = Vector3::new(0.7, 0.1, 0.1);
         s.update(&wrench, &r, &ToolMotion::at_rest(), &far, 1e-3);
         assert!(s.slide_velocity.value().norm() < before.norm());
+    }
+
+    #[test]
+    fn the_friction_torque_takes_the_frictions_power_out() {
+        let m = puma560();
+        let mut terms = ModelTerms::new(&m);
+        let q = JointVector::from_column_slice(&[0.1, 0.7, -2.4, 0.3, -1.2, 0.4, 0.0]);
+        let qd = JointVector::from_column_slice(&[0.2, -0.1, 0.3, 0.5, -0.4, 0.2, 0.0]);
+        let t = terms.at(&m, &q, &qd).expect("terms");
+        let v = t.tip.velocity;
+        let f = Vector3::new(-0.4, 0.3, 0.1);
+        for share in [0.0, 0.5, 1.0] {
+            let tau = friction_torque(&t.arm.jacobian, &f, share);
+            assert!((tau.dot(&qd) + share * f.dot(&v)).abs() < 1e-12);
+        }
+        assert_eq!(
+            friction_torque(&t.arm.jacobian, &Vector3::zeros(), 1.0),
+            JointVector::zeros()
+        );
     }
 }

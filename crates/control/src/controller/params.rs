@@ -42,6 +42,9 @@ pub struct ControllerParams {
     /// encoder noise fed through `K_dn` in bounds).
     pub kdn_max_contact: f64,
     pub kdn_max: f64,
+    /// How much of the friction force measured while the tip slides the joint torques cancel
+    /// (0: none, the tangential loop meets it as a disturbance; 1: all).
+    pub friction_compensation: f64,
     /// Lowest force-loop bandwidth the schedule places with the proportional force term on a
     /// soft contact, rad/s (0: the paper's integral loop alone), and the cap on that term.
     pub force_bandwidth_min: f64,
@@ -142,6 +145,7 @@ impl ControllerParams {
             touch_force: 0.25,
             kdn_contact: 200.0,
             kdn_max_contact: 250.0,
+            friction_compensation: 1.0,
             kdn_max: 100.0,
             force_bandwidth_min: Self::FORCE_BANDWIDTH_MIN,
             kpf_max: Self::KPF_MAX,
@@ -233,6 +237,27 @@ impl ControllerParams {
                 });
             }
         }
+        let c = self.friction_compensation;
+        if !(0.0..=1.0).contains(&c) {
+            return Err(ControlError::InvalidParameter {
+                name: "friction_compensation",
+                value: c,
+                requirement: "must be in [0, 1]",
+            });
+        }
+        let sensing = &self.sensing;
+        for (name, value) in [
+            ("sensing.slide_min_speed", sensing.slide_min_speed),
+            ("sensing.friction_time_s", sensing.friction_time_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ControlError::InvalidParameter {
+                    name,
+                    value,
+                    requirement: "must be finite and >= 0",
+                });
+            }
+        }
         let norm = self.approach_dir.norm();
         if !norm.is_finite() || norm <= 1e-9 {
             return Err(ControlError::InvalidParameter {
@@ -268,7 +293,7 @@ mod tests {
     #[test]
     fn a_bad_parameter_is_refused_by_name() {
         type Spoil = fn(&mut ControllerParams);
-        let cases: [(&str, Spoil); 5] = [
+        let cases: [(&str, Spoil); 8] = [
             ("force", |p| p.force = 0.0),
             ("max_dt", |p| p.max_dt = f64::NAN),
             ("kf", |p| p.gains.kf = -1.0),
@@ -276,6 +301,13 @@ mod tests {
                 p.joint_monitor.model_uncertainty = f64::INFINITY
             }),
             ("approach_dir", |p| p.approach_dir = Vector3::zeros()),
+            ("friction_compensation", |p| p.friction_compensation = 1.5),
+            ("sensing.slide_min_speed", |p| {
+                p.sensing.slide_min_speed = f64::NAN
+            }),
+            ("sensing.friction_time_s", |p| {
+                p.sensing.friction_time_s = -1.0
+            }),
         ];
         for (name, spoil) in cases {
             let mut p = params();

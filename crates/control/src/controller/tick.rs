@@ -7,7 +7,7 @@
 use nalgebra::{Vector3, Vector6};
 use visforce_model::JointVector;
 
-use super::contact::{bias_step, no_contact, tool_motion};
+use super::contact::{bias_step, friction_torque, no_contact, tool_motion};
 use super::force_loop::{force_gains, normal_feedforward, ForceRamp, NormalTerms};
 use super::joint_input::{Prediction, FREE_SPACE_FORCE_NOISE_N};
 use super::limits::{check_limits, LimitInputs};
@@ -68,6 +68,7 @@ impl Controller {
         let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
         let inner = self.inner_loop(&terms, &command.u, &q, &qd);
         let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
+        let tau = self.cancel_friction(tau, &terms);
         let tau = self.limit(t, tau, &qd, &terms.tip, contact.lambda);
         self.predict(&terms, &tau, &qd, &contact, dt);
         self.output = Output {
@@ -332,6 +333,18 @@ impl Controller {
             self.disturbance.learn(self.joints.residual(), pressing, dt);
         }
         tau - self.disturbance.estimate()
+    }
+
+    /// While pressing, the friction force the sliding tip meets is cancelled through the
+    /// Jacobian, `τ −= c J_vᵀ f̂_fr` (c = `friction_compensation`; an addition to SPEC (S.1)),
+    /// so that the tangential loop does not lag by `μλ/(Λ K_p)`.
+    fn cancel_friction(&self, tau: JointVector, terms: &Terms) -> JointVector {
+        let c = self.params.friction_compensation;
+        let f = self.contact.friction_force();
+        if c == 0.0 || f == nalgebra::Vector3::zeros() || !self.pressing() {
+            return tau;
+        }
+        tau + friction_torque(&terms.arm.jacobian, &f, c)
     }
 
     /// The safety limits (the first exceeded stops the task; torques clamped), then the guard
