@@ -110,6 +110,8 @@ pub struct ForceSensing {
     /// The friction force on the tool the last reading showed while the tip slid (zero
     /// otherwise), N, base frame.
     friction_force: Vector3<f64>,
+    /// How much the tip slid at the last reading (0: at rest or sticking, 1: sliding).
+    slide_weight: f64,
     /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
     last_lambda: Option<f64>,
     lambda_rate: f64,
@@ -131,6 +133,7 @@ impl ForceSensing {
             slid: false,
             friction: 0.0,
             friction_force: Vector3::zeros(),
+            slide_weight: 0.0,
             last_lambda: None,
             lambda_rate: 0.0,
             last_raw_normal: initial_normal,
@@ -246,6 +249,7 @@ impl ForceSensing {
     ) -> Vector3<f64> {
         let along = force / magnitude;
         self.friction_force = Vector3::zeros();
+        self.slide_weight = 0.0;
         let min_speed = self.params.slide_min_speed;
         if min_speed <= 0.0 {
             return along;
@@ -276,6 +280,7 @@ impl ForceSensing {
             self.slid = true;
         }
         let w = x * x * (3.0 - 2.0 * x);
+        self.slide_weight = w;
         // The force across the slide, the tip's sinking taken out of its velocity; μ̂ from the
         // force against it.
         let v = match k.filter(|k| *k > 0.0) {
@@ -295,6 +300,12 @@ impl ForceSensing {
         (at_rest * (1.0 - w) + sliding * w)
             .try_normalize(1e-9)
             .unwrap_or(along)
+    }
+
+    /// How much the tip slid along the surface at the last reading: 0 at rest or sticking
+    /// (or out of contact), 1 sliding, in between as the slide's weight grows.
+    pub fn sliding(&self) -> f64 {
+        self.slide_weight
     }
 
     /// The friction coefficient μ̂ estimated while the tip slid (0 before).
@@ -351,6 +362,7 @@ impl ForceSensing {
         let force = self.force_filter.update(&raw_force, dt);
         let magnitude = force.norm();
         self.friction_force = Vector3::zeros();
+        self.slide_weight = 0.0;
         if magnitude > self.params.normal_min_force && !self.normal_held {
             let raw = self.normal_of(
                 &force,

@@ -101,6 +101,8 @@ pub(super) struct ContactSensing {
     /// the slide's direction for the normal under friction.
     slide_velocity: LowPass3,
     last_tip: Option<Vector3<f64>>,
+    /// The last estimate came from a fresh sample (not ridden through a silent F/T).
+    fresh: bool,
     /// The last estimate from a fresh F/T sample and the tip position then.
     last: Option<(ContactEstimate, Vector3<f64>)>,
     /// The bias observer's total correction of the tared Fz so far, N.
@@ -114,6 +116,7 @@ impl ContactSensing {
             sensing: ForceSensing::new(params, initial_normal),
             slide_velocity: LowPass3::new(SLIDE_VELOCITY_TIME_S),
             last_tip: None,
+            fresh: false,
             last: None,
             bias_correction: 0.0,
         }
@@ -155,6 +158,7 @@ impl ContactSensing {
         };
         let c = self.sensing.update(wrench, base_rot_flange, &motion, dt);
         self.last = Some((c, *tip));
+        self.fresh = true;
         c
     }
 
@@ -169,6 +173,7 @@ impl ContactSensing {
     ) -> ContactEstimate {
         // The next fresh sample's tip is compared with none: the gap is not one tick.
         self.last_tip = None;
+        self.fresh = false;
         let Some((mut c, at)) = self.last else {
             return no_contact(free_normal);
         };
@@ -179,6 +184,16 @@ impl ContactSensing {
         }
         c.normal_rate = Vector3::zeros();
         c
+    }
+
+    /// Whether this tick's contact came from a fresh F/T sample (not ridden through).
+    pub fn fresh(&self) -> bool {
+        self.fresh
+    }
+
+    /// How much the tip slid at the last fresh reading (0 sticking, 1 sliding).
+    pub fn sliding(&self) -> f64 {
+        self.sensing.sliding()
     }
 
     /// The friction force on the tool the last fresh reading showed while the tip slid, N.

@@ -14,6 +14,7 @@ use visforce_vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
 use visforce_vision::perception::{Blob, Perception, PerceptionError};
 use visforce_vision::GreyImage;
 
+mod breakaway;
 mod camera_move;
 mod contact;
 mod disturbance;
@@ -34,6 +35,7 @@ mod transitions;
 mod types;
 mod wrench_input;
 
+pub use breakaway::BreakawayParams;
 pub use io::{Measurement, Output, Telemetry};
 pub use params::{ControllerParams, PostureParams};
 pub use types::{FailureReason, OrientationMode, SafetyLimits, TaskState};
@@ -75,6 +77,8 @@ pub struct Controller {
     task: Task,
     /// The integral of (3.19).
     force_loop: ForceLoop,
+    /// The push that breaks a stuck tip away.
+    breakaway: breakaway::Breakaway,
     /// The model error of a model trusted only to a fraction.
     disturbance: DisturbanceObserver,
     /// What the latest camera frame showed.
@@ -133,6 +137,7 @@ impl Controller {
             probe: StiffnessProbe::new(params.probe),
             task: Task::new(&model),
             force_loop: ForceLoop::default(),
+            breakaway: breakaway::Breakaway::default(),
             disturbance: DisturbanceObserver::default(),
             frame: FrameOutcome::default(),
             output: Output {

@@ -220,6 +220,7 @@ impl Controller {
         let lambda_ref = refs.lambda_ref;
         if !refs.force_active {
             self.force_loop.reset();
+            self.breakaway.reset();
             let u = motion_control(&p.gains, &refs.motion, &terms.tip);
             return Command {
                 u,
@@ -231,7 +232,7 @@ impl Controller {
             .force_loop
             .command(p, gains, lambda_ref, contact.lambda, dt);
         let n = contact.normal;
-        let u_m = hybrid_motion(
+        let mut u_m = hybrid_motion(
             p.normal_law,
             &p.gains,
             &refs.motion,
@@ -239,6 +240,14 @@ impl Controller {
             &n,
             &contact.normal_rate,
         );
+        let error = refs.motion.position - terms.tip.position;
+        let sliding = self.contact.fresh().then(|| self.contact.sliding());
+        let push =
+            self.breakaway
+                .update(&p.breakaway, &error, &n, &contact.force, sliding, true, dt);
+        for i in 0..3 {
+            u_m[i] += push[i];
+        }
         let normal_velocity = n.dot(&terms.tip.velocity);
         let ff = self.normal_feedforward(t);
         let u_f = hybrid_force(
