@@ -222,6 +222,14 @@ impl JointMonitor {
         }
     }
 
+    /// The arm is held still by what the measured wrench shows (the tool sticking to the
+    /// surface): every joint's dead reckoning starts again from rest, so that a joint stopped
+    /// by static friction is not taken for a frozen encoder (the residual still judges it).
+    pub fn hold_reckoning(&mut self) {
+        self.reckoned_rate = JointVector::zeros();
+        self.reckoned_travel = JointVector::zeros();
+    }
+
     /// Updates the residual from the observer's `innovation` (reading minus prediction, of the
     /// screened reading) with the joint-space inertia `mass` and the observer bandwidth
     /// `omega`; returns a fault once one has persisted. `τ_r = D ω² e`, low-passed; `torque`
@@ -474,6 +482,37 @@ mod tests {
         );
         // 25 counts at 0.02 rad/s: 7.5 ms after the freeze.
         assert!((0.505..0.52).contains(&t), "at {t}");
+    }
+
+    #[test]
+    fn a_joint_the_surface_holds_still_is_not_reckoned_stuck() {
+        // The same stop as above, but the tool is seen held by static friction from then on:
+        // the reckoning starts again from rest every tick, and nothing is declared.
+        let mut m = monitor();
+        let mass = JointMatrix::identity();
+        let (omega, dt, rate) = (100.0, 1e-3, 0.02);
+        let count = JointMonitorParams::default().count_rad;
+        for k in 0..1000 {
+            let t = k as f64 * dt;
+            let moving = t < 0.5;
+            let q = if moving { rate * t } else { rate * 0.5 };
+            m.screen(t, &JointVector::repeat((q / count).round() * count), None);
+            if moving {
+                m.reckon(&JointVector::repeat(rate), &JointVector::zeros(), omega, dt);
+            } else {
+                m.hold_reckoning();
+            }
+            let fault = m.update(
+                t,
+                dt,
+                &JointVector::zeros(),
+                &mass,
+                omega,
+                &JointVector::zeros(),
+                &JointVector::zeros(),
+            );
+            assert_eq!(fault, None, "at {t}");
+        }
     }
 
     /// Joint 5 of mass `d` sits still (its reading never changes) while the model predicts

@@ -92,6 +92,15 @@ pub(super) fn friction_torque(
     -(jacobian.fixed_rows::<3>(0).transpose() * (force * share))
 }
 
+/// Whether the surface holds the tool still: the tip does not slide (`sliding` 0) while the
+/// contact force leans off the normal by at least `hold_fraction` of λ (static friction the
+/// wrench shows).
+pub(super) fn held_by_surface(contact: &ContactEstimate, sliding: f64, hold_fraction: f64) -> bool {
+    let lambda = contact.lambda;
+    let tangential = (contact.force - contact.normal * lambda).norm();
+    sliding <= 0.0 && lambda > 0.0 && tangential >= hold_fraction * lambda
+}
+
 /// The contact sensing stage's state.
 #[derive(Debug, Clone)]
 pub(super) struct ContactSensing {
@@ -391,5 +400,22 @@ mod tests {
             friction_torque(&t.arm.jacobian, &Vector3::zeros(), 1.0),
             JointVector::zeros()
         );
+    }
+
+    #[test]
+    fn the_surface_holds_a_tip_that_does_not_slide_under_a_leaning_force() {
+        let n = Vector3::z();
+        let contact = |tangential: f64| ContactEstimate {
+            force: Vector3::new(tangential, 0.0, 3.0),
+            normal: n,
+            normal_rate: Vector3::zeros(),
+            lambda: 3.0,
+            moment_residual: 0.0,
+        };
+        assert!(held_by_surface(&contact(0.3), 0.0, 0.02));
+        // Sliding, or a force along the normal, or no contact: not held.
+        assert!(!held_by_surface(&contact(0.3), 0.5, 0.02));
+        assert!(!held_by_surface(&contact(0.01), 0.0, 0.02));
+        assert!(!held_by_surface(&no_contact(n), 0.0, 0.02));
     }
 }

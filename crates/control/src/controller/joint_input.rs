@@ -26,6 +26,9 @@ pub(super) struct Prediction<'a> {
     /// Whether the contact force is real (the tool presses, or the force is above the
     /// sensor's noise): the dead reckoning of a frozen reading includes it only then.
     pub contact_real: bool,
+    /// The surface holds the tool still (the tip sticks, the wrench shows static friction):
+    /// the dead reckoning starts again from rest.
+    pub held_by_surface: bool,
     pub dt: f64,
 }
 
@@ -139,8 +142,12 @@ impl JointInput {
         } else {
             p.chol.solve(&(p.tau - p.bias))
         };
-        self.monitor
-            .reckon(p.qd, &reckoned, self.velocity.bandwidth(), p.dt);
+        if p.held_by_surface {
+            self.monitor.hold_reckoning();
+        } else {
+            self.monitor
+                .reckon(p.qd, &reckoned, self.velocity.bandwidth(), p.dt);
+        }
     }
 }
 
@@ -194,6 +201,7 @@ mod tests {
                 bias: &zero,
                 qd: &qd,
                 contact_real: true,
+                held_by_surface: false,
                 dt,
             });
         }
@@ -216,6 +224,7 @@ mod tests {
             bias: &zero,
             qd: &zero,
             contact_real: true,
+            held_by_surface: false,
             dt: 1e-3,
         });
         assert_eq!(input.accelerations(&chol), zero);

@@ -7,7 +7,8 @@
 use nalgebra::{Vector3, Vector6};
 use visforce_model::JointVector;
 
-use super::contact::{bias_step, friction_torque, no_contact, tool_motion};
+use super::breakaway::HOLD_FRACTION;
+use super::contact::{bias_step, friction_torque, held_by_surface, no_contact, tool_motion};
 use super::force_loop::{force_gains, normal_feedforward, ForceRamp, NormalTerms};
 use super::joint_input::{Prediction, FREE_SPACE_FORCE_NOISE_N};
 use super::limits::{check_limits, LimitInputs};
@@ -403,6 +404,8 @@ impl Controller {
             bias: &terms.arm.bias,
             qd,
             contact_real,
+            held_by_surface: self.pressing()
+                && held_by_surface(contact, self.contact.sliding(), HOLD_FRACTION),
             dt,
         });
     }
