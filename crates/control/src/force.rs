@@ -112,6 +112,8 @@ pub struct ForceSensing {
     friction_force: Vector3<f64>,
     /// How much the tip slid at the last reading (0: at rest or sticking, 1: sliding).
     slide_weight: f64,
+    /// The last reading's contact force before the low-pass, N, base frame.
+    raw_force: Vector3<f64>,
     /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
     last_lambda: Option<f64>,
     lambda_rate: f64,
@@ -134,6 +136,7 @@ impl ForceSensing {
             friction: 0.0,
             friction_force: Vector3::zeros(),
             slide_weight: 0.0,
+            raw_force: Vector3::zeros(),
             last_lambda: None,
             lambda_rate: 0.0,
             last_raw_normal: initial_normal,
@@ -302,6 +305,11 @@ impl ForceSensing {
             .unwrap_or(along)
     }
 
+    /// The last reading's contact force before the low-pass, N, base frame.
+    pub fn raw_force(&self) -> Vector3<f64> {
+        self.raw_force
+    }
+
     /// How much the tip slid along the surface at the last reading: 0 at rest or sticking
     /// (or out of contact), 1 sliding, in between as the slide's weight grows.
     pub fn sliding(&self) -> f64 {
@@ -359,6 +367,7 @@ impl ForceSensing {
         let explained = com_base.cross(&load_base) + tip_base.cross(&raw_force);
         let moment_residual = (sensor_moment - explained).norm();
 
+        self.raw_force = raw_force;
         let force = self.force_filter.update(&raw_force, dt);
         let magnitude = force.norm();
         self.friction_force = Vector3::zeros();

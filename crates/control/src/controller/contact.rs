@@ -195,6 +195,17 @@ impl ContactSensing {
         c
     }
 
+    /// The contact force the observers predict with: this tick's fresh reading unfiltered
+    /// (the low-pass's 5 ms lag is a torque the model would not explain when friction snaps
+    /// the force around), or the ridden-through estimate's.
+    pub fn predicted_force(&self, contact: &ContactEstimate) -> Vector3<f64> {
+        if self.fresh {
+            self.sensing.raw_force()
+        } else {
+            contact.force
+        }
+    }
+
     /// Whether this tick's contact came from a fresh F/T sample (not ridden through).
     pub fn fresh(&self) -> bool {
         self.fresh

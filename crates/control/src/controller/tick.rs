@@ -394,7 +394,8 @@ impl Controller {
         contact: &ContactEstimate,
         dt: f64,
     ) {
-        let contact_torque = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * contact.force;
+        let force = self.contact.predicted_force(contact);
+        let contact_torque = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * force;
         let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
         self.joints.predict(&Prediction {
             chol: &terms.chol,
