@@ -429,4 +429,26 @@ mod tests {
         assert!(!held_by_surface(&contact(0.01), 0.0, 0.02));
         assert!(!held_by_surface(&no_contact(n), 0.0, 0.02));
     }
+
+    #[test]
+    fn the_observers_predict_with_the_fresh_reading_unfiltered_or_the_ridden_estimate() {
+        let mut s = ContactSensing::new(params(), Vector3::z());
+        let r = Matrix3::identity();
+        let tip = Vector3::new(0.6, 0.0, 0.1);
+        // The first reading initialises the low-pass; a step in the second is only partly in
+        // the filtered force but whole in the prediction's.
+        let weight = Vector6::new(0.0, 0.0, -0.2 * 9.81, 0.0, 0.0, 0.0);
+        s.update(&weight, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        let pushed = weight + Vector6::new(0.0, 0.0, -3.0, 0.0, 0.0, 0.0);
+        let c = s.update(&pushed, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        let predicted = s.predicted_force(&c);
+        assert!((predicted - s.sensing.raw_force()).norm() == 0.0);
+        assert!(
+            (predicted - c.force).norm() > 1.0,
+            "{predicted} {}",
+            c.force
+        );
+        let ridden = s.ride_through(&tip, None, Vector3::z());
+        assert_eq!(s.predicted_force(&ridden), ridden.force);
+    }
 }
