@@ -86,18 +86,8 @@ impl KelvinVoigt {
         stick: &mut Stick,
         dt: f64,
     ) -> ContactState {
-        let mut contact = self.normal_contact(surface, tip, tip_velocity);
-        if self.friction <= 0.0 || contact.normal_force <= 0.0 {
-            *stick = Stick::default();
-            return contact;
-        }
-        let n = contact.normal;
-        let slide = tip_velocity - n * n.dot(tip_velocity);
-        let stretched = stick.stretch + slide * dt;
-        let stretched = stretched - n * n.dot(&stretched);
-        let (friction, stretch) = self.friction_of(contact.normal_force, &stretched, &slide);
-        stick.stretch = stretch;
-        contact.force += friction;
+        let (contact, after) = self.held(surface, tip, tip_velocity, stick, dt);
+        *stick = after;
         contact
     }
 
@@ -110,15 +100,30 @@ impl KelvinVoigt {
         tip_velocity: &Vector3<f64>,
         stick: &Stick,
     ) -> ContactState {
+        self.held(surface, tip, tip_velocity, stick, 0.0).0
+    }
+
+    /// The contact held by `stick` after the tip's tangential motion has stretched it for
+    /// `dt` s (0: as it is), and the stick after (none out of contact or without friction).
+    fn held(
+        &self,
+        surface: &impl Surface,
+        tip: &Vector3<f64>,
+        tip_velocity: &Vector3<f64>,
+        stick: &Stick,
+        dt: f64,
+    ) -> (ContactState, Stick) {
         let mut contact = self.normal_contact(surface, tip, tip_velocity);
         if self.friction <= 0.0 || contact.normal_force <= 0.0 {
-            return contact;
+            return (contact, Stick::default());
         }
         let n = contact.normal;
         let slide = tip_velocity - n * n.dot(tip_velocity);
-        let stretch = stick.stretch - n * n.dot(&stick.stretch);
-        contact.force += self.friction_of(contact.normal_force, &stretch, &slide).0;
-        contact
+        let stretched = stick.stretch + slide * dt;
+        let stretched = stretched - n * n.dot(&stretched);
+        let (friction, stretch) = self.friction_of(contact.normal_force, &stretched, &slide);
+        contact.force += friction;
+        (contact, Stick { stretch })
     }
 
     /// The friction force on a tip held by a spring stretched by `stretch` while it slides at
