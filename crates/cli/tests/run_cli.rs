@@ -311,9 +311,16 @@ fn frames_are_saved_as_png_every_nth_and_the_annotated_frame_is_written() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert!(names.iter().any(|n| n == "reference.png"), "{names:?}");
-    // ≈ 52 s at 30 Hz is ≈ 1560 frames: every 100th keeps ≈ 16.
+    // The camera's 30 Hz over the run (≈ 60 s: ≈ 1800 frames): every 100th keeps ≈ 18; the
+    // frames before the reference image and the last partial hundred make the slack.
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json on stdout");
+    let frames_sent = printed["duration_s"].as_f64().unwrap() * 30.0;
     let kept = names.iter().filter(|n| n.starts_with("frame-")).count();
-    assert!((10..=20).contains(&kept), "{kept} frames kept");
+    let expected = frames_sent / 100.0;
+    assert!(
+        (kept as f64) <= expected + 1.0 && (kept as f64) >= expected - 3.0,
+        "{kept} frames kept of ≈ {frames_sent:.0} sent"
+    );
     let png = image::open(frames.join("reference.png"))
         .expect("decodes")
         .to_luma8();

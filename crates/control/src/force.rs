@@ -263,8 +263,11 @@ impl ForceSensing {
             .try_normalize(1e-9)
             .unwrap_or(self.last_raw_normal);
         // How much friction there is: from none (below FRICTION_FLOOR) to some.
-        let f = ((self.friction - FRICTION_FLOOR) / FRICTION_FLOOR).clamp(0.0, 1.0);
-        let with_friction = f * f * (3.0 - 2.0 * f);
+        let with_friction = if self.friction > 0.0 {
+            self.friction_in_use() / self.friction
+        } else {
+            0.0
+        };
         let at_rest = if self.slid {
             n * with_friction + along * (1.0 - with_friction)
         } else {
@@ -305,6 +308,12 @@ impl ForceSensing {
             .unwrap_or(along)
     }
 
+    /// Whether the tip has slid on the surface since the normal was last set afresh (the
+    /// normal is then the one across the slide, kept while the tip sticks).
+    pub fn slid(&self) -> bool {
+        self.slid
+    }
+
     /// The last reading's contact force before the low-pass, N, base frame.
     pub fn raw_force(&self) -> Vector3<f64> {
         self.raw_force
@@ -319,6 +328,13 @@ impl ForceSensing {
     /// The friction coefficient μ̂ estimated while the tip slid (0 before).
     pub fn friction(&self) -> f64 {
         self.friction
+    }
+
+    /// μ̂ as the controller acts on it: 0 below [`FRICTION_FLOOR`], μ̂ above twice it, blended
+    /// between (a frictionless surface's estimate stays near 0 and is not acted on).
+    pub fn friction_in_use(&self) -> f64 {
+        let f = ((self.friction - FRICTION_FLOOR) / FRICTION_FLOOR).clamp(0.0, 1.0);
+        self.friction * f * f * (3.0 - 2.0 * f)
     }
 
     /// The friction force on the tool, `−μ̂ λ ŝ`, base frame, N, while the last reading showed

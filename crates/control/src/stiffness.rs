@@ -1,9 +1,9 @@
 //! Surface stiffness from making contact (SPEC §3): a running least-squares line
 //! `λ ≈ k·d + c` of the measured contact force against the tip's travel into the surface since
-//! the first touch. The travel is the integral of the estimated tip velocity along `−n̂`, which
-//! is smoother than differencing encoder positions, so a usable estimate exists within a few
-//! milliseconds of touching even a stiff surface — early enough to set the force-loop gains
-//! before the contact can bounce. The intercept absorbs the unknown onset and the damping
+//! the first touch, `d = −n̂·X` with `X` the tip's displacement from its measured positions and
+//! `n̂` the normal when the fit is read, so a usable estimate exists within a few milliseconds of
+//! touching even a stiff surface — early enough to set the force-loop gains before the contact
+//! can bounce. The intercept absorbs the unknown onset and the damping
 //! force at touch. The estimate is taken at the end of the first force ramp.
 //!
 //! While tracking the force is held, and a held force carries no information on the stiffness
@@ -14,7 +14,7 @@
 //! creeping, and a drift of the travel at constant force would otherwise read as a softer
 //! surface (the bump is even about its middle, a drift odd, so the two separate).
 
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix4, Matrix4x6, Matrix6, Vector3, Vector6};
 
 /// Samples needed before the running estimate is used.
 const MIN_SAMPLES: f64 = 5.0;
@@ -23,24 +23,35 @@ const MIN_SPAN: f64 = 2e-6;
 /// Bounds of a plausible estimate, N/m.
 const RANGE: (f64, f64) = (1e2, 1e7);
 
-/// Running least-squares fit `λ ≈ k·d + c`.
+/// Running least-squares fit `λ ≈ k·d + c` (with `m·τ` in a probe's).
+///
+/// The travel `d` is the tip's displacement since the fit began, `X`, along the normal
+/// estimate of the moment the fit is read, `d = −n̂·X`: the sums are kept over `w = (X, τ, 1,
+/// λ)` and projected when read. (A probe, made while the tip slides along the path, keeps of
+/// each tick's step only its part along that tick's normal.) On a surface with friction the normal is known only once the
+/// tip has slid (the force at rest leans anywhere in the friction cone, [`crate::force`]);
+/// travel along the surface read through a normal 9° off would pass for depth (on a 30° slope
+/// a Panda's approach read 10 kN/m as 4.3 kN/m), and the projection at the end takes it out.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StiffnessEstimator {
-    depth: f64,
-    sums: [f64; 5],
+    travel: Vector3<f64>,
+    normal: Vector3<f64>,
+    /// `Σ w wᵀ` with `w = (X, τ, 1, λ)`.
+    sums: Matrix6<f64>,
     /// The estimate taken at the end of the first ramp or of the latest probe.
     taken: Option<f64>,
     collecting: bool,
-    /// A probe's fit: time since its start and `Σ z zᵀ` with `z = (d, τ, 1, λ)`.
-    probe: Option<(f64, Matrix4<f64>)>,
+    /// A probe's fit is under way (time a regressor), and the time since its start, s.
+    probe: Option<f64>,
 }
 
 impl StiffnessEstimator {
     /// An empty estimator, collecting.
     pub fn new() -> Self {
         Self {
-            depth: 0.0,
-            sums: [0.0; 5],
+            travel: Vector3::zeros(),
+            normal: Vector3::z(),
+            sums: Matrix6::zeros(),
             taken: None,
             collecting: true,
             probe: None,
@@ -53,27 +64,53 @@ impl StiffnessEstimator {
         if !self.collecting {
             return;
         }
-        self.depth += -normal.dot(velocity) * dt;
-        let d = self.depth;
-        if let Some((tau, sums)) = &mut self.probe {
-            *tau += dt;
-            let z = Vector4::new(d, *tau, 1.0, lambda);
-            *sums += z * z.transpose();
+        self.travel(velocity, normal, dt);
+        let tau = self.probe.unwrap_or(0.0);
+        let x = self.travel;
+        let w = Vector6::new(x.x, x.y, x.z, tau, 1.0, lambda);
+        self.sums += w * w.transpose();
+    }
+
+    /// One tick of travel without a sample (the tip slides to find the normal: its force
+    /// then says nothing of the stiffness), and the normal of the tick.
+    pub fn travel(&mut self, velocity: &Vector3<f64>, normal: &Vector3<f64>, dt: f64) {
+        if !self.collecting {
             return;
         }
-        let s = &mut self.sums;
-        s[0] += 1.0;
-        s[1] += d;
-        s[2] += lambda;
-        s[3] += d * d;
-        s[4] += d * lambda;
+        self.normal = *normal;
+        match &mut self.probe {
+            // A probe's tip slides along the path: only the travel along the normal of each
+            // tick counts (centimetres along a curve read through the last normal would
+            // swamp a 60 µm bump).
+            Some(tau) => {
+                *tau += dt;
+                self.travel += normal * normal.dot(velocity) * dt;
+            }
+            // The first ramp's tip stays put but for the slide that finds the normal: all
+            // of its travel, read through the normal at the end.
+            None => self.travel += velocity * dt,
+        }
+    }
+
+    /// `Σ z zᵀ` with `z = (d, τ, 1, λ)`, `d = −n̂·X` along the latest normal.
+    fn projected(&self) -> Matrix4<f64> {
+        let n = self.normal;
+        let mut p = Matrix4x6::zeros();
+        p[(0, 0)] = -n.x;
+        p[(0, 1)] = -n.y;
+        p[(0, 2)] = -n.z;
+        p[(1, 3)] = 1.0;
+        p[(2, 4)] = 1.0;
+        p[(3, 5)] = 1.0;
+        p * self.sums * p.transpose()
     }
 
     fn fit(&self) -> Option<f64> {
-        if let Some((_, sums)) = &self.probe {
-            return Self::probe_fit(sums);
+        let z = self.projected();
+        if self.probe.is_some() {
+            return Self::probe_fit(&z);
         }
-        let [n, sx, sy, sxx, sxy] = self.sums;
+        let (n, sx, sy, sxx, sxy) = (z[(2, 2)], z[(0, 2)], z[(3, 2)], z[(0, 0)], z[(0, 3)]);
         if n < MIN_SAMPLES {
             return None;
         }
@@ -124,8 +161,9 @@ impl StiffnessEstimator {
 
     /// Starts a new fit (a probe); the estimate in use stays until [`Self::finish`].
     pub fn restart(&mut self) {
-        self.depth = 0.0;
-        self.probe = Some((0.0, Matrix4::zeros()));
+        self.travel = Vector3::zeros();
+        self.sums = Matrix6::zeros();
+        self.probe = Some(0.0);
         self.collecting = true;
     }
 
@@ -223,6 +261,30 @@ mod tests {
         }
         est.finish();
         assert_eq!(est.estimate(), Some(probed));
+    }
+
+    #[test]
+    fn travel_along_the_surface_read_through_a_wrong_normal_is_taken_out_once_it_is_right() {
+        // 10 kN/m under z; the tip sinks 0.1 mm while it slides 2 mm along −x, the normal first
+        // read 9° off (friction), then right.
+        let (k, dt) = (1e4, 1e-3);
+        let wrong = Vector3::new(9f64.to_radians().sin(), 0.0, 9f64.to_radians().cos());
+        let mut est = StiffnessEstimator::new();
+        let v = Vector3::new(-2e-3, 0.0, -1e-4);
+        let mut depth = 0.0;
+        for _ in 0..1000 {
+            depth += 1e-4 * dt;
+            est.add(k * depth, &v, &wrong, dt);
+        }
+        let misread = est.estimate().unwrap();
+        assert!((misread - k).abs() > 0.5 * k, "{misread}");
+        // The slide shows the normal; travel without samples, then one tick with it.
+        for _ in 0..100 {
+            est.travel(&Vector3::new(2e-3, 0.0, 0.0), &wrong, dt);
+        }
+        est.add(k * depth, &Vector3::zeros(), &Vector3::z(), dt);
+        let right = est.estimate().unwrap();
+        assert!((right - k).abs() < 1e-6 * k, "{right}");
     }
 
     #[test]

@@ -8,7 +8,7 @@ use visforce_control::{ControlError, FailureReason, Measurement, TaskState};
 use visforce_model::ModelError;
 use visforce_test_support::alloc::{on_this_thread, Counting};
 
-use common::{controller, flange_and_tip, model, pose, reading, FORCE};
+use common::{controller, controller_sliding, flange_and_tip, model, pose, reading, FORCE};
 
 // Counted per thread, so that the harness and the binary's other tests, running on their own
 // threads, do not disturb the count.
@@ -30,7 +30,7 @@ fn controller_step_does_not_allocate() {
         "the tool should point down"
     );
     let built = on_this_thread();
-    let mut ctl = controller(&model, &q);
+    let mut ctl = controller_sliding(&model, &q, 5e-3);
     // The counter is live: building the controller (the path) allocates.
     assert!(
         on_this_thread() > built,
@@ -43,7 +43,8 @@ fn controller_step_does_not_allocate() {
     let mut checksum = 0.0;
     let mut reached_track = false;
     let before = on_this_thread();
-    for tick in 0..2000u32 {
+    // The ramp lasts 3 s (0.5 s press, 1.5 s slide, 1 s ramp): 4.5 s reach tracking.
+    for tick in 0..4500u32 {
         let input = Measurement {
             t: f64::from(tick) * 1e-3,
             q,

@@ -11,11 +11,14 @@ use crate::record::Summary;
 use crate::scenario::Guidance;
 
 /// The force error of the true contact force from the end of the first ramp (SPEC §6), % of
-/// λ_d: RMS and max bounds.
+/// λ_d: RMS and max bounds, each with a floor in newtons that a small λ_d is held to instead
+/// (SPEC §7's envelope: a good F/T sensor resolves 0.03 N, not 1 % of 1 N).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceTarget {
     pub rms_pct: f64,
     pub max_pct: f64,
+    pub rms_floor_n: f64,
+    pub max_floor_n: f64,
 }
 
 /// The tip's path error over the tracking phase (SPEC §6), mm: the RMS bound and, where SPEC
@@ -26,10 +29,13 @@ pub struct PathTarget {
     pub max_mm: Option<f64>,
 }
 
-/// SPEC §7, force error on every built-in scenario: RMS ≤ 1 %, max ≤ 5 % (and no contact loss).
+/// SPEC §7, force error on every built-in scenario and over the envelope: RMS ≤ max(1 % of
+/// λ_d, 0.03 N), max ≤ max(5 % of λ_d, 0.15 N) (and no contact loss).
 pub const FORCE: ForceTarget = ForceTarget {
     rms_pct: 1.0,
     max_pct: 5.0,
+    rms_floor_n: 0.03,
+    max_floor_n: 0.15,
 };
 
 /// SPEC §7, path error with known-path guidance: RMS ≤ 0.1 mm (no max bound).
@@ -124,14 +130,32 @@ impl ForceTarget {
         self.rms_met(s) && self.max_met(s)
     }
 
-    /// Whether the force RMS of `s` is known and within [`rms_pct`](Self::rms_pct).
+    /// Whether the force RMS of `s` is known and within [`rms_bound_pct`](Self::rms_bound_pct).
     pub fn rms_met(&self, s: &Summary) -> bool {
-        at_most(s.force_rms_pct, self.rms_pct)
+        at_most(s.force_rms_pct, self.rms_bound_pct(s.lambda_d_n))
     }
 
-    /// Whether the force max of `s` is known and within [`max_pct`](Self::max_pct).
+    /// Whether the force max of `s` is known and within [`max_bound_pct`](Self::max_bound_pct).
     pub fn max_met(&self, s: &Summary) -> bool {
-        at_most(s.force_max_pct, self.max_pct)
+        at_most(s.force_max_pct, self.max_bound_pct(s.lambda_d_n))
+    }
+
+    /// The RMS bound at `lambda_d` (N), % of it: `max(rms_pct, 100·rms_floor_n/λ_d)`.
+    pub fn rms_bound_pct(&self, lambda_d: f64) -> f64 {
+        Self::bound(self.rms_pct, self.rms_floor_n, lambda_d)
+    }
+
+    /// The max bound at `lambda_d` (N), % of it: `max(max_pct, 100·max_floor_n/λ_d)`.
+    pub fn max_bound_pct(&self, lambda_d: f64) -> f64 {
+        Self::bound(self.max_pct, self.max_floor_n, lambda_d)
+    }
+
+    fn bound(pct: f64, floor_n: f64, lambda_d: f64) -> f64 {
+        if lambda_d > 0.0 {
+            pct.max(100.0 * floor_n / lambda_d)
+        } else {
+            pct
+        }
     }
 }
 
@@ -198,8 +222,16 @@ impl fmt::Display for Miss {
 /// [`Summary::contact_losses`].
 pub fn misses(s: &Summary, force: ForceTarget, path: PathTarget) -> Vec<Miss> {
     let mut bounds = vec![
-        ("force RMS %", s.force_rms_pct, force.rms_pct),
-        ("force max %", s.force_max_pct, force.max_pct),
+        (
+            "force RMS %",
+            s.force_rms_pct,
+            force.rms_bound_pct(s.lambda_d_n),
+        ),
+        (
+            "force max %",
+            s.force_max_pct,
+            force.max_bound_pct(s.lambda_d_n),
+        ),
         ("path RMS mm", s.path_rms_mm, path.rms_mm),
     ];
     if let Some(max) = path.max_mm {
@@ -265,6 +297,30 @@ mod tests {
         });
         s.contact_losses = losses;
         s
+    }
+
+    #[test]
+    fn a_small_force_is_held_to_the_sensor_floor_not_to_a_percentage_of_it() {
+        let mut s = summary("flat", Guidance::KnownPath, 0, 0);
+        // 1 N: the floors are 3 % and 15 %.
+        s.lambda_d_n = 1.0;
+        assert_eq!(FORCE.rms_bound_pct(1.0), 3.0);
+        assert_eq!(FORCE.max_bound_pct(1.0), 15.0);
+        s.force_rms_pct = Some(2.9);
+        s.force_max_pct = Some(14.9);
+        assert!(FORCE.met(&s));
+        s.force_max_pct = Some(15.1);
+        assert!(!FORCE.max_met(&s) && FORCE.rms_met(&s));
+        let missed = misses(&s, FORCE, KNOWN_PATH);
+        assert!(missed
+            .iter()
+            .any(|m| m.what == "force max %" && m.bound == 15.0));
+        // 10 N: the percentages bind.
+        s.lambda_d_n = 10.0;
+        s.force_rms_pct = Some(1.1);
+        s.force_max_pct = Some(4.0);
+        assert!(!FORCE.rms_met(&s) && FORCE.max_met(&s));
+        assert_eq!(FORCE.max_bound_pct(0.0), FORCE.max_pct);
     }
 
     #[test]

@@ -166,10 +166,12 @@ pub fn write(
     };
     let _ = writeln!(
         md,
-        "**{passed} of {} cases pass SPEC §7 ({pct:.1} %)**: completed, no contact loss, force RMS ≤ {} % and max ≤ {} %, the path and camera bounds of the case's guidance.\n",
+        "**{passed} of {} cases pass SPEC §7 ({pct:.1} %)**: completed, no contact loss, force RMS ≤ max({} % of λ_d, {} N) and max ≤ max({} %, {} N), the path and camera bounds of the case's guidance.\n",
         rows.len(),
         targets::FORCE.rms_pct,
-        targets::FORCE.max_pct
+        targets::FORCE.rms_floor_n,
+        targets::FORCE.max_pct,
+        targets::FORCE.max_floor_n
     );
     let _ = writeln!(
         md,

@@ -23,6 +23,8 @@ pub struct Events {
     pub elapsed: f64,
     /// The contact force estimate λ̂, N.
     pub lambda: f64,
+    /// `Ramp`: how long the whole ramp lasts, s.
+    pub ramp_duration: f64,
     /// The loss test (SPEC §3) fired this tick; only evaluated where the task presses
     /// ([`Events::loss_evaluated`]).
     pub contact_lost: bool,

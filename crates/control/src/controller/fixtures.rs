@@ -78,6 +78,7 @@ pub fn quiet_events(t: f64, guidance: GuidanceKind) -> Events {
         t,
         elapsed: 0.0,
         lambda: 0.0,
+        ramp_duration: 1.0,
         contact_lost: false,
         guidance,
         move_pending: false,

@@ -27,7 +27,7 @@ pub fn next(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
         }
         TaskState::Calibrate => calibrate(&mut tr, ev, p),
         TaskState::Approach | TaskState::Lost => return approach(state, ev, p),
-        TaskState::Ramp | TaskState::Track | TaskState::Done => return pressing(state, ev, p),
+        TaskState::Ramp | TaskState::Track | TaskState::Done => return pressing(state, ev),
         TaskState::Hold => {
             if ev.contact_lost {
                 // The recovery starts again once contact is back and tracking resumes.
@@ -71,7 +71,7 @@ fn approach(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
 
 /// `Ramp`, `Track`, `Done`: pressing on the surface (SPEC §3), with the end of the ramp, the
 /// stiffness fit and probe, tracking's end and its camera-move check.
-fn pressing(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
+fn pressing(state: TaskState, ev: &Events) -> Transition {
     let mut tr = Transition::stay();
     let vision = ev.guidance == GuidanceKind::Vision;
     if ev.contact_lost {
@@ -80,7 +80,7 @@ fn pressing(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
     let mut now = state;
     if state == TaskState::Ramp {
         tr.push(Action::FitStiffness);
-        if ev.elapsed >= p.ramp_s {
+        if ev.elapsed >= ev.ramp_duration {
             tr.push(Action::FinishStiffness);
             tr.push(Action::RestartTracking);
             now = if !vision || ev.on_surface_pass {

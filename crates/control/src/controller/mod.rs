@@ -27,6 +27,7 @@ mod limits;
 mod machine;
 mod params;
 mod patterns;
+mod ramp;
 mod reference;
 mod task;
 mod terms;
@@ -38,6 +39,7 @@ mod wrench_input;
 pub use breakaway::BreakawayParams;
 pub use io::{Measurement, Output, Telemetry};
 pub use params::{ControllerParams, PostureParams};
+pub use ramp::RampSlideParams;
 pub use types::{FailureReason, OrientationMode, SafetyLimits, TaskState};
 
 use contact::ContactSensing;

@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 use visforce_model::{JointVector, GRAVITY};
 
-use super::{BreakawayParams, OrientationMode, SafetyLimits};
+use super::{BreakawayParams, OrientationMode, RampSlideParams, SafetyLimits};
 use crate::force::ForceSensingParams;
 use crate::joint_monitor::JointMonitorParams;
 use crate::law::{Gains, NormalLaw};
@@ -26,6 +26,8 @@ pub struct ControllerParams {
     pub approach_speed: f64,
     /// Duration of the smoothstep force ramp, s.
     pub ramp_s: f64,
+    /// The slide that opens the first ramp and finds the normal under friction.
+    pub ramp_slide: RampSlideParams,
     /// Contact detection and loss thresholds as fractions of λ_d, and the loss delay, s. The
     /// loss level is `min(lost_fraction·λ_d, ½·entry)` with the entry level below — with the
     /// defaults 0.05 λ_d, under SPEC's 0.1 λ_d because force control starts as low as 0.1 λ_d.
@@ -74,7 +76,8 @@ pub struct ControllerParams {
     /// `|p_d − p|` is clamped to this, m.
     pub max_position_error: f64,
     /// The deepest penetration `δ̂ = λ̂/k̂` the references allow for when they aim the tip
-    /// at the undeformed surface, m.
+    /// at the undeformed surface, m (30 mm: SPEC §7's envelope sinks 20 N into 1000 N/m by
+    /// 20 mm).
     pub max_penetration_m: f64,
     /// F/T sensor range: readings at or beyond it are rejected as saturated.
     pub ft_range_force: f64,
@@ -143,6 +146,7 @@ impl ControllerParams {
             approach_dir: -Vector3::z(),
             approach_speed: 0.002,
             ramp_s: 1.0,
+            ramp_slide: RampSlideParams::default(),
             contact_fraction: 0.1,
             touch_force: 0.25,
             kdn_contact: 200.0,
@@ -166,7 +170,7 @@ impl ControllerParams {
             integral_error_band: 0.15,
             proportional_error_band: 0.5,
             max_position_error: 0.005,
-            max_penetration_m: 0.01,
+            max_penetration_m: 0.03,
             ft_range_force: 100.0,
             ft_range_torque: 10.0,
             max_dt: 0.01,
@@ -206,6 +210,9 @@ impl ControllerParams {
             ("force", self.force),
             ("approach_speed", self.approach_speed),
             ("ramp_s", self.ramp_s),
+            ("ramp_slide.duration_s", self.ramp_slide.duration_s),
+            ("ramp_slide.force_fraction", self.ramp_slide.force_fraction),
+            ("ramp_slide.press_s", self.ramp_slide.press_s),
             ("velocity_bandwidth", self.velocity_bandwidth),
             ("max_dt", self.max_dt),
             ("tare_s", self.tare_s),
@@ -221,6 +228,7 @@ impl ControllerParams {
         }
         let g = &self.gains;
         for (name, value) in [
+            ("ramp_slide.distance_m", self.ramp_slide.distance_m),
             ("kp", g.kp),
             ("kv", g.kv),
             ("kpo", g.kpo),

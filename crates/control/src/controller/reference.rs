@@ -3,7 +3,6 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 
-use super::force_loop::ForceRamp;
 use super::task::{SensorPause, Task};
 use super::{ControllerParams, OrientationMode, TaskState};
 use crate::force::ContactEstimate;
@@ -86,11 +85,16 @@ impl Surface {
         lift_to_tangent_plane(xy, &self.tip, &self.normal)
     }
 
-    /// The anchor the guidance gives for `phase`, or the held position's `xy`.
+    /// The anchor the guidance gives for `phase`, or the held position's `xy`: while the
+    /// force ramps, the held position is where the tip touched the undeformed surface, and the
+    /// tip sinks along the normal below it (on a 32° slope, 11 mm into a soft surface sinking
+    /// straight down would put its projection 6 mm off the touch); after the path it is the
+    /// tip, already sunk.
     fn anchor(&self, guidance: &dyn Guidance, phase: Anchor, hold: &Vector3<f64>) -> Vector3<f64> {
-        match guidance.anchor(phase) {
-            Some(xy) => self.on_plane(xy),
-            None => self.here(hold.xy()),
+        match (guidance.anchor(phase), phase) {
+            (Some(xy), _) => self.on_plane(xy),
+            (None, Anchor::Ramp) => self.on_plane(hold.xy()),
+            (None, Anchor::Done) => self.here(hold.xy()),
         }
     }
 }
@@ -139,13 +143,12 @@ pub(super) fn references(
             References::free(r)
         }
         TaskState::Ramp => {
-            let ramp = ForceRamp {
-                from: task.ramp_from,
-                to: lambda_d,
-                duration: p.ramp_s,
-            };
             let anchor = surface.anchor(guidance, Anchor::Ramp, &task.hold_position);
-            References::pressing(surface.hold(anchor), ramp.value(elapsed))
+            let slide = task.ramp.slide(elapsed, &n);
+            let mut r = surface.hold(anchor + slide.offset);
+            r.velocity = slide.velocity;
+            r.acceleration = slide.acceleration;
+            References::pressing(r, task.ramp.force(elapsed).0)
         }
         TaskState::Track => References::pressing(track(task, guidance, &surface, x), lambda_d),
         TaskState::Done => {
@@ -269,6 +272,7 @@ pub(super) fn desired_rotation(
 
 #[cfg(test)]
 mod tests {
+    use super::super::ramp::RampPlan;
     use visforce_model::puma560;
 
     use super::super::fixtures::{tip_at, touching};
@@ -323,15 +327,36 @@ mod tests {
     #[test]
     fn the_ramp_presses_along_the_smoothstep_at_the_held_point() {
         let mut t = task(TaskState::Ramp);
-        t.ramp_from = 0.5;
+        let lambda_d = params().force;
+        t.ramp = RampPlan::direct(0.5, lambda_d, params().ramp_s);
         let r = refs(&mut t, 1.5, None, 1.0);
         assert!(r.force_active);
-        let lambda_d = params().force;
         assert_eq!(r.lambda_ref, 0.5 + (lambda_d - 0.5) * 0.5);
         // On the tangent plane through the tip, at the held (x, y).
         assert_eq!(r.motion.position, Vector3::new(0.6, 0.0, 0.1));
         let after = refs(&mut t, 9.0, None, 3.0);
         assert_eq!(after.lambda_ref, lambda_d);
+    }
+
+    #[test]
+    fn a_first_ramp_slides_out_and_back_on_the_tangent_plane_at_half_the_force() {
+        let mut t = task(TaskState::Ramp);
+        let p = params();
+        let n = Vector3::z();
+        t.ramp = RampPlan::with_slide(0.5, p.force, p.ramp_s, &p.ramp_slide, &n);
+        let s = p.ramp_slide;
+        let turn = 1.0 + s.press_s + s.duration_s / 2.0;
+        let r = refs(&mut t, turn, None, 1.0);
+        assert_eq!(r.lambda_ref, 0.5 * p.force);
+        let out = r.motion.position - Vector3::new(0.6, 0.0, 0.1);
+        assert!(
+            (out.norm() - s.distance_m).abs() < 1e-12 && out.z == 0.0,
+            "{out:?}"
+        );
+        let mid = refs(&mut t, turn - s.duration_s / 4.0, None, 1.0);
+        assert!(mid.motion.velocity.norm() > 0.01 && mid.motion.velocity.z == 0.0);
+        let back = refs(&mut t, 1.0 + s.press_s + s.duration_s, None, 1.0);
+        assert!((back.motion.position - Vector3::new(0.6, 0.0, 0.1)).norm() < 1e-12);
     }
 
     #[test]

@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use visforce_model::{JointVector, Model};
 
 use super::camera_move::CameraMoveRecovery;
+use super::ramp::RampPlan;
 use super::{ControllerParams, FailureReason, TaskState};
 use crate::safe_stop::SafeStop;
 use crate::trajectory::WaypointMove;
@@ -31,8 +32,8 @@ pub(super) struct Task {
     pub hold_position: Vector3<f64>,
     /// The tool's orientation at the first tick (SPEC §3's constant `R_d`).
     pub start_rotation: Matrix3<f64>,
-    /// λ̂ when the ramp began, N.
-    pub ramp_from: f64,
+    /// The ramp's plan, made when it began from the λ̂ of then.
+    pub ramp: RampPlan,
     /// When λ̂ first fell below the loss level (SPEC §3 `Lost`), if it is below.
     pub lost_since: Option<f64>,
     /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
@@ -61,7 +62,7 @@ impl Task {
             failure: None,
             hold_position: Vector3::zeros(),
             start_rotation: Matrix3::identity(),
-            ramp_from: 0.0,
+            ramp: RampPlan::direct(0.0, 0.0, 0.0),
             lost_since: None,
             pattern: None,
             pattern_on_surface: false,

@@ -8,8 +8,10 @@ use nalgebra::{Vector3, Vector6};
 use visforce_model::JointVector;
 
 use super::breakaway::HOLD_FRACTION;
-use super::contact::{bias_step, friction_torque, held_by_surface, no_contact, tool_motion};
-use super::force_loop::{force_gains, normal_feedforward, ForceRamp, NormalTerms};
+use super::contact::{
+    bias_step, friction_torque, held_by_surface, no_contact, starting_friction, tool_motion,
+};
+use super::force_loop::{force_gains, normal_feedforward, NormalTerms};
 use super::joint_input::{Prediction, FREE_SPACE_FORCE_NOISE_N};
 use super::limits::{check_limits, LimitInputs};
 use super::reference::{references, ReferenceInputs, References};
@@ -69,7 +71,7 @@ impl Controller {
         let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
         let inner = self.inner_loop(&terms, &command.u, &q, &qd);
         let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
-        let tau = self.cancel_friction(tau, &terms);
+        let tau = self.cancel_friction(tau, &terms, &contact, &refs.motion.velocity);
         let tau = self.limit(t, tau, &qd, &terms.tip, contact.lambda);
         self.predict(&terms, &tau, &qd, &contact, dt);
         self.output = Output {
@@ -280,12 +282,7 @@ impl Controller {
         if self.task.state != TaskState::Ramp {
             return NormalFeedforward::default();
         }
-        let ramp = ForceRamp {
-            from: self.task.ramp_from,
-            to: self.params.force,
-            duration: self.params.ramp_s,
-        };
-        let (rate, accel) = ramp.rates(self.task.elapsed(t));
+        let (_, rate, accel) = self.task.ramp.force(self.task.elapsed(t));
         normal_feedforward(rate, accel, k)
     }
 
@@ -347,10 +344,28 @@ impl Controller {
 
     /// While pressing, the friction force the sliding tip meets is cancelled through the
     /// Jacobian, `τ −= c J_vᵀ f̂_fr` (c = `friction_compensation`; an addition to SPEC (S.1)),
-    /// so that the tangential loop does not lag by `μλ/(Λ K_p)`.
-    fn cancel_friction(&self, tau: JointVector, terms: &Terms) -> JointVector {
+    /// so that the tangential loop does not lag by `μλ/(Λ K_p)`; before the tip slides, the
+    /// friction its reference's motion will meet ([`starting_friction`]).
+    fn cancel_friction(
+        &self,
+        tau: JointVector,
+        terms: &Terms,
+        contact: &ContactEstimate,
+        reference_velocity: &Vector3<f64>,
+    ) -> JointVector {
         let c = self.params.friction_compensation;
-        let f = self.contact.friction_force();
+        let starting = if self.contact.fresh() {
+            starting_friction(
+                contact,
+                self.contact.friction(),
+                self.contact.sliding(),
+                reference_velocity,
+                2.0 * self.params.sensing.slide_min_speed,
+            )
+        } else {
+            Vector3::zeros()
+        };
+        let f = self.contact.friction_force() + starting;
         if c == 0.0 || f == nalgebra::Vector3::zeros() || !self.pressing() {
             return tau;
         }

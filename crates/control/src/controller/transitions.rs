@@ -5,6 +5,7 @@ use super::camera_move::TurnsStart;
 use super::events::{Action, EstimateEvent, Events, GuidanceKind};
 use super::machine;
 use super::patterns::{calibration_pattern, surface_pattern};
+use super::ramp::RampPlan;
 use super::{Controller, FailureReason, TaskState};
 use crate::force::ContactEstimate;
 use crate::guidance::DoneCriteria;
@@ -77,6 +78,7 @@ impl Controller {
             t,
             elapsed,
             lambda: contact.lambda,
+            ramp_duration: self.task.ramp.duration(),
             contact_lost,
             guidance: match vision {
                 Some(_) => GuidanceKind::Vision,
@@ -113,7 +115,13 @@ impl Controller {
             Action::HoldAtTip => self.task.hold_position = tip.position,
             Action::RestartTracking => self.guidance.restart(&tip.position),
             Action::BeginRamp => {
-                self.task.ramp_from = contact.lambda;
+                // A first touch slides to find the normal; after a loss it is known.
+                let (from, to, ramp_s) = (contact.lambda, self.params.force, self.params.ramp_s);
+                self.task.ramp = if self.contact.slid() {
+                    RampPlan::direct(from, to, ramp_s)
+                } else {
+                    RampPlan::with_slide(from, to, ramp_s, &self.params.ramp_slide, &contact.normal)
+                };
                 self.force_loop.reset();
                 // The ramp holds the point of the approach line level with the tip: on a
                 // frictionless slope the touch itself slides the tool down it by
@@ -151,9 +159,16 @@ impl Controller {
         contact: &ContactEstimate,
     ) {
         match action {
+            // The travel from the estimated tip velocity (smoother than differenced encoders,
+            // which coarse ones quantise to tens of µm); the slide that finds the normal moves
+            // the tip without a sample (its force is the force loop's, not the surface's).
             Action::FitStiffness => {
-                self.stiffness
-                    .add(contact.lambda, &tip.velocity, &contact.normal, dt);
+                let v = tip.velocity;
+                if self.task.ramp.sliding(self.task.elapsed(t)) {
+                    self.stiffness.travel(&v, &contact.normal, dt);
+                } else {
+                    self.stiffness.add(contact.lambda, &v, &contact.normal, dt);
+                }
             }
             Action::FinishStiffness => self.stiffness.finish(),
             Action::ProbeStiffness => {
@@ -272,7 +287,7 @@ mod tests {
         let tip = tip_at(Vector3::new(0.601, 0.0, 0.195));
         c.act(&Action::BeginRamp, 1.0, 1e-3, &tip, &touching(0.4))
             .unwrap();
-        assert_eq!(c.task.ramp_from, 0.4);
+        assert_eq!(c.task.ramp.force(0.0).0, 0.4);
         assert!((c.task.hold_position - Vector3::new(0.6, 0.0, 0.195)).norm() < 1e-15);
         // From a lost contact the ramp holds the tip.
         c.task.state = TaskState::Lost;

@@ -21,6 +21,14 @@ pub fn flange_and_tip(model: &Model, q: &JointVector) -> (Matrix3<f64>, Vector3<
 
 /// A controller on a known path that starts under the tip at `q`.
 pub fn controller(model: &Model, q: &JointVector) -> Controller {
+    // The joints are held still: the slide that opens the first ramp (tested in the closed
+    // loop) cannot happen, and the ramp is SPEC's 1 s.
+    controller_sliding(model, q, 0.0)
+}
+
+/// As [`controller`], the first ramp opening with a slide of `slide_m` (m; the default 5 mm
+/// moves the reference only: the joints stay where the test holds them).
+pub fn controller_sliding(model: &Model, q: &JointVector, slide_m: f64) -> Controller {
     let (_, tip) = flange_and_tip(model, q);
     let markers = [
         [tip.x, tip.y],
@@ -34,5 +42,6 @@ pub fn controller(model: &Model, q: &JointVector) -> Controller {
     params.joint_monitor.stuck_limit = f64::INFINITY;
     params.joint_monitor.stuck_counts = f64::INFINITY;
     params.joint_monitor.actuator_limit = JointVector::repeat(f64::INFINITY);
+    params.ramp_slide.distance_m = slide_m;
     Controller::new(model.clone(), params, Box::new(PathGuidance::new(path))).expect("controller")
 }

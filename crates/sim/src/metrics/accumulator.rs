@@ -289,6 +289,7 @@ impl Metrics {
             } else {
                 final_state
             },
+            lambda_d_n: lambda_d,
             force_rms_n: self.force.rms(),
             force_rms_pct: pct(self.force.rms()),
             force_max_pct: pct(self.force.max()),

@@ -31,6 +31,8 @@ pub struct Summary {
     /// The task state the run ended in (`"failed"` after a divergence), by its log name.
     #[serde(serialize_with = "state_name")]
     pub final_state: TaskState,
+    /// The desired contact force λ_d, N (the force metrics' percentages are of it).
+    pub lambda_d_n: f64,
     pub force_rms_n: Option<f64>,
     pub force_rms_pct: Option<f64>,
     pub force_max_pct: Option<f64>,
