@@ -40,6 +40,18 @@ impl NormalTerms {
     }
 }
 
+impl NormalTerms {
+    /// The normal force that cancels the normal pull of a tangential force `r` on the tip
+    /// (N along `n`; an addition to SPEC (S.2), which decouples the normal from the motion
+    /// but not from the contact's own tangential force): `r` accelerates the tip along `n` by
+    /// `(J_v D⁻¹ J_vᵀ n)·r`, the first three rows of `Mᵀ` dotted with `r`, and a force `Δ`
+    /// along `n` by `Φ Δ`, so `Δ = −Mᵀ_v·r / Φ`. Static friction holding a tip whose
+    /// reference moves off pressed a PUMA into a 20 kN/m surface by 8 % of λ_d through it.
+    pub fn tangential_pull(&self, r: &Vector3<f64>) -> f64 {
+        -self.m_t.fixed_rows::<3>(0).dot(r) / self.phi
+    }
+}
+
 /// The force-loop gains of this tick (SPEC §3): by pole placement from `Φ` and the stiffness
 /// estimate (`in_doubt`: a probe found the contact may be softer, so placed for
 /// `doubt_factor·k̂`); the contact damping from the touch until an estimate exists; the fixed
@@ -311,5 +323,13 @@ mod tests {
         let n6 = Vector6::new(n.x, n.y, n.z, 0.0, 0.0, 0.0);
         assert!((nt.phi - n6.dot(&(lambda_inv * n6))).abs() < 1e-9);
         assert!((nt.m_t - lambda_inv * n6).amax() < 1e-9);
+        // A tangential force and the normal force that cancels its pull: the tip's
+        // acceleration J D⁻¹ Jᵀ (r + Δ n) has no part along n.
+        let r = (Vector3::new(2.0, -1.0, 0.5)).cross(&n);
+        let pull = nt.tangential_pull(&r);
+        let f = r + n * pull;
+        let a = lambda_inv * Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+        assert!(a.fixed_rows::<3>(0).dot(&n).abs() < 1e-9, "{a}");
+        assert!(pull.abs() > 1e-3, "the PUMA couples the two: {pull}");
     }
 }

@@ -93,6 +93,35 @@ pub(super) fn surface_pattern(
     WaypointMove::new(&points, 0.015, 0.5)
 }
 
+/// A pass is traced this long after its last waypoint's time, s, once the tip is there.
+pub(super) const PATTERN_SETTLE_S: f64 = 0.1;
+/// How close to the pattern's end the tip must be, m (along the surface on the on-surface
+/// pass, whose points are laid onto the tangent plane).
+pub(super) const PATTERN_END_TOLERANCE_M: f64 = 1e-3;
+/// The longest a pass waits past its last waypoint for the tip, s.
+pub(super) const PATTERN_WAIT_MAX_S: f64 = 5.0;
+
+/// Whether `pattern` is traced `elapsed` s in with the tip at `tip`: its time is over and the
+/// tip has reached its end (across `normal` only, when on the surface), or waiting for the
+/// tip has run out. A tip held back by friction on a soft surface ended an on-surface pass
+/// 42 mm from its end, and tracking started there, 51 mm off the path.
+pub(super) fn pattern_traced(
+    pattern: &WaypointMove,
+    elapsed: f64,
+    tip: &Vector3<f64>,
+    normal: Option<&Vector3<f64>>,
+) -> bool {
+    let over = elapsed - (pattern.duration() + PATTERN_SETTLE_S);
+    if over < 0.0 {
+        return false;
+    }
+    let mut off = pattern.sample(pattern.duration()).position - tip;
+    if let Some(n) = normal {
+        off -= n * n.dot(&off);
+    }
+    off.norm() <= PATTERN_END_TOLERANCE_M || over >= PATTERN_WAIT_MAX_S
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,5 +172,27 @@ mod tests {
             assert!(n.dot(&(p - start)).abs() < 1e-12, "off the plane at {p}");
         }
         assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_pass_is_traced_once_its_time_is_over_and_the_tip_is_at_its_end() {
+        let end = Vector3::new(0.6, 0.1, 0.2);
+        let m = WaypointMove::new(&[Vector3::new(0.5, 0.1, 0.2), end], 0.05, 0.1);
+        let d = m.duration();
+        assert!(!pattern_traced(&m, d, &end, None));
+        assert!(pattern_traced(&m, d + PATTERN_SETTLE_S, &end, None));
+        // 5 mm short: it waits, until the wait runs out.
+        let short = end - Vector3::x() * 5e-3;
+        assert!(!pattern_traced(&m, d + 1.0, &short, None));
+        assert!(pattern_traced(
+            &m,
+            d + PATTERN_SETTLE_S + PATTERN_WAIT_MAX_S,
+            &short,
+            None
+        ));
+        // On the surface only the offset across the normal counts: 5 mm sunk along it is there.
+        let sunk = end - Vector3::z() * 5e-3;
+        assert!(pattern_traced(&m, d + 1.0, &sunk, Some(&Vector3::z())));
+        assert!(!pattern_traced(&m, d + 1.0, &short, Some(&Vector3::z())));
     }
 }

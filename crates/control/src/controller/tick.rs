@@ -71,7 +71,7 @@ impl Controller {
         let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
         let inner = self.inner_loop(&terms, &command.u, &q, &qd);
         let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
-        let tau = self.cancel_friction(tau, &terms, &contact, &refs.motion.velocity);
+        let tau = self.cancel_friction(tau, &terms, &contact, &normal, &refs.motion.velocity);
         let tau = self.limit(t, tau, &qd, &terms.tip, contact.lambda);
         self.predict(&terms, &tau, &qd, &contact, dt);
         self.output = Output {
@@ -346,11 +346,16 @@ impl Controller {
     /// Jacobian, `τ −= c J_vᵀ f̂_fr` (c = `friction_compensation`; an addition to SPEC (S.1)),
     /// so that the tangential loop does not lag by `μλ/(Λ K_p)`; before the tip slides, the
     /// friction its reference's motion will meet ([`starting_friction`]).
+    ///
+    /// What of the measured tangential force is left (static friction holding the tip, or
+    /// friction the estimate misses) has its pull along the normal cancelled
+    /// ([`NormalTerms::tangential_pull`]).
     fn cancel_friction(
         &self,
         tau: JointVector,
         terms: &Terms,
         contact: &ContactEstimate,
+        normal: &NormalTerms,
         reference_velocity: &Vector3<f64>,
     ) -> JointVector {
         let c = self.params.friction_compensation;
@@ -366,10 +371,14 @@ impl Controller {
             Vector3::zeros()
         };
         let f = self.contact.friction_force() + starting;
-        if c == 0.0 || f == nalgebra::Vector3::zeros() || !self.pressing() {
+        if c == 0.0 || !self.pressing() || !self.contact.fresh() {
             return tau;
         }
+        let n = contact.normal;
+        let tangential = contact.force - n * n.dot(&contact.force);
+        let left = tangential - f * c;
         tau + friction_torque(&terms.arm.jacobian, &f, c)
+            + normal.jv_t_n * (normal.tangential_pull(&left) * c)
     }
 
     /// The safety limits (the first exceeded stops the task; torques clamped), then the guard

@@ -4,7 +4,7 @@
 use super::camera_move::TurnsStart;
 use super::events::{Action, EstimateEvent, Events, GuidanceKind};
 use super::machine;
-use super::patterns::{calibration_pattern, surface_pattern};
+use super::patterns::{calibration_pattern, pattern_traced, surface_pattern};
 use super::ramp::RampPlan;
 use super::{Controller, FailureReason, TaskState};
 use crate::force::ContactEstimate;
@@ -87,11 +87,10 @@ impl Controller {
             move_pending: vision.is_some_and(|v| v.move_pending),
             camera_moved: vision.is_some_and(|v| v.camera_moved),
             finished,
-            pattern_done: self
-                .task
-                .pattern
-                .as_ref()
-                .is_none_or(|m| elapsed >= m.duration() + 0.1),
+            pattern_done: self.task.pattern.as_ref().is_none_or(|m| {
+                let on_surface = self.task.pattern_on_surface.then_some(&contact.normal);
+                pattern_traced(m, elapsed, &tip.position, on_surface)
+            }),
             on_surface_pass: self.task.pattern_on_surface,
             recovery_since: self.task.recovery.since(),
             estimate: vision.map_or(EstimateEvent::Idle, |v| v.estimate),

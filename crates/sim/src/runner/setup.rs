@@ -209,6 +209,9 @@ fn controller_params(scenario: &Scenario, tool: &ToolInertia) -> ControllerParam
     params.approach_dir = Vector3::from(task.approach_dir).normalize();
     params.approach_speed = task.approach_speed_m_s;
     params.ramp_s = task.ramp_s;
+    params.ramp_slide.distance_m = task.ramp_slide_m;
+    params.contact_fraction = task.contact_fraction;
+    params.friction_compensation = c.friction_compensation;
     params.normal_law = c.normal_law;
     params.velocity_method = c.velocity_estimator;
     params.orientation = c.orientation;

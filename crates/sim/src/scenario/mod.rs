@@ -304,6 +304,12 @@ pub struct TaskConfig {
     pub start_height_m: f64,
     /// Duration of the smoothstep force ramp, s.
     pub ramp_s: f64,
+    /// How far the first ramp slides out and back to find the normal under friction, m (0:
+    /// no slide, SPEC's ramp alone).
+    pub ramp_slide_m: f64,
+    /// Force control takes over from the approach at this fraction of λ_d (or at the touch
+    /// force, 0.25 N, if that is higher).
+    pub contact_fraction: f64,
     /// Rate limit of the motion reference, m/s².
     pub max_accel_m_s2: f64,
     /// Where the motion reference comes from.
@@ -336,6 +342,8 @@ impl Default for TaskConfig {
             approach_speed_m_s: 0.002,
             start_height_m: 0.02,
             ramp_s: 1.0,
+            ramp_slide_m: 5e-3,
+            contact_fraction: 0.1,
             max_accel_m_s2: 0.2,
             guidance: Guidance::Vision,
             markers: S_PATH.to_vec(),
@@ -381,6 +389,8 @@ pub struct ControllerConfig {
     /// of the model residual widen by that fraction of the torque, the dead reckoning of
     /// frozen encoders and the F/T bias observer are off, and the tare lasts at least 1 s.
     pub model_uncertainty: f64,
+    /// How much of the friction the tip meets the joint torques cancel (0: none, 1: all).
+    pub friction_compensation: f64,
 }
 
 impl Default for ControllerConfig {
@@ -399,6 +409,7 @@ impl Default for ControllerConfig {
             normal_lead_s: 0.0,
             model_mass_scale: 1.0,
             model_uncertainty: 0.0,
+            friction_compensation: 1.0,
         }
     }
 }

@@ -160,6 +160,20 @@ pub const RANGES: &[KeyRange] = &[
         "reachability is checked by the simulator",
     ),
     left_open("task.ramp_s", 0.0, 60.0, "s", ""),
+    closed(
+        "task.ramp_slide_m",
+        0.0,
+        0.02,
+        "m",
+        "0: no slide (SPEC's ramp alone)",
+    ),
+    closed(
+        "task.contact_fraction",
+        0.0,
+        1.0,
+        "",
+        "of λ_d; force control takes over there or at 0.25 N",
+    ),
     left_open("task.max_accel_m_s2", 0.0, 10.0, "m/s²", ""),
     closed(
         "task.markers[*][0]",
@@ -204,6 +218,13 @@ pub const RANGES: &[KeyRange] = &[
         0.5,
         "",
         "fraction of each joint's torque the model may be off by; 0: exact",
+    ),
+    closed(
+        "controller.friction_compensation",
+        0.0,
+        1.0,
+        "",
+        "0: none; 1: all of the estimated friction",
     ),
     closed(
         "controller.normal_lead_s",
