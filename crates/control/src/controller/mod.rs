@@ -81,6 +81,8 @@ pub struct Controller {
     force_loop: ForceLoop,
     /// The push that breaks a stuck tip away.
     breakaway: breakaway::Breakaway,
+    /// The friction force the torques cancel (tick.rs, `cancel_friction`), N.
+    friction_cancelled: Vector3<f64>,
     /// The model error of a model trusted only to a fraction.
     disturbance: DisturbanceObserver,
     /// What the latest camera frame showed.
@@ -140,6 +142,7 @@ impl Controller {
             task: Task::new(&model),
             force_loop: ForceLoop::default(),
             breakaway: breakaway::Breakaway::default(),
+            friction_cancelled: Vector3::zeros(),
             disturbance: DisturbanceObserver::default(),
             frame: FrameOutcome::default(),
             output: Output {

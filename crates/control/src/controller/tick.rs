@@ -34,6 +34,21 @@ struct Command {
     lambda_cmd: f64,
 }
 
+/// Time constant of the release of the friction force the torques cancel, s.
+const FRICTION_RELEASE_TIME_S: f64 = 0.02;
+
+/// The friction force to cancel this tick, from last tick's `previous` and this tick's
+/// `target`: a larger one at once (friction met is friction to cancel), a smaller one released
+/// over [`FRICTION_RELEASE_TIME_S`]. A tip coming to rest drops the sliding friction (7 N at
+/// μ = 0.6 and 12 N) within a few ticks, and that step of torque jolted the force by ±25 %.
+fn friction_release(previous: &Vector3<f64>, target: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+    if target.norm() >= previous.norm() {
+        return *target;
+    }
+    let a = 1.0 - (-dt / FRICTION_RELEASE_TIME_S).exp();
+    previous + (target - previous) * a
+}
+
 impl Controller {
     /// One tick, SPEC §3's list in order; a rejected input returns before anything uses it.
     pub(super) fn try_step(&mut self, input: &Measurement) -> Result<(), ControlError> {
@@ -71,7 +86,7 @@ impl Controller {
         let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
         let inner = self.inner_loop(&terms, &command.u, &q, &qd);
         let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
-        let tau = self.cancel_friction(tau, &terms, &contact, &normal, &refs.motion.velocity);
+        let tau = self.cancel_friction(tau, &terms, &contact, &normal, &refs.motion.velocity, dt);
         let tau = self.limit(t, tau, &qd, &terms.tip, contact.lambda);
         self.predict(&terms, &tau, &qd, &contact, dt);
         self.output = Output {
@@ -351,15 +366,17 @@ impl Controller {
     /// friction the estimate misses) has its pull along the normal cancelled
     /// ([`NormalTerms::tangential_pull`]).
     fn cancel_friction(
-        &self,
+        &mut self,
         tau: JointVector,
         terms: &Terms,
         contact: &ContactEstimate,
         normal: &NormalTerms,
         reference_velocity: &Vector3<f64>,
+        dt: f64,
     ) -> JointVector {
         let c = self.params.friction_compensation;
-        let starting = if self.contact.fresh() {
+        let on = c != 0.0 && self.pressing() && self.contact.fresh();
+        let starting = if on {
             starting_friction(
                 contact,
                 self.contact.friction(),
@@ -370,14 +387,20 @@ impl Controller {
         } else {
             Vector3::zeros()
         };
-        let f = self.contact.friction_force() + starting;
-        if c == 0.0 || !self.pressing() || !self.contact.fresh() {
-            return tau;
+        let target = if on {
+            (self.contact.friction_force() + starting) * c
+        } else {
+            Vector3::zeros()
+        };
+        let f = friction_release(&self.friction_cancelled, &target, dt);
+        self.friction_cancelled = f;
+        if !on {
+            return tau + friction_torque(&terms.arm.jacobian, &f, 1.0);
         }
         let n = contact.normal;
         let tangential = contact.force - n * n.dot(&contact.force);
-        let left = tangential - f * c;
-        tau + friction_torque(&terms.arm.jacobian, &f, c)
+        let left = tangential - f;
+        tau + friction_torque(&terms.arm.jacobian, &f, 1.0)
             + normal.jv_t_n * (normal.tangential_pull(&left) * c)
     }
 
@@ -549,5 +572,20 @@ mod tests {
         let t = c.output().telemetry;
         assert_eq!((t.kf, t.kdn, t.kpf), (g.kf, g.kdn, g.kpf));
         assert!(t.phi > 0.0 && t.sigma_min > 0.0);
+    }
+
+    #[test]
+    fn more_friction_is_cancelled_at_once_and_less_is_released_over_its_time() {
+        let dt = 1e-3;
+        let seven = Vector3::new(-7.0, 0.0, 0.0);
+        assert_eq!(friction_release(&Vector3::zeros(), &seven, dt), seven);
+        // Released to nothing: after one time constant e⁻¹ of it is left.
+        let mut f = seven;
+        let ticks = (FRICTION_RELEASE_TIME_S / dt).round() as usize;
+        for _ in 0..ticks {
+            f = friction_release(&f, &Vector3::zeros(), dt);
+        }
+        assert!((f.norm() / 7.0 - (-1.0f64).exp()).abs() < 1e-9, "{f}");
+        assert!(f.y == 0.0 && f.z == 0.0);
     }
 }
