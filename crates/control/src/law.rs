@@ -102,6 +102,23 @@ pub fn motion_control(gains: &Gains, reference: &MotionReference, tip: &TipState
     join(&linear, &orientation_accel(gains, reference, tip))
 }
 
+/// The damping a guarded move adds along its direction `d` (unit), on top of `K_v`:
+/// `−(c − K_v) d (d·(v − v_d))` with `c` the contact damping (an addition to SPEC §3's
+/// approach). Position control alone meets a stiff surface like a lightly damped spring
+/// (`K_v = 20` against `√(Φk)` ≈ 80 rad/s on 20 kN/m: ζ ≈ 0.12), and the tool bounced off at
+/// the first touch; with the contact's damping along the approach the touch is overdamped.
+pub fn guarded_damping(
+    gains: &Gains,
+    contact_damping: f64,
+    direction: &Vector3<f64>,
+    reference: &MotionReference,
+    tip: &TipState,
+) -> Vector3<f64> {
+    let extra = (contact_damping - gains.kv).max(0.0);
+    let slip = direction.dot(&(tip.velocity - reference.velocity));
+    -direction * (extra * slip)
+}
+
 /// Motion part `u_m` of the hybrid law on a surface with normal `n` and normal rate `ṅ`:
 /// SPEC (S.3) (`Projected`) or the paper's (3.24)/(3.29) (`PaperW`).
 pub fn hybrid_motion(
@@ -422,6 +439,23 @@ mod tests {
             angular_velocity: Vector3::new(0.0, 0.01, 0.0),
         };
         (reference, tip)
+    }
+
+    #[test]
+    fn a_guarded_move_is_damped_along_its_direction_only_up_to_the_contact_damping() {
+        let (mut reference, mut tip) = tip_on_plane();
+        let d = Vector3::new(0.0, 0.0, -1.0);
+        reference.velocity = d * 0.002;
+        // Stopped by the surface, and drifting sideways.
+        tip.velocity = Vector3::new(0.001, 0.0, 0.0);
+        let gains = Gains::default();
+        let extra = guarded_damping(&gains, 200.0, &d, &reference, &tip);
+        // (200 − K_v) × 2 mm/s along the approach; nothing across it.
+        let expected = d * ((200.0 - gains.kv) * 0.002);
+        assert!((extra - expected).norm() < 1e-12, "{extra}");
+        // A contact damping below K_v adds nothing.
+        let none = guarded_damping(&gains, gains.kv * 0.5, &d, &reference, &tip);
+        assert_eq!(none, Vector3::zeros());
     }
 
     #[test]

@@ -20,8 +20,8 @@ use super::wrench_input::ScreenedWrench;
 use super::{Controller, FailureReason, Measurement, Output, TaskState, Telemetry};
 use crate::force::{ContactEstimate, ToolMotion};
 use crate::law::{
-    feedback_linearisation, hybrid_force, hybrid_motion, motion_control, posture_torque,
-    ArmDynamics, ForceGains, InnerLoop, NormalFeedforward, TipState,
+    feedback_linearisation, guarded_damping, hybrid_force, hybrid_motion, motion_control,
+    posture_torque, ArmDynamics, ForceGains, InnerLoop, NormalFeedforward, TipState,
 };
 use crate::ControlError;
 use visforce_vision::guidance::Kinematics;
@@ -239,7 +239,19 @@ impl Controller {
         if !refs.force_active {
             self.force_loop.reset();
             self.breakaway.reset();
-            let u = motion_control(&p.gains, &refs.motion, &terms.tip);
+            let mut u = motion_control(&p.gains, &refs.motion, &terms.tip);
+            // The approach is damped along its direction as the contact will be. Not with a
+            // model trusted only to a fraction: there the switch from the damped approach to
+            // force control dropped a 10 % light Panda's touch below the loss level, and it
+            // bounced between `ramp` and `lost` for 2 s. Nor the re-approach after a loss.
+            let trusted = p.joint_monitor.model_uncertainty == 0.0;
+            let guarded = self.task.state == TaskState::Approach && trusted;
+            if let (true, Some(d)) = (guarded, refs.motion.velocity.try_normalize(1e-9)) {
+                let extra = guarded_damping(&p.gains, p.kdn_contact, &d, &refs.motion, &terms.tip);
+                for i in 0..3 {
+                    u[i] += extra[i];
+                }
+            }
             return Command {
                 u,
                 lambda_ref,
