@@ -58,6 +58,18 @@ fn a_sweep_writes_every_case_and_continues_where_it_stopped() {
     assert!(out
         .join("plots/force_max_pct-vs-surface_stiffness_n_per_m.png")
         .exists());
+    // Tilt and stiffness are both swept: their pass / miss map is drawn (friction and force
+    // are not: theirs is not).
+    assert!(
+        report.contains("## Pass and miss over two keys"),
+        "{report}"
+    );
+    assert!(out
+        .join("plots/pass-surface_stiffness_n_per_m-vs-surface_tilt_deg.png")
+        .exists());
+    assert!(!out
+        .join("plots/pass-task_force_n-vs-surface_friction.png")
+        .exists());
 
     // Two rows lost (as if stopped): the same command runs only those two.
     let kept: Vec<&str> = lines[..3].to_vec();

@@ -246,6 +246,49 @@ pub fn write(
             let _ = writeln!(md, "![{label} against {key}](plots/{name}.png)");
         }
     }
+    pass_maps(&mut md, &plots, &keys, rows)?;
     let path = out.join("report.md");
     fs::write(&path, md).map_err(|e| env(anyhow!("writing {}: {e}", path.display())))
+}
+
+/// The pairs of keys whose pass / miss map the report draws when both are swept: where the
+/// envelope's hard corners are (SPEC §7's envelope row asks for these two).
+const PASS_MAPS: [(&str, &str); 2] = [
+    ("surface.tilt_deg", "surface.stiffness_n_per_m"),
+    ("surface.friction", "task.force_n"),
+];
+
+/// `plots/pass-KEY1-vs-KEY2.{png,svg}`: each case at its two values, passed or missed, for
+/// the pairs of [`PASS_MAPS`] the sweep varies.
+fn pass_maps(md: &mut String, plots: &Path, keys: &[String], rows: &[Row]) -> Result<(), Failure> {
+    let swept = |k: &str| keys.iter().any(|key| key == k);
+    let pairs: Vec<_> = PASS_MAPS
+        .iter()
+        .filter(|(x, y)| swept(x) && swept(y))
+        .collect();
+    if pairs.is_empty() {
+        return Ok(());
+    }
+    let _ = writeln!(md, "\n## Pass and miss over two keys\n");
+    for (x, y) in pairs {
+        let points: Vec<(f64, f64, bool)> = rows
+            .iter()
+            .filter_map(|r| Some((r.number(x)?, r.number(y)?, r.pass)))
+            .collect();
+        let name = format!("pass-{}-vs-{}", y.replace('.', "_"), x.replace('.', "_"));
+        let title = format!("pass and miss over {x} and {y}");
+        write_scatter_plot(
+            &plots.join(&name),
+            &ScatterPlot {
+                title: &title,
+                x_label: x,
+                y_label: y,
+                points: &points,
+                bound: None,
+            },
+        )
+        .map_err(Failure::environment)?;
+        let _ = writeln!(md, "![{title}](plots/{name}.png)");
+    }
+    Ok(())
 }
