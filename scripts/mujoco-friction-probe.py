@@ -1,4 +1,4 @@
-"""Why visforce refuses `surface.friction` with `sim.engine = "mujoco"` (issue 10).
+"""Why MuJoCo's soft friction alone is not SPEC's Coulomb friction (issue 10; issue 21 uses the no-slip solver: scripts/mujoco-noslip-probe.py).
 
 A 1 mm sphere on a 1 kg slider pressed 3 N onto a plane with visforce's contact mapping
 (k = 5000 N/m, b = 30 N·s/m, impedance d = 0.01, negative solref scaled by (1 - d)·Â) and

@@ -27,7 +27,7 @@ const NO_MUJOCO: &str =
     "this build has no MuJoCo: build with `--features mujoco` after `scripts/setup-mujoco.sh` (README: MuJoCo)";
 
 /// Whether this build and `scenario` can run on its engine: `sim.engine = "mujoco"` needs the
-/// `mujoco` feature and a frictionless surface.
+/// `mujoco` feature.
 pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
     if scenario.sim.engine == Engine::Builtin {
         return Ok(());
@@ -37,14 +37,6 @@ pub fn check_engine(scenario: &Scenario) -> Result<(), SimError> {
     };
     if !cfg!(feature = "mujoco") {
         return refuse("sim.engine", "\"mujoco\"".into(), NO_MUJOCO);
-    }
-    let s = &scenario.surface;
-    if s.friction != 0.0 {
-        return refuse(
-            "surface.friction",
-            s.friction.to_string(),
-            "not with sim.engine = \"mujoco\": MuJoCo's soft friction at visforce's contact impedance is viscous below μ f_n / b, and made steep it lifts the sliding tip (scripts/mujoco-friction-probe.py)",
-        );
     }
     Ok(())
 }
@@ -170,13 +162,9 @@ mod tests {
 
     #[cfg(feature = "mujoco")]
     #[test]
-    fn mujoco_refuses_friction_naming_the_key_and_takes_the_rest() {
-        let e =
-            check_engine(&scenario(&["sim.engine=mujoco", "surface.friction=0.2"])).unwrap_err();
-        assert!(e.to_string().starts_with("surface.friction"), "{e}");
-        assert!(e.to_string().contains("sim.engine = \"mujoco\""), "{e}");
-        assert!(e.is_input_error());
+    fn mujoco_takes_every_surface_friction_and_fault_of_the_builtin_scenarios() {
         for set in [
+            "surface.friction=0.2",
             "surface.kind=cylinder",
             "surface.kind=bump",
             "surface.drop_m=0.01",

@@ -315,6 +315,70 @@ fn the_surface_drops_and_stiffens_as_the_run_says() {
     assert_eq!(plant.contact_count(), 0);
 }
 
+/// Slides the UR5's tip along x on a plane of friction `mu`, pressing 3 N, with a velocity
+/// servo on `speed` (and `mu·3 N` fed forward), or, with `push`, under a constant tangential
+/// push of that many newtons and no servo: the mean friction ratio |f_t|/f_n and speed along x
+/// over the last second of two.
+fn slide(mu: f64, speed: f64, push: Option<f64>) -> (f64, f64) {
+    let tip = Vector3::new(0.5, 0.05, 0.25);
+    let plane = SurfaceShape::Plane(Plane {
+        point: tip,
+        normal: Vector3::z(),
+    });
+    let law = KelvinVoigt {
+        friction: mu,
+        ..foam()
+    };
+    let (model, _, q) = arm_at("ur5", &tip);
+    let mut plant = plant_on(&model, &q, &plane, &law);
+    hold(&mut plant, &model, &plane, &law, 3.0, &Vector3::z(), 0.5);
+    let mut data = Data::new(&model);
+    let (mut ratio, mut along, mut n) = (0.0, 0.0, 0.0);
+    let steps = (2.0 / DT).round() as usize;
+    for k in 0..steps {
+        let state = plant.state();
+        let g = *gravity_torque(&model, &mut data, &state.q);
+        let j = *tip_jacobian(&model, &mut data, &state.q);
+        let v = j.fixed_rows::<3>(0) * state.qd;
+        let tangential = push.unwrap_or(mu * 3.0 + 200.0 * (speed - v.x));
+        let f = Vector3::new(tangential, -50.0 * v.y, -3.0);
+        let tau = g + j.fixed_rows::<3>(0).transpose() * f - state.qd * 0.5;
+        plant.step(&tau, &plane, &law, DT);
+        if k >= steps / 2 {
+            let c = plant.contact().force;
+            ratio += c.xy().norm() / c.z.max(1e-9);
+            along += v.x;
+            n += 1.0;
+        }
+    }
+    (ratio / n, along / n)
+}
+
+#[test]
+fn friction_is_coulombs_while_sliding_and_holds_the_tip_still_below_it() {
+    for mu in [0.2, 0.6] {
+        for speed in [2e-3, 10e-3, 40e-3] {
+            let (ratio, v) = slide(mu, speed, None);
+            eprintln!(
+                "μ {mu}, {:.0} mm/s: |f_t|/f_n {ratio:.4} at {:.2} mm/s",
+                speed * 1e3,
+                v * 1e3
+            );
+            assert!((ratio / mu - 1.0).abs() < 0.1, "μ {mu} at {speed}: {ratio}");
+            assert!((v / speed - 1.0).abs() < 0.1, "{v} for {speed}");
+        }
+        for share in [0.5, 0.9] {
+            let (ratio, v) = slide(mu, 0.0, Some(share * mu * 3.0));
+            eprintln!(
+                "μ {mu}, pushed with {share} μ f_n: creeps at {:.4} mm/s",
+                v * 1e3
+            );
+            assert!(v.abs() < 1e-5, "creeps at {v} m/s");
+            assert!((ratio / (share * mu) - 1.0).abs() < 0.1, "{ratio}");
+        }
+    }
+}
+
 #[test]
 fn a_state_mujoco_resets_is_a_divergence_not_a_sane_state() {
     let law = foam();

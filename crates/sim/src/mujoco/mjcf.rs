@@ -48,7 +48,21 @@ pub struct ContactSpec {
     pub b_mj: f64,
     /// The constraint impedance `d`, flat over the penetration.
     pub impedance: f64,
+    /// The friction coefficient μ (0: frictionless, `condim = 1`). With friction the contact
+    /// is an explicit pair of condim 3 on an elliptic cone, made hard by MuJoCo's no-slip
+    /// solver ([`FRICTION_OPTION`], `solreffriction = (0, −d/Δt)`); measured on a slider free
+    /// in both tangents: the friction is μ f_n within 0.01 % at 0.5–40 mm/s for μ 0.2 and 0.6,
+    /// f_n 1–20 N, k 1e3–1e5 N/m, it holds still under 0.9 μ f_n, and the penetration and the
+    /// normal force are those of the frictionless contact (MuJoCo's soft friction, without
+    /// no-slip, was viscous below μ f_n / B and lifted the sliding tip).
+    pub friction: f64,
 }
+
+/// The solver options a contact with friction needs (see [`ContactSpec::friction`]): the
+/// elliptic cone, an impedance ratio of 0.01 that keeps the main solver's own soft friction
+/// from saturating (which lifts the tip), and 10 no-slip iterations.
+pub const FRICTION_OPTION: &str =
+    "cone=\"elliptic\" impratio=\"0.01\" noslip_iterations=\"10\" noslip_tolerance=\"1e-6\"";
 
 /// SPEC's surface as MuJoCo's geom: a plane, a cylinder or a height field, base frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -112,10 +126,20 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
     let mut xml = String::new();
     let _ = writeln!(xml, "<mujoco model=\"visforce\">");
     let _ = writeln!(xml, "  <compiler angle=\"radian\" autolimits=\"true\"/>");
+    let friction = options.contact.as_ref().map_or(0.0, |c| c.friction);
     let _ = writeln!(
         xml,
-        "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"{} {} {}\">",
-        options.timestep, options.integrator, g.x, g.y, g.z
+        "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"{} {} {}\"{}>",
+        options.timestep,
+        options.integrator,
+        g.x,
+        g.y,
+        g.z,
+        if friction > 0.0 {
+            format!(" {FRICTION_OPTION}")
+        } else {
+            String::new()
+        }
     );
     if options.contact.is_none() {
         let _ = writeln!(xml, "    <flag contact=\"disable\"/>");
@@ -129,13 +153,21 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
         let _ = writeln!(xml, "  <asset>\n    {}\n  </asset>", field.asset("surface"));
     }
     let _ = writeln!(xml, "  <worldbody>");
-    let contact_attributes = options.contact.as_ref().map(|c| {
+    let soft = |c: &ContactSpec| {
         format!(
-            "condim=\"1\" solref=\"{} {}\" solimp=\"{d} {d} 0.001 0.5 2\" margin=\"0\"",
+            "solref=\"{} {}\" solimp=\"{d} {d} 0.001 0.5 2\" margin=\"0\"",
             -c.k_mj,
             -c.b_mj,
             d = c.impedance
         )
+    };
+    // With friction the geoms collide only through the explicit pair below.
+    let contact_attributes = options.contact.as_ref().map(|c| {
+        if c.friction > 0.0 {
+            format!("contype=\"0\" conaffinity=\"0\" condim=\"3\" {}", soft(c))
+        } else {
+            format!("condim=\"1\" {}", soft(c))
+        }
     });
     if let (Some(c), Some(attributes)) = (&options.contact, &contact_attributes) {
         let _ = writeln!(xml, "    <body name=\"surface_mount\" mocap=\"true\">");
@@ -187,6 +219,15 @@ pub fn arm_mjcf(model: &Model, options: &MjcfOptions) -> String {
         let _ = writeln!(xml, "{}</body>", "  ".repeat(i + 2));
     }
     let _ = writeln!(xml, "  </worldbody>");
+    if let Some(c) = options.contact.as_ref().filter(|c| c.friction > 0.0) {
+        let mu = c.friction;
+        let _ = writeln!(
+            xml,
+            "  <contact>\n    <pair geom1=\"surface\" geom2=\"tip\" condim=\"3\" friction=\"{mu} {mu} 0.005 0.0001 0.0001\" {} solreffriction=\"0 {}\"/>\n  </contact>",
+            soft(c),
+            -c.impedance / options.timestep
+        );
+    }
     let _ = writeln!(
         xml,
         "  <sensor>\n    <force name=\"ft_force\" site=\"ft\"/>\n    <torque name=\"ft_torque\" site=\"ft\"/>\n  </sensor>"
@@ -334,6 +375,7 @@ mod tests {
             k_mj: 123.0,
             b_mj: 4.5,
             impedance: 0.1,
+            friction: 0.0,
         };
         arm_mjcf(
             model,
@@ -372,6 +414,53 @@ mod tests {
         );
         assert_eq!(tip.attribute("pos"), Some("0 0 0.15"));
         assert_eq!(tip.attribute("mass"), Some("0"));
+    }
+
+    #[test]
+    fn friction_is_an_explicit_pair_on_an_elliptic_cone_with_no_slip() {
+        let model = with_stylus(puma560());
+        let plane = Plane {
+            point: Vector3::new(0.6, 0.0, 0.2),
+            normal: Vector3::z(),
+        };
+        let spec = ContactSpec {
+            tip_radius: 1e-3,
+            surface: SurfaceGeom::Plane(plane),
+            k_mj: 123.0,
+            b_mj: 4.5,
+            impedance: 0.01,
+            friction: 0.3,
+        };
+        let options = MjcfOptions {
+            contact: Some(spec),
+            ..MjcfOptions::default()
+        };
+        let doc_text = arm_mjcf(&model, &options);
+        let doc = parse(&doc_text);
+        let option = doc
+            .descendants()
+            .find(|n| n.has_tag_name("option"))
+            .unwrap();
+        assert_eq!(option.attribute("cone"), Some("elliptic"));
+        assert_eq!(option.attribute("impratio"), Some("0.01"));
+        assert_eq!(option.attribute("noslip_iterations"), Some("10"));
+        // The geoms collide only through the pair.
+        for name in ["surface", "tip"] {
+            let geom = named(&doc, name);
+            assert_eq!(geom.attribute("contype"), Some("0"), "{name}");
+            assert_eq!(geom.attribute("conaffinity"), Some("0"), "{name}");
+        }
+        let pair = doc.descendants().find(|n| n.has_tag_name("pair")).unwrap();
+        assert_eq!(pair.attribute("geom1"), Some("surface"));
+        assert_eq!(pair.attribute("geom2"), Some("tip"));
+        assert_eq!(pair.attribute("condim"), Some("3"));
+        assert_eq!(
+            pair.attribute("friction"),
+            Some("0.3 0.3 0.005 0.0001 0.0001")
+        );
+        assert_eq!(pair.attribute("solref"), Some("-123 -4.5"));
+        // −d/Δt: the slip cancelled in one step.
+        assert_eq!(pair.attribute("solreffriction"), Some("0 -20"));
     }
 
     #[test]

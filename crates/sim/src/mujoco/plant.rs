@@ -50,6 +50,8 @@ struct Touched {
     law: KelvinVoigt,
     /// The tip radius, when the geom is a plane kept tangent under the tip.
     tangent: Option<f64>,
+    /// The friction coefficient μ of the contact.
+    friction: f64,
 }
 
 /// The MuJoCo plant: the simulation, and visforce's model of the same arm for the tip.
@@ -136,6 +138,7 @@ impl MujocoPlant {
                 k_mj: law.stiffness * scale,
                 b_mj: law.damping * scale,
                 impedance,
+                friction: law.friction,
             }),
             ..options.clone()
         };
@@ -149,6 +152,7 @@ impl MujocoPlant {
                 (SurfaceShape::Bump(_), BumpGeom::TangentPlane)
             )
             .then_some(tip_radius),
+            friction: law.friction,
         });
         plant.follow(surface, law);
         plant.data.forward();
@@ -191,6 +195,9 @@ impl MujocoPlant {
             opt.o_solref = [-k, -b];
             opt.o_solimp = solimp;
             opt.o_margin = 0.0;
+            // The override replaces the pair's friction too: keep it.
+            let mu = touched.friction;
+            opt.o_friction = [mu, mu, 0.005, 0.0001, 0.0001];
         }
     }
 
@@ -208,7 +215,11 @@ impl MujocoPlant {
                 1.0
             };
             let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]) * sign;
-            force += normal * self.data.contact_force(i)[0];
+            let f = self.data.contact_force(i);
+            // The friction's part along the contact frame's two tangents (zero at condim 1).
+            let t1 = Vector3::new(c.frame[3], c.frame[4], c.frame[5]) * sign;
+            let t2 = Vector3::new(c.frame[6], c.frame[7], c.frame[8]) * sign;
+            force += normal * f[0] + t1 * f[1] + t2 * f[2];
             if deepest.is_none_or(|(dist, _)| c.dist < dist) {
                 deepest = Some((c.dist, normal));
             }
