@@ -21,6 +21,7 @@ mod disturbance;
 mod events;
 mod faults;
 mod force_loop;
+mod friction;
 mod io;
 mod joint_input;
 mod limits;
