@@ -23,8 +23,8 @@ pub mod velocity;
 pub mod wrench_guard;
 
 pub use controller::{
-    BreakawayParams, Controller, ControllerParams, FailureReason, Measurement, OrientationMode,
-    Output, PostureParams, SafetyLimits, TaskState, Telemetry,
+    Controller, ControllerParams, FailureReason, Measurement, OrientationMode, Output,
+    PostureParams, SafetyLimits, TaskState, Telemetry,
 };
 pub use error::ControlError;
 pub use guidance::{Guidance, HoldContact, PathGuidance};

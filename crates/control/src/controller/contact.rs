@@ -92,29 +92,9 @@ pub(super) fn friction_torque(
     -(jacobian.fixed_rows::<3>(0).transpose() * (force * share))
 }
 
-/// The friction force a tip at rest will meet once it follows a reference moving at
-/// `velocity` (base frame): `−μ̂ λ v̂_t` along the reference's tangential motion, weighted in as
-/// `|v_t|` grows to `full_speed` (smoothstep) and as the tip is not yet seen sliding
-/// (`1 − sliding`, where the measured friction takes over). Cancelled before the tip moves, it
-/// starts the tip with its reference instead of after the tangential error has wound up a
-/// spring that then throws it forward (an addition to SPEC (S.1)).
-pub(super) fn starting_friction(
-    contact: &ContactEstimate,
-    friction: f64,
-    sliding: f64,
-    velocity: &Vector3<f64>,
-    full_speed: f64,
-) -> Vector3<f64> {
-    let n = contact.normal;
-    let along = velocity - n * n.dot(velocity);
-    let speed = along.norm();
-    if friction <= 0.0 || contact.lambda <= 0.0 || speed <= 0.0 || full_speed <= 0.0 {
-        return Vector3::zeros();
-    }
-    let x = (speed / full_speed).min(1.0);
-    let weight = x * x * (3.0 - 2.0 * x) * (1.0 - sliding.clamp(0.0, 1.0));
-    -along * (friction * contact.lambda * weight / speed)
-}
+/// The surface holds a tip that does not slide when the contact force leans off the normal
+/// by at least this fraction of λ (a static friction of μ ≥ 0.02), [`held_by_surface`].
+pub(super) const HOLD_FRACTION: f64 = 0.02;
 
 /// Whether the surface holds the tool still: the tip does not slide (`sliding` 0) while the
 /// contact force leans off the normal by at least `hold_fraction` of λ (static friction the
@@ -245,16 +225,6 @@ impl ContactSensing {
         self.sensing.slid()
     }
 
-    /// μ̂ as acted on ([`ForceSensing::friction_in_use`]).
-    pub fn friction(&self) -> f64 {
-        self.sensing.friction_in_use()
-    }
-
-    /// The friction force on the tool the last fresh reading showed while the tip slid, N.
-    pub fn friction_force(&self) -> Vector3<f64> {
-        self.sensing.friction_force()
-    }
-
     /// Moves the tared Fz by `step`, N (the bias observer).
     pub fn correct_bias(&mut self, step: f64) {
         self.sensing
@@ -323,39 +293,6 @@ mod tests {
         let c = s.ride_through(&(at + Vector3::z() * 1e-2), Some(1e4), -Vector3::z());
         assert_eq!(c.lambda, 0.0);
         assert_eq!(s.ride_through(&at, None, -Vector3::z()).lambda, 3.0);
-    }
-
-    #[test]
-    fn the_starting_friction_opposes_the_references_tangential_motion_until_the_tip_slides() {
-        let c = ContactEstimate {
-            force: Vector3::z() * 10.0,
-            normal: Vector3::z(),
-            normal_rate: Vector3::zeros(),
-            lambda: 10.0,
-            moment_residual: 0.0,
-        };
-        // Moving along +x (and into the surface, which does not count) at full speed: μ̂ λ
-        // against it.
-        let v = Vector3::new(0.01, 0.0, -0.005);
-        let f = starting_friction(&c, 0.3, 0.0, &v, 0.006);
-        assert!((f - Vector3::new(-3.0, 0.0, 0.0)).norm() < 1e-12, "{f}");
-        // Half the full speed: the smoothstep's half; half sliding: half again.
-        let half = starting_friction(&c, 0.3, 0.0, &Vector3::new(0.003, 0.0, 0.0), 0.006);
-        assert!((half.x + 1.5).abs() < 1e-12, "{half}");
-        let sliding = starting_friction(&c, 0.3, 0.5, &v, 0.006);
-        assert!((sliding.x + 1.5).abs() < 1e-12, "{sliding}");
-        // Nothing sliding fully, at rest, without friction or without contact.
-        assert_eq!(starting_friction(&c, 0.3, 1.0, &v, 0.006), Vector3::zeros());
-        assert_eq!(
-            starting_friction(&c, 0.3, 0.0, &Vector3::zeros(), 0.006),
-            Vector3::zeros()
-        );
-        assert_eq!(starting_friction(&c, 0.0, 0.0, &v, 0.006), Vector3::zeros());
-        let off = ContactEstimate { lambda: 0.0, ..c };
-        assert_eq!(
-            starting_friction(&off, 0.3, 0.0, &v, 0.006),
-            Vector3::zeros()
-        );
     }
 
     #[test]

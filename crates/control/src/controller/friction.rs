@@ -1,12 +1,12 @@
 //! The friction stage (an addition to SPEC (S.1), for surfaces with friction): the joint
-//! torques that cancel the friction the tip meets — the estimated sliding friction, the
-//! friction a reference's motion will meet before the tip slides, released gently when it
-//! falls — and the normal force against the pull of what is left of the tangential force.
+//! torques that cancel the tangential contact force the wrist sensor measures — sliding
+//! friction, and static friction holding the tip back — released gently when it falls, and
+//! the normal force against the pull of what is left of it.
 
 use nalgebra::Vector3;
 use visforce_model::JointVector;
 
-use super::contact::{friction_torque, starting_friction};
+use super::contact::friction_torque;
 use super::force_loop::NormalTerms;
 use super::terms::Terms;
 use super::Controller;
@@ -27,54 +27,140 @@ fn friction_release(previous: &Vector3<f64>, target: &Vector3<f64>, dt: f64) -> 
     previous + (target - previous) * a
 }
 
+/// The tangential part of the contact force on the tool, `f − n (n·f)`: friction, sliding or
+/// static (a frictionless surface's is the sensor's noise and the normal estimate's error).
+pub(super) fn tangential_force(contact: &ContactEstimate) -> Vector3<f64> {
+    let n = contact.normal;
+    contact.force - n * n.dot(&contact.force)
+}
+
+/// The friction stage's torque, `−J_vᵀ f` plus the normal force against the pull of what is
+/// left of the measured tangential force `tangential` (`on`: pressing on a fresh reading; `c`
+/// the share cancelled), and the force `f` cancelled now, from `previous` ([`friction_release`]).
+fn friction_stage(
+    terms: &Terms,
+    normal: &NormalTerms,
+    tangential: &Vector3<f64>,
+    previous: &Vector3<f64>,
+    (on, c): (bool, f64),
+    dt: f64,
+) -> (JointVector, Vector3<f64>) {
+    let target = if on { tangential * c } else { Vector3::zeros() };
+    let f = friction_release(previous, &target, dt);
+    let cancel = friction_torque(&terms.arm.jacobian, &f, 1.0);
+    if !on {
+        return (cancel, f);
+    }
+    let pull = normal.jv_t_n * (normal.tangential_pull(&(tangential - f)) * c);
+    (cancel + pull, f)
+}
+
 impl Controller {
-    /// While pressing, the friction force the sliding tip meets is cancelled through the
-    /// Jacobian, `τ −= c J_vᵀ f̂_fr` (c = `friction_compensation`; an addition to SPEC (S.1)),
-    /// so that the tangential loop does not lag by `μλ/(Λ K_p)`; before the tip slides, the
-    /// friction its reference's motion will meet ([`starting_friction`]).
+    /// While pressing, the tangential contact force the F/T measures is cancelled through
+    /// the Jacobian, `τ −= c J_vᵀ f_t` (c = `friction_compensation`; an addition to SPEC
+    /// (S.1)): sliding, that is the friction `μλ` the tangential loop would otherwise lag by
+    /// `μλ/(Λ K_p)`; sticking, it is the static friction holding the tip back, so that the
+    /// tangential loop's own push grows the cancelled force tick by tick until the tip breaks
+    /// away, instead of winding up a position error that throws it forward once it does.
+    /// Cancelling a model of the friction instead (`−μ̂ λ ŝ` along the measured slide, and
+    /// a starting friction along the reference's motion) passed 153 of the 300 envelope
+    /// cases; this 166 (the breakaway stage it makes redundant removed).
     ///
-    /// What of the measured tangential force is left (static friction holding the tip, or
-    /// friction the estimate misses) has its pull along the normal cancelled
-    /// ([`NormalTerms::tangential_pull`]).
+    /// What of the measured tangential force is left while the cancelled one is released has
+    /// its pull along the normal cancelled ([`NormalTerms::tangential_pull`]).
     pub(super) fn cancel_friction(
         &mut self,
         tau: JointVector,
         terms: &Terms,
         contact: &ContactEstimate,
         normal: &NormalTerms,
-        reference_velocity: &Vector3<f64>,
         dt: f64,
     ) -> JointVector {
         let c = self.params.friction_compensation;
         let on = c != 0.0 && self.pressing() && self.contact.fresh();
-        let target = if on {
-            let starting = starting_friction(
-                contact,
-                self.contact.friction(),
-                self.contact.sliding(),
-                reference_velocity,
-                2.0 * self.params.sensing.slide_min_speed,
-            );
-            (self.contact.friction_force() + starting) * c
-        } else {
-            Vector3::zeros()
-        };
-        let f = friction_release(&self.friction_cancelled, &target, dt);
+        let tangential = tangential_force(contact);
+        let (add, f) = friction_stage(
+            terms,
+            normal,
+            &tangential,
+            &self.friction_cancelled,
+            (on, c),
+            dt,
+        );
         self.friction_cancelled = f;
-        if !on {
-            return tau + friction_torque(&terms.arm.jacobian, &f, 1.0);
-        }
-        let n = contact.normal;
-        let tangential = contact.force - n * n.dot(&contact.force);
-        let left = tangential - f;
-        tau + friction_torque(&terms.arm.jacobian, &f, 1.0)
-            + normal.jv_t_n * (normal.tangential_pull(&left) * c)
+        tau + add
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn arm() -> (Terms, NormalTerms) {
+        use super::super::terms::ModelTerms;
+        use visforce_model::puma560;
+        let model = puma560();
+        let q = JointVector::from_column_slice(&[0.0, 0.8, -2.6, 0.0, -1.34, 0.0, 0.0]);
+        let terms = ModelTerms::new(&model)
+            .at(&model, &q, &JointVector::zeros())
+            .unwrap();
+        let normal = NormalTerms::new(&terms, &Vector3::z());
+        (*terms, normal)
+    }
+
+    #[test]
+    fn the_tangential_force_is_the_contact_force_off_the_normal() {
+        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let along = Vector3::new(1.0, 0.0, 0.0);
+        let contact = ContactEstimate {
+            force: n * 10.0 - along * 3.0,
+            normal: n,
+            normal_rate: Vector3::zeros(),
+            lambda: 10.0,
+            moment_residual: 0.0,
+        };
+        assert!((tangential_force(&contact) + along * 3.0).norm() < 1e-12);
+    }
+
+    #[test]
+    fn pressing_the_measured_tangential_force_is_cancelled_through_the_jacobian() {
+        let (terms, normal) = arm();
+        let f_t = Vector3::new(-4.0, 2.0, 0.0);
+        let dt = 1e-3;
+        let (tau, f) = friction_stage(&terms, &normal, &f_t, &Vector3::zeros(), (true, 1.0), dt);
+        assert_eq!(f, f_t);
+        // All of it cancelled: nothing left to pull along the normal.
+        let jv_t = terms.arm.jacobian.fixed_rows::<3>(0).transpose();
+        assert!((tau + jv_t * f_t).amax() < 1e-12, "{tau}");
+        // Half of it (c = 0.5): half the torque.
+        let (half, f) = friction_stage(&terms, &normal, &f_t, &Vector3::zeros(), (true, 0.5), dt);
+        assert_eq!(f, f_t * 0.5);
+        let left = normal.tangential_pull(&(f_t * 0.5)) * 0.5;
+        assert!((half + jv_t * (f_t * 0.5) - normal.jv_t_n * left).amax() < 1e-12);
+        // Released, not pressing: the cancelled force decays, the torque with it.
+        let (off, f) = friction_stage(&terms, &normal, &f_t, &f_t, (false, 1.0), dt);
+        let a = 1.0 - (-dt / FRICTION_RELEASE_TIME_S).exp();
+        assert!((f - f_t * (1.0 - a)).norm() < 1e-12, "{f}");
+        assert!((off + jv_t * f).amax() < 1e-12);
+    }
+
+    #[test]
+    fn while_the_cancelled_force_is_released_the_normal_pull_of_the_rest_is_cancelled() {
+        let (terms, normal) = arm();
+        // The tip stops: the measured friction drops to 1 N while 6 N is still cancelled.
+        let (f_t, previous) = (Vector3::new(-1.0, 0.0, 0.0), Vector3::new(-6.0, 0.0, 0.0));
+        let (tau, f) = friction_stage(&terms, &normal, &f_t, &previous, (true, 1.0), 1e-3);
+        assert!(f.norm() < 6.0 && f.norm() > 1.0, "{f}");
+        // The contact's f_t and the stage's torque leave the tip no acceleration along the
+        // normal: the pull of f_t − f is cancelled.
+        let jv_t = terms.arm.jacobian.fixed_rows::<3>(0).transpose();
+        let w = terms.chol.solve(&(tau + jv_t * f_t));
+        let a = terms.arm.jacobian.fixed_rows::<3>(0) * w;
+        assert!(a.z.abs() < 1e-9, "{a}");
+        assert!(a.norm() > 1e-6, "it does accelerate along the surface: {a}");
+        let pull = normal.tangential_pull(&(f_t - f));
+        assert!(pull.abs() > 1e-6, "the PUMA couples the two: {pull}");
+    }
 
     #[test]
     fn more_friction_is_cancelled_at_once_and_less_is_released_over_its_time() {

@@ -14,7 +14,6 @@ use visforce_vision::guidance::{FrameOutcome, VisionError, VisionGuidance};
 use visforce_vision::perception::{Blob, Perception, PerceptionError};
 use visforce_vision::GreyImage;
 
-mod breakaway;
 mod camera_move;
 mod contact;
 mod disturbance;
@@ -37,7 +36,6 @@ mod transitions;
 mod types;
 mod wrench_input;
 
-pub use breakaway::BreakawayParams;
 pub use io::{Measurement, Output, Telemetry};
 pub use params::{ControllerParams, PostureParams};
 pub use ramp::RampSlideParams;
@@ -81,7 +79,6 @@ pub struct Controller {
     /// The integral of (3.19).
     force_loop: ForceLoop,
     /// The push that breaks a stuck tip away.
-    breakaway: breakaway::Breakaway,
     /// The friction force the torques cancel (tick.rs, `cancel_friction`), N.
     friction_cancelled: Vector3<f64>,
     /// The model error of a model trusted only to a fraction.
@@ -142,7 +139,6 @@ impl Controller {
             probe: StiffnessProbe::new(params.probe),
             task: Task::new(&model),
             force_loop: ForceLoop::default(),
-            breakaway: breakaway::Breakaway::default(),
             friction_cancelled: Vector3::zeros(),
             disturbance: DisturbanceObserver::default(),
             frame: FrameOutcome::default(),

@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 use visforce_model::{JointVector, GRAVITY};
 
-use super::{BreakawayParams, OrientationMode, RampSlideParams, SafetyLimits};
+use super::{OrientationMode, RampSlideParams, SafetyLimits};
 use crate::force::ForceSensingParams;
 use crate::joint_monitor::JointMonitorParams;
 use crate::law::{Gains, NormalLaw};
@@ -44,11 +44,9 @@ pub struct ControllerParams {
     /// encoder noise fed through `K_dn` in bounds).
     pub kdn_max_contact: f64,
     pub kdn_max: f64,
-    /// How much of the friction force measured while the tip slides the joint torques cancel
-    /// (0: none, the tangential loop meets it as a disturbance; 1: all).
+    /// How much of the tangential contact force the F/T measures while pressing the joint
+    /// torques cancel (0: none, the tangential loop meets friction as a disturbance; 1: all).
     pub friction_compensation: f64,
-    /// The push that breaks a stuck tip away (`gain` 0: none).
-    pub breakaway: BreakawayParams,
     /// Lowest force-loop bandwidth the schedule places with the proportional force term on a
     /// soft contact, rad/s (0: the paper's integral loop alone), and the cap on that term.
     pub force_bandwidth_min: f64,
@@ -152,7 +150,6 @@ impl ControllerParams {
             kdn_contact: 200.0,
             kdn_max_contact: 250.0,
             friction_compensation: 1.0,
-            breakaway: BreakawayParams::default(),
             kdn_max: 100.0,
             force_bandwidth_min: Self::FORCE_BANDWIDTH_MIN,
             kpf_max: Self::KPF_MAX,
@@ -260,10 +257,6 @@ impl ControllerParams {
         for (name, value) in [
             ("sensing.slide_min_speed", sensing.slide_min_speed),
             ("sensing.friction_time_s", sensing.friction_time_s),
-            ("breakaway.gain", self.breakaway.gain),
-            ("breakaway.deadband_m", self.breakaway.deadband_m),
-            ("breakaway.max_accel", self.breakaway.max_accel),
-            ("breakaway.bleed_s", self.breakaway.bleed_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ControlError::InvalidParameter {

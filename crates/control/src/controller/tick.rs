@@ -7,8 +7,7 @@
 use nalgebra::{Vector3, Vector6};
 use visforce_model::JointVector;
 
-use super::breakaway::HOLD_FRACTION;
-use super::contact::{bias_step, held_by_surface, no_contact, tool_motion};
+use super::contact::{bias_step, held_by_surface, no_contact, tool_motion, HOLD_FRACTION};
 use super::force_loop::{force_gains, normal_feedforward, NormalTerms};
 use super::joint_input::{Prediction, FREE_SPACE_FORCE_NOISE_N};
 use super::limits::{check_limits, LimitInputs};
@@ -69,7 +68,7 @@ impl Controller {
         let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
         let inner = self.inner_loop(&terms, &command.u, &q, &qd);
         let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
-        let tau = self.cancel_friction(tau, &terms, &contact, &normal, &refs.motion.velocity, dt);
+        let tau = self.cancel_friction(tau, &terms, &contact, &normal, dt);
         let tau = self.limit(t, tau, &qd, &terms.tip, contact.lambda);
         self.predict(&terms, &tau, &qd, &contact, dt);
         self.output = Output {
@@ -221,7 +220,6 @@ impl Controller {
         let lambda_ref = refs.lambda_ref;
         if !refs.force_active {
             self.force_loop.reset();
-            self.breakaway.reset();
             let mut u = motion_control(&p.gains, &refs.motion, &terms.tip);
             // The approach is damped along its direction as the contact will be. Not with a
             // model trusted only to a fraction: there the switch from the damped approach to
@@ -245,7 +243,7 @@ impl Controller {
             .force_loop
             .command(p, gains, lambda_ref, contact.lambda, dt);
         let n = contact.normal;
-        let mut u_m = hybrid_motion(
+        let u_m = hybrid_motion(
             p.normal_law,
             &p.gains,
             &refs.motion,
@@ -253,14 +251,6 @@ impl Controller {
             &n,
             &contact.normal_rate,
         );
-        let error = refs.motion.position - terms.tip.position;
-        let sliding = self.contact.fresh().then(|| self.contact.sliding());
-        let push =
-            self.breakaway
-                .update(&p.breakaway, &error, &n, &contact.force, sliding, true, dt);
-        for i in 0..3 {
-            u_m[i] += push[i];
-        }
         let normal_velocity = n.dot(&terms.tip.velocity);
         let ff = self.normal_feedforward(t);
         let u_f = hybrid_force(
