@@ -64,10 +64,14 @@ pub(super) fn calibration_pattern(
 
 /// The on-surface calibration pattern (SPEC §4 (2), the paper's procedure): a square of half
 /// size `0.8·pattern_half_size_m` around `start` in the tangent plane of `normal`, traced at
-/// 1.5 cm/s under force control (the force metric includes it), and back to `start`.
+/// 1.5 cm/s under force control (the force metric includes it), back to `start`, and on to
+/// `end`, the path's first marker, when it is given and within the square's half size of
+/// `start` (an addition to SPEC §4: the touch lies up to the start gate's 6 px off the
+/// marker, and tracking from there began up to 5 mm off the path).
 pub(super) fn surface_pattern(
     start: &Vector3<f64>,
     normal: &Vector3<f64>,
+    end: Option<&Vector3<f64>>,
     params: &visforce_vision::guidance::VisionParams,
 ) -> WaypointMove {
     let e1 = {
@@ -80,6 +84,9 @@ pub(super) fn surface_pattern(
     };
     let e2 = normal.cross(&e1);
     let h = 0.8 * params.pattern_half_size_m;
+    let end = end
+        .map(|p| p - normal * normal.dot(&(p - start)))
+        .filter(|p| (p - start).norm() <= h);
     let points = [
         *start,
         start + e1 * h,
@@ -89,8 +96,10 @@ pub(super) fn surface_pattern(
         start + e1 * h - e2 * h,
         start + e1 * h,
         *start,
+        end.unwrap_or(*start),
     ];
-    WaypointMove::new(&points, 0.015, 0.5)
+    let legs = if end.is_some() { 9 } else { 8 };
+    WaypointMove::new(&points[..legs], 0.015, 0.5)
 }
 
 /// A pass is traced this long after its last waypoint's time, s, once the tip is there.
@@ -166,11 +175,33 @@ mod tests {
         let params = VisionParams::default();
         let start = Vector3::new(0.6, 0.0, 0.1);
         let n = Vector3::new(0.0, -0.34, 0.94).normalize();
-        let m = surface_pattern(&start, &n, &params);
+        let m = surface_pattern(&start, &n, None, &params);
         for k in 0..=100 {
             let p = m.sample(m.duration() * f64::from(k) / 100.0).position;
             assert!(n.dot(&(p - start)).abs() < 1e-12, "off the plane at {p}");
         }
+        assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_surface_pattern_ends_on_the_paths_first_marker_when_it_is_near() {
+        let params = VisionParams::default();
+        let start = Vector3::new(0.6, 0.0, 0.1);
+        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let along = Vector3::x();
+        // 4 mm off along the surface, 2 mm above it: the end is laid onto the tangent plane.
+        let marker = start + along * 4e-3 + n * 2e-3;
+        let m = surface_pattern(&start, &n, Some(&marker), &params);
+        let plain = surface_pattern(&start, &n, None, &params);
+        let end = m.sample(m.duration()).position;
+        assert!((end - (start + along * 4e-3)).norm() < 1e-12, "{end}");
+        assert!(m.duration() > plain.duration());
+        // The square is traced as before.
+        let t = plain.duration() * 0.5;
+        assert!((m.sample(t).position - plain.sample(t).position).norm() < 1e-12);
+        // A marker further than the square's half size is an estimate not to follow.
+        let far = start + along * 0.05;
+        let m = surface_pattern(&start, &n, Some(&far), &params);
         assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
     }
 

@@ -225,7 +225,14 @@ impl Controller {
             Action::ConsumeEstimate => VisionAction::ConsumeEstimate,
             Action::FailEstimate => VisionAction::FailEstimate,
             Action::StartSurfacePass => {
-                let pattern = surface_pattern(&tip.position, &contact.normal, camera.params());
+                let surface_point = tip.position + self.task.surface_offset;
+                let first = camera.path_start_on(&surface_point, &contact.normal);
+                let pattern = surface_pattern(
+                    &tip.position,
+                    &contact.normal,
+                    first.as_ref(),
+                    camera.params(),
+                );
                 self.task.pattern = Some(pattern);
                 VisionAction::ResumeCollecting
             }

@@ -21,20 +21,28 @@ impl VisionGuidance {
             return Err(VisionError::NoMap);
         };
         let k = &self.params.intrinsics;
-        let centre = estimate.pose.centre();
         let slots = self.marker_points.iter_mut().zip(map.positions());
         for (marker, (slot, pixel)) in slots.enumerate() {
-            let x = k.pixel_to_normalised(pixel);
-            let ray = estimate.pose.rotation.transpose() * Vector3::new(x.x, x.y, 1.0);
-            let along = ray.dot(normal);
-            if along.abs() < 1e-9 {
-                return Err(VisionError::MarkerRayAlongSurface { marker });
-            }
-            *slot = centre + ray * ((contact - centre).dot(normal) / along);
+            *slot = back_project(&estimate, k, pixel, contact, normal)
+                .ok_or(VisionError::MarkerRayAlongSurface { marker })?;
         }
         self.recovering = true;
         self.set_collecting(true);
         Ok(())
+    }
+
+    /// Where the path's first marker lies on the tangent plane through `contact` (a point of
+    /// the undeformed surface) with normal `normal`: its ray through the estimate met with that
+    /// plane (exact on a plane). `None` without an estimate or a path, or with the ray along
+    /// the plane.
+    pub fn path_start_on(
+        &self,
+        contact: &Vector3<f64>,
+        normal: &Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
+        let (estimate, path) = (self.estimate.as_ref()?, self.path.as_ref()?);
+        let first = path.points().first()?;
+        back_project(estimate, &self.params.intrinsics, first, contact, normal)
     }
 
     /// The recovery's estimate request: matches the markers of the latest frame to the old
@@ -124,6 +132,22 @@ impl VisionGuidance {
         self.recalibrations += 1;
         Ok(())
     }
+}
+
+/// The point of pixel `pixel`'s ray through `estimate` on the plane through `contact` with
+/// normal `normal` (`None`: the ray runs along the plane).
+fn back_project(
+    estimate: &Estimate,
+    k: &CameraIntrinsics,
+    pixel: &Vector2<f64>,
+    contact: &Vector3<f64>,
+    normal: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let centre = estimate.pose.centre();
+    let x = k.pixel_to_normalised(pixel);
+    let ray = estimate.pose.rotation.transpose() * Vector3::new(x.x, x.y, 1.0);
+    let along = ray.dot(normal);
+    (along.abs() >= 1e-9).then(|| centre + ray * ((contact - centre).dot(normal) / along))
 }
 
 #[cfg(test)]
