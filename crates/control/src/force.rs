@@ -19,6 +19,43 @@ pub const LAMBDA_RATE_TIME_S: f64 = 0.02;
 /// above twice it, as having friction.
 pub const FRICTION_FLOOR: f64 = 0.05;
 
+/// Stiffness from which the tip's sinking `λ̇/k̂` is trusted in full for the normal, N/m.
+pub const SINKING_TRUSTED_N_PER_M: f64 = 10000.0;
+/// The least trust in it, on the softest surface.
+pub const SINKING_TRUST_MIN: f64 = 0.3;
+
+/// How much of the slide's tilt out of the normal estimate's tangent plane, as the tip's
+/// sinking `λ̇/k̂` corrects it, the normal follows on a surface of stiffness estimate `k`:
+/// `k/10000` within [0.3, 1]. On a soft surface the sinking is large and `λ̇/k̂` measures it
+/// out of phase (a Kelvin–Voigt force's rate leads the depth's): at 2000 N/m a 4 Hz ripple of
+/// the force tilted the slide ±20°, the normal with it, and the ripple grew from that. In
+/// part, the tilt is followed more slowly and the ripple averages out.
+pub fn sinking_trust(k: Option<f64>) -> f64 {
+    k.map_or(1.0, |k| {
+        (k / SINKING_TRUSTED_N_PER_M).clamp(SINKING_TRUST_MIN, 1.0)
+    })
+}
+
+/// The directions of a tip's slide at velocity `v` with normal estimate `n`, `λ̇` N/s and
+/// stiffness estimate `k`: the slide, its sinking `λ̇/k̂` taken out (`v + n λ̇/k̂`, for μ̂:
+/// unbiased if noisy, and μ̂ is followed slowly), and the one for the normal, whose tilt out
+/// of `n`'s tangent plane is [`sinking_trust`] of the slide's.
+fn slide_directions(
+    v: &Vector3<f64>,
+    n: &Vector3<f64>,
+    lambda_rate: f64,
+    k: Option<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let k = k.filter(|k| *k > 0.0);
+    let slide = match k {
+        Some(k) => v + n * (lambda_rate / k),
+        None => *v,
+    };
+    let tangential = v - n * n.dot(v);
+    let for_normal = tangential + n * (sinking_trust(k) * n.dot(&slide));
+    (slide, for_normal)
+}
+
 /// Parameters of the force-sensing pipeline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceSensingParams {
@@ -287,18 +324,19 @@ impl ForceSensing {
         }
         let w = x * x * (3.0 - 2.0 * x);
         self.slide_weight = w;
-        // The force across the slide, the tip's sinking taken out of its velocity; μ̂ from the
-        // force against it.
-        let v = match k.filter(|k| *k > 0.0) {
-            Some(k) => v + n * (self.lambda_rate / k),
-            None => *v,
-        };
-        let Some(s) = v.try_normalize(1e-9) else {
+        // The slide, the tip's sinking taken out of its velocity; μ̂ from the force against it;
+        // the normal from the force across a slide whose tilt out of the estimate's tangent
+        // plane is trusted as the surface is stiff ([`sinking_trust`]).
+        let (slide, normal_slide) = slide_directions(v, &n, self.lambda_rate, k);
+        let (Some(s), Some(s_n)) = (slide.try_normalize(1e-9), normal_slide.try_normalize(1e-9))
+        else {
             return at_rest.try_normalize(1e-9).unwrap_or(along);
         };
         let normal_part = force - s * s.dot(force);
-        let across = normal_part.try_normalize(1e-9).unwrap_or(along);
         let measured = -s.dot(force) / normal_part.norm().max(1e-9);
+        let across = (force - s_n * s_n.dot(force))
+            .try_normalize(1e-9)
+            .unwrap_or(along);
         let rate = (w * dt / self.params.friction_time_s).min(1.0);
         self.friction = (self.friction + (measured - self.friction) * rate).clamp(0.0, 1.0);
         self.friction_force = -s * (self.friction * normal_part.norm() * w * with_friction);
@@ -744,5 +782,74 @@ mod tests {
             "{:.3}°",
             normal.angle(&n).to_degrees()
         );
+    }
+
+    #[test]
+    fn the_sinking_is_trusted_as_the_surface_is_stiff() {
+        assert_eq!(sinking_trust(None), 1.0);
+        assert_eq!(sinking_trust(Some(1e5)), 1.0);
+        assert_eq!(sinking_trust(Some(SINKING_TRUSTED_N_PER_M)), 1.0);
+        assert!((sinking_trust(Some(0.5 * SINKING_TRUSTED_N_PER_M)) - 0.5).abs() < 1e-12);
+        assert_eq!(sinking_trust(Some(1000.0)), SINKING_TRUST_MIN);
+        // The slide for μ̂ takes the sinking out in full; the normal's tilts out of the
+        // estimate's plane by the trusted share of it.
+        let n = Vector3::z();
+        let v = Vector3::new(0.01, 0.0, -0.002);
+        let (slide, for_normal) = slide_directions(&v, &n, 2.0, Some(1000.0));
+        assert!(
+            (slide - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15,
+            "{slide}"
+        );
+        assert!((for_normal - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15);
+        let (_, for_normal) = slide_directions(&v, &n, 0.0, Some(1000.0));
+        let expected = Vector3::new(0.01, 0.0, -0.002 * SINKING_TRUST_MIN);
+        assert!((for_normal - expected).norm() < 1e-15, "{for_normal}");
+        let (slide, for_normal) = slide_directions(&v, &n, 0.0, Some(2e4));
+        assert_eq!(slide, v);
+        assert!((for_normal - v).norm() < 1e-15);
+    }
+
+    /// The normal's largest error over the last second of 3 s sliding at 15 mm/s on a soft
+    /// surface (2000 N/m, μ = 0.3) while λ ripples at 4 Hz and the velocity's sinking part is
+    /// read a quarter period late (what `λ̇/k̂` gives a Kelvin–Voigt contact).
+    fn rippled_normal_error_deg(trust_stiffness: f64) -> f64 {
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let n = Vector3::new(0.1, 0.0, 1.0).normalize();
+        let s = n.cross(&Vector3::y()).normalize();
+        let (k, mu, w) = (2000.0, 0.3, std::f64::consts::TAU * 4.0);
+        let mut fs = tared_at(&down);
+        let mut worst: f64 = 0.0;
+        for i in 0..3000 {
+            let t = i as f64 * 1e-3;
+            let lambda = 10.0 + 0.5 * (w * t).sin();
+            let contact = n * lambda - s * (mu * lambda);
+            // The tip sinks as λ rises: −n λ̇/k; the sensing reads it through λ̇ late.
+            let sinking = 0.5 * w * (w * t).cos() / k;
+            let motion = ToolMotion {
+                tip_velocity: s * 0.015 - n * sinking,
+                stiffness: Some(trust_stiffness),
+                ..ToolMotion::at_rest()
+            };
+            let r = reading(&down, &contact, &Vector6::zeros());
+            let c = fs.update(&r, &down, &motion, 1e-3);
+            if t > 2.0 {
+                worst = worst.max(c.normal.angle(&n).to_degrees());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn on_a_soft_surface_a_sinking_read_out_of_phase_tilts_the_normal_less() {
+        // The same readings with the soft surface's stiffness estimate (the sinking trusted
+        // to 0.3) and as if it were stiff (trusted in full, its λ̇/k̂ then negligible: the
+        // raw velocity's sinking tilts the slide).
+        let soft = rippled_normal_error_deg(2000.0);
+        let full = rippled_normal_error_deg(1e9);
+        assert!(
+            soft < 0.5 * full,
+            "soft {soft:.3}°, trusted in full {full:.3}°"
+        );
+        assert!(soft < 3.0, "{soft:.3}°");
     }
 }
