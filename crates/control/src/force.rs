@@ -16,8 +16,11 @@ pub const SLIDE_FORCE_COS: f64 = -0.7;
 pub const LAMBDA_RATE_TIME_S: f64 = 0.02;
 
 /// Below this μ̂ the surface is taken as frictionless (the normal is the force's direction);
-/// above twice it, as having friction.
-pub const FRICTION_FLOOR: f64 = 0.05;
+/// above twice it, as having friction. At 0.05 a μ = 0.06 surface read below it, and the
+/// force's direction, 3.4° off the normal, put the path 0.6 mm off (envelope 200 → 213 of
+/// 300 at 0.03; the frictionless draws unchanged). At 0.02 a frictionless foam softening
+/// under the tip read as friction (its sinking misread while k̂ lagged): force max 41 %.
+pub const FRICTION_FLOOR: f64 = 0.03;
 
 /// Stiffness from which the tip's sinking `λ̇/k̂` is trusted in full for the normal, N/m.
 pub const SINKING_TRUSTED_N_PER_M: f64 = 10000.0;
@@ -725,7 +728,7 @@ mod tests {
         /// Over the operating envelope (SPEC §7: μ ≤ 0.6, tilt ≤ 40° about any horizontal axis,
         /// λ_d 1–20 N, sliding at 10–40 mm/s in any tangent direction) the normal is within
         /// 0.05° of the surface's, but where μ is so small that it is taken for none (below
-        /// twice [`FRICTION_FLOOR`]: within `atan μ`, at most 2.3°).
+        /// twice [`FRICTION_FLOOR`]: within `atan μ`, at most 3.4° at 0.06).
         #[test]
         fn the_normal_under_friction_holds_over_the_envelope(
             tilt_deg in 0.0f64..40.0,
