@@ -17,6 +17,7 @@ pub mod path;
 pub mod probe;
 pub mod recovery;
 pub mod safe_stop;
+pub mod spline;
 mod stiffness;
 pub mod trajectory;
 pub mod velocity;

@@ -85,6 +85,36 @@ impl WaypointMove {
     }
 }
 
+/// A calibration pass's move: waypoint to waypoint, stopping at each (the free-space pass),
+/// or smooth through them, never stopping on the way (the on-surface pass, where a stop that
+/// turns swings the static friction round).
+// The smooth move's arc-length table makes it some 9 kB; it lives once in the task, and a box
+// would allocate on the tick that plans the pass.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum PassMove {
+    Waypoints(WaypointMove),
+    Smooth(crate::spline::SplineMove),
+}
+
+impl PassMove {
+    /// Total duration, s.
+    pub fn duration(&self) -> f64 {
+        match self {
+            Self::Waypoints(m) => m.duration(),
+            Self::Smooth(m) => m.duration(),
+        }
+    }
+
+    /// The reference `t` s after the start.
+    pub fn sample(&self, t: f64) -> WaypointSample {
+        match self {
+            Self::Waypoints(m) => m.sample(t),
+            Self::Smooth(m) => m.sample(t),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

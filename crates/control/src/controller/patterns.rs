@@ -2,7 +2,8 @@
 
 use nalgebra::Vector3;
 
-use crate::trajectory::WaypointMove;
+use crate::spline::SplineMove;
+use crate::trajectory::{PassMove, WaypointMove};
 
 /// The free-space calibration pattern (SPEC §4 (1)): from `from` to `start` (when they
 /// differ: a pass started again after a camera move), then from `start` away from the surface
@@ -62,18 +63,29 @@ pub(super) fn calibration_pattern(
     WaypointMove::new(&points[..n], params.pattern_speed_m_s, 0.3)
 }
 
+/// How far before the path's first marker the on-surface pass turns onto the path's
+/// direction, m.
+pub(super) const LEAD_IN_M: f64 = 15e-3;
+/// The on-surface pass's speed, m/s, and its speed-up from rest and slow-down to rest, s.
+pub(super) const SURFACE_PASS_SPEED_M_S: f64 = 0.015;
+pub(super) const SURFACE_PASS_RAMP_S: f64 = 0.5;
+
 /// The on-surface calibration pattern (SPEC §4 (2), the paper's procedure): a square of half
 /// size `0.8·pattern_half_size_m` around `start` in the tangent plane of `normal`, traced at
-/// 1.5 cm/s under force control (the force metric includes it), back to `start`, and on to
-/// `end`, the path's first marker, when it is given and within the square's half size of
-/// `start` (an addition to SPEC §4: the touch lies up to the start gate's 6 px off the
-/// marker, and tracking from there began up to 5 mm off the path).
+/// 1.5 cm/s under force control (the force metric includes it), and back to `start` — or,
+/// when `path` (its first two markers) is given and the first marker lies within the
+/// square's half size of `start`, on to the first marker, arriving along the path's first
+/// leg from [`LEAD_IN_M`] before it. Additions to SPEC §4: the square's corners are rounded
+/// and the tip never stops on the way ([`SplineMove`]); the touch lies up to the start gate's
+/// 6 px off the marker, and tracking from there began up to 5 mm off the path; and a tip that
+/// stops with its static friction against one direction and sets off in another swings that
+/// friction round, a force spike of up to 15 % on a stiff surface.
 pub(super) fn surface_pattern(
     start: &Vector3<f64>,
     normal: &Vector3<f64>,
-    end: Option<&Vector3<f64>>,
+    path: Option<&[Vector3<f64>; 2]>,
     params: &visforce_vision::guidance::VisionParams,
-) -> WaypointMove {
+) -> SplineMove {
     let e1 = {
         let guess = if normal.x.abs() < 0.9 {
             Vector3::x()
@@ -84,22 +96,35 @@ pub(super) fn surface_pattern(
     };
     let e2 = normal.cross(&e1);
     let h = 0.8 * params.pattern_half_size_m;
-    let end = end
-        .map(|p| p - normal * normal.dot(&(p - start)))
-        .filter(|p| (p - start).norm() <= h);
-    let points = [
+    let onto = |p: &Vector3<f64>| p - normal * normal.dot(&(p - start));
+    let lead_in = path.and_then(|[first, second]| {
+        let (first, second) = (onto(first), onto(second));
+        let along = (second - first).try_normalize(1e-9)?;
+        ((first - start).norm() <= h).then(|| (first - along * LEAD_IN_M, first))
+    });
+    let square = [
         *start,
         start + e1 * h,
         start + e1 * h + e2 * h,
         start - e1 * h + e2 * h,
         start - e1 * h - e2 * h,
         start + e1 * h - e2 * h,
-        start + e1 * h,
-        *start,
-        end.unwrap_or(*start),
     ];
-    let legs = if end.is_some() { 9 } else { 8 };
-    WaypointMove::new(&points[..legs], 0.015, 0.5)
+    let mut points = [Vector3::zeros(); 9];
+    points[..6].copy_from_slice(&square);
+    let n = match lead_in {
+        Some((before, first)) => {
+            points[6] = before;
+            points[7] = first;
+            8
+        }
+        None => {
+            points[6] = start + e1 * h;
+            points[7] = *start;
+            8
+        }
+    };
+    SplineMove::new(&points[..n], SURFACE_PASS_SPEED_M_S, SURFACE_PASS_RAMP_S)
 }
 
 /// A pass is traced this long after its last waypoint's time, s, once the tip is there.
@@ -115,7 +140,7 @@ pub(super) const PATTERN_WAIT_MAX_S: f64 = 5.0;
 /// tip has run out. A tip held back by friction on a soft surface ended an on-surface pass
 /// 42 mm from its end, and tracking started there, 51 mm off the path.
 pub(super) fn pattern_traced(
-    pattern: &WaypointMove,
+    pattern: &PassMove,
     elapsed: f64,
     tip: &Vector3<f64>,
     normal: Option<&Vector3<f64>>,
@@ -171,44 +196,68 @@ mod tests {
     }
 
     #[test]
-    fn the_surface_pattern_stays_in_the_tangent_plane_and_returns() {
+    fn the_surface_pattern_stays_in_the_tangent_plane_never_stops_and_returns() {
         let params = VisionParams::default();
         let start = Vector3::new(0.6, 0.0, 0.1);
         let n = Vector3::new(0.0, -0.34, 0.94).normalize();
         let m = surface_pattern(&start, &n, None, &params);
-        for k in 0..=100 {
-            let p = m.sample(m.duration() * f64::from(k) / 100.0).position;
-            assert!(n.dot(&(p - start)).abs() < 1e-12, "off the plane at {p}");
+        let d = m.duration();
+        for k in 0..=400 {
+            let t = d * f64::from(k) / 400.0;
+            let s = m.sample(t);
+            assert!(
+                n.dot(&(s.position - start)).abs() < 1e-9,
+                "off the plane at {t}"
+            );
+            if t > SURFACE_PASS_RAMP_S && t < d - SURFACE_PASS_RAMP_S {
+                let v = s.velocity.norm();
+                assert!((v - SURFACE_PASS_SPEED_M_S).abs() < 5e-4, "{v} at {t}");
+            }
         }
-        assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
+        assert!((m.sample(d).position - start).norm() < 1e-9);
+        // It spans the square: its corners' neighbourhoods are visited.
+        let h = 0.8 * params.pattern_half_size_m;
+        let e1 = (Vector3::x() - n * n.x).normalize();
+        let e2 = n.cross(&e1);
+        let corner = start - e1 * h - e2 * h;
+        let nearest = (0..=400)
+            .map(|k| (m.sample(d * f64::from(k) / 400.0).position - corner).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest < 1e-3, "{nearest}");
     }
 
     #[test]
-    fn the_surface_pattern_ends_on_the_paths_first_marker_when_it_is_near() {
+    fn the_surface_pattern_ends_on_the_paths_first_marker_arriving_along_the_path() {
         let params = VisionParams::default();
         let start = Vector3::new(0.6, 0.0, 0.1);
         let n = Vector3::new(0.0, -0.34, 0.94).normalize();
         let along = Vector3::x();
-        // 4 mm off along the surface, 2 mm above it: the end is laid onto the tangent plane.
+        // 4 mm off along the surface, 2 mm above it: the end is laid onto the tangent plane;
+        // the path goes on across `along`.
+        let across = n.cross(&along);
         let marker = start + along * 4e-3 + n * 2e-3;
-        let m = surface_pattern(&start, &n, Some(&marker), &params);
-        let plain = surface_pattern(&start, &n, None, &params);
+        let path = [marker, marker + across * 0.03];
+        let m = surface_pattern(&start, &n, Some(&path), &params);
+        let on_plane = start + along * 4e-3;
         let end = m.sample(m.duration()).position;
-        assert!((end - (start + along * 4e-3)).norm() < 1e-12, "{end}");
-        assert!(m.duration() > plain.duration());
-        // The square is traced as before.
-        let t = plain.duration() * 0.5;
-        assert!((m.sample(t).position - plain.sample(t).position).norm() < 1e-12);
+        assert!((end - on_plane).norm() < 1e-9, "{end}");
+        // It arrives along the path's direction.
+        let v = m.sample(m.duration() - 0.05).velocity.normalize();
+        assert!((v - across).norm() < 0.05, "{v}");
         // A marker further than the square's half size is an estimate not to follow.
-        let far = start + along * 0.05;
+        let far = [start + along * 0.05, start + along * 0.08];
         let m = surface_pattern(&start, &n, Some(&far), &params);
-        assert!((m.sample(m.duration()).position - start).norm() < 1e-12);
+        assert!((m.sample(m.duration()).position - start).norm() < 1e-9);
     }
 
     #[test]
     fn a_pass_is_traced_once_its_time_is_over_and_the_tip_is_at_its_end() {
         let end = Vector3::new(0.6, 0.1, 0.2);
-        let m = WaypointMove::new(&[Vector3::new(0.5, 0.1, 0.2), end], 0.05, 0.1);
+        let m = PassMove::Waypoints(WaypointMove::new(
+            &[Vector3::new(0.5, 0.1, 0.2), end],
+            0.05,
+            0.1,
+        ));
         let d = m.duration();
         assert!(!pattern_traced(&m, d, &end, None));
         assert!(pattern_traced(&m, d + PATTERN_SETTLE_S, &end, None));

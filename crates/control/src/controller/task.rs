@@ -10,7 +10,7 @@ use super::camera_move::CameraMoveRecovery;
 use super::ramp::RampPlan;
 use super::{ControllerParams, FailureReason, TaskState};
 use crate::safe_stop::SafeStop;
-use crate::trajectory::WaypointMove;
+use crate::trajectory::PassMove;
 
 /// The motion paused while the F/T is silent.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,7 +38,7 @@ pub(super) struct Task {
     pub lost_since: Option<f64>,
     /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
-    pub pattern: Option<WaypointMove>,
+    pub pattern: Option<PassMove>,
     pub pattern_on_surface: bool,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     pub surface_offset: Vector3<f64>,

@@ -11,6 +11,7 @@ use crate::force::ContactEstimate;
 use crate::guidance::DoneCriteria;
 use crate::law::TipState;
 use crate::probe::ProbeEvent;
+use crate::trajectory::PassMove;
 use visforce_vision::guidance::VisionAction;
 
 impl Controller {
@@ -211,12 +212,12 @@ impl Controller {
             // The free-space pass (SPEC §4 (1)) from the tip, by way of its start: after the
             // tare, and again after a camera move before contact (the points so far void).
             Action::StartFreeSpacePass => {
-                self.task.pattern = Some(calibration_pattern(
+                self.task.pattern = Some(PassMove::Waypoints(calibration_pattern(
                     &tip.position,
                     &self.task.hold_position,
                     &self.approach_dir,
                     camera.params(),
-                ));
+                )));
                 VisionAction::StartCollecting
             }
             Action::StopCollecting => VisionAction::StopCollecting,
@@ -226,14 +227,14 @@ impl Controller {
             Action::FailEstimate => VisionAction::FailEstimate,
             Action::StartSurfacePass => {
                 let surface_point = tip.position + self.task.surface_offset;
-                let first = camera.path_start_on(&surface_point, &contact.normal);
+                let path = camera.path_start_on(&surface_point, &contact.normal);
                 let pattern = surface_pattern(
                     &tip.position,
                     &contact.normal,
-                    first.as_ref(),
+                    path.as_ref(),
                     camera.params(),
                 );
-                self.task.pattern = Some(pattern);
+                self.task.pattern = Some(PassMove::Smooth(pattern));
                 VisionAction::ResumeCollecting
             }
             // The recovery's tool turns, planned on the model first (SPEC §4, after a move).

@@ -31,18 +31,22 @@ impl VisionGuidance {
         Ok(())
     }
 
-    /// Where the path's first marker lies on the tangent plane through `contact` (a point of
-    /// the undeformed surface) with normal `normal`: its ray through the estimate met with that
-    /// plane (exact on a plane). `None` without an estimate or a path, or with the ray along
-    /// the plane.
+    /// Where the path's first two markers lie on the tangent plane through `contact` (a point
+    /// of the undeformed surface) with normal `normal`: their rays through the estimate met
+    /// with that plane (exact on a plane). `None` without an estimate or a path of two
+    /// markers, or with a ray along the plane.
     pub fn path_start_on(
         &self,
         contact: &Vector3<f64>,
         normal: &Vector3<f64>,
-    ) -> Option<Vector3<f64>> {
+    ) -> Option<[Vector3<f64>; 2]> {
         let (estimate, path) = (self.estimate.as_ref()?, self.path.as_ref()?);
-        let first = path.points().first()?;
-        back_project(estimate, &self.params.intrinsics, first, contact, normal)
+        let k = &self.params.intrinsics;
+        let on = |pixel| back_project(estimate, k, pixel, contact, normal);
+        match path.points() {
+            [first, second, ..] => Some([on(first)?, on(second)?]),
+            _ => None,
+        }
     }
 
     /// The recovery's estimate request: matches the markers of the latest frame to the old
