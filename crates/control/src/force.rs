@@ -154,6 +154,9 @@ pub struct ForceSensing {
     slide_weight: f64,
     /// The last reading's contact force before the low-pass, N, base frame.
     raw_force: Vector3<f64>,
+    /// The last reading's moment about the tip that a point force there does not explain,
+    /// N·m, base frame (a contact off the tip: a ball tip's friction at its rim).
+    raw_tip_moment: Vector3<f64>,
     /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
     last_lambda: Option<f64>,
     lambda_rate: f64,
@@ -177,6 +180,7 @@ impl ForceSensing {
             friction_force: Vector3::zeros(),
             slide_weight: 0.0,
             raw_force: Vector3::zeros(),
+            raw_tip_moment: Vector3::zeros(),
             last_lambda: None,
             lambda_rate: 0.0,
             last_raw_normal: initial_normal,
@@ -360,6 +364,12 @@ impl ForceSensing {
         self.raw_force
     }
 
+    /// The last reading's moment about the tip not explained by a point force there, N·m,
+    /// base frame (its size is the estimate's `moment_residual`).
+    pub fn raw_tip_moment(&self) -> Vector3<f64> {
+        self.raw_tip_moment
+    }
+
     /// How much the tip slid along the surface at the last reading: 0 at rest or sticking
     /// (or out of contact), 1 sliding, in between as the slide's weight grows.
     pub fn sliding(&self) -> f64 {
@@ -422,7 +432,8 @@ impl ForceSensing {
         let com_base = base_rot_flange * p.tool_com;
         let tip_base = base_rot_flange * p.tip;
         let explained = com_base.cross(&load_base) + tip_base.cross(&raw_force);
-        let moment_residual = (sensor_moment - explained).norm();
+        self.raw_tip_moment = sensor_moment - explained;
+        let moment_residual = self.raw_tip_moment.norm();
 
         self.raw_force = raw_force;
         let force = self.force_filter.update(&raw_force, dt);
@@ -613,6 +624,8 @@ mod tests {
         r[3] += 0.1; // the force acts 33 mm off the tip
         let est = fs.update(&r, &rot, &ToolMotion::at_rest(), 0.001);
         assert!((est.moment_residual - 0.1).abs() < 1e-12);
+        // The moment itself, about the tip in the base frame: the observers predict with it.
+        assert!((fs.raw_tip_moment() - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-12);
     }
 
     #[test]

@@ -92,6 +92,10 @@ pub(super) fn friction_torque(
     -(jacobian.fixed_rows::<3>(0).transpose() * (force * share))
 }
 
+/// A moment about the tip below this is noise to the observers' prediction, N·m (five times
+/// a good F/T's torque noise, 0.002 N·m).
+pub(super) const TIP_MOMENT_NOISE_NM: f64 = 0.01;
+
 /// The surface holds a tip that does not slide when the contact force leans off the normal
 /// by at least this fraction of λ (a static friction of μ ≥ 0.02), [`held_by_surface`].
 pub(super) const HOLD_FRACTION: f64 = 0.02;
@@ -208,6 +212,26 @@ impl ContactSensing {
         } else {
             contact.force
         }
+    }
+
+    /// The moment about the tip the observers predict with besides the force: this tick's
+    /// fresh reading's, unexplained by a point force at the tip (MuJoCo's ball tip meets the
+    /// surface at its rim, and the friction there turns the wrist: 0.05 N·m that, left out,
+    /// dead-reckoned a stuck soft contact's wrist joint as moving, a false "encoder stuck");
+    /// none while ridden through.
+    /// Only what exceeds [`TIP_MOMENT_NOISE_NM`] counts (a soft dead band): the rest is the
+    /// sensor's noise and the tool model's inertial error, which with coarse encoders pushed
+    /// a PUMA's force max on `curved` from within 20 % to 21.5 %.
+    pub fn predicted_moment(&self) -> Vector3<f64> {
+        if !self.fresh {
+            return Vector3::zeros();
+        }
+        let m = self.sensing.raw_tip_moment();
+        let size = m.norm();
+        if size <= TIP_MOMENT_NOISE_NM {
+            return Vector3::zeros();
+        }
+        m * (1.0 - TIP_MOMENT_NOISE_NM / size)
     }
 
     /// Whether this tick's contact came from a fresh F/T sample (not ridden through).
@@ -452,7 +476,18 @@ mod tests {
             "{predicted} {}",
             c.force
         );
+        assert_eq!(s.predicted_moment(), Vector3::zeros());
+        // A reading whose moment a point force at the tip does not explain: predicted with it.
+        let twisted = pushed + Vector6::new(0.0, 0.0, 0.0, 0.05, 0.0, 0.0);
+        s.update(&twisted, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        let beyond = 0.05 - TIP_MOMENT_NOISE_NM;
+        assert!((s.predicted_moment() - Vector3::new(beyond, 0.0, 0.0)).norm() < 1e-12);
+        // Within the noise: none.
+        let noise = pushed + Vector6::new(0.0, 0.0, 0.0, 0.5 * TIP_MOMENT_NOISE_NM, 0.0, 0.0);
+        s.update(&noise, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        assert_eq!(s.predicted_moment(), Vector3::zeros());
         let ridden = s.ride_through(&tip, None, Vector3::z());
         assert_eq!(s.predicted_force(&ridden), ridden.force);
+        assert_eq!(s.predicted_moment(), Vector3::zeros());
     }
 }

@@ -380,8 +380,13 @@ impl Controller {
         dt: f64,
     ) {
         let force = self.contact.predicted_force(contact);
-        let contact_torque = terms.arm.jacobian.fixed_rows::<3>(0).transpose() * force;
         let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
+        let jacobian = &terms.arm.jacobian;
+        let mut contact_torque = jacobian.fixed_rows::<3>(0).transpose() * force;
+        if contact_real {
+            let moment = self.contact.predicted_moment();
+            contact_torque += jacobian.fixed_rows::<3>(3).transpose() * moment;
+        }
         self.joints.predict(&Prediction {
             chol: &terms.chol,
             tau,
