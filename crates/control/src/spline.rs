@@ -279,7 +279,6 @@ mod tests {
         for k in 1..200 {
             let t = m.duration() * f64::from(k) / 200.0;
             let (a, s, b) = (m.sample(t - dt), m.sample(t), m.sample(t + dt));
-            let _ = (&a, &b);
             let v = (b.position - a.position) / (2.0 * dt);
             // Within 1 % of the speed (the arc length is inverted through a table of 32
             // samples a segment).

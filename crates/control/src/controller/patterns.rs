@@ -102,29 +102,19 @@ pub(super) fn surface_pattern(
         let along = (second - first).try_normalize(1e-9)?;
         ((first - start).norm() <= h).then(|| (first - along * LEAD_IN_M, first))
     });
-    let square = [
+    // The square, then on to the first marker by way of the lead-in, or back to `start`.
+    let (last_but_one, last) = lead_in.unwrap_or((start + e1 * h, *start));
+    let points = [
         *start,
         start + e1 * h,
         start + e1 * h + e2 * h,
         start - e1 * h + e2 * h,
         start - e1 * h - e2 * h,
         start + e1 * h - e2 * h,
+        last_but_one,
+        last,
     ];
-    let mut points = [Vector3::zeros(); 9];
-    points[..6].copy_from_slice(&square);
-    let n = match lead_in {
-        Some((before, first)) => {
-            points[6] = before;
-            points[7] = first;
-            8
-        }
-        None => {
-            points[6] = start + e1 * h;
-            points[7] = *start;
-            8
-        }
-    };
-    SplineMove::new(&points[..n], SURFACE_PASS_SPEED_M_S, SURFACE_PASS_RAMP_S)
+    SplineMove::new(&points, SURFACE_PASS_SPEED_M_S, SURFACE_PASS_RAMP_S)
 }
 
 /// A pass is traced this long after its last waypoint's time, s, once the tip is there.
