@@ -22,41 +22,45 @@ pub const LAMBDA_RATE_TIME_S: f64 = 0.02;
 /// under the tip read as friction (its sinking misread while k̂ lagged): force max 41 %.
 pub const FRICTION_FLOOR: f64 = 0.03;
 
-/// Stiffness from which the tip's sinking `λ̇/k̂` is trusted in full for the normal, N/m.
-pub const SINKING_TRUSTED_N_PER_M: f64 = 10000.0;
-/// The least trust in it, on the softest surface.
-pub const SINKING_TRUST_MIN: f64 = 0.3;
+/// The sinking, as a fraction of the slide's speed, from which a sample does not enter μ̂
+/// ([`friction_sample_weight`]).
+pub const SLIDE_SINKING_LIMIT: f64 = 0.5;
 
-/// How much of the slide's tilt out of the normal estimate's tangent plane, as the tip's
-/// sinking `λ̇/k̂` corrects it, the normal follows on a surface of stiffness estimate `k`:
-/// `k/10000` within [0.3, 1]. On a soft surface the sinking is large and `λ̇/k̂` measures it
-/// out of phase (a Kelvin–Voigt force's rate leads the depth's): at 2000 N/m a 4 Hz ripple of
-/// the force tilted the slide ±20°, the normal with it, and the ripple grew from that. In
-/// part, the tilt is followed more slowly and the ripple averages out.
-pub fn sinking_trust(k: Option<f64>) -> f64 {
-    k.map_or(1.0, |k| {
-        (k / SINKING_TRUSTED_N_PER_M).clamp(SINKING_TRUST_MIN, 1.0)
-    })
-}
-
-/// The directions of a tip's slide at velocity `v` with normal estimate `n`, `λ̇` N/s and
-/// stiffness estimate `k`: the slide, its sinking `λ̇/k̂` taken out (`v + n λ̇/k̂`, for μ̂:
-/// unbiased if noisy, and μ̂ is followed slowly), and the one for the normal, whose tilt out
-/// of `n`'s tangent plane is [`sinking_trust`] of the slide's.
-fn slide_directions(
-    v: &Vector3<f64>,
-    n: &Vector3<f64>,
-    lambda_rate: f64,
-    k: Option<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let k = k.filter(|k| *k > 0.0);
-    let slide = match k {
+/// A tip's slide at velocity `v` with normal estimate `n`, `λ̇` N/s and stiffness estimate
+/// `k`: its sinking `λ̇/k̂` taken out, `v + n λ̇/k̂`.
+fn slide_of(v: &Vector3<f64>, n: &Vector3<f64>, lambda_rate: f64, k: Option<f64>) -> Vector3<f64> {
+    match k.filter(|k| *k > 0.0) {
         Some(k) => v + n * (lambda_rate / k),
         None => *v,
-    };
-    let tangential = v - n * n.dot(v);
-    let for_normal = tangential + n * (sinking_trust(k) * n.dot(&slide));
-    (slide, for_normal)
+    }
+}
+
+/// μ̂ from the slide's parts along and across the force, averaged: `−⟨f̂·v⟩/⟨ĝ·v⟩` (the
+/// friction model's `tan φ`, [`ForceSensing::normal_of`]), within [0, 1]; none before the
+/// tip has moved across the force.
+fn friction_of_slide(along: f64, across: f64) -> Option<f64> {
+    (across > 0.0).then(|| (-along / across).clamp(0.0, 1.0))
+}
+
+/// The normal of a sliding contact: the force's direction `f̂` turned by `atan μ` towards
+/// `ĝ` (the slide's part across the force), `(f̂ + μ ĝ)/√(1 + μ²)`: Coulomb friction
+/// `f = λ (n − μ t̂)` (SPEC §1's contact with friction) turned back.
+fn normal_from_force(along: &Vector3<f64>, g: &Vector3<f64>, mu: f64) -> Vector3<f64> {
+    (along + g * mu) / (1.0 + mu * mu).sqrt()
+}
+
+/// A sample's weight in μ̂'s averages: the slide's weight `w`, less as the sinking taken out
+/// of it (`slide − v`) nears half its speed, none beyond. A tip that mostly sinks shows the
+/// tangent plane only through `λ̇/k̂`, whose lead on a damped contact and whose `k̂` still being
+/// fitted in the ramp bias it: weighted in full, 7 envelope cases of 300 failed in the ramp on
+/// the Panda (245 passed against 249 with this weight).
+fn friction_sample_weight(w: f64, v: &Vector3<f64>, slide: &Vector3<f64>) -> f64 {
+    let speed = v.norm();
+    if speed <= 0.0 {
+        return 0.0;
+    }
+    let sinking = (slide - v).norm() / (SLIDE_SINKING_LIMIT * speed);
+    w * (1.0 - sinking * sinking).max(0.0)
 }
 
 /// Parameters of the force-sensing pipeline.
@@ -81,7 +85,9 @@ pub struct ForceSensingParams {
     /// and the normal is the force's direction with the estimated friction taken out (0: the
     /// force's direction always, as SPEC §3 says for a frictionless surface).
     pub slide_min_speed: f64,
-    /// Time constant of the friction estimate μ̂ while sliding, s.
+    /// Time constant of the averages μ̂ is taken from while sliding, s (1: a soft contact's
+    /// ripple and the loop's own slow swings average out; at 0.3 μ̂ swung 0.29–0.76 on a
+    /// μ = 0.5, 2000 N/m surface and the normal ±8° with it).
     pub friction_time_s: f64,
 }
 
@@ -160,6 +166,10 @@ pub struct ForceSensing {
     /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
     last_lambda: Option<f64>,
     lambda_rate: f64,
+    /// The slide's parts along and across the force, `⟨f̂·v⟩` and `⟨ĝ·v⟩`, m/s, averaged
+    /// over `friction_time_s` while the tip slides: μ̂ is their ratio.
+    slide_along_force: f64,
+    slide_across_force: f64,
     last_raw_normal: Vector3<f64>,
 }
 
@@ -183,6 +193,8 @@ impl ForceSensing {
             raw_tip_moment: Vector3::zeros(),
             last_lambda: None,
             lambda_rate: 0.0,
+            slide_along_force: 0.0,
+            slide_across_force: 0.0,
             last_raw_normal: initial_normal,
         }
     }
@@ -271,21 +283,29 @@ impl ForceSensing {
     /// The normal a contact force `force` (of size `magnitude`) gives with the tip moving at
     /// `v` (`k̂` the surface's stiffness estimate, if any), and μ̂ followed while it slides.
     ///
-    /// Coulomb friction acts against the slide, tilting the force from the normal by up to
-    /// `atan μ`. A sliding tip's velocity is tangent to the surface but for the part that sinks
-    /// it in, `−n·v = λ̇/k̂`; with that part taken out, `v̂`, the force's part across it is `λ n`
-    /// whatever the estimate so far. That is the raw normal on a surface with friction. μ̂,
-    /// which says whether there is any, is measured as the force against the slide in the
-    /// estimated tangent plane, `−ŝ·f/λ` (a tilt of the estimate or a sinking tip enter it only
-    /// to second order), and followed slowly: without friction it stays near 0 and the normal
-    /// is the force's direction (SPEC §3), which a velocity estimate's own errors cannot tilt.
+    /// Coulomb friction acts against the slide, `f = λ (n − μ t̂)`, tilting the force from the
+    /// normal by `φ = atan μ` within the plane of the force and the slide, whatever the tip's
+    /// sinking (a velocity `−ḋ n + V t̂` is in it too). Across the force, in that plane, the
+    /// slide has a part `ĝ`; the normal is `f̂` turned by `φ` towards it. A tip that stays on
+    /// the surface moves within its tangent plane on average, `⟨n·v⟩ = 0`, and
+    /// `n·v = cos φ (f̂·v) + sin φ (ĝ·v)`: `μ̂ = tan φ = −⟨f̂·v⟩/⟨ĝ·v⟩`, the averages over
+    /// `friction_time_s`, the sinking a rising force gives taken out (`v + n̂ λ̇/k̂`,
+    /// [`friction_sample_weight`]). Only μ̂ is slow; the normal turns with the force at once (a
+    /// cylinder's normal along the slide). Taking the normal across the velocity itself, its
+    /// sinking read out of phase on a soft surface tilted it by 5° on average and set up a
+    /// 3 Hz ripple of λ (±0.8 N at μ = 0.5, 2000 N/m, 19 N): 226 of the 300 envelope cases
+    /// passed, 249 this way. Without friction μ̂ stays near 0 and the normal is the force's
+    /// direction (SPEC §3), which a velocity estimate's own errors cannot tilt.
     ///
     /// Once the tip has slid on a surface with friction, a tip that sticks (slower than
-    /// `slide_min_speed`) keeps the normal it had: static friction then takes any direction
-    /// within the cone, which the force cannot tell from the normal's. The slide's weight grows
-    /// from `slide_min_speed` to twice that (a slow tip's velocity is mostly the observer's
-    /// noise); a force against the motion by more than a friction cone ([`SLIDE_FORCE_COS`]) is
-    /// pressing into the surface (the approach, even down a 40° slope), not sliding.
+    /// `slide_min_speed`) or presses into the surface keeps the normal it had: static friction
+    /// then takes any direction within the cone, which the force cannot tell from the
+    /// normal's, and a press into a soft surface along a force tilted by friction slides the
+    /// tip, whose friction tilts the force further (26° off at μ = 0.5, 2000 N/m). The slide's
+    /// weight grows from `slide_min_speed` to twice that (a slow tip's velocity is mostly the
+    /// observer's noise); a force against the motion by more than a friction cone
+    /// ([`SLIDE_FORCE_COS`]) is pressing into the surface (the approach, even down a 40°
+    /// slope), not sliding.
     fn normal_of(
         &mut self,
         force: &Vector3<f64>,
@@ -323,31 +343,30 @@ impl ForceSensing {
             return at_rest.try_normalize(1e-9).unwrap_or(along);
         }
         if !(SLIDE_FORCE_COS..=-SLIDE_FORCE_COS).contains(&(v.dot(&along) / speed)) {
-            return along;
+            return at_rest.try_normalize(1e-9).unwrap_or(along);
         }
+        // The plane of the force and the slide holds the normal whatever the tip's sinking:
+        // `ĝ`, the slide's part across the force, is in it.
+        let Some(g) = (v - along * along.dot(v)).try_normalize(1e-9) else {
+            return at_rest.try_normalize(1e-9).unwrap_or(along);
+        };
         let x = (speed / min_speed - 1.0).min(1.0);
         if x >= 1.0 {
             self.slid = true;
         }
         let w = x * x * (3.0 - 2.0 * x);
         self.slide_weight = w;
-        // The slide, the tip's sinking taken out of its velocity; μ̂ from the force against it;
-        // the normal from the force across a slide whose tilt out of the estimate's tangent
-        // plane is trusted as the surface is stiff ([`sinking_trust`]).
-        let (slide, normal_slide) = slide_directions(v, &n, self.lambda_rate, k);
-        let (Some(s), Some(s_n)) = (slide.try_normalize(1e-9), normal_slide.try_normalize(1e-9))
-        else {
-            return at_rest.try_normalize(1e-9).unwrap_or(along);
-        };
-        let normal_part = force - s * s.dot(force);
-        let measured = -s.dot(force) / normal_part.norm().max(1e-9);
-        let across = (force - s_n * s_n.dot(force))
-            .try_normalize(1e-9)
-            .unwrap_or(along);
-        let rate = (w * dt / self.params.friction_time_s).min(1.0);
-        self.friction = (self.friction + (measured - self.friction) * rate).clamp(0.0, 1.0);
-        self.friction_force = -s * (self.friction * normal_part.norm() * w * with_friction);
-        let sliding = across * with_friction + along * (1.0 - with_friction);
+        let slide = slide_of(v, &n, self.lambda_rate, k);
+        let rate =
+            (friction_sample_weight(w, v, &slide) * dt / self.params.friction_time_s).min(1.0);
+        self.slide_along_force += (along.dot(&slide) - self.slide_along_force) * rate;
+        self.slide_across_force += (g.dot(&slide) - self.slide_across_force) * rate;
+        if let Some(mu) = friction_of_slide(self.slide_along_force, self.slide_across_force) {
+            self.friction = mu;
+        }
+        let sliding = normal_from_force(&along, &g, self.friction_in_use());
+        let lambda = sliding.dot(force);
+        self.friction_force = (force - sliding * lambda) * w;
         (at_rest * (1.0 - w) + sliding * w)
             .try_normalize(1e-9)
             .unwrap_or(along)
@@ -801,41 +820,57 @@ mod tests {
     }
 
     #[test]
-    fn the_sinking_is_trusted_as_the_surface_is_stiff() {
-        assert_eq!(sinking_trust(None), 1.0);
-        assert_eq!(sinking_trust(Some(1e5)), 1.0);
-        assert_eq!(sinking_trust(Some(SINKING_TRUSTED_N_PER_M)), 1.0);
-        assert!((sinking_trust(Some(0.5 * SINKING_TRUSTED_N_PER_M)) - 0.5).abs() < 1e-12);
-        assert_eq!(sinking_trust(Some(1000.0)), SINKING_TRUST_MIN);
-        // The slide for μ̂ takes the sinking out in full; the normal's tilts out of the
-        // estimate's plane by the trusted share of it.
-        let n = Vector3::z();
-        let v = Vector3::new(0.01, 0.0, -0.002);
-        let (slide, for_normal) = slide_directions(&v, &n, 2.0, Some(1000.0));
-        assert!(
-            (slide - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15,
-            "{slide}"
-        );
-        assert!((for_normal - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15);
-        let (_, for_normal) = slide_directions(&v, &n, 0.0, Some(1000.0));
-        let expected = Vector3::new(0.01, 0.0, -0.002 * SINKING_TRUST_MIN);
-        assert!((for_normal - expected).norm() < 1e-15, "{for_normal}");
-        let (slide, for_normal) = slide_directions(&v, &n, 0.0, Some(2e4));
-        assert_eq!(slide, v);
-        assert!((for_normal - v).norm() < 1e-15);
+    fn the_normal_is_the_force_turned_back_by_the_friction_angle() {
+        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
+        let t = n.cross(&Vector3::x()).normalize();
+        for mu in [0.0, 0.2, 0.6] {
+            let f = (n - t * mu) * 7.0;
+            let along = f.normalize();
+            // The slide's part across the force, whatever the sinking.
+            let v = t * 0.02 - n * 0.004;
+            let g = (v - along * along.dot(&v)).normalize();
+            let got = normal_from_force(&along, &g, mu);
+            assert!((got.norm() - 1.0).abs() < 1e-12);
+            assert!(got.angle(&n) < 1e-12, "μ {mu}: {}", got.angle(&n));
+            // μ from the slide's parts along and across the force, for a tangent slide.
+            let v = t * 0.02;
+            let g = (v - along * along.dot(&v)).normalize();
+            let mu_got = friction_of_slide(along.dot(&v), g.dot(&v)).unwrap();
+            assert!((mu_got - mu).abs() < 1e-12, "{mu_got} against {mu}");
+        }
+        assert_eq!(friction_of_slide(-0.001, 0.0), None);
+        assert_eq!(friction_of_slide(0.001, 0.01), Some(0.0));
+        assert_eq!(friction_of_slide(-0.1, 0.01), Some(1.0));
     }
 
-    /// The normal's largest error over the last second of 3 s sliding at 15 mm/s on a soft
+    #[test]
+    fn a_sample_that_mostly_sinks_does_not_enter_the_friction_estimate() {
+        let v = Vector3::new(0.01, 0.0, -0.002);
+        let n = Vector3::z();
+        // No sinking read: the slide's weight.
+        assert_eq!(friction_sample_weight(0.7, &v, &v), 0.7);
+        let half = v.norm() * SLIDE_SINKING_LIMIT;
+        let slide = slide_of(&v, &n, half * 2000.0, Some(2000.0));
+        assert!((slide - v - n * half).norm() < 1e-15);
+        assert!(friction_sample_weight(1.0, &v, &slide).abs() < 1e-12);
+        let slide = slide_of(&v, &n, 0.5 * half * 2000.0, Some(2000.0));
+        assert!((friction_sample_weight(1.0, &v, &slide) - 0.75).abs() < 1e-12);
+        assert_eq!(friction_sample_weight(1.0, &Vector3::zeros(), &slide), 0.0);
+        // Without a stiffness estimate nothing is taken out.
+        assert_eq!(slide_of(&v, &n, 10.0, None), v);
+    }
+
+    /// The normal's largest error over the last second of 4 s sliding at 15 mm/s on a soft
     /// surface (2000 N/m, μ = 0.3) while λ ripples at 4 Hz and the velocity's sinking part is
     /// read a quarter period late (what `λ̇/k̂` gives a Kelvin–Voigt contact).
-    fn rippled_normal_error_deg(trust_stiffness: f64) -> f64 {
+    fn rippled_normal_error_deg() -> f64 {
         let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
         let n = Vector3::new(0.1, 0.0, 1.0).normalize();
         let s = n.cross(&Vector3::y()).normalize();
         let (k, mu, w) = (2000.0, 0.3, std::f64::consts::TAU * 4.0);
         let mut fs = tared_at(&down);
         let mut worst: f64 = 0.0;
-        for i in 0..3000 {
+        for i in 0..4000 {
             let t = i as f64 * 1e-3;
             let lambda = 10.0 + 0.5 * (w * t).sin();
             let contact = n * lambda - s * (mu * lambda);
@@ -843,12 +878,12 @@ mod tests {
             let sinking = 0.5 * w * (w * t).cos() / k;
             let motion = ToolMotion {
                 tip_velocity: s * 0.015 - n * sinking,
-                stiffness: Some(trust_stiffness),
+                stiffness: Some(k),
                 ..ToolMotion::at_rest()
             };
             let r = reading(&down, &contact, &Vector6::zeros());
             let c = fs.update(&r, &down, &motion, 1e-3);
-            if t > 2.0 {
+            if t > 3.0 {
                 worst = worst.max(c.normal.angle(&n).to_degrees());
             }
         }
@@ -856,16 +891,52 @@ mod tests {
     }
 
     #[test]
-    fn on_a_soft_surface_a_sinking_read_out_of_phase_tilts_the_normal_less() {
-        // The same readings with the soft surface's stiffness estimate (the sinking trusted
-        // to 0.3) and as if it were stiff (trusted in full, its λ̇/k̂ then negligible: the
-        // raw velocity's sinking tilts the slide).
-        let soft = rippled_normal_error_deg(2000.0);
-        let full = rippled_normal_error_deg(1e9);
+    fn on_a_soft_surface_a_sinking_read_out_of_phase_does_not_tilt_the_normal() {
+        // The sinking swings the velocity ±2.4° out of the tangent plane: only μ̂'s averages
+        // see it, and the normal is the force turned back by the friction angle (0.39° here;
+        // 1.4° taking the normal across the velocity with a third of its tilt trusted).
+        let worst = rippled_normal_error_deg();
+        assert!(worst < 0.5, "{worst:.3}°");
+    }
+
+    #[test]
+    fn after_a_slide_a_press_along_the_tilted_force_keeps_the_normal() {
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let n = Vector3::new(0.2, 0.0, 1.0).normalize();
+        let s = n.cross(&Vector3::y()).normalize();
+        let (mu, lambda) = (0.5, 10.0);
+        let step = |fs: &mut ForceSensing, contact: &Vector3<f64>, v: Vector3<f64>| {
+            let motion = ToolMotion {
+                tip_velocity: v,
+                stiffness: Some(2000.0),
+                ..ToolMotion::at_rest()
+            };
+            let r = reading(&down, contact, &Vector6::zeros());
+            fs.update(&r, &down, &motion, 1e-3).normal
+        };
+        // Pressing into a soft surface along a force that friction tilts (the tip moving
+        // along it, 5 mm/s).
+        let tilted = (n - s * mu) * lambda;
+        let press = -tilted.normalize() * 0.005;
+        let mut fs = tared_at(&down);
+        let mut normal = Vector3::zeros();
+        for _ in 0..2000 {
+            normal = step(&mut fs, &(n * lambda - s * (mu * lambda)), s * 0.015);
+        }
+        assert!(normal.angle(&n).to_degrees() < 0.05, "{normal}");
+        for _ in 0..500 {
+            normal = step(&mut fs, &tilted, press);
+        }
         assert!(
-            soft < 0.5 * full,
-            "soft {soft:.3}°, trusted in full {full:.3}°"
+            normal.angle(&n).to_degrees() < 0.05,
+            "after the slide: {:.3}°",
+            normal.angle(&n).to_degrees()
         );
-        assert!(soft < 3.0, "{soft:.3}°");
+        // Before any slide the force's direction is all there is.
+        let mut fresh = tared_at(&down);
+        for _ in 0..500 {
+            normal = step(&mut fresh, &tilted, press);
+        }
+        assert!(normal.angle(&tilted.normalize()) < 1e-6);
     }
 }

@@ -191,7 +191,7 @@ impl ControllerParams {
                 normal_lead: 0.0,
                 normal_min_force: 0.5,
                 slide_min_speed: 3e-3,
-                friction_time_s: 0.3,
+                friction_time_s: 1.0,
             },
         }
     }
