@@ -10,7 +10,8 @@ use crate::trajectory::{PassMove, WaypointMove};
 /// (against the approach direction) by `pattern_lift_m`, a square of half size
 /// `pattern_half_size_m` in the plane across the approach, again `layer_gap_m` further away,
 /// and back to `start`. Moving away from the surface is always safe; the first layer is lifted
-/// because a 10 cm square at the start height would meet a 20° slope.
+/// because a 10 cm square at the start height would meet a 20° slope (and at 30 mm above the
+/// start, a 36° one).
 pub(super) fn calibration_pattern(
     from: &Vector3<f64>,
     start: &Vector3<f64>,
@@ -117,6 +118,26 @@ pub(super) fn surface_pattern(
     SplineMove::new(&points, SURFACE_PASS_SPEED_M_S, SURFACE_PASS_RAMP_S)
 }
 
+/// The tip's lag behind the on-surface pass's reference (along the surface) up to which the
+/// pass runs at full speed, and from which it waits, m.
+pub(super) const PASS_LAG_FREE_M: f64 = 0.25e-3;
+pub(super) const PASS_LAG_HELD_M: f64 = 0.5e-3;
+
+/// The slowest the on-surface pass's clock runs while the tip lags.
+pub(super) const PASS_RATE_MIN: f64 = 0.25;
+
+/// How fast the on-surface pass's clock runs with the tip `lag` m behind its reference: 1 up
+/// to [`PASS_LAG_FREE_M`], [`PASS_RATE_MIN`] from [`PASS_LAG_HELD_M`], linear between. Static
+/// friction holds the tip when the pass sets off; a reference that ran on wound up its error
+/// (0.86 mm and the pass's 15 mm/s on a PUMA at 100 kN/m, μ = 0.59), and the tip, breaking
+/// away, was thrown after it (−14 % of λ_d). Held back, the reference creeps on at a quarter
+/// of its speed: its error grows slowly to what breaks the tip away (a reference that
+/// stopped left a Panda's tip held 0.6 mm behind by its joints' friction until the run timed
+/// out; at 0.1, 3 of 300 envelope draws did). The tip lags 0.05–0.08 mm (median) sliding.
+pub(super) fn pass_rate(lag: f64) -> f64 {
+    ((PASS_LAG_HELD_M - lag) / (PASS_LAG_HELD_M - PASS_LAG_FREE_M)).clamp(PASS_RATE_MIN, 1.0)
+}
+
 /// A pass is traced this long after its last waypoint's time, s, once the tip is there.
 pub(super) const PATTERN_SETTLE_S: f64 = 0.1;
 /// How close to the pattern's end the tip must be, m (along the surface on the on-surface
@@ -125,7 +146,8 @@ pub(super) const PATTERN_END_TOLERANCE_M: f64 = 1e-3;
 /// The longest a pass waits past its last waypoint for the tip, s.
 pub(super) const PATTERN_WAIT_MAX_S: f64 = 5.0;
 
-/// Whether `pattern` is traced `elapsed` s in with the tip at `tip`: its time is over and the
+/// Whether `pattern` is traced with its clock `elapsed` s in ([`super::task::Task::pattern_clock`])
+/// and the tip at `tip`: its time is over and the
 /// tip has reached its end (across `normal` only, when on the surface), or waiting for the
 /// tip has run out. A tip held back by friction on a soft surface ended an on-surface pass
 /// 42 mm from its end, and tracking started there, 51 mm off the path.
@@ -172,6 +194,49 @@ mod tests {
         }
         let top = params.pattern_lift_m + params.layer_gap_m;
         assert!((highest - top).abs() < 1e-9, "{highest} vs {top}");
+    }
+
+    #[test]
+    fn the_free_space_pattern_clears_the_steepest_slope_of_the_envelope() {
+        // The start 20 mm above the first marker (the scenarios' `task.start_height_m`), the
+        // surface through the marker tilted by 40° about any horizontal axis: every point of
+        // the pattern stays 15 mm above it (the start itself is 15.3 mm from such a plane).
+        let params = VisionParams::default();
+        let marker = Vector3::new(0.6, 0.0, 0.1);
+        let start = marker + Vector3::z() * 0.02;
+        let m = calibration_pattern(&start, &start, &-Vector3::z(), &params);
+        for azimuth_deg in (0..360).step_by(15) {
+            let a = f64::from(azimuth_deg).to_radians();
+            let axis = nalgebra::Unit::new_normalize(Vector3::new(a.cos(), a.sin(), 0.0));
+            let n = nalgebra::Rotation3::from_axis_angle(&axis, 40f64.to_radians()) * Vector3::z();
+            let steps = 400;
+            let lowest = (0..=steps)
+                .map(|k| {
+                    let p = m
+                        .sample(m.duration() * f64::from(k) / f64::from(steps))
+                        .position;
+                    n.dot(&(p - marker))
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(lowest >= 0.015, "azimuth {azimuth_deg}°: {lowest:.4} m");
+        }
+    }
+
+    #[test]
+    fn the_on_surface_pass_slows_as_the_tip_lags_but_never_stops() {
+        assert_eq!(pass_rate(0.0), 1.0);
+        assert_eq!(pass_rate(PASS_LAG_FREE_M), 1.0);
+        let mid = 0.5 * (PASS_LAG_FREE_M + PASS_LAG_HELD_M);
+        assert!((pass_rate(mid) - 0.5).abs() < 1e-12);
+        assert_eq!(pass_rate(PASS_LAG_HELD_M), PASS_RATE_MIN);
+        assert_eq!(pass_rate(0.01), PASS_RATE_MIN);
+        // Monotone in between.
+        let mut last = 1.0;
+        for k in 0..=100 {
+            let r = pass_rate(PASS_LAG_HELD_M * 1.2 * f64::from(k) / 100.0);
+            assert!(r <= last + 1e-15 && r >= PASS_RATE_MIN);
+            last = r;
+        }
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 
+use super::patterns::pass_rate;
 use super::task::{SensorPause, Task};
 use super::{ControllerParams, OrientationMode, TaskState};
 use crate::force::ContactEstimate;
@@ -129,7 +130,7 @@ pub(super) fn references(
     let lambda_d = p.force;
     match task.state {
         TaskState::Tare => References::free(surface.hold(task.hold_position)),
-        TaskState::Calibrate => calibration(task, &surface, x, elapsed),
+        TaskState::Calibrate => calibration(task, &surface, x),
         TaskState::Approach => {
             let dir = *x.approach_dir;
             let mut r = surface.hold(task.hold_position + dir * (p.approach_speed * elapsed));
@@ -205,13 +206,16 @@ fn track(
 }
 
 /// `Calibrate`: the pattern traced in free space, or on the surface under force control (its
-/// points lifted onto the measured tangent plane, the normal left to the force loop).
-fn calibration(task: &Task, surface: &Surface, x: &ReferenceInputs, elapsed: f64) -> References {
+/// points lifted onto the measured tangent plane, the normal left to the force loop). On the
+/// surface the pattern's clock runs at [`pass_rate`] of the tip's lag behind it, its
+/// velocity and acceleration scaled to match.
+fn calibration(task: &mut Task, surface: &Surface, x: &ReferenceInputs) -> References {
     let Some(pattern) = &task.pattern else {
         return References::free(surface.hold(task.hold_position));
     };
-    let s = pattern.sample(elapsed);
+    let s = pattern.sample(task.pattern_clock);
     if !task.pattern_on_surface {
+        task.pattern_clock += x.dt;
         let mut r = surface.hold(s.position);
         r.velocity = s.velocity;
         r.acceleration = s.acceleration;
@@ -220,9 +224,12 @@ fn calibration(task: &Task, surface: &Surface, x: &ReferenceInputs, elapsed: f64
     let n = surface.normal;
     let tip = x.tip.position;
     let onto = |v: Vector3<f64>| v - n * n.dot(&v);
+    let lag = onto(s.position - tip).norm();
+    let rate = pass_rate(lag);
+    task.pattern_clock += x.dt * rate;
     let mut r = surface.hold(tip + onto(s.position - tip));
-    r.velocity = onto(s.velocity);
-    r.acceleration = onto(s.acceleration);
+    r.velocity = onto(s.velocity) * rate;
+    r.acceleration = onto(s.acceleration) * (rate * rate);
     let r = clamp_to_tip(r, &tip, x.params.max_position_error);
     References::pressing(r, x.params.force)
 }
@@ -309,6 +316,44 @@ mod tests {
                 planned_velocity: Vector3::zeros(),
             },
         )
+    }
+
+    #[test]
+    fn the_on_surface_pass_waits_for_a_tip_held_back_and_runs_with_one_that_follows() {
+        use super::super::patterns::{PASS_LAG_FREE_M, PASS_RATE_MIN};
+        use crate::trajectory::{PassMove, WaypointMove};
+        // A straight leg along x through the tip (at (0.6, 0, 0.1)), its midpoint there at
+        // 2.5 s.
+        let tip = Vector3::new(0.6, 0.0, 0.1);
+        let ends = [tip - Vector3::x() * 0.025, tip + Vector3::x() * 0.025];
+        let line = WaypointMove::new(&ends, 0.01, 0.0);
+        let mut t = task(TaskState::Calibrate);
+        t.pattern = Some(PassMove::Waypoints(line));
+        t.pattern_on_surface = true;
+        // The reference at the tip: the clock runs with time, the velocity in full.
+        t.pattern_clock = 2.5;
+        let r = refs(&mut t, 2.0, None, 1.0);
+        assert!((t.pattern_clock - 2.501).abs() < 1e-12);
+        assert!(r.force_active);
+        let full = r.motion.velocity.norm();
+        assert!(full > 0.0);
+        // Far ahead of the tip (the tip held back): a quarter of the rate and of the velocity.
+        t.pattern_clock = 3.0;
+        let r = refs(&mut t, 2.1, None, 1.0);
+        assert!((t.pattern_clock - (3.0 + 1e-3 * PASS_RATE_MIN)).abs() < 1e-12);
+        let ahead = (r.motion.position - tip).norm();
+        assert!(ahead > 10.0 * PASS_LAG_FREE_M, "{ahead}");
+        let own = t.pattern.as_ref().unwrap().sample(3.0).velocity.norm();
+        let slowed = r.motion.velocity.norm();
+        assert!(
+            (slowed / own - PASS_RATE_MIN).abs() < 1e-9,
+            "{slowed} against {own}"
+        );
+        // In free space the clock is the time.
+        t.pattern_on_surface = false;
+        t.pattern_clock = 0.2;
+        let _ = refs(&mut t, 2.2, None, 0.0);
+        assert!((t.pattern_clock - 0.201).abs() < 1e-12);
     }
 
     #[test]

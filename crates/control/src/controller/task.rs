@@ -40,6 +40,9 @@ pub(super) struct Task {
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
     pub pattern: Option<PassMove>,
     pub pattern_on_surface: bool,
+    /// How far into `pattern` its reference is, s: the time since it began, but on the
+    /// surface held back while the tip lags ([`super::patterns::pass_rate`]).
+    pub pattern_clock: f64,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     pub surface_offset: Vector3<f64>,
     /// The camera-move recovery under way, if any.
@@ -66,6 +69,7 @@ impl Task {
             lost_since: None,
             pattern: None,
             pattern_on_surface: false,
+            pattern_clock: 0.0,
             surface_offset: Vector3::zeros(),
             recovery: CameraMoveRecovery::new(model),
             pause: None,

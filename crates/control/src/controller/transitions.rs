@@ -90,7 +90,7 @@ impl Controller {
             finished,
             pattern_done: self.task.pattern.as_ref().is_none_or(|m| {
                 let on_surface = self.task.pattern_on_surface.then_some(&contact.normal);
-                pattern_traced(m, elapsed, &tip.position, on_surface)
+                pattern_traced(m, self.task.pattern_clock, &tip.position, on_surface)
             }),
             on_surface_pass: self.task.pattern_on_surface,
             recovery_since: self.task.recovery.since(),
@@ -212,6 +212,7 @@ impl Controller {
             // The free-space pass (SPEC §4 (1)) from the tip, by way of its start: after the
             // tare, and again after a camera move before contact (the points so far void).
             Action::StartFreeSpacePass => {
+                self.task.pattern_clock = 0.0;
                 self.task.pattern = Some(PassMove::Waypoints(calibration_pattern(
                     &tip.position,
                     &self.task.hold_position,
@@ -234,6 +235,7 @@ impl Controller {
                     path.as_ref(),
                     camera.params(),
                 );
+                self.task.pattern_clock = 0.0;
                 self.task.pattern = Some(PassMove::Smooth(pattern));
                 VisionAction::ResumeCollecting
             }

@@ -48,6 +48,10 @@ pub struct VisionParams {
     pub tool_point: ToolPoint,
     /// Free-space calibration pattern: a square of this half size, m, traced at
     /// `pattern_lift_m` above the start and again `layer_gap_m` higher, at `pattern_speed_m_s`.
+    /// The first layer clears a plane through the first marker tilted by 40° (SPEC §7's
+    /// steepest) with the start 20 mm above it: its corners are `√2 · 0.05 m` out, where such a
+    /// plane rises 59 mm, and the layer is 80 mm up. At 30 mm the tool struck 36–40° slopes
+    /// during the free-space pass (18 of the envelope's 300 draws lost contact only there).
     pub pattern_half_size_m: f64,
     pub pattern_lift_m: f64,
     pub layer_gap_m: f64,
@@ -76,7 +80,7 @@ impl Default for VisionParams {
             marker_in_flange: Vector3::new(0.0, 0.0, 0.05),
             tool_point: ToolPoint::Tip,
             pattern_half_size_m: 0.05,
-            pattern_lift_m: 0.03,
+            pattern_lift_m: 0.06,
             layer_gap_m: 0.05,
             pattern_speed_m_s: 0.1,
             move_threshold_px: 2.5,
