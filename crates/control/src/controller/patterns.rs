@@ -123,19 +123,35 @@ pub(super) fn surface_pattern(
 pub(super) const PASS_LAG_FREE_M: f64 = 0.25e-3;
 pub(super) const PASS_LAG_HELD_M: f64 = 0.5e-3;
 
+/// A tip moving at this fraction of the pass's own speed follows it: the clock runs at least
+/// twice as fast as the tip's share of that speed.
+pub(super) const PASS_FOLLOW_FRACTION: f64 = 0.5;
 /// The slowest the on-surface pass's clock runs while the tip lags.
 pub(super) const PASS_RATE_MIN: f64 = 0.25;
 
-/// How fast the on-surface pass's clock runs with the tip `lag` m behind its reference: 1 up
-/// to [`PASS_LAG_FREE_M`], [`PASS_RATE_MIN`] from [`PASS_LAG_HELD_M`], linear between. Static
-/// friction holds the tip when the pass sets off; a reference that ran on wound up its error
-/// (0.86 mm and the pass's 15 mm/s on a PUMA at 100 kN/m, μ = 0.59), and the tip, breaking
-/// away, was thrown after it (−14 % of λ_d). Held back, the reference creeps on at a quarter
-/// of its speed: its error grows slowly to what breaks the tip away (a reference that
-/// stopped left a Panda's tip held 0.6 mm behind by its joints' friction until the run timed
-/// out; at 0.1, 3 of 300 envelope draws did). The tip lags 0.05–0.08 mm (median) sliding.
-pub(super) fn pass_rate(lag: f64) -> f64 {
-    ((PASS_LAG_HELD_M - lag) / (PASS_LAG_HELD_M - PASS_LAG_FREE_M)).clamp(PASS_RATE_MIN, 1.0)
+/// How fast the on-surface pass's clock runs with the tip `lag` m behind its reference and
+/// moving at `tip_speed` along the surface against the reference's `speed`, m/s: 1 up to
+/// [`PASS_LAG_FREE_M`], [`PASS_RATE_MIN`] from [`PASS_LAG_HELD_M`], linear between, but never
+/// slower than the tip's speed over [`PASS_FOLLOW_FRACTION`] of the pass's: a tip dragging
+/// steadily behind a soft surface's reference is not held, and one following a slowed clock
+/// speeds it up (on MuJoCo at 1 kN/m a sliding tip lags 0.9 mm at any speed: 12 passes of 300
+/// slowed to a quarter timed out on the lag alone, 5 when the clock ran as fast as the tip
+/// did, which then settled at a quarter too). Static friction holds the tip when the pass
+/// sets off; a reference that ran on wound up its error (0.86 mm and the pass's 15 mm/s on a
+/// PUMA at 100 kN/m, μ = 0.59), and the tip, breaking away, was thrown after it (−14 % of
+/// λ_d). Held back, the reference creeps on at a quarter of its speed: its error grows slowly
+/// to what breaks the tip away (a reference that stopped left a Panda's tip held 0.6 mm
+/// behind by its joints' friction until the run timed out; at a tenth, 3 of 300 envelope
+/// draws did). The tip lags 0.05–0.08 mm (median) sliding on the built-in plant.
+pub(super) fn pass_rate(lag: f64, tip_speed: f64, speed: f64) -> f64 {
+    let held =
+        ((PASS_LAG_HELD_M - lag) / (PASS_LAG_HELD_M - PASS_LAG_FREE_M)).clamp(PASS_RATE_MIN, 1.0);
+    let moving = if speed > 0.0 {
+        (tip_speed / (PASS_FOLLOW_FRACTION * speed)).min(1.0)
+    } else {
+        0.0
+    };
+    held.max(moving)
 }
 
 /// A pass is traced this long after its last waypoint's time, s, once the tip is there.
@@ -224,19 +240,32 @@ mod tests {
 
     #[test]
     fn the_on_surface_pass_slows_as_the_tip_lags_but_never_stops() {
-        assert_eq!(pass_rate(0.0), 1.0);
-        assert_eq!(pass_rate(PASS_LAG_FREE_M), 1.0);
+        // A tip at rest (held by static friction) behind a reference moving at 15 mm/s.
+        let held = |lag| pass_rate(lag, 0.0, 0.015);
+        assert_eq!(held(0.0), 1.0);
+        assert_eq!(held(PASS_LAG_FREE_M), 1.0);
         let mid = 0.5 * (PASS_LAG_FREE_M + PASS_LAG_HELD_M);
-        assert!((pass_rate(mid) - 0.5).abs() < 1e-12);
-        assert_eq!(pass_rate(PASS_LAG_HELD_M), PASS_RATE_MIN);
-        assert_eq!(pass_rate(0.01), PASS_RATE_MIN);
+        assert!((held(mid) - 0.5).abs() < 1e-12);
+        assert_eq!(held(PASS_LAG_HELD_M), PASS_RATE_MIN);
+        assert_eq!(held(0.01), PASS_RATE_MIN);
         // Monotone in between.
         let mut last = 1.0;
         for k in 0..=100 {
-            let r = pass_rate(PASS_LAG_HELD_M * 1.2 * f64::from(k) / 100.0);
+            let r = held(PASS_LAG_HELD_M * 1.2 * f64::from(k) / 100.0);
             assert!(r <= last + 1e-15 && r >= PASS_RATE_MIN);
             last = r;
         }
+        // A tip that follows at half the pass's speed or more, however far behind, keeps it
+        // running; one following a clock slowed to a quarter, twice as fast as that.
+        assert_eq!(pass_rate(0.01, 0.0075, 0.015), 1.0);
+        let quarter = PASS_RATE_MIN * 0.015;
+        let r = pass_rate(0.01, quarter, 0.015);
+        assert!(
+            (r - PASS_RATE_MIN / PASS_FOLLOW_FRACTION).abs() < 1e-12,
+            "{r}"
+        );
+        // A reference at rest: the lag alone.
+        assert_eq!(pass_rate(0.01, 0.001, 0.0), PASS_RATE_MIN);
     }
 
     #[test]

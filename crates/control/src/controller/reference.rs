@@ -225,7 +225,7 @@ fn calibration(task: &mut Task, surface: &Surface, x: &ReferenceInputs) -> Refer
     let tip = x.tip.position;
     let onto = |v: Vector3<f64>| v - n * n.dot(&v);
     let lag = onto(s.position - tip).norm();
-    let rate = pass_rate(lag);
+    let rate = pass_rate(lag, onto(x.tip.velocity).norm(), onto(s.velocity).norm());
     task.pattern_clock += x.dt * rate;
     let mut r = surface.hold(tip + onto(s.position - tip));
     r.velocity = onto(s.velocity) * rate;
