@@ -58,6 +58,10 @@ struct Disk {
     centre: Vector2<f64>,
     radius: f64,
     level: f64,
+    /// Foreshortening: the disk seen at an angle is an ellipse whose axis at `squash_angle`
+    /// (rad) is `squash` × the radius (1: a disk).
+    squash: f64,
+    squash_angle: f64,
 }
 
 impl Disk {
@@ -66,7 +70,25 @@ impl Disk {
             centre: Vector2::new(x, y),
             radius,
             level,
+            squash: 1.0,
+            squash_angle: 0.0,
         }
+    }
+
+    /// The disk foreshortened to `squash` × its radius along the direction at `angle` (rad).
+    fn squashed(mut self, squash: f64, angle: f64) -> Self {
+        self.squash = squash;
+        self.squash_angle = angle;
+        self
+    }
+
+    /// Whether the point `p` lies on the (foreshortened) disk.
+    fn contains(&self, p: &Vector2<f64>) -> bool {
+        let d = p - self.centre;
+        let (c, s) = (self.squash_angle.cos(), self.squash_angle.sin());
+        let along = (d.x * c + d.y * s) / self.squash;
+        let across = -d.x * s + d.y * c;
+        along * along + across * across <= self.radius * self.radius
     }
 }
 
@@ -93,7 +115,7 @@ fn render(width: usize, height: usize, disks: &[Disk], noise: f64, rng: &mut Rng
                         );
                         sum += disks
                             .iter()
-                            .find(|d| (p - d.centre).norm_squared() <= d.radius * d.radius)
+                            .find(|d| d.contains(&p))
                             .map_or(BACKGROUND, |d| d.level);
                     }
                 }
@@ -329,6 +351,29 @@ fn single_markers_are_classified_by_polarity() {
         "{}",
         dark.mass
     );
+}
+
+#[test]
+fn a_foreshortened_marker_is_a_marker_not_two() {
+    // A marker on a surface seen 50–60° off its normal (a 40° slope under a camera tilted 20°:
+    // SPEC §7's envelope) is an ellipse of elongation 1/cos: 1.56–2. It is smaller than a
+    // marker seen face-on, where two touching markers are twice as big.
+    let mut seen = 0;
+    for (k, (squash, angle)) in [(0.64, 0.0f64), (0.6, 0.7), (0.55, 1.9), (0.5, 2.6)]
+        .into_iter()
+        .enumerate()
+    {
+        for seed in 0..4 {
+            let disk = Disk::new(15.3 + 0.17 * seed as f64, 15.6, MARKER_RADIUS, DARK)
+                .squashed(squash, angle);
+            let blobs = detect_one(&[disk], 40 + 4 * k as u64 + seed);
+            assert_eq!(blobs.len(), 1, "{blobs:?}");
+            assert_eq!(blobs[0].class, BlobClass::PathMarker, "{:?}", blobs[0]);
+            seen += usize::from(blobs[0].elongation > 1.5);
+        }
+    }
+    // The elongation alone would have called these merged.
+    assert!(seen >= 8, "{seen} of 16 elongated past 1.5");
 }
 
 #[test]

@@ -22,8 +22,11 @@ pub struct PerceptionConfig {
     pub merged_area_factor: f64,
     /// More mask pixels than this × the expected area: [`BlobClass::Unknown`] (8).
     pub max_area_factor: f64,
-    /// [`Blob::elongation`](super::Blob::elongation) above this: [`BlobClass::Merged`] (1.5; a
-    /// noisy single marker stays below ≈ 1.15, two touching ones are ≈ 2).
+    /// [`Blob::elongation`](super::Blob::elongation) above this on a blob of more than the
+    /// expected area: [`BlobClass::Merged`] (1.5; a noisy single marker seen face-on stays below
+    /// ≈ 1.15, two touching ones are ≈ 2 at twice the area). A marker seen at an angle θ off its
+    /// surface's normal is as elongated, 1/cos θ (1.56 at 50°), but smaller, cos θ × the area:
+    /// it stays a marker.
     pub max_elongation: f64,
     /// Blob capacity per frame (64); more components fail the frame with
     /// [`PerceptionError::TooManyBlobs`].
@@ -64,7 +67,7 @@ impl PerceptionConfig {
             BlobClass::Unknown
         } else if n > self.merged_area_factor * area
             || elongation.is_nan()
-            || elongation > self.max_elongation
+            || (elongation > self.max_elongation && n > area)
         {
             BlobClass::Merged
         } else {
@@ -143,5 +146,31 @@ impl PerceptionConfig {
             self.max_blobs >= 1,
             "expected ≥ 1",
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_elongated_blob_is_merged_only_when_bigger_than_a_marker() {
+        let config = PerceptionConfig::default();
+        let area = config.expected_area_px(Polarity::Dark);
+        let class = |n: f64, e| config.classify(Polarity::Dark, n.round() as usize, e);
+        // Face-on, foreshortened to 0.6 (53° off the normal), and at the area limits.
+        assert_eq!(class(area, 1.1), BlobClass::PathMarker);
+        assert_eq!(class(0.6 * area, 1.0 / 0.6), BlobClass::PathMarker);
+        assert_eq!(class(0.95 * area, 1.6), BlobClass::PathMarker);
+        // Two markers: twice the area, or elongated and bigger than one.
+        assert_eq!(class(2.0 * area, 2.0), BlobClass::Merged);
+        assert_eq!(class(1.3 * area, 1.6), BlobClass::Merged);
+        assert_eq!(class(1.3 * area, 1.2), BlobClass::PathMarker);
+        assert_eq!(class(0.6 * area, f64::NAN), BlobClass::Merged);
+        assert_eq!(class(0.2 * area, 1.0), BlobClass::Unknown);
+        assert_eq!(
+            config.classify(Polarity::Bright, 9, 1.7),
+            BlobClass::ToolMarker
+        );
     }
 }
