@@ -100,6 +100,12 @@ impl StiffnessProbe {
         )
     }
 
+    /// Whether the contact may have changed since the stiffness was last measured (the force
+    /// left its band for a change, and the probe has not measured it yet).
+    pub fn contact_changed(&self) -> bool {
+        !matches!(self.phase, Phase::Watching { .. })
+    }
+
     /// Whether a bump is under way.
     pub fn probing(&self) -> bool {
         matches!(self.phase, Phase::Probing { .. })
@@ -202,11 +208,11 @@ mod tests {
     fn a_change_then_a_settle_starts_one_bump_that_finishes_after_its_duration() {
         let p = ProbeParams::default();
         let mut probe = StiffnessProbe::new(p);
-        assert!(!probe.softer_in_doubt());
+        assert!(!probe.softer_in_doubt() && !probe.contact_changed());
         let (ev, t) = hold(&mut probe, 0.0, 0.05, 0.4);
         assert!(ev.is_empty(), "no bump while the force is off");
         // The force fell: the surface may be softer until the bump has measured it.
-        assert!(probe.softer_in_doubt());
+        assert!(probe.softer_in_doubt() && probe.contact_changed());
         // Still outside the settle band: waiting.
         let (ev, t) = hold(&mut probe, t, 0.5, 0.05);
         assert!(ev.is_empty());
@@ -215,7 +221,7 @@ mod tests {
         assert!(probe.probing());
         let (ev, t) = hold(&mut probe, t, p.duration_s + p.tail_s, 0.0);
         assert_eq!(ev, vec![ProbeEvent::Finish]);
-        assert!(!probe.probing() && !probe.softer_in_doubt());
+        assert!(!probe.probing() && !probe.softer_in_doubt() && !probe.contact_changed());
         // Once per change.
         let (ev, _) = hold(&mut probe, t, 1.0, 0.0);
         assert!(ev.is_empty());
@@ -229,6 +235,8 @@ mod tests {
         let (ev, _) = hold(&mut probe, t, 0.2, 0.0);
         assert_eq!(ev, vec![ProbeEvent::Start]);
         assert!(probe.probing() && !probe.softer_in_doubt());
+        // Stiffer or softer, the contact changed until the bump has measured it.
+        assert!(probe.contact_changed());
     }
 
     #[test]

@@ -29,6 +29,7 @@ mod params;
 mod patterns;
 mod ramp;
 mod reference;
+mod surface_motion;
 mod task;
 mod terms;
 mod tick;
@@ -46,6 +47,7 @@ use disturbance::DisturbanceObserver;
 use force_loop::ForceLoop;
 use io::InputCheck;
 use joint_input::JointInput;
+use surface_motion::SurfaceMotion;
 use task::Task;
 use terms::ModelTerms;
 use wrench_input::WrenchInput;
@@ -78,6 +80,8 @@ pub struct Controller {
     task: Task,
     /// The integral of (3.19).
     force_loop: ForceLoop,
+    /// The surface's normal motion under the tip, which `K_dn` leaves undamped.
+    surface_motion: SurfaceMotion,
     /// The push that breaks a stuck tip away.
     /// The friction force the torques cancel (tick.rs, `cancel_friction`), N.
     friction_cancelled: Vector3<f64>,
@@ -139,6 +143,7 @@ impl Controller {
             probe: StiffnessProbe::new(params.probe),
             task: Task::new(&model),
             force_loop: ForceLoop::default(),
+            surface_motion: SurfaceMotion::default(),
             friction_cancelled: Vector3::zeros(),
             disturbance: DisturbanceObserver::default(),
             frame: FrameOutcome::default(),

@@ -220,6 +220,7 @@ impl Controller {
         let lambda_ref = refs.lambda_ref;
         if !refs.force_active {
             self.force_loop.reset();
+            self.surface_motion.reset();
             let mut u = motion_control(&p.gains, &refs.motion, &terms.tip);
             // The approach is damped along its direction as the contact will be. Not with a
             // model trusted only to a fraction: there the switch from the damped approach to
@@ -251,7 +252,23 @@ impl Controller {
             &n,
             &contact.normal_rate,
         );
-        let normal_velocity = n.dot(&terms.tip.velocity);
+        // K_dn damps the tip's motion into the surface, not the surface's own under it.
+        let tip_normal_velocity = n.dot(&terms.tip.velocity);
+        let tangential_speed = (terms.tip.velocity - n * tip_normal_velocity).norm();
+        // Not with a contact that may have changed since k̂ was measured: a surface that
+        // softens sinks the tip while λ̇/k̂ reads a fifth of it.
+        let k = self
+            .stiffness
+            .estimate()
+            .filter(|_| !self.probe.contact_changed());
+        let surface = self.surface_motion.update(
+            tip_normal_velocity,
+            tangential_speed,
+            contact.lambda,
+            k,
+            dt,
+        );
+        let normal_velocity = tip_normal_velocity - surface;
         let ff = self.normal_feedforward(t);
         let u_f = hybrid_force(
             &normal.m_t,
