@@ -116,7 +116,12 @@ impl Controller {
             Action::RestartTracking => self.guidance.restart(&tip.position),
             Action::BeginRamp => {
                 // A first touch slides to find the normal; after a loss it is known.
-                let (from, to, ramp_s) = (contact.lambda, self.params.force, self.params.ramp_s);
+                // From the force as it is now, not as the 5 ms low-pass has it: rising at the
+                // touch, λ̂ lags it (1.2 of 1.9 N on a PUMA at 1e5 N/m), and a ramp begun below
+                // the contact's force backs the tool off a stiff surface.
+                let raw = self.contact.predicted_force(contact).dot(&contact.normal);
+                let from = contact.lambda.max(raw);
+                let (to, ramp_s) = (self.params.force, self.params.ramp_s);
                 self.task.ramp = if self.contact.slid() {
                     RampPlan::direct(from, to, ramp_s)
                 } else {
