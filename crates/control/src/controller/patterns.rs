@@ -120,8 +120,8 @@ pub(super) fn surface_pattern(
 
 /// The tip's lag behind the on-surface pass's reference (along the surface) up to which the
 /// pass runs at full speed, and from which it waits, m.
-pub(super) const PASS_LAG_FREE_M: f64 = 0.25e-3;
-pub(super) const PASS_LAG_HELD_M: f64 = 0.5e-3;
+pub(super) const PASS_LAG_FREE_M: f64 = 0.05e-3;
+pub(super) const PASS_LAG_HELD_M: f64 = 0.15e-3;
 
 /// A tip moving at this fraction of the pass's own speed follows it: the clock runs at least
 /// twice as fast as the tip's share of that speed.
@@ -142,7 +142,10 @@ pub(super) const PASS_RATE_MIN: f64 = 0.25;
 /// λ_d). Held back, the reference creeps on at a quarter of its speed: its error grows slowly
 /// to what breaks the tip away (a reference that stopped left a Panda's tip held 0.6 mm
 /// behind by its joints' friction until the run timed out; at a tenth, 3 of 300 envelope
-/// draws did). The tip lags 0.05–0.08 mm (median) sliding on the built-in plant.
+/// draws did). The tip lags 0.05–0.08 mm (median) sliding on the built-in plant, where the
+/// clock follows it. Held from 0.05 mm rather than 0.25 mm, a stuck tip breaks away with less
+/// of the reference's error wound up: a PUMA's force max at 1e5 N/m and μ = 0.47 went from
+/// 10.1 % to 5.9 % as the pass set off.
 pub(super) fn pass_rate(lag: f64, tip_speed: f64, speed: f64) -> f64 {
     let held =
         ((PASS_LAG_HELD_M - lag) / (PASS_LAG_HELD_M - PASS_LAG_FREE_M)).clamp(PASS_RATE_MIN, 1.0);
