@@ -43,6 +43,8 @@ pub struct StiffnessEstimator {
     collecting: bool,
     /// A probe's fit is under way (time a regressor), and the time since its start, s.
     probe: Option<f64>,
+    /// Where the tip was when the slide that finds the normal began (while it slides).
+    slide_from: Option<Vector3<f64>>,
 }
 
 impl StiffnessEstimator {
@@ -55,6 +57,7 @@ impl StiffnessEstimator {
             taken: None,
             collecting: true,
             probe: None,
+            slide_from: None,
         }
     }
 
@@ -71,8 +74,29 @@ impl StiffnessEstimator {
         self.sums += w * w.transpose();
     }
 
-    /// One tick of travel without a sample (the tip slides to find the normal: its force
-    /// then says nothing of the stiffness), and the normal of the tick.
+    /// One tick of the slide that finds the normal, the tip at `position` (measured): no
+    /// sample (the force is then the force loop's, not the surface's), and the travel over the
+    /// whole slide taken from the positions where it began and ended ([`Self::end_slide`]), not
+    /// from the velocity: integrated over the 10 mm out and back, the estimated velocity was
+    /// 20–45 µm off the encoders' displacement, and on the cylinder's 24° flank that read as
+    /// 16 µm of depth of a 100 µm press (k̂ 40 % high).
+    pub fn slide(&mut self, position: &Vector3<f64>, normal: &Vector3<f64>) {
+        if !self.collecting {
+            return;
+        }
+        self.normal = *normal;
+        self.slide_from.get_or_insert(*position);
+    }
+
+    /// Ends a slide under way with the tip at `position`: its travel is the displacement since
+    /// the slide began (a no-op without one).
+    pub fn end_slide(&mut self, position: &Vector3<f64>) {
+        if let Some(from) = self.slide_from.take() {
+            self.travel += position - from;
+        }
+    }
+
+    /// One tick of travel without a sample, and the normal of the tick.
     pub fn travel(&mut self, velocity: &Vector3<f64>, normal: &Vector3<f64>, dt: f64) {
         if !self.collecting {
             return;
@@ -162,6 +186,7 @@ impl StiffnessEstimator {
     /// Starts a new fit (a probe); the estimate in use stays until [`Self::finish`].
     pub fn restart(&mut self) {
         self.travel = Vector3::zeros();
+        self.slide_from = None;
         self.sums = Matrix6::zeros();
         self.probe = Some(0.0);
         self.collecting = true;
@@ -285,6 +310,52 @@ mod tests {
         est.add(k * depth, &Vector3::zeros(), &Vector3::z(), dt);
         let right = est.estimate().unwrap();
         assert!((right - k).abs() < 1e-6 * k, "{right}");
+    }
+
+    #[test]
+    fn a_slide_counts_the_displacement_between_its_ends_not_the_velocity() {
+        // 50 kN/m under a normal tilted 24° (a cylinder's flank): pressed to 2 N, a slide of
+        // 5 mm out and back along the tangent, then pressed on to 4 N. While the tip slides
+        // out (at 3 mm/s) the velocity reads 0.4 % of its speed off along the base x axis, as
+        // the observer's did (20 µm by the slide's end).
+        let (k, dt) = (5e4, 1e-3);
+        let n = Vector3::new(-24f64.to_radians().sin(), 0.0, 24f64.to_radians().cos());
+        let tangent = Vector3::new(n.z, 0.0, -n.x);
+        let press = |est: &mut StiffnessEstimator, from: f64, to: f64, at: &mut Vector3<f64>| {
+            let steps = 200;
+            let dd = (to - from) / k / steps as f64;
+            for i in 1..=steps {
+                *at -= n * dd;
+                let lambda = from + (to - from) * i as f64 / steps as f64;
+                est.add(lambda, &(-n * dd / dt), &n, dt);
+            }
+        };
+        let fit = |by_positions: bool| {
+            let mut est = StiffnessEstimator::new();
+            let mut at = Vector3::new(0.48, 0.0, 0.2);
+            press(&mut est, 0.25, 2.0, &mut at);
+            let (steps, speed) = (1667, 3e-3);
+            for i in 0..2 * steps {
+                let (s, v) = if i < steps {
+                    let off = Vector3::x() * (0.004 * speed);
+                    (speed * dt * i as f64, tangent * speed + off)
+                } else {
+                    (speed * dt * (2 * steps - i) as f64, -tangent * speed)
+                };
+                if by_positions {
+                    est.slide(&(at + tangent * s), &n);
+                } else {
+                    est.travel(&v, &n, dt);
+                }
+            }
+            est.end_slide(&at);
+            press(&mut est, 2.0, 4.0, &mut at);
+            est.estimate().unwrap()
+        };
+        let (now, integrated) = (fit(true), fit(false));
+        assert!((now / k - 1.0).abs() < 0.01, "{now}");
+        // The velocity's 20 µm along x, 8 µm of it along the normal, read as depth.
+        assert!((integrated / k - 1.0).abs() > 0.1, "{integrated}");
     }
 
     #[test]

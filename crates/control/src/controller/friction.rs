@@ -34,23 +34,45 @@ pub(super) fn tangential_force(contact: &ContactEstimate) -> Vector3<f64> {
     contact.force - n * n.dot(&contact.force)
 }
 
+/// What the friction stage does this tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    /// Pressing on a fresh reading: cancel this share `c` of the measured tangential force.
+    Cancel(f64),
+    /// Pressing, the F/T silent and ridden through: the friction the last reading showed is
+    /// still there, unseen, and stays cancelled. Released, its push gone, a sliding tip braked
+    /// and the true force swung by 10.4 % of λ_d after a 50 ms dropout (sloped, μ = 0.3).
+    Keep,
+    /// Not pressing (or paused): what was cancelled is released.
+    Release,
+}
+
 /// The friction stage's torque, `−J_vᵀ f` plus the normal force against the pull of what is
-/// left of the measured tangential force `tangential` (`on`: pressing on a fresh reading; `c`
-/// the share cancelled), and the force `f` cancelled now, from `previous` ([`friction_release`]).
+/// left of the measured tangential force `tangential`, and the force `f` cancelled now, from
+/// `previous` ([`friction_release`]).
 fn friction_stage(
     terms: &Terms,
     normal: &NormalTerms,
     tangential: &Vector3<f64>,
     previous: &Vector3<f64>,
-    (on, c): (bool, f64),
+    stage: Stage,
     dt: f64,
 ) -> (JointVector, Vector3<f64>) {
-    let target = if on { tangential * c } else { Vector3::zeros() };
-    let f = friction_release(previous, &target, dt);
+    let c = match stage {
+        Stage::Cancel(c) => c,
+        Stage::Keep => {
+            return (
+                friction_torque(&terms.arm.jacobian, previous, 1.0),
+                *previous,
+            )
+        }
+        Stage::Release => {
+            let f = friction_release(previous, &Vector3::zeros(), dt);
+            return (friction_torque(&terms.arm.jacobian, &f, 1.0), f);
+        }
+    };
+    let f = friction_release(previous, &(tangential * c), dt);
     let cancel = friction_torque(&terms.arm.jacobian, &f, 1.0);
-    if !on {
-        return (cancel, f);
-    }
     let pull = normal.jv_t_n * (normal.tangential_pull(&(tangential - f)) * c);
     (cancel + pull, f)
 }
@@ -77,14 +99,18 @@ impl Controller {
         dt: f64,
     ) -> JointVector {
         let c = self.params.friction_compensation;
-        let on = c != 0.0 && self.pressing() && self.contact.fresh();
+        let stage = match (c != 0.0 && self.pressing(), self.contact.fresh()) {
+            (true, true) => Stage::Cancel(c),
+            (true, false) if self.task.pause.is_none() => Stage::Keep,
+            _ => Stage::Release,
+        };
         let tangential = tangential_force(contact);
         let (add, f) = friction_stage(
             terms,
             normal,
             &tangential,
             &self.friction_cancelled,
-            (on, c),
+            stage,
             dt,
         );
         self.friction_cancelled = f;
@@ -127,21 +153,39 @@ mod tests {
         let (terms, normal) = arm();
         let f_t = Vector3::new(-4.0, 2.0, 0.0);
         let dt = 1e-3;
-        let (tau, f) = friction_stage(&terms, &normal, &f_t, &Vector3::zeros(), (true, 1.0), dt);
+        let (tau, f) = friction_stage(
+            &terms,
+            &normal,
+            &f_t,
+            &Vector3::zeros(),
+            Stage::Cancel(1.0),
+            dt,
+        );
         assert_eq!(f, f_t);
         // All of it cancelled: nothing left to pull along the normal.
         let jv_t = terms.arm.jacobian.fixed_rows::<3>(0).transpose();
         assert!((tau + jv_t * f_t).amax() < 1e-12, "{tau}");
         // Half of it (c = 0.5): half the torque.
-        let (half, f) = friction_stage(&terms, &normal, &f_t, &Vector3::zeros(), (true, 0.5), dt);
+        let (half, f) = friction_stage(
+            &terms,
+            &normal,
+            &f_t,
+            &Vector3::zeros(),
+            Stage::Cancel(0.5),
+            dt,
+        );
         assert_eq!(f, f_t * 0.5);
         let left = normal.tangential_pull(&(f_t * 0.5)) * 0.5;
         assert!((half + jv_t * (f_t * 0.5) - normal.jv_t_n * left).amax() < 1e-12);
         // Released, not pressing: the cancelled force decays, the torque with it.
-        let (off, f) = friction_stage(&terms, &normal, &f_t, &f_t, (false, 1.0), dt);
+        let (off, f) = friction_stage(&terms, &normal, &f_t, &f_t, Stage::Release, dt);
         let a = 1.0 - (-dt / FRICTION_RELEASE_TIME_S).exp();
         assert!((f - f_t * (1.0 - a)).norm() < 1e-12, "{f}");
         assert!((off + jv_t * f).amax() < 1e-12);
+        // Ridden through: kept as it was, whatever the (stale) reading says.
+        let (kept, f) = friction_stage(&terms, &normal, &Vector3::zeros(), &f_t, Stage::Keep, dt);
+        assert_eq!(f, f_t);
+        assert!((kept + jv_t * f_t).amax() < 1e-12);
     }
 
     #[test]
@@ -149,7 +193,7 @@ mod tests {
         let (terms, normal) = arm();
         // The tip stops: the measured friction drops to 1 N while 6 N is still cancelled.
         let (f_t, previous) = (Vector3::new(-1.0, 0.0, 0.0), Vector3::new(-6.0, 0.0, 0.0));
-        let (tau, f) = friction_stage(&terms, &normal, &f_t, &previous, (true, 1.0), 1e-3);
+        let (tau, f) = friction_stage(&terms, &normal, &f_t, &previous, Stage::Cancel(1.0), 1e-3);
         assert!(f.norm() < 6.0 && f.norm() > 1.0, "{f}");
         // The contact's f_t and the stage's torque leave the tip no acceleration along the
         // normal: the pull of f_t − f is cancelled.

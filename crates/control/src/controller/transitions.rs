@@ -166,12 +166,14 @@ impl Controller {
         match action {
             // The travel from the estimated tip velocity (smoother than differenced encoders,
             // which coarse ones quantise to tens of µm); the slide that finds the normal moves
-            // the tip without a sample (its force is the force loop's, not the surface's).
+            // the tip without a sample (its force is the force loop's, not the surface's), its
+            // travel the displacement between its ends.
             Action::FitStiffness => {
                 let v = tip.velocity;
                 if self.task.ramp.sliding(self.task.elapsed(t)) {
-                    self.stiffness.travel(&v, &contact.normal, dt);
+                    self.stiffness.slide(&tip.position, &contact.normal);
                 } else {
+                    self.stiffness.end_slide(&tip.position);
                     self.stiffness.add(contact.lambda, &v, &contact.normal, dt);
                 }
             }
