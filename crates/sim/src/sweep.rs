@@ -41,6 +41,15 @@ pub enum Draw {
     Normal(f64, f64),
     /// One of the values, each as likely.
     Choice(Vec<Value>),
+    /// One of the rows, each as likely, for keys that go together (a random key written
+    /// `"a, b"`, each choice a list of one value per key): a cylinder's radius and the axis
+    /// that keeps its top where the path is.
+    Linked(Vec<Vec<Value>>),
+}
+
+/// The keys of a random key as written: `"a, b"` names keys that are drawn together.
+fn sub_keys(key: &str) -> Vec<String> {
+    key.split(',').map(|k| k.trim().to_owned()).collect()
 }
 
 /// A parsed sweep.
@@ -180,6 +189,24 @@ impl SweepSpec {
                     Some((mean, sd)) if sd >= 0.0 && sd.is_finite() => Draw::Normal(mean, sd),
                     _ => return Err(err(format!("random.\"{key}\": normal = [mean, σ] with σ ≥ 0"))),
                 },
+                Some(t) if t.contains_key("choice") && key.contains(',') => {
+                    let width = sub_keys(&key).len();
+                    let rows = t["choice"].as_array().and_then(|a| {
+                        let rows: Option<Vec<Vec<Value>>> = a
+                            .iter()
+                            .map(|row| row.as_array().filter(|r| r.len() == width).cloned())
+                            .collect();
+                        rows.filter(|r| !r.is_empty())
+                    });
+                    match rows {
+                        Some(rows) => Draw::Linked(rows),
+                        None => {
+                            return Err(err(format!(
+                                "random.\"{key}\": choice = [a non-empty list of lists of {width} values, one per key]"
+                            )))
+                        }
+                    }
+                }
                 Some(t) if t.contains_key("choice") => match t["choice"].as_array() {
                     Some(a) if !a.is_empty() => Draw::Choice(a.clone()),
                     _ => return Err(err(format!("random.\"{key}\": choice = [a non-empty list]"))),
@@ -190,16 +217,27 @@ impl SweepSpec {
                     )))
                 }
             };
-            if grid.iter().any(|(k, _)| *k == key) {
-                return Err(err(format!("\"{key}\" is both in [grid] and in [random]")));
+            if key.contains(',') && !matches!(draw, Draw::Linked(_)) {
+                return Err(err(format!(
+                    "random.\"{key}\": keys drawn together take {{ choice = [[…], …] }}"
+                )));
+            }
+            for k in sub_keys(&key) {
+                if grid.iter().any(|(g, _)| *g == k) {
+                    return Err(err(format!("\"{k}\" is both in [grid] and in [random]")));
+                }
             }
             random.push((key, draw));
         }
-        for (key, _) in grid
+        let swept: Vec<String> = grid
             .iter()
-            .map(|(k, v)| (k, v.len()))
-            .chain(random.iter().map(|(k, _)| (k, 0)))
-        {
+            .map(|(k, _)| k.clone())
+            .chain(random.iter().flat_map(|(k, _)| sub_keys(k)))
+            .collect();
+        for (i, key) in swept.iter().enumerate() {
+            if swept[..i].contains(key) {
+                return Err(err(format!("\"{key}\" is swept twice")));
+            }
             if ["seed", "name", "description"].contains(&key.as_str()) {
                 return Err(err(format!(
                     "\"{key}\" cannot be swept: each case's seed is the sweep's seed + its number, and its name the base's"
@@ -247,6 +285,19 @@ impl SweepSpec {
         for (key, values) in &self.grid {
             probes.extend(values.iter().map(|v| (key.clone(), v.clone())));
         }
+        // Keys drawn together are tried together.
+        for (key, draw) in &self.random {
+            if let Draw::Linked(rows) = draw {
+                for row in rows {
+                    let mut s = base.clone();
+                    for (k, v) in sub_keys(key).iter().zip(row) {
+                        s.set(&format!("{k}={}", text_of(v))).map_err(|e| {
+                            format!("{key} = {}: {e}", text_of(&Value::Array(row.clone())))
+                        })?;
+                    }
+                }
+            }
+        }
         for (key, draw) in &self.random {
             match draw {
                 Draw::Uniform(lo, hi) => {
@@ -257,6 +308,7 @@ impl SweepSpec {
                 Draw::Choice(values) => {
                     probes.extend(values.iter().map(|v| (key.clone(), v.clone())))
                 }
+                Draw::Linked(_) => {}
             }
         }
         for (key, value) in probes {
@@ -300,6 +352,13 @@ impl SweepSpec {
                     Value::Float(mean + sd * z)
                 }
                 Draw::Choice(values) => values[rng.random_range(0..values.len())].clone(),
+                Draw::Linked(rows) => {
+                    let row = &rows[rng.random_range(0..rows.len())];
+                    for (k, v) in sub_keys(key).into_iter().zip(row) {
+                        sets.push((k, text_of(v)));
+                    }
+                    continue;
+                }
             };
             sets.push((key.clone(), text_of(&value)));
         }
@@ -325,7 +384,7 @@ impl SweepSpec {
         self.grid
             .iter()
             .map(|(k, _)| k.clone())
-            .chain(self.random.iter().map(|(k, _)| k.clone()))
+            .chain(self.random.iter().flat_map(|(k, _)| sub_keys(k)))
             .collect()
     }
 }
@@ -354,6 +413,78 @@ samples = 3
 "camera.tilt_deg" = { uniform = [0.0, 8.0] }
 "robot.model" = { choice = ["puma560", "ur5"] }
 "#;
+
+    #[test]
+    fn keys_written_together_are_drawn_together_row_by_row() {
+        let text = r#"
+base = "flat"
+samples = 40
+[random]
+"surface.kind, surface.radius_m, surface.center_m" = { choice = [
+    ["plane", 0.3, [0.6, 0.025, 0.2]],
+    ["cylinder", 0.5, [0.6, 0.0, -0.3]],
+] }
+"camera.tilt_deg" = { uniform = [0.0, 8.0] }
+"#;
+        let spec = SweepSpec::parse(text, "s.toml").unwrap();
+        assert_eq!(
+            spec.keys(),
+            [
+                "camera.tilt_deg",
+                "surface.kind",
+                "surface.radius_m",
+                "surface.center_m"
+            ]
+        );
+        let mut kinds = [0; 2];
+        for i in 0..spec.case_count() {
+            let case = spec.case(i);
+            let value = |k: &str| {
+                case.sets
+                    .iter()
+                    .find(|(key, _)| key == k)
+                    .unwrap()
+                    .1
+                    .clone()
+            };
+            let cylinder = value("surface.kind") == "\"cylinder\"";
+            kinds[usize::from(cylinder)] += 1;
+            let (radius, centre) = if cylinder {
+                ("0.5", "[0.6, 0.0, -0.3]")
+            } else {
+                ("0.3", "[0.6, 0.025, 0.2]")
+            };
+            assert_eq!(value("surface.radius_m"), radius);
+            assert_eq!(value("surface.center_m"), centre);
+            // The scenario takes the row whole: the cylinder's top is at 0.2 m.
+            let scenario = spec.scenario(&case).unwrap();
+            if cylinder {
+                let top = scenario.surface.center_m[2] + scenario.surface.radius_m;
+                assert!((top - 0.2).abs() < 1e-12);
+            }
+        }
+        assert!(kinds[0] > 5 && kinds[1] > 5, "{kinds:?}");
+        // A row of the wrong width, a law other than choice, a key swept twice: refused.
+        for (bad, says) in [
+            ("\"surface.kind, surface.radius_m\" = { choice = [[\"plane\"]] }", "2 values"),
+            ("\"surface.tilt_deg, surface.radius_m\" = { uniform = [0.0, 1.0] }", "together"),
+            (
+                "\"surface.tilt_deg, surface.radius_m\" = { choice = [[1.0, 0.3]] }\n\"surface.radius_m\" = { uniform = [0.2, 1.0] }",
+                "twice",
+            ),
+        ] {
+            let e = SweepSpec::parse(&format!("base = \"flat\"\n[random]\n{bad}"), "s.toml")
+                .unwrap_err();
+            assert!(e.message.contains(says), "{bad}: {e}");
+        }
+        // A row the base refuses as a whole names the keys and the row.
+        let e = SweepSpec::parse(
+            "base = \"flat\"\n[random]\n\"surface.kind, surface.radius_m\" = { choice = [[\"cylinder\", -1.0]] }",
+            "s.toml",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("surface.kind, surface.radius_m"), "{e}");
+    }
 
     #[test]
     fn lists_and_ranges_make_a_grid_and_random_keys_are_drawn_samples_times() {

@@ -56,7 +56,12 @@ pub struct VisionParams {
     pub pattern_lift_m: f64,
     pub layer_gap_m: f64,
     pub pattern_speed_m_s: f64,
-    /// A camera move: the static markers' residual above this, px, for `move_frames` frames.
+    /// A camera move: the static markers' residual above this, px, for `move_frames` frames
+    /// (0.3 px; SPEC §4 says 2.5 px). A turn θ of the camera about its optical axis moves the
+    /// markers, some 40 px from the image centre, by 40θ px: 2.5 px let knocks of up to 3.5°
+    /// go unseen and R̂ stay that far off (1 of 29 envelope draws with a knock under 3° passed,
+    /// R̂ off by 1.6° at the median). The residual's noise is ≈ 0.03 px; no run of the paper
+    /// or the fault catalogue sees a move at 0.3 px that was not made.
     pub move_threshold_px: f64,
     pub move_frames: usize,
     /// The path's first marker is the one whose image lies nearest the image of the approach
@@ -83,7 +88,7 @@ impl Default for VisionParams {
             pattern_lift_m: 0.06,
             layer_gap_m: 0.05,
             pattern_speed_m_s: 0.1,
-            move_threshold_px: 2.5,
+            move_threshold_px: 0.3,
             move_frames: 5,
             start_line_m: 0.2,
             start_gate_px: 6.0,
@@ -548,6 +553,22 @@ mod tests {
             let residual = guidance.last().static_residual_px.unwrap();
             assert!(residual < 0.2, "gain {gain}: residual {residual} px");
         }
+    }
+
+    #[test]
+    fn a_knock_of_one_degree_is_a_move_and_still_markers_are_not() {
+        // Markers 15–50 px from the centre turned by 1° move 0.26–0.87 px.
+        let mut guidance = watching();
+        let still = scene(&s_markers(0.0), None, 1.0);
+        for k in 0..20 {
+            feed(&mut guidance, &still, k).unwrap();
+        }
+        assert!(!guidance.camera_moved());
+        let turned = scene(&s_markers(1.0), None, 1.0);
+        for k in 20..25 {
+            feed(&mut guidance, &turned, k).unwrap();
+        }
+        assert!(guidance.camera_moved());
     }
 
     #[test]

@@ -52,7 +52,8 @@ pub struct FrameReport {
     /// RMS distance between the seen markers and their map positions, px: `√(Σ‖cᵢ − mᵢ‖²/n)`
     /// over the `n` seen markers; `None` when none is seen. The markers are static, so this
     /// stays at the centroid noise (≈ 0.03 px) until the camera moves (SPEC §4: a persistent
-    /// jump > 2.5 px). A move larger than the gate loses the markers instead.
+    /// jump above `VisionParams::move_threshold_px`, 0.3 px). A move larger than the gate
+    /// loses the markers instead.
     pub static_residual_px: Option<f64>,
 }
 
