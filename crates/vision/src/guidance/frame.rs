@@ -204,12 +204,23 @@ impl VisionGuidance {
                 self.map_stale = false;
             }
         } else if jumped {
+            if self.over_threshold == 0 {
+                // The calibration points from before the move (this frame's comes after).
+                self.points_before_move = self.points.len();
+            }
             self.over_threshold += 1;
         } else if !watch.blocked {
             self.over_threshold = 0;
         }
         if self.over_threshold >= self.params.move_frames {
             self.over_threshold = 0;
+            if self.follow_turn(blobs) {
+                return MarkerWatch {
+                    jumped: false,
+                    confirmed: true,
+                    ..watch
+                };
+            }
             self.moved = true;
             self.move_pending = true;
             self.map_stale = true;
@@ -218,13 +229,84 @@ impl VisionGuidance {
                 self.epoch += 1;
             }
             self.estimate_state = EstimateState::Idle;
-            if let Some(map) = remeasured(tracker.map(), blobs) {
-                tracker.set_map(map);
-                self.reference = Some(map);
-                self.map_stale = false;
+            if let Some(tracker) = &mut self.tracker {
+                if let Some(map) = remeasured(tracker.map(), blobs) {
+                    tracker.set_map(map);
+                    self.reference = Some(map);
+                    self.map_stale = false;
+                }
             }
         }
         watch
+    }
+
+    /// A confirmed move that is a turn of the camera about its optical centre (`knock.rs`):
+    /// the map, the path's image, the calibration points collected so far and the estimate
+    /// (when there are) turned with it, counted as a recalibration, and no recovery — in any
+    /// state but with an estimate requested (it is of the old camera) or the recovery under
+    /// way. Whether it was.
+    fn follow_turn(&mut self, blobs: &[Blob]) -> bool {
+        let busy = self.recovering || matches!(self.estimate_state, EstimateState::Pending { .. });
+        let (Some(tracker), false) = (&self.tracker, busy) else {
+            return false;
+        };
+        let map = *tracker.map();
+        let mut fresh = [Vector2::zeros(); 2 * MarkerMap::CAPACITY];
+        let mut m = 0;
+        for blob in blobs
+            .iter()
+            .filter(|b| b.class == BlobClass::PathMarker && !b.touches_opposite)
+        {
+            if let Some(slot) = fresh.get_mut(m) {
+                *slot = blob.centroid;
+                m += 1;
+            }
+        }
+        let old = map.positions();
+        let (matched, _) = match_markers(old, &fresh[..m], 3.0);
+        let k = self.params.intrinsics;
+        let Some((turn, rms)) = knock::fit_turn(&k, old, &matched[..old.len()]) else {
+            return false;
+        };
+        if rms > knock::TURN_RESIDUAL_PX {
+            return false;
+        }
+        let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
+        // Seen markers where they are seen, hidden ones where the turn takes them.
+        for ((slot, o), found) in positions.iter_mut().zip(old).zip(&matched) {
+            match found.or_else(|| knock::turned_pixel(&k, &turn, o)) {
+                Some(p) => *slot = p,
+                None => return false,
+            }
+        }
+        let Ok(turned_map) = MarkerMap::from_positions(&positions[..old.len()]) else {
+            return false;
+        };
+        let path = ImagePath::new(&positions[..old.len()]);
+        if self.path.is_some() && path.is_none() {
+            return false;
+        }
+        // The points from the frames before the move; those since are of the turned camera.
+        let before = self.points_before_move.min(self.points.len());
+        for c in self.points[..before].iter_mut() {
+            if let Some(p) = knock::turned_pixel(&k, &turn, &c.pixel) {
+                c.pixel = p;
+            }
+        }
+        if let Some(estimate) = &mut self.estimate {
+            estimate.pose = knock::turned(&estimate.pose, &turn);
+        }
+        if let Some(tracker) = &mut self.tracker {
+            tracker.set_map(turned_map);
+        }
+        self.reference = Some(turned_map);
+        if self.map_of_estimate.is_some() {
+            self.map_of_estimate = Some(turned_map);
+            self.path = path;
+        }
+        self.map_stale = false;
+        self.recalibrations += 1;
+        true
     }
 
     /// While a calibration pass collects: the frame counted, and a clean view of the tool

@@ -138,6 +138,8 @@ pub struct VisionGuidance {
     history_len: usize,
     history_head: usize,
     points: Vec<Correspondence>,
+    /// How many of `points` came from frames before the move now being confirmed.
+    points_before_move: usize,
     pass_frames: PassFrames,
     collecting: bool,
     progress_px: f64,
@@ -195,6 +197,7 @@ impl VisionGuidance {
             history_len: 0,
             history_head: 0,
             points: Vec::with_capacity(MAX_POINTS),
+            points_before_move: 0,
             pass_frames: PassFrames::default(),
             collecting: false,
             progress_px: 0.0,
@@ -291,6 +294,7 @@ mod calibration;
 #[cfg(test)]
 mod fixtures;
 mod frame;
+mod knock;
 mod matching;
 mod recovery;
 mod task_link;
@@ -555,42 +559,64 @@ mod tests {
         }
     }
 
+    /// `s_markers(0)` scaled by `scale` about the image centre: the camera moved along its
+    /// axis, which no turn about its centre does.
+    fn s_markers_scaled(scale: f64) -> Vec<Vector2<f64>> {
+        let centre = Vector2::new(127.5, 127.5);
+        s_markers(0.0)
+            .iter()
+            .map(|p| centre + (p - centre) * scale)
+            .collect()
+    }
+
     #[test]
-    fn a_knock_of_one_degree_is_a_move_and_still_markers_are_not() {
-        // Markers 15–50 px from the centre turned by 1° move 0.26–0.87 px.
+    fn a_knock_of_one_degree_is_followed_as_a_turn_and_still_markers_are_no_move() {
+        // Markers 15–50 px from the centre turned by 1° move 0.26–0.87 px: a turn of the
+        // camera about its optical axis, followed without a recovery.
         let mut guidance = watching();
         let still = scene(&s_markers(0.0), None, 1.0);
         for k in 0..20 {
             feed(&mut guidance, &still, k).unwrap();
         }
-        assert!(!guidance.camera_moved());
+        assert!(!guidance.camera_moved() && guidance.recalibrations() == 0);
         let turned = scene(&s_markers(1.0), None, 1.0);
         for k in 20..25 {
             feed(&mut guidance, &turned, k).unwrap();
         }
-        assert!(guidance.camera_moved());
+        assert!(!guidance.camera_moved() && !guidance.take_move());
+        assert_eq!(guidance.recalibrations(), 1);
+        // The map turned with the camera: the next frames show no move.
+        for k in 25..35 {
+            feed(&mut guidance, &turned, k).unwrap();
+        }
+        let residual = guidance.last().static_residual_px.unwrap();
+        assert!(
+            residual < 0.1,
+            "residual {residual} px against the turned map"
+        );
+        assert_eq!(guidance.recalibrations(), 1);
     }
 
     #[test]
-    fn turned_markers_are_a_move_and_the_map_is_measured_again() {
+    fn a_move_that_is_no_turn_is_a_move_and_the_map_is_measured_again() {
         let mut guidance = watching();
-        let turned = scene(&s_markers(10.0), None, 1.0);
+        let moved = scene(&s_markers_scaled(1.03), None, 1.0);
         for k in 0..4 {
-            feed(&mut guidance, &turned, k).unwrap();
+            feed(&mut guidance, &moved, k).unwrap();
             assert!(!guidance.camera_moved(), "frame {k}: not yet persistent");
         }
-        feed(&mut guidance, &turned, 4).unwrap();
+        feed(&mut guidance, &moved, 4).unwrap();
         assert!(guidance.camera_moved());
         assert!(
             guidance.take_move() && !guidance.take_move(),
             "one pending move"
         );
         // The map now shows the markers where they are: the next frame is no new move.
-        feed(&mut guidance, &turned, 5).unwrap();
+        feed(&mut guidance, &moved, 5).unwrap();
         let residual = guidance.last().static_residual_px.unwrap();
         assert!(residual < 0.1, "residual {residual} px against the new map");
         for k in 6..12 {
-            feed(&mut guidance, &turned, k).unwrap();
+            feed(&mut guidance, &moved, k).unwrap();
         }
         assert!(!guidance.take_move(), "the same move counted twice");
     }

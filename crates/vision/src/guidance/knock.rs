@@ -1,0 +1,223 @@
+//! A camera knocked round its optical centre (SPEC §7's envelope: up to ±15° about the optical
+//! axis or the vertical, at any time). A pure turn `R_Δ` of the camera moves every image point
+//! by the same rotation of its ray, `r' = R_Δ r`, whatever the point's depth: the markers' old
+//! and new images give the turn (Wahba's problem, solved by the SVD), and the estimate turns with
+//! it, `R̂' = R_Δ R̂`, `Ŝ' = R_Δ Ŝ` (the optical centre stays put), at once and with the tool
+//! going on. A move that is not such a turn (the camera shifted too) leaves a residual, and the
+//! full recovery of SPEC §4 follows as before. That recovery re-estimates from the markers
+//! back-projected onto the tangent plane and the tool's turns about its tip, nearly one plane
+//! seen from 2 m: with the camera tilted under 5° its R̂ was 0.19° off at the median, 42 of 94
+//! draws past SPEC §7's 0.2°.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+use super::super::camera::{CameraIntrinsics, CameraPose};
+use super::super::perception::MarkerMap;
+
+/// The largest RMS residual of the turn's fit, px, at which the move is taken for a turn. The
+/// markers' centroids shift by a few hundredths of a pixel as a turn moves them across pixels
+/// (0.036 px at the median over the envelope's 349 turns, 0.05 at the 90th percentile), and the
+/// turn is then good to about that over the markers' 40 px from the centre: at 0.097 px a 10°
+/// turn read as 10.096°, and the path after it was off by 0.44 mm RMS. Above this the full
+/// recovery re-estimates. A shift of the camera by 1 mm moves the markers, 2 m away, by
+/// 0.024 px more at one depth than at another 0.1 m off — too little to show, but it then
+/// moves the path's image and the tool's alike.
+pub const TURN_RESIDUAL_PX: f64 = 0.06;
+/// The fewest matched markers a turn is fitted from.
+pub const TURN_MIN_MARKERS: usize = 4;
+
+/// The unit ray, camera frame, through `pixel`.
+fn ray(k: &CameraIntrinsics, pixel: &Vector2<f64>) -> Vector3<f64> {
+    let x = k.pixel_to_normalised(pixel);
+    Vector3::new(x.x, x.y, 1.0).normalize()
+}
+
+/// The pixel a camera-frame direction `d` images at (`None` behind the camera).
+fn pixel_of(k: &CameraIntrinsics, d: &Vector3<f64>) -> Option<Vector2<f64>> {
+    (d.z > 1e-9).then(|| k.image_plane_to_pixel(&(Vector2::new(d.x, d.y) * (k.focal_m / d.z))))
+}
+
+/// The turn `R_Δ` (camera frame) that best takes the rays through `old[i]` to those through
+/// `new[i]` where a marker is matched — `max Σ r'ᵢ·R rᵢ` (Wahba), `R = U diag(1, 1, det) Vᵀ` from
+/// the SVD of `Σ r'ᵢ rᵢᵀ` — and its RMS reprojection residual, px. `None` with fewer than
+/// [`TURN_MIN_MARKERS`] matches or a degenerate fit.
+fn fit_once(
+    k: &CameraIntrinsics,
+    old: &[Vector2<f64>],
+    new: &[Option<Vector2<f64>>],
+) -> Option<(Matrix3<f64>, f64, usize)> {
+    let pairs = || {
+        old.iter()
+            .zip(new)
+            .enumerate()
+            .filter_map(|(i, (o, n))| n.map(|n| (i, *o, n)))
+    };
+    if pairs().count() < TURN_MIN_MARKERS {
+        return None;
+    }
+    let b: Matrix3<f64> = pairs()
+        .map(|(_, o, n)| ray(k, &n) * ray(k, &o).transpose())
+        .sum();
+    let svd = b.svd(true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    let det = (u * v_t).determinant().signum();
+    let turn = u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, det)) * v_t;
+    let (mut sum, mut count, mut worst) = (0.0, 0.0, (0.0, 0));
+    for (i, o, n) in pairs() {
+        let e = (pixel_of(k, &(turn * ray(k, &o)))? - n).norm_squared();
+        sum += e;
+        count += 1.0;
+        if e > worst.0 {
+            worst = (e, i);
+        }
+    }
+    let rms = (sum / count).sqrt();
+    rms.is_finite().then_some((turn, rms, worst.1))
+}
+
+/// [`fit_once`], and again without the worst-fitting marker while the residual is above
+/// [`TURN_RESIDUAL_PX`] (twice at most, never below [`TURN_MIN_MARKERS`]): a marker the
+/// tool half covers has its centroid pulled by a pixel.
+pub(super) fn fit_turn(
+    k: &CameraIntrinsics,
+    old: &[Vector2<f64>],
+    new: &[Option<Vector2<f64>>],
+) -> Option<(Matrix3<f64>, f64)> {
+    let mut kept = [None; MarkerMap::CAPACITY];
+    let n = new.len().min(kept.len());
+    kept[..n].copy_from_slice(&new[..n]);
+    let mut fit = fit_once(k, old, &kept[..n])?;
+    for _ in 0..2 {
+        if fit.1 <= TURN_RESIDUAL_PX {
+            break;
+        }
+        kept[fit.2] = None;
+        match fit_once(k, old, &kept[..n]) {
+            Some(better) => fit = better,
+            None => break,
+        }
+    }
+    Some((fit.0, fit.1))
+}
+
+/// The pose turned by `R_Δ` about the optical centre: `R̂' = R_Δ R̂`, `Ŝ' = R_Δ Ŝ`.
+pub(super) fn turned(pose: &CameraPose, turn: &Matrix3<f64>) -> CameraPose {
+    CameraPose {
+        rotation: turn * pose.rotation,
+        translation: turn * pose.translation,
+    }
+}
+
+/// Where the marker imaged at `old` is after the turn (for a marker hidden in the new frame).
+pub(super) fn turned_pixel(
+    k: &CameraIntrinsics,
+    turn: &Matrix3<f64>,
+    old: &Vector2<f64>,
+) -> Option<Vector2<f64>> {
+    pixel_of(k, &(turn * ray(k, old)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Unit};
+
+    fn markers() -> Vec<Vector3<f64>> {
+        (0..9)
+            .map(|i| {
+                let s = i as f64 / 8.0;
+                Vector3::new(
+                    0.52 + 0.16 * s,
+                    -0.10 + 0.22 * s,
+                    0.2 + 0.02 * (3.0 * s).sin(),
+                )
+            })
+            .collect()
+    }
+
+    fn camera(tilt_deg: f64) -> CameraPose {
+        // Looking down from 2 m, tilted about x.
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let tilt = *Rotation3::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians()).matrix();
+        let rotation = tilt * down;
+        let centre = Vector3::new(0.6, 0.0, 2.2);
+        CameraPose {
+            rotation,
+            translation: -(rotation * centre),
+        }
+    }
+
+    #[test]
+    fn a_turn_about_the_optical_centre_is_recovered_from_the_markers_alone() {
+        let k = CameraIntrinsics::default();
+        for (tilt, axis, deg) in [
+            (0.0, Vector3::z(), 1.0),
+            (2.0, Vector3::z(), -14.0),
+            (15.0, Vector3::new(0.1, 0.3, 1.0), 8.0),
+            (5.0, Vector3::new(1.0, 0.0, 0.2), 0.3),
+        ] {
+            let old_pose = camera(tilt);
+            let knock =
+                *Rotation3::from_axis_angle(&Unit::new_normalize(axis), f64::to_radians(deg))
+                    .matrix();
+            let new_pose = turned(&old_pose, &knock);
+            let old: Vec<_> = markers()
+                .iter()
+                .map(|p| old_pose.project(&k, p).unwrap())
+                .collect();
+            let mut new: Vec<_> = markers().iter().map(|p| new_pose.project(&k, p)).collect();
+            // One marker hidden by the tool.
+            new[4] = None;
+            let (turn, rms) = fit_turn(&k, &old, &new).unwrap();
+            assert!(rms < 1e-9, "{rms}");
+            let error = (turn - knock).norm();
+            assert!(error < 1e-9, "tilt {tilt}, {deg}°: {error}");
+            // The hidden marker's image predicted by the turn.
+            let hidden = turned_pixel(&k, &turn, &old[4]).unwrap();
+            let truth = new_pose.project(&k, &markers()[4]).unwrap();
+            assert!((hidden - truth).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn a_camera_that_shifted_leaves_a_residual_and_too_few_markers_give_none() {
+        let k = CameraIntrinsics::default();
+        let pose = camera(10.0);
+        // The camera shifted 50 mm sideways and turned 3°: nearer markers move more.
+        let knock = *Rotation3::from_axis_angle(&Vector3::z_axis(), 0.05).matrix();
+        let mut moved = turned(&pose, &knock);
+        moved.translation += Vector3::new(0.05, 0.0, 0.0);
+        let points = [
+            Vector3::new(0.5, -0.1, 0.0),
+            Vector3::new(0.7, 0.1, 0.0),
+            Vector3::new(0.5, 0.1, 0.5),
+            Vector3::new(0.7, -0.1, 0.5),
+            Vector3::new(0.6, 0.0, 0.25),
+        ];
+        let old: Vec<_> = points
+            .iter()
+            .map(|p| pose.project(&k, p).unwrap())
+            .collect();
+        let new: Vec<_> = points.iter().map(|p| moved.project(&k, p)).collect();
+        let (_, rms) = fit_turn(&k, &old, &new).unwrap();
+        assert!(rms > TURN_RESIDUAL_PX, "{rms}");
+        let few = [new[0], new[1], None, None, new[4]];
+        assert!(fit_turn(&k, &old, &few).is_none());
+    }
+
+    #[test]
+    fn a_marker_the_tool_half_covers_is_left_out_of_the_turn() {
+        let k = CameraIntrinsics::default();
+        let pose = camera(3.0);
+        let knock = *Rotation3::from_axis_angle(&Vector3::z_axis(), 0.1).matrix();
+        let moved = turned(&pose, &knock);
+        let old: Vec<_> = markers()
+            .iter()
+            .map(|p| pose.project(&k, p).unwrap())
+            .collect();
+        let mut new: Vec<_> = markers().iter().map(|p| moved.project(&k, p)).collect();
+        new[2] = new[2].map(|p| p + Vector2::new(1.2, -0.4));
+        let (turn, rms) = fit_turn(&k, &old, &new).unwrap();
+        assert!(rms < 1e-9 && (turn - knock).norm() < 1e-9, "{rms}");
+    }
+}
