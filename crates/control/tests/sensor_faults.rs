@@ -61,8 +61,13 @@ fn a_dropout_up_to_50_ms_is_ridden_through_on_the_model() {
     let lambdas = drive_maybe(&mut ctl, 2.5, 100, &|t| {
         (!(2.52..2.57).contains(&t)).then_some(pressed)
     });
+    // Through the dropout λ̂ stays where the readings had it. (The arm here is frozen: what
+    // the controller predicts of its acceleration moves λ̂ off λ_d by the tool's inertial
+    // load, 0.2 N since the ramp starts from the unfiltered force.)
+    let before = lambdas[0];
+    assert!((before - common::FORCE).abs() < 0.3, "{before}");
     assert!(
-        lambdas.iter().all(|l| (l - common::FORCE).abs() < 0.1),
+        lambdas.iter().all(|l| (l - before).abs() < 0.1),
         "{lambdas:?}"
     );
     assert_eq!(ctl.state(), TaskState::Track);

@@ -27,7 +27,8 @@ fn pose_from(base_rot_camera: &Matrix3<f64>, centre: &Vector3<f64>) -> CameraPos
 }
 
 /// The pose after the scenario's move: turned by `move_deg` about the optical axis or about the
-/// vertical through the optical centre.
+/// vertical through the optical centre, its centre then shifted by `move_shift_m` along the
+/// camera's x axis.
 pub fn moved_pose(config: &CameraConfig, pose: &CameraPose) -> CameraPose {
     let angle = config.move_deg.to_radians();
     let base_rot_camera = pose.rotation.transpose();
@@ -37,7 +38,8 @@ pub fn moved_pose(config: &CameraConfig, pose: &CameraPose) -> CameraPose {
         MoveAxis::Vertical => Vector3::z_axis(),
     };
     let turned = Rotation3::from_axis_angle(&axis, angle).matrix() * base_rot_camera;
-    pose_from(&turned, &centre)
+    let shift = base_rot_camera.column(0) * config.move_shift_m;
+    pose_from(&turned, &(centre + shift))
 }
 
 /// Most Newton steps of [`undistort_radius`]: from `r = r_d` each step removes at least a

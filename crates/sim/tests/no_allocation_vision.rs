@@ -15,7 +15,9 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn vision_guided_steps_and_frames_do_not_allocate_through_a_camera_move() {
-    let scenario = Scenario::builtin("camera-moved").expect("builtin");
+    // The knock shifts the camera 20 mm as well as turning it: the full recovery.
+    let mut scenario = Scenario::builtin("camera-moved").expect("builtin");
+    scenario.set("camera.move_shift_m=0.02").expect("a key");
     let mut sim = Simulation::new(&scenario).expect("valid scenario");
     sim.serve_estimates(false);
     let mut sink = NullSink;

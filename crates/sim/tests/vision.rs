@@ -141,8 +141,23 @@ fn a_camera_estimate_half_a_second_late_still_meets_the_targets() {
 }
 
 #[test]
-fn camera_move_is_detected_and_recovered_automatically() {
+fn a_pure_turn_of_the_camera_is_followed_without_stopping() {
+    // `camera-moved` as built in: 10° about the optical axis, the optical centre still.
     let (s, records) = run_recorded("camera-moved", &["seed=1"]);
+    let states = state_sequence(&records);
+    assert!(s.completed, "not completed: {s:?}");
+    assert_eq!(s.recalibrations, 1, "{s:?}");
+    assert!(!states.contains(&TaskState::Hold), "stopped: {states:?}");
+    assert_eq!(s.recalibration_s, 0.0);
+    let angle = s.camera_angle_error_deg.expect("camera estimate");
+    assert!(angle <= 0.05, "final camera estimate {angle:.4}° off");
+    assert!(s.path_max_mm.is_some_and(|m| m <= 1.0), "{s:?}");
+}
+
+#[test]
+fn camera_move_is_detected_and_recovered_automatically() {
+    // The knock shifts the camera 20 mm as well: no turn the loop follows at once.
+    let (s, records) = run_recorded("camera-moved", &["seed=1", "camera.move_shift_m=0.02"]);
     let states = state_sequence(&records);
     eprintln!("camera-moved seed=1 states: {states:?}");
     assert!(s.completed, "not completed: {s:?}");
@@ -278,7 +293,7 @@ fn lens_distortion_is_tolerated_and_its_cost_reported() {
 /// marker match reads the latest frame's blobs, wherever they were found).
 #[test]
 fn camera_thread_and_perception_outside_the_controller_change_nothing() {
-    let scenario = builtin("camera-moved", &[]);
+    let scenario = builtin("camera-moved", &["camera.move_shift_m=0.02"]);
     let runs: Vec<Vec<Record>> = [(false, false), (true, false), (false, true), (true, true)]
         .into_iter()
         .map(|(threaded, perceive_on_rig)| {

@@ -268,11 +268,12 @@ fn a_camera_knocked_in_any_phase_is_recalibrated() {
             ],
             None,
         ),
-        // A second knock 4 s into the recovery from the first (the turns last 8 s).
+        // A second knock 4 s into the recovery from the first (the turns last 8 s); each
+        // shifts the camera 20 mm too, so that it is no turn the vision loop follows at once.
         (
             "camera-move recovery",
             "camera-moved",
-            vec!["camera.move_deg=10"],
+            vec!["camera.move_deg=10", "camera.move_shift_m=0.02"],
             Some(4.3),
         ),
         // Contact lost (the surface drops 3 mm), the camera knocked while re-approaching.

@@ -687,8 +687,8 @@ fn the_vision_loop_allocates_nothing_per_frame_through_the_camera_faults() {
     for p in bright.pixels_mut() {
         *p = (f64::from(*p) * 2.0).min(255.0) as u8;
     }
-    // The camera turned 10° about the image centre: a turn about its optical axis, followed
-    // (the map and the points turned with it).
+    // The camera turned 10° about the image centre: a move (without an estimate to turn, not
+    // followed as a turn), then the map measured again.
     let (c, s) = (10f64.to_radians().cos(), 10f64.to_radians().sin());
     let centre = Vector2::new(127.5, 127.5);
     let turned_path: Vec<Vector2<f64>> = path
@@ -717,7 +717,7 @@ fn the_vision_loop_allocates_nothing_per_frame_through_the_camera_faults() {
     }
     let after = on_this_thread();
     assert_eq!(frames, 13);
-    assert_eq!(guidance.recalibrations(), 1, "the turn was not seen");
+    assert!(guidance.camera_moved(), "the turn was not seen");
     assert!(guidance.point_count() > 5, "no calibration points kept");
     assert_eq!(
         after - before,

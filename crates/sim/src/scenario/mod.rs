@@ -202,6 +202,10 @@ pub struct CameraConfig {
     pub move_deg: f64,
     /// Axis of the camera move.
     pub move_axis: MoveAxis,
+    /// How far the move also shifts the optical centre, m, along the camera's x axis (0: a
+    /// pure turn about the centre, which the vision loop follows at once; a knock that shifts
+    /// the mount takes the full recovery).
+    pub move_shift_m: f64,
     /// Radial lens distortion k1 on normalised image coordinates, `x̃_d = x̃ (1 + k₁ |x̃|²)`
     /// (0: ideal pinhole; pincushion only, in [0, 2]).
     pub distortion_k1: f64,
@@ -219,6 +223,7 @@ impl Default for CameraConfig {
             move_at_s: 0.0,
             move_deg: 0.0,
             move_axis: MoveAxis::Optical,
+            move_shift_m: 0.0,
             distortion_k1: 0.0,
             blur_px: 0.0,
         }

@@ -115,6 +115,13 @@ pub const RANGES: &[KeyRange] = &[
     closed("camera.move_at_s", 0.0, HOUR_S, "s", ""),
     closed("camera.move_deg", -90.0, 90.0, "deg", "0: no move"),
     closed(
+        "camera.move_shift_m",
+        -0.2,
+        0.2,
+        "m",
+        "along the camera's x; 0: a pure turn",
+    ),
+    closed(
         "camera.distortion_k1",
         0.0,
         2.0,

@@ -110,9 +110,10 @@ impl VisionGuidance {
     ) -> Result<(), VisionError> {
         let mut outcome = FrameOutcome::default();
         let mut tool = tool_marker(blobs);
-        let watch = self.watch_markers(blobs, &mut outcome, &mut tool);
-        outcome.marker_pixel = tool.map(|(pixel, _)| pixel);
         let kinematics = self.kinematics_at(capture_t);
+        let mark = kinematics.map(|(_, mark)| mark);
+        let watch = self.watch_markers(blobs, &mut outcome, &mut tool, mark);
+        outcome.marker_pixel = tool.map(|(pixel, _)| pixel);
         // The frame is delivered now: the latest kinematics are this tick's (or the last).
         let latest = self.latest_kinematics();
         let delivered = latest.map_or(capture_t, |(t, _, _)| t);
@@ -166,6 +167,7 @@ impl VisionGuidance {
         blobs: &[Blob],
         outcome: &mut FrameOutcome,
         tool: &mut Option<(Vector2<f64>, bool)>,
+        mark: Option<Vector3<f64>>,
     ) -> MarkerWatch {
         let mut watch = MarkerWatch::default();
         let Some(tracker) = &mut self.tracker else {
@@ -214,7 +216,8 @@ impl VisionGuidance {
         }
         if self.over_threshold >= self.params.move_frames {
             self.over_threshold = 0;
-            if self.follow_turn(blobs) {
+            let tool_seen = tool.filter(|(_, clean)| *clean).map(|(pixel, _)| pixel);
+            if self.follow_turn(blobs, tool_seen.zip(mark)) {
                 return MarkerWatch {
                     jumped: false,
                     confirmed: true,
@@ -242,12 +245,17 @@ impl VisionGuidance {
 
     /// A confirmed move that is a turn of the camera about its optical centre (`knock.rs`):
     /// the map, the path's image, the calibration points collected so far and the estimate
-    /// (when there are) turned with it, counted as a recalibration, and no recovery — in any
-    /// state but with an estimate requested (it is of the old camera) or the recovery under
-    /// way. Whether it was.
-    fn follow_turn(&mut self, blobs: &[Blob]) -> bool {
+    /// turned with it, counted as a recalibration, and no recovery. The markers lie nearly in
+    /// one plane, and a shift of the camera reads on them as a turn; the tool marker, 0.1 m
+    /// above them, tells the two apart: its clean image (`tool`, with its kinematic position)
+    /// must be within [`knock::TURN_TOOL_RESIDUAL_PX`] of where the turned estimate puts it.
+    /// Not without an estimate or a clean view of the tool, with an estimate requested (it is
+    /// of the old camera) or the recovery under way. Whether it was.
+    fn follow_turn(&mut self, blobs: &[Blob], tool: Option<(Vector2<f64>, Vector3<f64>)>) -> bool {
         let busy = self.recovering || matches!(self.estimate_state, EstimateState::Pending { .. });
-        let (Some(tracker), false) = (&self.tracker, busy) else {
+        let (Some(tracker), Some(estimate), Some((tool_pixel, mark)), false) =
+            (&self.tracker, self.estimate, tool, busy)
+        else {
             return false;
         };
         let map = *tracker.map();
@@ -271,6 +279,11 @@ impl VisionGuidance {
         if rms > knock::TURN_RESIDUAL_PX {
             return false;
         }
+        let pose = knock::turned(&estimate.pose, &turn);
+        match pose.project(&k, &mark) {
+            Some(p) if (p - tool_pixel).norm() <= knock::TURN_TOOL_RESIDUAL_PX => {}
+            _ => return false,
+        }
         let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
         // Seen markers where they are seen, hidden ones where the turn takes them.
         for ((slot, o), found) in positions.iter_mut().zip(old).zip(&matched) {
@@ -293,9 +306,7 @@ impl VisionGuidance {
                 c.pixel = p;
             }
         }
-        if let Some(estimate) = &mut self.estimate {
-            estimate.pose = knock::turned(&estimate.pose, &turn);
-        }
+        self.estimate = Some(Estimate { pose, ..estimate });
         if let Some(tracker) = &mut self.tracker {
             tracker.set_map(turned_map);
         }

@@ -23,6 +23,12 @@ use super::super::perception::MarkerMap;
 /// 0.024 px more at one depth than at another 0.1 m off — too little to show, but it then
 /// moves the path's image and the tool's alike.
 pub const TURN_RESIDUAL_PX: f64 = 0.06;
+/// How far the tool marker's image may be from where the turned estimate puts it, px. The
+/// markers lie nearly in one plane, 2 m away, and a shift of the camera moves them as a turn
+/// would; the tool marker, 0.1 m nearer, moves 0.39 px more per 20 mm of shift (a 20 mm
+/// shift taken for a turn left R̂ 0.58° off). The estimate itself predicts the tool marker to
+/// ≈ 0.05 px.
+pub const TURN_TOOL_RESIDUAL_PX: f64 = 0.15;
 /// The fewest matched markers a turn is fitted from.
 pub const TURN_MIN_MARKERS: usize = 4;
 

@@ -570,31 +570,20 @@ mod tests {
     }
 
     #[test]
-    fn a_knock_of_one_degree_is_followed_as_a_turn_and_still_markers_are_no_move() {
-        // Markers 15–50 px from the centre turned by 1° move 0.26–0.87 px: a turn of the
-        // camera about its optical axis, followed without a recovery.
+    fn a_knock_of_one_degree_is_a_move_and_still_markers_are_not() {
+        // Markers 15–50 px from the centre turned by 1° move 0.26–0.87 px. (Without an
+        // estimate and a view of the tool there is no turn to follow: a move.)
         let mut guidance = watching();
         let still = scene(&s_markers(0.0), None, 1.0);
         for k in 0..20 {
             feed(&mut guidance, &still, k).unwrap();
         }
-        assert!(!guidance.camera_moved() && guidance.recalibrations() == 0);
+        assert!(!guidance.camera_moved());
         let turned = scene(&s_markers(1.0), None, 1.0);
         for k in 20..25 {
             feed(&mut guidance, &turned, k).unwrap();
         }
-        assert!(!guidance.camera_moved() && !guidance.take_move());
-        assert_eq!(guidance.recalibrations(), 1);
-        // The map turned with the camera: the next frames show no move.
-        for k in 25..35 {
-            feed(&mut guidance, &turned, k).unwrap();
-        }
-        let residual = guidance.last().static_residual_px.unwrap();
-        assert!(
-            residual < 0.1,
-            "residual {residual} px against the turned map"
-        );
-        assert_eq!(guidance.recalibrations(), 1);
+        assert!(guidance.camera_moved());
     }
 
     #[test]
