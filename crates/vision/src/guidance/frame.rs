@@ -259,19 +259,8 @@ impl VisionGuidance {
             return false;
         };
         let map = *tracker.map();
-        let mut fresh = [Vector2::zeros(); 2 * MarkerMap::CAPACITY];
-        let mut m = 0;
-        for blob in blobs
-            .iter()
-            .filter(|b| b.class == BlobClass::PathMarker && !b.touches_opposite)
-        {
-            if let Some(slot) = fresh.get_mut(m) {
-                *slot = blob.centroid;
-                m += 1;
-            }
-        }
         let old = map.positions();
-        let (matched, _) = match_markers(old, &fresh[..m], 3.0);
+        let (matched, _) = match_clean_markers(old, blobs);
         let k = self.params.intrinsics;
         let Some((turn, rms)) = knock::fit_turn(&k, old, &matched[..old.len()]) else {
             return false;

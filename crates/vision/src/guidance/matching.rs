@@ -8,6 +8,26 @@ use super::*;
 /// and shift, exact for a turn about the optical axis. `None` unless at least half the markers
 /// (and two) are matched.
 pub(super) fn remeasured(map: &MarkerMap, blobs: &[Blob]) -> Option<MarkerMap> {
+    let old = map.positions();
+    let (matched, similarity) = match_clean_markers(old, blobs);
+    let found = matched.iter().flatten().count();
+    let similarity = similarity.filter(|_| found >= 2 && found * 2 >= old.len())?;
+    let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
+    for ((slot, p), found) in positions.iter_mut().zip(old).zip(&matched) {
+        *slot = found.unwrap_or_else(|| similarity.apply(p));
+    }
+    MarkerMap::from_positions(&positions[..old.len()]).ok()
+}
+
+/// [`match_markers`] of the map positions `old` against the clean path-marker blobs of a frame
+/// (none touching a bright blob, whose centroid would be pulled), at 3 px.
+pub(super) fn match_clean_markers(
+    old: &[Vector2<f64>],
+    blobs: &[Blob],
+) -> (
+    [Option<Vector2<f64>>; MarkerMap::CAPACITY],
+    Option<Similarity>,
+) {
     let mut fresh = [Vector2::zeros(); 2 * MarkerMap::CAPACITY];
     let mut m = 0;
     for blob in blobs
@@ -19,15 +39,7 @@ pub(super) fn remeasured(map: &MarkerMap, blobs: &[Blob]) -> Option<MarkerMap> {
             m += 1;
         }
     }
-    let old = map.positions();
-    let (matched, similarity) = match_markers(old, &fresh[..m], 3.0);
-    let found = matched.iter().flatten().count();
-    let similarity = similarity.filter(|_| found >= 2 && found * 2 >= old.len())?;
-    let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
-    for ((slot, p), found) in positions.iter_mut().zip(old).zip(&matched) {
-        *slot = found.unwrap_or_else(|| similarity.apply(p));
-    }
-    MarkerMap::from_positions(&positions[..old.len()]).ok()
+    match_markers(old, &fresh[..m], 3.0)
 }
 
 /// The map's markers re-chained by nearest neighbour from `first`.

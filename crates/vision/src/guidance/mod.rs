@@ -301,7 +301,7 @@ mod task_link;
 
 pub use task_link::{EstimateEvent, Kinematics, VisionAction, VisionEvents};
 
-use matching::{match_markers, remeasured, reorder_from};
+use matching::{match_clean_markers, match_markers, remeasured, reorder_from};
 
 #[cfg(test)]
 mod tests {
