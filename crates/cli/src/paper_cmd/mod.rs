@@ -177,6 +177,14 @@ fn run_parallel(jobs: &[Job], interrupt: &Interrupt) -> Result<Vec<Option<Summar
         let label = format!("{} seed {}", scenario.name, scenario.seed);
         let outcome =
             run_scenario(scenario, &jobs[i].output, false, &label, interrupt).map(|o| o.summary);
+        // Interrupted before its first tick, a run never started: it leaves no stub (whether
+        // the interrupt came just before or just after its start is the machine's speed).
+        if let Ok(s) = &outcome {
+            if s.interrupted && s.duration_s <= 0.0 {
+                let _ = std::fs::remove_dir_all(jobs[i].output.dir());
+                return Ok(None);
+            }
+        }
         if let Ok(s) = &outcome {
             eprintln!(
                 "{label}: {} in {:.2} s",
@@ -190,7 +198,10 @@ fn run_parallel(jobs: &[Job], interrupt: &Interrupt) -> Result<Vec<Option<Summar
                 s.wall_s
             );
         }
-        outcome
+        outcome.map(Some)
     })?;
-    slots.into_iter().map(|slot| slot.transpose()).collect()
+    slots
+        .into_iter()
+        .map(|slot| slot.transpose().map(Option::flatten))
+        .collect()
 }

@@ -123,6 +123,13 @@ pub struct PreparedOutput {
     _lock: Option<OutputLock>,
 }
 
+impl PreparedOutput {
+    /// The run's own directory.
+    pub fn dir(&self) -> &std::path::Path {
+        &self.output.dir
+    }
+}
+
 /// Checks `output` (and locks it): the run directory and its `.partial` are absent, empty or
 /// wholly visforce's; `--frames` does not overlap them and is absent, empty or a frames
 /// directory of visforce's.
