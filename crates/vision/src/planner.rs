@@ -242,6 +242,11 @@ pub struct PlannerParams {
     pub finish_px: f64,
     /// Image error at which the speed reaches `v_max` on the final approach, px.
     pub full_speed_px: f64,
+    /// The arc length over which the cross-track integral learns a steady offset, px (20;
+    /// 0 turns it off): [`CrossTrack`].
+    pub cross_track_arc_px: f64,
+    /// The most the cross-track integral moves the target, px (1).
+    pub cross_track_max_px: f64,
 }
 
 impl Default for PlannerParams {
@@ -254,7 +259,56 @@ impl Default for PlannerParams {
             preview_px: 0.3,
             finish_px: 0.3,
             full_speed_px: 4.0,
+            cross_track_arc_px: 20.0,
+            cross_track_max_px: 1.0,
         }
+    }
+}
+
+/// The most arc length one frame may teach the cross-track integral, px: the tool advances
+/// 0.2–0.5 px a frame; more is a jump of the progress (a new path, a first frame).
+const CROSS_TRACK_MAX_STEP_PX: f64 = 1.0;
+
+/// The cross-track integral (an addition to SPEC §4's look-ahead, which is proportional
+/// alone): with the loop's direction off by ε — the image Jacobian from the estimates R̂ and
+/// n̂, the tip following its reference a little sideways — the look-ahead holds the tool's image
+/// `L·tan ε` off the path (0.085 px, 0.26 mm, on a 32° slope under a 20° camera). The offset
+/// `d` is learned over the arc length `Δs` the tool advances, `b ← clamp(b + d·Δs/S_i, ±b_max)`,
+/// and the target moved by `b` to the other side. Learned per pixel advanced, not per
+/// second, its dynamics do not depend on the speed: the look-ahead's cross-track loop closes
+/// over `L` of arc (4 px), the integral over `S_i = 20` px, five times slower (damped).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CrossTrack {
+    bias_px: f64,
+}
+
+impl CrossTrack {
+    /// The offset learned so far, px (left of the path positive).
+    pub fn bias_px(&self) -> f64 {
+        self.bias_px
+    }
+
+    /// Learns from the tool's signed `offset_px` from the path after it `advanced_px` along
+    /// it; non-finite inputs teach nothing.
+    pub fn learn(&mut self, offset_px: f64, advanced_px: f64, params: &PlannerParams) {
+        let step = advanced_px.clamp(0.0, CROSS_TRACK_MAX_STEP_PX);
+        if params.cross_track_arc_px <= 0.0 || !(offset_px.is_finite() && step.is_finite()) {
+            return;
+        }
+        let max = params.cross_track_max_px;
+        self.bias_px =
+            (self.bias_px + offset_px * step / params.cross_track_arc_px).clamp(-max, max);
+    }
+
+    /// `target` moved across the path (unit `direction`) against the offset learned.
+    pub fn aim(&self, target: &Vector2<f64>, direction: &Vector2<f64>) -> Vector2<f64> {
+        let left = Vector2::new(-direction.y, direction.x);
+        target - left * self.bias_px
+    }
+
+    /// Forgets the offset (a new path).
+    pub fn reset(&mut self) {
+        self.bias_px = 0.0;
     }
 }
 
@@ -356,6 +410,86 @@ mod tests {
             "{fd} vs {}",
             q * s_dot / z_c
         );
+    }
+
+    /// The tool's image after `steps` frames on the straight image path `(0,0) → (400,0)`,
+    /// starting `start_offset` px to its left, each frame moving 0.3 px in the direction of
+    /// the look-ahead target rotated by `skew` rad (the loop's direction error), with the
+    /// planner's cross-track integral set by `params`. Returns the last offset and the bias.
+    fn steer_with_skew(
+        params: &PlannerParams,
+        skew: f64,
+        start_offset: f64,
+        steps: usize,
+    ) -> (f64, f64) {
+        let path = ImagePath::new(&[Vector2::new(0.0, 0.0), Vector2::new(400.0, 0.0)]).unwrap();
+        let turn = nalgebra::Rotation2::new(skew);
+        let (mut p, mut progress, mut cross) =
+            (Vector2::new(0.0, start_offset), 0.0, CrossTrack::default());
+        let mut offset = start_offset;
+        for _ in 0..steps {
+            let projection = path.project(&p, progress);
+            offset = projection.offset;
+            let advanced = projection.arc_length - progress;
+            progress = f64::max(progress, projection.arc_length);
+            let target = path.lookahead(progress, params).pixel;
+            cross.learn(offset, advanced, params);
+            let target = cross.aim(&target, &path.direction_at(progress));
+            p += turn * (target - p).normalize() * 0.3;
+        }
+        (offset, cross.bias_px())
+    }
+
+    #[test]
+    fn the_cross_track_integral_removes_the_offset_a_skewed_loop_holds() {
+        let skew = 2f64.to_radians();
+        let off = PlannerParams {
+            cross_track_arc_px: 0.0,
+            ..PlannerParams::default()
+        };
+        // Proportional alone: the look-ahead holds the tool L·tan ε off (0.14 px at L = 4).
+        let (held, bias) = steer_with_skew(&off, skew, 0.5, 1000);
+        let expected = off.lookahead_px * skew.tan();
+        assert!((held - expected).abs() < 0.01, "{held} vs {expected}");
+        assert_eq!(bias, 0.0);
+        // With the integral the offset goes, the bias holding the target L·tan ε across.
+        let on = PlannerParams::default();
+        let (left, bias) = steer_with_skew(&on, skew, 0.5, 1000);
+        assert!(left.abs() < 0.005, "{left}");
+        assert!((bias - expected).abs() < 0.01, "{bias} vs {expected}");
+        // The other way round, the same.
+        let (right, bias) = steer_with_skew(&on, -skew, -0.5, 1000);
+        assert!(
+            right.abs() < 0.005 && (bias + expected).abs() < 0.01,
+            "{right} {bias}"
+        );
+    }
+
+    #[test]
+    fn the_cross_track_integral_is_bounded_and_learns_only_from_finite_advances() {
+        let p = PlannerParams::default();
+        let mut cross = CrossTrack::default();
+        // 20 px of advance at 0.1 px left teach 0.1 px; the target then moves 0.1 px right.
+        for _ in 0..40 {
+            cross.learn(0.1, 0.5, &p);
+        }
+        assert!((cross.bias_px() - 0.1).abs() < 1e-12);
+        let aimed = cross.aim(&Vector2::new(10.0, 5.0), &Vector2::new(1.0, 0.0));
+        assert!((aimed - Vector2::new(10.0, 4.9)).norm() < 1e-12);
+        // A jump of the progress teaches at most one pixel's worth; going back, nothing.
+        cross.learn(1.0, 50.0, &p);
+        assert!((cross.bias_px() - 0.15).abs() < 1e-12);
+        cross.learn(1.0, -3.0, &p);
+        cross.learn(f64::NAN, 1.0, &p);
+        cross.learn(1.0, f64::NAN, &p);
+        assert!((cross.bias_px() - 0.15).abs() < 1e-12);
+        // Bounded by `cross_track_max_px`, and forgotten with the path.
+        for _ in 0..1000 {
+            cross.learn(-5.0, 1.0, &p);
+        }
+        assert_eq!(cross.bias_px(), -p.cross_track_max_px);
+        cross.reset();
+        assert_eq!(cross.bias_px(), 0.0);
     }
 
     #[test]

@@ -77,6 +77,7 @@ impl VisionGuidance {
         self.recalibrations += u32::from(self.moved);
         self.moved = false;
         self.progress_px = 0.0;
+        self.cross_track.reset();
         self.finished = false;
         Ok(())
     }

@@ -368,12 +368,22 @@ impl VisionGuidance {
         };
         let path = &frame.path;
         let projection = path.project(&tp, self.progress_px);
+        let advanced = projection.arc_length - self.progress_px;
         self.progress_px = self.progress_px.max(projection.arc_length);
         let p = &self.params.planner;
         let Target {
             pixel: target,
             final_approach,
         } = path.lookahead(self.progress_px, p);
+        // Off the final approach, the target corrects the steady offset learned (planner
+        // [`CrossTrack`]); the final approach aims at the last marker itself.
+        let target = if final_approach {
+            target
+        } else {
+            self.cross_track.learn(projection.offset, advanced, p);
+            self.cross_track
+                .aim(&target, &path.direction_at(self.progress_px))
+        };
         outcome.target_pixel = Some(target);
         if final_approach && (tp - path.end()).norm() <= p.finish_px {
             self.finished = true;

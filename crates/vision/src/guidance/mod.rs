@@ -15,7 +15,9 @@ use super::perception::{
     Blob, BlobClass, MarkerMap, Perception, PerceptionConfig, PerceptionError, ToolObservation,
     Tracker,
 };
-use super::planner::{planned_velocity, predict_tip_pixel, ImagePath, PlannerParams, Target};
+use super::planner::{
+    planned_velocity, predict_tip_pixel, CrossTrack, ImagePath, PlannerParams, Target,
+};
 
 pub use crate::error::VisionError;
 pub use crate::estimate::MAX_REPROJECTION_RMS_PX;
@@ -143,6 +145,8 @@ pub struct VisionGuidance {
     pass_frames: PassFrames,
     collecting: bool,
     progress_px: f64,
+    /// The cross-track offset learned along the path.
+    cross_track: CrossTrack,
     velocity: Vector3<f64>,
     finished: bool,
     over_threshold: usize,
@@ -201,6 +205,7 @@ impl VisionGuidance {
             pass_frames: PassFrames::default(),
             collecting: false,
             progress_px: 0.0,
+            cross_track: CrossTrack::default(),
             velocity: Vector3::zeros(),
             finished: false,
             over_threshold: 0,
