@@ -155,6 +155,20 @@ fn a_pure_turn_of_the_camera_is_followed_without_stopping() {
 }
 
 #[test]
+fn a_turn_too_small_to_jump_the_move_threshold_is_followed_from_the_averaged_markers() {
+    // 0.3° about the optical axis moves the markers by under the 0.3 px move threshold; left
+    // unfollowed, R̂ stayed 0.30° off and the path 0.36 mm RMS (measured before the averages).
+    let (s, records) = run_recorded("camera-moved", &["seed=1", "camera.move_deg=0.3"]);
+    let states = state_sequence(&records);
+    assert!(s.completed, "not completed: {s:?}");
+    assert!(!states.contains(&TaskState::Hold), "stopped: {states:?}");
+    assert_eq!(s.recalibrations, 1, "{s:?}");
+    let angle = s.camera_angle_error_deg.expect("camera estimate");
+    assert!(angle <= 0.1, "final camera estimate {angle:.4}° off");
+    assert!(s.path_rms_mm.is_some_and(|m| m <= 0.25), "{s:?}");
+}
+
+#[test]
 fn camera_move_is_detected_and_recovered_automatically() {
     // The knock shifts the camera 20 mm as well: no turn the loop follows at once.
     let (s, records) = run_recorded("camera-moved", &["seed=1", "camera.move_shift_m=0.02"]);

@@ -597,6 +597,53 @@ fn tracker_follows_a_marker_moved_by_one_pixel() {
 }
 
 #[test]
+fn the_averaged_offsets_show_a_shift_far_below_the_move_threshold() {
+    let path = s_path_pixels();
+    let mut perception = perception(IMAGE_SIZE, IMAGE_SIZE);
+    let mut tracker = Tracker::new(s_path_map(&mut perception), Tracker::DEFAULT_GATE_PX);
+    // 0.08 px: a quarter of the move threshold, under three times a frame's centroid noise.
+    let shift = Vector2::new(0.064, -0.048);
+    let shifted: Vec<_> = path.iter().map(|p| p + shift).collect();
+    let mut disks = markers(&shifted);
+    disks.remove(6);
+    for k in 0..Tracker::CREEP_FRAMES {
+        assert!(tracker.creep()[0].is_none(), "after {k} frames");
+        let report = tracker.update(
+            perception
+                .detect(&frame(&disks, 100 + u64::from(k)))
+                .unwrap(),
+        );
+        assert_eq!(report.seen, 8);
+    }
+    let creep = tracker.creep();
+    // The hidden marker has no average; every other reads where it is now against its map
+    // position (itself measured from one frame) to the averaged noise.
+    assert!(creep[6].is_none());
+    for (i, c) in creep.iter().enumerate().take(9).filter(|(i, _)| *i != 6) {
+        let c = c.unwrap_or_else(|| panic!("marker {i}"));
+        let expected = shifted[i] - tracker.map().positions()[i];
+        assert!(
+            (c - expected).norm() < 0.03,
+            "marker {i}: {c} vs {expected}"
+        );
+    }
+    // Over the eight, the shift itself.
+    let mean: Vector2<f64> = creep.iter().flatten().sum::<Vector2<f64>>() / 8.0;
+    let map_error: Vector2<f64> = (0..9)
+        .filter(|&i| i != 6)
+        .map(|i| path[i] - tracker.map().positions()[i])
+        .sum::<Vector2<f64>>()
+        / 8.0;
+    assert!(
+        (mean - map_error - shift).norm() < 0.015,
+        "{mean} {map_error}"
+    );
+    // A new map, or a reset, starts the averages again.
+    tracker.reset_creep();
+    assert!(tracker.creep().iter().all(Option::is_none));
+}
+
+#[test]
 fn static_residual_measures_a_three_pixel_shift_of_all_markers() {
     let path = s_path_pixels();
     let mut perception = perception(IMAGE_SIZE, IMAGE_SIZE);

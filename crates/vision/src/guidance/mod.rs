@@ -150,6 +150,8 @@ pub struct VisionGuidance {
     velocity: Vector3<f64>,
     finished: bool,
     over_threshold: usize,
+    /// The markers' averaged offsets showed a small turn; the next window's confirms it.
+    creep_armed: bool,
     /// The camera estimate no longer describes the camera: it moved since the estimate.
     moved: bool,
     /// A move was detected that the controller has not yet answered ([`Self::take_move`]).
@@ -209,6 +211,7 @@ impl VisionGuidance {
             velocity: Vector3::zeros(),
             finished: false,
             over_threshold: 0,
+            creep_armed: false,
             moved: false,
             move_pending: false,
             map_stale: false,

@@ -66,11 +66,17 @@ pub struct Tracker {
     states: [MarkerState; MarkerMap::CAPACITY],
     /// Scratch: the nearest path-marker blob of each marker, (blob index, squared distance).
     nearest: [Option<(usize, f64)>; MarkerMap::CAPACITY],
+    /// Each marker's offset from its map position, averaged over the frames it was seen in
+    /// (the last [`Tracker::CREEP_FRAMES`] of them, exponentially beyond), and how many.
+    creep: [(Vector2<f64>, u32); MarkerMap::CAPACITY],
 }
 
 impl Tracker {
     /// The default association gate, px.
     pub const DEFAULT_GATE_PX: f64 = 4.0;
+    /// The frames a marker's averaged offset ([`Self::creep`]) runs over: one second at 30 Hz
+    /// takes the centroid noise (≈ 0.03 px a frame) to ≈ 0.006 px.
+    pub const CREEP_FRAMES: u32 = 30;
 
     /// A tracker for `map`; a blob is associated with a marker when its centroid lies within
     /// `gate_px` of the marker's map position. Every marker starts [`MarkerState::Lost`].
@@ -80,7 +86,27 @@ impl Tracker {
             gate_px,
             states: [MarkerState::Lost; MarkerMap::CAPACITY],
             nearest: [None; MarkerMap::CAPACITY],
+            creep: [(Vector2::zeros(), 0); MarkerMap::CAPACITY],
         }
+    }
+
+    /// Each marker's offset from its map position averaged over the last
+    /// [`Self::CREEP_FRAMES`] frames it was seen in, once it has been seen in that many since
+    /// the map was set (or [`Self::reset_creep`]): a move of the camera too small to jump the
+    /// residual over the move threshold still shows here, above the centroid noise.
+    pub fn creep(&self) -> [Option<Vector2<f64>>; MarkerMap::CAPACITY] {
+        let mut out = [None; MarkerMap::CAPACITY];
+        for (slot, (mean, frames)) in out.iter_mut().zip(&self.creep).take(self.map.len()) {
+            if *frames >= Self::CREEP_FRAMES {
+                *slot = Some(*mean);
+            }
+        }
+        out
+    }
+
+    /// Forgets the averaged offsets.
+    pub fn reset_creep(&mut self) {
+        self.creep = [(Vector2::zeros(), 0); MarkerMap::CAPACITY];
     }
 
     /// The map.
@@ -93,6 +119,7 @@ impl Tracker {
     pub fn set_map(&mut self, map: MarkerMap) {
         self.map = map;
         self.states = [MarkerState::Lost; MarkerMap::CAPACITY];
+        self.reset_creep();
     }
 
     /// The state of each map marker after the last update, in path order.
@@ -132,6 +159,10 @@ impl Tracker {
             self.states[i] = if let Some((blob, d)) = claimed {
                 seen += 1;
                 residual_sq += d;
+                let (mean, frames) = &mut self.creep[i];
+                *frames = frames.saturating_add(1);
+                *mean += (blobs[blob].centroid - position - *mean)
+                    / f64::from((*frames).min(Self::CREEP_FRAMES));
                 MarkerState::Seen {
                     centroid: blobs[blob].centroid,
                 }
