@@ -4,8 +4,9 @@
 use super::background;
 use super::config::PerceptionConfig;
 use super::labelling::Labeller;
+use super::local_background;
 use super::moments::Accumulator;
-use super::{Blob, PerceptionError, Polarity};
+use super::{Blob, BlobClass, PerceptionError, Polarity};
 use crate::GreyImage;
 
 /// Pixel class codes of the lookup table: 0 background, then the two polarities.
@@ -112,6 +113,22 @@ impl Perception {
         self.accumulate(pixels, &class, background, count);
         for (blob, acc) in self.blobs.iter_mut().zip(&self.accumulators[..count]) {
             *blob = acc.finish(&self.config);
+        }
+        // The tool marker beside something darker than the table (its stylus): centred
+        // against its local background (`local_background.rs`).
+        let frame = local_background::Frame {
+            pixels,
+            labels: &self.labels,
+            width: self.width,
+            height: self.height,
+            background,
+        };
+        for (label, blob) in (1u32..).zip(self.blobs[..count].iter_mut()) {
+            if blob.class == BlobClass::ToolMarker {
+                if let Some(c) = local_background::bright_centroid(&frame, label, &blob.bbox) {
+                    blob.centroid = c;
+                }
+            }
         }
         self.blob_count = count;
         Ok(&self.blobs[..count])

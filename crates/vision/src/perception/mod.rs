@@ -12,7 +12,9 @@
 //!    intensity-weighted centroid `c = Σ wᵢ xᵢ / Σ wᵢ`, `w = |I − b|`, over the component grown
 //!    by one pixel (see [`Blob::centroid`] for why; `moments.rs`);
 //! 5. classification ([`BlobClass`]) by polarity, pixel count and elongation
-//!    ([`PerceptionConfig::classify`], `config.rs`).
+//!    ([`PerceptionConfig::classify`], `config.rs`);
+//! 6. the tool marker, where it meets something darker than the table (its stylus), centred
+//!    against that local background (`local_background.rs`).
 //!
 //! [`MarkerMap::from_blobs`] orders the path markers of a first image; [`Tracker::update`]
 //! associates every later frame's blobs with the map.
@@ -23,6 +25,7 @@ mod background;
 mod config;
 mod detect;
 mod labelling;
+mod local_background;
 mod map;
 mod moments;
 mod tracker;
