@@ -92,6 +92,8 @@ pub struct CameraRig {
     next_capture: f64,
     dropped: u32,
     rejected: FramesRejected,
+    /// How far the surface moved since the start (`surface.drop_*`): the markers with it.
+    surface_shift: Vector3<f64>,
 }
 
 impl CameraRig {
@@ -145,6 +147,7 @@ impl CameraRig {
             noise: Gaussian::new(scenario.seed, 23),
             specks: Gaussian::new(scenario.seed, SPECK_STREAM),
             markers,
+            markers_shift: Vector3::zeros(),
             lens: LensDistortion::new(scenario.camera.distortion_k1),
             intrinsics: camera.intrinsics,
             spurious_blobs: faults.spurious_blobs,
@@ -177,7 +180,14 @@ impl CameraRig {
             next_capture: 0.0,
             dropped: 0,
             rejected: FramesRejected::default(),
+            surface_shift: Vector3::zeros(),
         }
+    }
+
+    /// The surface moved by `shift` from where it started (`surface.drop_*`): frames
+    /// captured from now on draw the markers painted on it moved with it.
+    pub fn move_surface(&mut self, shift: Vector3<f64>) {
+        self.surface_shift = shift;
     }
 
     /// The true camera (for the metrics).
@@ -208,6 +218,7 @@ impl CameraRig {
             pose: self.camera.pose_at(0.0),
             tool: None,
             lighting_gain: None,
+            surface_shift: self.surface_shift,
         };
         self.paint(0, shot, false);
         self.settle(0);
@@ -341,6 +352,7 @@ impl CameraRig {
                 pose: self.camera.pose_at(t),
                 tool: Some(*tool),
                 lighting_gain: lit.then_some(faults.lighting_gain),
+                surface_shift: self.surface_shift,
             }
         };
         self.paint(slot, shot, true);

@@ -14,6 +14,7 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendE
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use nalgebra::Vector3;
 use visforce_vision::perception::{Blob, Perception, PerceptionError};
 use visforce_vision::GreyImage;
 
@@ -33,6 +34,9 @@ pub(crate) enum Shot {
         pose: CameraPose,
         tool: Option<ToolGeometry>,
         lighting_gain: Option<f64>,
+        /// How far the surface, and the markers drawn on it, moved since the start
+        /// (`surface.drop_*`), m.
+        surface_shift: Vector3<f64>,
     },
 }
 
@@ -60,6 +64,8 @@ pub(crate) struct Painter {
     pub(crate) noise: Gaussian,
     pub(crate) specks: Gaussian,
     pub(crate) markers: Vec<MarkerDisk>,
+    /// The shift `markers` are drawn with (they move with the surface).
+    pub(crate) markers_shift: Vector3<f64>,
     pub(crate) lens: LensDistortion,
     pub(crate) intrinsics: CameraIntrinsics,
     pub(crate) spurious_blobs: u64,
@@ -74,11 +80,19 @@ impl Painter {
             pose,
             tool,
             lighting_gain,
+            surface_shift,
         } = shot
         else {
             block_view(image, self.renderer.config());
             return;
         };
+        if *surface_shift != self.markers_shift {
+            let by = surface_shift - self.markers_shift;
+            for marker in &mut self.markers {
+                marker.center += by;
+            }
+            self.markers_shift = *surface_shift;
+        }
         self.renderer
             .render(pose, &self.markers, tool.as_ref(), &mut self.noise, image);
         self.lens.apply(&self.intrinsics, image);

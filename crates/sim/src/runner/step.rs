@@ -392,9 +392,12 @@ impl<P: Plant> Simulation<P> {
             run.dropped = true;
             let first = self.true_path.points()[0];
             let n = self.surface.normal(&first);
-            self.surface = self
-                .surface
-                .translated(&(-n * self.scenario.surface.drop_m));
+            let shift = -n * self.scenario.surface.drop_m;
+            self.surface = self.surface.translated(&shift);
+            // The markers are painted on it: the camera sees them move too.
+            if let Some(rig) = &mut self.vision {
+                rig.move_surface(shift);
+            }
             if let Some(path) = TruePath::new(&self.scenario.task.markers, &self.surface) {
                 self.true_path = path;
             }
