@@ -26,6 +26,10 @@ use crate::render::{MarkerDisk, RenderConfig, Renderer, ToolGeometry};
 
 /// What a captured frame shows.
 #[derive(Debug, Clone, Copy)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one Shot a frame moves into a preallocated channel slot; boxing `Seen` would allocate a frame"
+)]
 pub(crate) enum Shot {
     /// The view blocked (`faults.occlusion_*`): background grey, nothing drawn.
     Blocked,
