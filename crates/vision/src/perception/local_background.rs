@@ -10,7 +10,10 @@
 //! coverage is `α = (I − b_s)/(P − b_s)`, whatever that level is, so each pixel where the
 //! marker meets something darker than the table ([`Frame::meets_darker`]) is weighed
 //! `w = (I − b_s)·(P − b)/(P − b_s)`, the weight it would have against the table, and the
-//! others `w = I − b` as before, over the mask and the whole rim. In the envelope's frames this
+//! others `w = I − b` as before, over the mask and the whole rim; between the two, by how
+//! dark what it meets reads, so that the camera noise does not flip a pixel from one to the
+//! other (with a hard threshold the camera estimate's reprojection residual was 0.040 px,
+//! now 0.033, against 0.023 before any of this). In the envelope's frames this
 //! halves the pull (0.07 → 0.02–0.05 px); what is left comes from pixels the marker grazes by
 //! under 30 % over the stylus, which read within the noise band of the table.
 
@@ -64,18 +67,24 @@ impl Frame<'_> {
         self.label(x, y) == 0 && self.level(x, y) < self.background - DARKER_BY
     }
 
-    /// What the marker meets at `(x, y)` — in the pixel besides the marker — is darker than
-    /// the table: the pixel reads darker itself (mostly stylus), or it reads brighter (partly
-    /// marker) and a 4-neighbour outside the marker's mask reads darker. A pixel within
-    /// [`DARKER_BY`] of the table is taken to meet the table: a table pixel beside the stylus
-    /// (it must weigh nothing), or one the marker grazes over the stylus by under 30 %.
-    fn meets_darker(&self, x: usize, y: usize, label: u32) -> bool {
+    /// How dark `level` reads against the table, 0 to 1: 0 within half of [`DARKER_BY`] of it,
+    /// 1 from one and a half below, linear between (a hard threshold let the camera noise
+    /// flip a pixel from one background to the other frame by frame).
+    fn darkness(&self, level: f64) -> f64 {
+        ((self.background - 0.5 * DARKER_BY - level) / DARKER_BY).clamp(0.0, 1.0)
+    }
+
+    /// How far what the marker meets at `(x, y)` — in the pixel besides the marker — is
+    /// darker than the table, 0 (the table) to 1 (the darker level): a pixel reading below the
+    /// table by its own [`Self::darkness`] (mostly stylus); one reading above it (partly
+    /// marker) by the darkest of its 4-neighbours outside the marker's mask, fully from
+    /// [`DARKER_BY`] above the table, not at all at the table's level (a table pixel beside
+    /// the stylus must weigh nothing; one the marker grazes over the stylus by under 30 %
+    /// then reads as table still).
+    fn meets_darker(&self, x: usize, y: usize, label: u32) -> f64 {
         let (level, b) = (self.level(x, y), self.background);
-        if level < b - DARKER_BY {
-            return true;
-        }
-        if level <= b + DARKER_BY {
-            return false;
+        if level < b {
+            return self.darkness(level);
         }
         let four = [
             (x.wrapping_sub(1), y),
@@ -83,12 +92,13 @@ impl Frame<'_> {
             (x, y.wrapping_sub(1)),
             (x, y + 1),
         ];
-        four.iter().any(|&(nx, ny)| {
-            nx < self.width
-                && ny < self.height
-                && self.label(nx, ny) != label
-                && self.darker(nx, ny)
-        })
+        let beside = four
+            .iter()
+            .filter(|&&(nx, ny)| nx < self.width && ny < self.height)
+            .filter(|&&(nx, ny)| self.label(nx, ny) != label && self.label(nx, ny) == 0)
+            .map(|&(nx, ny)| self.darkness(self.level(nx, ny)))
+            .fold(0.0, f64::max);
+        beside * ((level - b) / DARKER_BY).clamp(0.0, 1.0)
     }
 }
 
@@ -126,11 +136,8 @@ pub(super) fn bright_centroid(frame: &Frame, label: u32, bbox: &PixelBox) -> Opt
             continue;
         }
         let level = frame.level(x, y);
-        let w = if frame.meets_darker(x, y, label) {
-            (level - beside) * scale
-        } else {
-            level - b
-        };
+        let darker = frame.meets_darker(x, y, label);
+        let w = darker * (level - beside) * scale + (1.0 - darker) * (level - b);
         mass += w;
         mx += w * x as f64;
         my += w * y as f64;
