@@ -252,15 +252,15 @@ mod tests {
             plain_worst = plain_worst.max(plain.norm());
             local_worst = local_worst.max(local.norm());
         }
-        // Measured: the plain centroid 0.045 px away from the stylus on average (0.070 at
-        // worst), the local background's 0.028 (0.065): pixels the marker grazes by under 30 %
+        // Measured: the plain centroid 0.043 px away from the stylus on average (0.070 at
+        // worst), the local background's 0.017 (0.061): pixels the marker grazes by under 30 %
         // over the stylus read as table still.
         assert!(
             plain_mean < -0.04,
             "plain centroid {plain_mean:.4} px along the stylus"
         );
         assert!(
-            local_mean.abs() < 0.03,
+            local_mean.abs() < 0.025,
             "local-background centroid {local_mean:.4} px along it"
         );
         assert!(
