@@ -306,6 +306,7 @@ mod knock;
 mod matching;
 mod recovery;
 mod task_link;
+mod turns;
 
 pub use task_link::{EstimateEvent, Kinematics, VisionAction, VisionEvents};
 

@@ -204,16 +204,21 @@ mod tests {
         (pixels, labels, bbox)
     }
 
-    /// The plain centroid of `moments.rs`: `w = I − b` over the mask and the rim pixels above
-    /// the table.
-    fn plain_centroid(pixels: &[u8], labels: &[u32]) -> Vector2<f64> {
-        let frame = Frame {
+    /// A `W × W` frame over the table.
+    fn frame_of<'a>(pixels: &'a [u8], labels: &'a [u32]) -> Frame<'a> {
+        Frame {
             pixels,
             labels,
             width: W,
             height: W,
             background: TABLE,
-        };
+        }
+    }
+
+    /// The plain centroid of `moments.rs`: `w = I − b` over the mask and the rim pixels above
+    /// the table.
+    fn plain_centroid(pixels: &[u8], labels: &[u32]) -> Vector2<f64> {
+        let frame = frame_of(pixels, labels);
         let (mut m, mut mx, mut my) = (0.0, 0.0, 0.0);
         for y in 0..W {
             for x in 0..W {
@@ -238,13 +243,7 @@ mod tests {
             // Sub-pixel positions over a pixel, a 4.6 px marker on a 3 px stylus along +x.
             let centre = Vector2::new(11.0 + 0.2 * (k % 5) as f64, 11.0 + 0.2 * (k / 5) as f64);
             let (pixels, labels, bbox) = scene(centre, 2.3, 3.0);
-            let frame = Frame {
-                pixels: &pixels,
-                labels: &labels,
-                width: W,
-                height: W,
-                background: TABLE,
-            };
+            let frame = frame_of(&pixels, &labels);
             let plain = plain_centroid(&pixels, &labels) - centre;
             let local = bright_centroid(&frame, 1, &bbox).expect("a stylus beside it") - centre;
             plain_mean += plain.x / 25.0;
@@ -272,23 +271,11 @@ mod tests {
     #[test]
     fn nothing_darker_beside_the_marker_leaves_the_plain_centroid() {
         let (pixels, labels, bbox) = scene(Vector2::new(11.3, 10.8), 2.3, 0.0);
-        let frame = Frame {
-            pixels: &pixels,
-            labels: &labels,
-            width: W,
-            height: W,
-            background: TABLE,
-        };
+        let frame = frame_of(&pixels, &labels);
         assert_eq!(bright_centroid(&frame, 1, &bbox), None);
         // At the image's corner, clipped, the same.
         let (pixels, labels, bbox) = scene(Vector2::new(0.6, 0.4), 2.3, 0.0);
-        let frame = Frame {
-            pixels: &pixels,
-            labels: &labels,
-            width: W,
-            height: W,
-            background: TABLE,
-        };
+        let frame = frame_of(&pixels, &labels);
         assert_eq!(bright_centroid(&frame, 1, &bbox), None);
     }
 }
