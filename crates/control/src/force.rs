@@ -35,6 +35,15 @@ fn slide_of(v: &Vector3<f64>, n: &Vector3<f64>, lambda_rate: f64, k: Option<f64>
     }
 }
 
+/// The rate of the true normal force of a sliding contact, N/s, from the rate of the force's
+/// magnitude: `λ = |f|/√(1 + μ²)` under Coulomb friction, so `λ̇ = |ḟ|/√(1 + μ̂²)`. Taken as the
+/// rate of `n̂·f`, a normal estimate tilted by friction hid the sinking it caused: the force
+/// loop held `n̂·f` at λ_d while the true force swung 15.8–19.2 N (UR5, 1000 N/m, μ = 0.57,
+/// 16.8 N), the unexplained sinking fed μ̂ (0.85), and μ̂ tilted the normal further (±10°).
+fn sinking_force_rate(magnitude_rate: f64, mu: f64) -> f64 {
+    magnitude_rate / (1.0 + mu * mu).sqrt()
+}
+
 /// μ̂ from the slide's parts along and across the force, averaged: `−⟨f̂·v⟩/⟨ĝ·v⟩` (the
 /// friction model's `tan φ`, [`ForceSensing::normal_of`]), within [0, 1]; none before the
 /// tip has moved across the force.
@@ -163,9 +172,11 @@ pub struct ForceSensing {
     /// The last reading's moment about the tip that a point force there does not explain,
     /// N·m, base frame (a contact off the tip: a ball tip's friction at its rim).
     raw_tip_moment: Vector3<f64>,
-    /// λ of the last reading, and its rate `λ̇`, N/s, low-passed at [`LAMBDA_RATE_TIME_S`].
-    last_lambda: Option<f64>,
-    lambda_rate: f64,
+    /// The last reading's force magnitude `|f|`, and its rate, N/s, low-passed at
+    /// [`LAMBDA_RATE_TIME_S`]: how fast the tip sinks, whatever the normal estimate
+    /// ([`sinking_force_rate`]).
+    last_magnitude: Option<f64>,
+    magnitude_rate: f64,
     /// The slide's parts along and across the force, `⟨f̂·v⟩` and `⟨ĝ·v⟩`, m/s, averaged
     /// over `friction_time_s` while the tip slides: μ̂ is their ratio.
     slide_along_force: f64,
@@ -191,8 +202,8 @@ impl ForceSensing {
             slide_weight: 0.0,
             raw_force: Vector3::zeros(),
             raw_tip_moment: Vector3::zeros(),
-            last_lambda: None,
-            lambda_rate: 0.0,
+            last_magnitude: None,
+            magnitude_rate: 0.0,
             slide_along_force: 0.0,
             slide_across_force: 0.0,
             last_raw_normal: initial_normal,
@@ -289,8 +300,8 @@ impl ForceSensing {
     /// slide has a part `ĝ`; the normal is `f̂` turned by `φ` towards it. A tip that stays on
     /// the surface moves within its tangent plane on average, `⟨n·v⟩ = 0`, and
     /// `n·v = cos φ (f̂·v) + sin φ (ĝ·v)`: `μ̂ = tan φ = −⟨f̂·v⟩/⟨ĝ·v⟩`, the averages over
-    /// `friction_time_s`, the sinking a rising force gives taken out (`v + n̂ λ̇/k̂`,
-    /// [`friction_sample_weight`]). Only μ̂ is slow; the normal turns with the force at once (a
+    /// `friction_time_s`, the sinking a rising force gives taken out (`v + n̂ λ̇/k̂`, λ̇ from the
+    /// force's magnitude, [`sinking_force_rate`]; [`friction_sample_weight`]). Only μ̂ is slow; the normal turns with the force at once (a
     /// cylinder's normal along the slide). Taking the normal across the velocity itself, its
     /// sinking read out of phase on a soft surface tilted it by 5° on average and set up a
     /// 3 Hz ripple of λ (±0.8 N at μ = 0.5, 2000 N/m, 19 N): 226 of the 300 envelope cases
@@ -356,7 +367,8 @@ impl ForceSensing {
         }
         let w = x * x * (3.0 - 2.0 * x);
         self.slide_weight = w;
-        let slide = slide_of(v, &n, self.lambda_rate, k);
+        let lambda_rate = sinking_force_rate(self.magnitude_rate, self.friction_in_use());
+        let slide = slide_of(v, &n, lambda_rate, k);
         let rate =
             (friction_sample_weight(w, v, &slide) * dt / self.params.friction_time_s).min(1.0);
         self.slide_along_force += (along.dot(&slide) - self.slide_along_force) * rate;
@@ -480,9 +492,9 @@ impl ForceSensing {
         let normal = led.try_normalize(1e-9).unwrap_or(self.last_raw_normal);
         let normal_rate = rate - normal * normal.dot(&rate);
         let lambda = normal.dot(&force);
-        if let Some(last) = self.last_lambda.replace(lambda) {
+        if let Some(last) = self.last_magnitude.replace(magnitude) {
             let a = (dt / (LAMBDA_RATE_TIME_S + dt)).min(1.0);
-            self.lambda_rate += ((lambda - last) / dt - self.lambda_rate) * a;
+            self.magnitude_rate += ((magnitude - last) / dt - self.magnitude_rate) * a;
         }
         ContactEstimate {
             force,
@@ -897,6 +909,60 @@ mod tests {
         // 1.4° taking the normal across the velocity with a third of its tilt trusted).
         let worst = rippled_normal_error_deg();
         assert!(worst < 0.5, "{worst:.3}°");
+    }
+
+    /// The true normal force's largest error, as a fraction of λ_d, from 1 s on of 6 s sliding
+    /// at 15 mm/s round a square's corners on a soft rough surface (1000 N/m, μ = 0.57, λ_d =
+    /// 17 N) while an ideal force loop (10 rad/s) holds the estimate `λ = n̂·f` at λ_d, the tip
+    /// sinking as the true force changes (`−n λ̇/k`) and its velocity seen through 20 ms.
+    fn held_force_error_on_a_soft_rough_surface() -> f64 {
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let n = Vector3::new(0.1, 0.0, 1.0).normalize();
+        let a = n.cross(&Vector3::y()).normalize();
+        let b = n.cross(&a);
+        let (k, mu, lambda_d, dt) = (1000.0, 0.57, 17.0, 1e-3);
+        let mut fs = ForceSensing::new(
+            crate::controller::fixtures::plain_params().sensing,
+            Vector3::z(),
+        );
+        for _ in 0..10 {
+            let r = reading(&down, &Vector3::zeros(), &Vector6::zeros());
+            fs.add_tare_sample(&r, &down, &ToolMotion::at_rest());
+        }
+        fs.finish_tare();
+        let (mut lambda, mut estimate, mut worst) = (lambda_d, lambda_d, 0.0f64);
+        let mut v_seen = Vector3::zeros();
+        for i in 0..6000 {
+            let t = i as f64 * dt;
+            // Corners: the slide turns a quarter round every 1.5 s.
+            let heading = std::f64::consts::FRAC_PI_2 * (t / 1.5).floor();
+            let s = a * heading.cos() + b * heading.sin();
+            let rate = 10.0 * (lambda_d - estimate);
+            lambda += rate * dt;
+            let contact = n * lambda - s * (mu * lambda);
+            let v = s * 0.015 - n * (rate / k);
+            v_seen += (v - v_seen) * (dt / 0.02);
+            let motion = ToolMotion {
+                tip_velocity: v_seen,
+                stiffness: Some(k),
+                ..ToolMotion::at_rest()
+            };
+            let r = reading(&down, &contact, &Vector6::zeros());
+            estimate = fs.update(&r, &down, &motion, dt).lambda;
+            if i >= 1000 {
+                worst = worst.max((lambda - lambda_d).abs() / lambda_d);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn a_force_loop_on_a_soft_rough_surface_holds_the_true_force() {
+        // The sinking is read from the force's magnitude (0.77 % here); read from `n̂·f`, μ̂
+        // settling moved the estimate, the loop moved the true force against it, and the
+        // sinking that gave, unseen, fed back into μ̂: 0.90 at 1 s, the true force 12 % high.
+        let worst = held_force_error_on_a_soft_rough_surface();
+        assert!(worst < 0.01, "{:.2} % of λ_d", 100.0 * worst);
     }
 
     #[test]
