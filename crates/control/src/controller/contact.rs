@@ -109,6 +109,31 @@ pub(super) fn held_by_surface(contact: &ContactEstimate, sliding: f64, hold_frac
     sliding <= 0.0 && lambda > 0.0 && tangential >= hold_fraction * lambda
 }
 
+/// Where the observers' prediction takes the normal force low-passed: from this stiffness
+/// estimate (none) to three times it (all), N/m, and from this setpoint (all) to twice it
+/// (none), N ([`quiet_normal_share`]).
+const QUIET_FROM_STIFFNESS_N_PER_M: f64 = 1e4;
+const QUIET_BELOW_FORCE_N: f64 = 5.0;
+
+/// How much of the normal force the joint observers take low-passed rather than raw, 0 to 1,
+/// on a surface of stiffness estimate `k` pressed with `setpoint` N: the F/T's noise in the
+/// prediction is noise in the joints' velocity estimate, which `K_dn` turns into normal
+/// motion and a stiff surface into force, 0.041 N RMS of true force from the sensor's 0.05 N
+/// on a PUMA at 1e5 N/m and 3.8 N (the target there is 0.038; low-passed, 0.030 in all).
+/// The low-pass's 5 ms lag is what the raw reading is there to avoid, and it grows with the
+/// force: low-passed on every contact, a Panda pressing 16–19 N kept its path 0.26–0.34 mm
+/// off where raw gave 0.24 (envelope 366 → 363 of 400 passed; 375 with this share). A
+/// smoothstep in each, multiplied.
+pub(super) fn quiet_normal_share(k: f64, setpoint: f64) -> f64 {
+    let smooth = |x: f64| {
+        let x = x.clamp(0.0, 1.0);
+        x * x * (3.0 - 2.0 * x)
+    };
+    let stiff = smooth((k - QUIET_FROM_STIFFNESS_N_PER_M) / (2.0 * QUIET_FROM_STIFFNESS_N_PER_M));
+    let light = smooth((2.0 * QUIET_BELOW_FORCE_N - setpoint) / QUIET_BELOW_FORCE_N);
+    stiff * light
+}
+
 /// The contact sensing stage's state.
 #[derive(Debug, Clone)]
 pub(super) struct ContactSensing {
@@ -212,6 +237,21 @@ impl ContactSensing {
         } else {
             contact.force
         }
+    }
+
+    /// The contact force the joint observers predict with: [`Self::predicted_force`], but
+    /// its part along the normal low-passed as the force loop's is where the contact is
+    /// stiff and the force light ([`quiet_normal_share`]), `f_raw + w n̂ (n̂·(f̂ − f_raw))`.
+    pub fn observer_force(
+        &self,
+        contact: &ContactEstimate,
+        stiffness: Option<f64>,
+        setpoint: f64,
+    ) -> Vector3<f64> {
+        let raw = self.predicted_force(contact);
+        let w = stiffness.map_or(0.0, |k| quiet_normal_share(k, setpoint));
+        let n = contact.normal;
+        raw + n * (w * n.dot(&(contact.force - raw)))
     }
 
     /// The moment about the tip the observers predict with besides the force: this tick's
@@ -456,6 +496,33 @@ mod tests {
         assert!(!held_by_surface(&contact(0.3), 0.5, 0.02));
         assert!(!held_by_surface(&contact(0.01), 0.0, 0.02));
         assert!(!held_by_surface(&no_contact(n), 0.0, 0.02));
+    }
+
+    #[test]
+    fn the_observers_take_a_stiff_light_contacts_normal_force_low_passed() {
+        assert_eq!(quiet_normal_share(1e3, 1.0), 0.0);
+        assert_eq!(quiet_normal_share(1e5, 1.0), 1.0);
+        assert_eq!(quiet_normal_share(1e5, 12.0), 0.0);
+        assert!((quiet_normal_share(2e4, 7.5) - 0.25).abs() < 1e-12);
+        let mut s = ContactSensing::new(params(), Vector3::z());
+        let r = Matrix3::identity();
+        let tip = Vector3::new(0.6, 0.0, 0.1);
+        let weight = Vector6::new(0.0, 0.0, -0.2 * 9.81, 0.0, 0.0, 0.0);
+        s.update(&weight, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        // A step along the normal and across it: on a stiff surface pressed lightly only the
+        // part across it is taken raw.
+        let pushed = weight + Vector6::new(-1.0, 0.0, -3.0, 0.0, 0.0, 0.0);
+        let c = s.update(&pushed, &r, &ToolMotion::at_rest(), &tip, 1e-3);
+        let raw = s.predicted_force(&c);
+        let quiet = s.observer_force(&c, Some(1e5), 2.0);
+        let n = c.normal;
+        assert!((n.dot(&quiet) - n.dot(&c.force)).abs() < 1e-12);
+        assert!((n.dot(&raw) - n.dot(&c.force)).abs() > 0.5);
+        assert!(((quiet - n * n.dot(&quiet)) - (raw - n * n.dot(&raw))).norm() < 1e-12);
+        // Soft, heavy, or with no estimate: the raw reading.
+        assert_eq!(s.observer_force(&c, Some(2e3), 2.0), raw);
+        assert_eq!(s.observer_force(&c, Some(1e5), 15.0), raw);
+        assert_eq!(s.observer_force(&c, None, 2.0), raw);
     }
 
     #[test]

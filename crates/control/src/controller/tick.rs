@@ -396,7 +396,9 @@ impl Controller {
         contact: &ContactEstimate,
         dt: f64,
     ) {
-        let force = self.contact.predicted_force(contact);
+        let force =
+            self.contact
+                .observer_force(contact, self.stiffness.estimate(), self.params.force);
         let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
         let jacobian = &terms.arm.jacobian;
         let mut contact_torque = jacobian.fixed_rows::<3>(0).transpose() * force;
