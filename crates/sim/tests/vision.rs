@@ -377,3 +377,25 @@ fn same_seed_same_frames_and_log() {
     assert_eq!(sa.force_rms_pct, sb.force_rms_pct);
     assert_eq!(sa.camera_angle_error_deg, sb.camera_angle_error_deg);
 }
+
+#[test]
+fn a_knock_after_the_task_is_done_is_not_counted_against_the_camera_estimate() {
+    // SPEC §7's camera target covers every phase of the task; the arm lingers a moment in
+    // `Done`, where no frame guides it, and a knock then is nobody's.
+    let (s, records) = run_recorded("flat", &["seed=1"]);
+    let done = records
+        .iter()
+        .find(|r| r.state == TaskState::Done)
+        .map(|r| r.t)
+        .expect("the run reaches Done");
+    let knock = format!("camera.move_at_s={}", done + 0.05);
+    let (moved, after) = run_recorded("flat", &["seed=1", &knock, "camera.move_deg=5"]);
+    assert!(moved.completed, "{moved:?}");
+    assert!(
+        after.last().is_some_and(|r| r.t > done + 0.05),
+        "the run ended before the knock"
+    );
+    assert_eq!(moved.camera_angle_error_deg, s.camera_angle_error_deg);
+    let angle = moved.camera_angle_error_deg.expect("camera estimate");
+    assert!(angle <= CAMERA_ANGLE_DEG, "{angle:.4}°");
+}

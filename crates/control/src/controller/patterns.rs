@@ -157,6 +157,41 @@ pub(super) fn pass_rate(lag: f64, tip_speed: f64, speed: f64) -> f64 {
     held.max(moving)
 }
 
+/// The fastest the on-surface pass turns its slide's direction, rad/s, and how far ahead of
+/// its clock it looks for a turn, s ([`turn_speed_limit`]).
+pub(super) const PASS_TURN_RATE_MAX: f64 = 2.0;
+pub(super) const PASS_TURN_LOOKAHEAD_S: f64 = 0.3;
+/// Time constant with which the pass's speed follows its turn limit, s.
+pub(super) const PASS_TURN_SCALE_TIME_S: f64 = 0.05;
+
+/// How fast `pattern` turns its direction at `t`, rad/s: `|v × a|/|v|²` (none at rest).
+fn turn_rate_at(pattern: &PassMove, t: f64) -> f64 {
+    let s = pattern.sample(t);
+    let v2 = s.velocity.norm_squared();
+    if v2 <= 1e-12 {
+        return 0.0;
+    }
+    s.velocity.cross(&s.acceleration).norm() / v2
+}
+
+/// The fraction of its speed at which the on-surface pass may run at clock `t`: at most
+/// [`PASS_TURN_RATE_MAX`] over its sharpest turn within [`PASS_TURN_LOOKAHEAD_S`] ahead (six
+/// samples). The normal under friction is the force turned back towards the slide's
+/// direction ([`crate::force`]), seen through the velocity's 20 ms low-pass against the
+/// force's 5 ms: a turn at ω leaves the normal about `ω·15 ms·sin(atan μ)` off across the
+/// slide. The lead-in onto the path turned at up to 14 rad/s (the square's corners 2): the
+/// normal 2.6° off, the force 6–7 % low on four envelope draws with μ ≥ 0.38 at 20–50 kN/m.
+pub(super) fn turn_speed_limit(pattern: &PassMove, t: f64) -> f64 {
+    let sharpest = (0..6)
+        .map(|k| turn_rate_at(pattern, t + PASS_TURN_LOOKAHEAD_S * f64::from(k) / 5.0))
+        .fold(0.0, f64::max);
+    if sharpest <= PASS_TURN_RATE_MAX {
+        1.0
+    } else {
+        PASS_TURN_RATE_MAX / sharpest
+    }
+}
+
 /// A pass is traced this long after its last waypoint's time, s, once the tip is there.
 pub(super) const PATTERN_SETTLE_S: f64 = 0.1;
 /// How close to the pattern's end the tip must be, m (along the surface on the on-surface
@@ -191,6 +226,46 @@ pub(super) fn pattern_traced(
 mod tests {
     use super::*;
     use visforce_vision::guidance::VisionParams;
+
+    #[test]
+    fn the_pass_slows_for_its_sharp_turns_only() {
+        let at = |x: f64, y: f64| Vector3::new(x, y, 0.0);
+        // A straight pass never turns: full speed all along.
+        let straight = PassMove::Smooth(SplineMove::new(
+            &[at(0.0, 0.0), at(0.02, 0.0), at(0.04, 0.0)],
+            SURFACE_PASS_SPEED_M_S,
+            SURFACE_PASS_RAMP_S,
+        ));
+        let mut t = 0.0;
+        while t < straight.duration() {
+            assert_eq!(turn_speed_limit(&straight, t), 1.0, "at {t} s");
+            t += 0.01;
+        }
+        // A hairpin (the lead-in turning back onto the path): slowed ahead of it, so that its
+        // sharpest turn runs at the limit, and at full speed again well after.
+        let hairpin = PassMove::Smooth(SplineMove::new(
+            &[at(0.0, 0.0), at(0.02, 0.0), at(0.02, 0.004), at(0.0, 0.004)],
+            SURFACE_PASS_SPEED_M_S,
+            SURFACE_PASS_RAMP_S,
+        ));
+        let (mut slowest, mut t) = (1.0f64, 0.0);
+        let mut sharpest = 0.0f64;
+        while t < hairpin.duration() {
+            slowest = slowest.min(turn_speed_limit(&hairpin, t));
+            sharpest = sharpest.max(turn_rate_at(&hairpin, t));
+            t += 0.005;
+        }
+        assert!(sharpest > 2.0 * PASS_TURN_RATE_MAX, "{sharpest} rad/s");
+        assert!((slowest - PASS_TURN_RATE_MAX / sharpest).abs() < 0.05, "{slowest}");
+        let end = hairpin.duration() - 0.05;
+        assert_eq!(turn_speed_limit(&hairpin, end), 1.0);
+        // Looking ahead: slowed before the turn is reached.
+        let turn_at = (0..200)
+            .map(|k| k as f64 * 0.01)
+            .find(|&t| turn_rate_at(&hairpin, t) > PASS_TURN_RATE_MAX)
+            .expect("the hairpin turns");
+        assert!(turn_speed_limit(&hairpin, turn_at - 0.5 * PASS_TURN_LOOKAHEAD_S) < 1.0);
+    }
 
     #[test]
     fn the_free_space_pattern_starts_and_ends_at_the_start_and_only_moves_away_from_the_surface() {

@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 
-use super::patterns::pass_rate;
+use super::patterns::{pass_rate, turn_speed_limit, PASS_TURN_SCALE_TIME_S};
 use super::task::{SensorPause, Task};
 use super::{ControllerParams, OrientationMode, TaskState};
 use crate::force::ContactEstimate;
@@ -207,8 +207,8 @@ fn track(
 
 /// `Calibrate`: the pattern traced in free space, or on the surface under force control (its
 /// points lifted onto the measured tangent plane, the normal left to the force loop). On the
-/// surface the pattern's clock runs at [`pass_rate`] of the tip's lag behind it, its
-/// velocity and acceleration scaled to match.
+/// surface the pattern's clock runs at [`pass_rate`] of the tip's lag behind it, slowed for
+/// its sharp turns ([`turn_speed_limit`]), its velocity and acceleration scaled to match.
 fn calibration(task: &mut Task, surface: &Surface, x: &ReferenceInputs) -> References {
     let Some(pattern) = &task.pattern else {
         return References::free(surface.hold(task.hold_position));
@@ -225,7 +225,11 @@ fn calibration(task: &mut Task, surface: &Surface, x: &ReferenceInputs) -> Refer
     let tip = x.tip.position;
     let onto = |v: Vector3<f64>| v - n * n.dot(&v);
     let lag = onto(s.position - tip).norm();
-    let rate = pass_rate(lag, onto(x.tip.velocity).norm(), onto(s.velocity).norm());
+    let limit = turn_speed_limit(pattern, task.pattern_clock);
+    let follow = (x.dt / PASS_TURN_SCALE_TIME_S).min(1.0);
+    task.pattern_turn_scale += (limit - task.pattern_turn_scale) * follow;
+    let rate = pass_rate(lag, onto(x.tip.velocity).norm(), onto(s.velocity).norm())
+        .min(task.pattern_turn_scale);
     task.pattern_clock += x.dt * rate;
     let mut r = surface.hold(tip + onto(s.position - tip));
     r.velocity = onto(s.velocity) * rate;

@@ -43,6 +43,9 @@ pub(super) struct Task {
     /// How far into `pattern` its reference is, s: the time since it began, but on the
     /// surface held back while the tip lags ([`super::patterns::pass_rate`]).
     pub pattern_clock: f64,
+    /// The fraction of its speed the on-surface pass runs at for its turns, following
+    /// [`super::patterns::turn_speed_limit`].
+    pub pattern_turn_scale: f64,
     /// The contact offset `n̂·δ̂` of the last tick (tip to the undeformed surface).
     pub surface_offset: Vector3<f64>,
     /// The camera-move recovery under way, if any.
@@ -70,6 +73,7 @@ impl Task {
             pattern: None,
             pattern_on_surface: false,
             pattern_clock: 0.0,
+            pattern_turn_scale: 1.0,
             surface_offset: Vector3::zeros(),
             recovery: CameraMoveRecovery::new(model),
             pause: None,

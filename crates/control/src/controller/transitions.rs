@@ -243,6 +243,7 @@ impl Controller {
                     camera.params(),
                 );
                 self.task.pattern_clock = 0.0;
+                self.task.pattern_turn_scale = 1.0;
                 self.task.pattern = Some(PassMove::Smooth(pattern));
                 VisionAction::ResumeCollecting
             }

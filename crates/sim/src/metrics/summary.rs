@@ -43,6 +43,8 @@ pub struct Summary {
     pub contact_losses: u32,
     pub lost_time_s: f64,
     pub first_contact_s: Option<f64>,
+    /// The camera estimate's angle to the true camera, deg, when the task was done (at the
+    /// run's end if it never was): a knock while the arm lingers in `Done` guides nothing.
     pub camera_angle_error_deg: Option<f64>,
     pub reprojection_rms_px: Option<f64>,
     pub recalibrations: u32,

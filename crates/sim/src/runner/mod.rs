@@ -273,7 +273,7 @@ impl<P: Plant> Simulation<P> {
     }
 
     /// The angle between the controller's camera estimate and the true camera at `t`, deg.
-    fn camera_error_deg(&self, t: f64) -> Option<f64> {
+    pub(super) fn camera_error_deg(&self, t: f64) -> Option<f64> {
         let estimate = self.controller.vision()?.estimate()?;
         let truth = self.vision.as_ref()?.camera().pose_at(t);
         Some(estimate.pose.rotation_error_deg(&truth))
@@ -296,7 +296,10 @@ impl<P: Plant> Simulation<P> {
             ft_spikes_rejected: telemetry.ft_spikes_rejected,
             encoder_glitches: telemetry.encoder_glitches,
             stiffness_estimate: telemetry.stiffness_estimate,
-            camera_angle_error_deg: self.camera_error_deg(t),
+            camera_angle_error_deg: self
+                .run
+                .camera_error_at_done
+                .unwrap_or_else(|| self.camera_error_deg(t)),
             reprojection_rms_px: vision
                 .and_then(|v| v.estimate())
                 .map(|e| e.reprojection_rms_px),

@@ -44,6 +44,9 @@ pub(super) struct RunState {
     pub(super) max_ticks: u64,
     pub(super) metrics: Metrics,
     pub(super) diverged: Option<String>,
+    /// The camera estimate's angle error when the task was done (SPEC §7's camera target
+    /// covers every phase up to there: a knock while the arm lingers after it is no task's).
+    pub(super) camera_error_at_done: Option<Option<f64>>,
     pub(super) end: Option<StepOutcome>,
     /// The camera estimate being made off the tick, and when it is delivered, s; whether the
     /// run serves the controller's estimate requests (or leaves them to the caller).
@@ -100,6 +103,7 @@ impl RunState {
             max_ticks: (scenario.sim.max_duration_s / CONTROL_DT).ceil() as u64,
             metrics: Metrics::new(scenario).with_dof(dof),
             diverged: None,
+            camera_error_at_done: None,
             end: None,
             estimate_due: None,
             serve_estimates: true,
@@ -133,6 +137,9 @@ impl<P: Plant> Simulation<P> {
         let record = self.truth(t, &acted);
         if tick.is_multiple_of(self.run.log_every) {
             sink.record(&record)?;
+        }
+        if self.run.camera_error_at_done.is_none() && self.run.metrics.done_since().is_some() {
+            self.run.camera_error_at_done = Some(self.camera_error_deg(t));
         }
         let metrics = &self.run.metrics;
         let stop = metrics.done_since().is_some_and(|s| t - s >= DONE_LINGER_S)
