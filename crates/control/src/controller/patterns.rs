@@ -256,7 +256,10 @@ mod tests {
             t += 0.005;
         }
         assert!(sharpest > 2.0 * PASS_TURN_RATE_MAX, "{sharpest} rad/s");
-        assert!((slowest - PASS_TURN_RATE_MAX / sharpest).abs() < 0.05, "{slowest}");
+        assert!(
+            (slowest - PASS_TURN_RATE_MAX / sharpest).abs() < 0.05,
+            "{slowest}"
+        );
         let end = hairpin.duration() - 0.05;
         assert_eq!(turn_speed_limit(&hairpin, end), 1.0);
         // Looking ahead: slowed before the turn is reached.

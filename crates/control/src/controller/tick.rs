@@ -15,6 +15,10 @@ use super::reference::{references, ReferenceInputs, References};
 use super::terms::Terms;
 use super::wrench_input::ScreenedWrench;
 use super::{Controller, FailureReason, Measurement, Output, TaskState, Telemetry};
+
+/// The correlation of force with travel from which a running stiffness fit steers the
+/// observers' quiet normal ([`super::contact::ContactSensing::observer_force`]).
+const RELIABLE_FIT_CORRELATION: f64 = 0.9;
 use crate::force::{ContactEstimate, ToolMotion};
 use crate::law::{
     feedback_linearisation, guarded_damping, hybrid_force, hybrid_motion, motion_control,
@@ -396,9 +400,13 @@ impl Controller {
         contact: &ContactEstimate,
         dt: f64,
     ) {
-        let force =
-            self.contact
-                .observer_force(contact, self.stiffness.estimate(), self.params.force);
+        // Not from a running fit that does not hold together: low-passed from such a fit's
+        // first reading, a UR5's touch at 1e5 N/m, bouncing, read as 200 N/m and the scheduled
+        // gains pressed 8.7 N for 1.7 (`r` ≤ 0.33 all through that fit).
+        let reliable = self.stiffness.reliable_estimate(RELIABLE_FIT_CORRELATION);
+        let force = self
+            .contact
+            .observer_force(contact, reliable, self.params.force);
         let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
         let jacobian = &terms.arm.jacobian;
         let mut contact_torque = jacobian.fixed_rows::<3>(0).transpose() * force;
