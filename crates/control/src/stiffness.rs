@@ -129,37 +129,6 @@ impl StiffnessEstimator {
         p * self.sums * p.transpose()
     }
 
-    /// The running fit's correlation of force with travel, `r` (none before it is informative
-    /// or in a probe's fit): near 1 for a clean press (0.99 at the end of the envelope's
-    /// first ramps); a contact bouncing while the fit collects reads near 0.
-    fn correlation(&self) -> Option<f64> {
-        if self.probe.is_some() {
-            return None;
-        }
-        let z = self.projected();
-        let (n, sx, sy, sxx, sxy, syy) = (
-            z[(2, 2)],
-            z[(0, 2)],
-            z[(3, 2)],
-            z[(0, 0)],
-            z[(0, 3)],
-            z[(3, 3)],
-        );
-        let spread = (n * sxx - sx * sx) * (n * syy - sy * sy);
-        (n >= MIN_SAMPLES && spread > 0.0).then(|| (n * sxy - sx * sy) / spread.sqrt())
-    }
-
-    /// The estimate where it can be relied on: one taken, or a running fit whose force and
-    /// travel correlate by at least `min_correlation`.
-    pub fn reliable_estimate(&self, min_correlation: f64) -> Option<f64> {
-        if self.taken.is_some() {
-            return self.taken;
-        }
-        self.correlation()
-            .filter(|r| *r >= min_correlation)
-            .and_then(|_| self.fit())
-    }
-
     fn fit(&self) -> Option<f64> {
         let z = self.projected();
         if self.probe.is_some() {
@@ -251,41 +220,6 @@ impl Default for StiffnessEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_fit_whose_force_does_not_follow_the_travel_is_not_relied_on() {
-        let n = Vector3::z();
-        let dt = 1e-3;
-        // A clean press: force with travel, r ≈ 1, relied on.
-        let mut clean = StiffnessEstimator::new();
-        for _ in 0..50 {
-            clean.add(0.0, &(-n * 2e-3), &n, dt);
-        }
-        let mut press = StiffnessEstimator::new();
-        for step in 0..50 {
-            press.add(5e4 * 2e-6 * step as f64, &(-n * 2e-3), &n, dt);
-        }
-        let k = press.reliable_estimate(0.9).expect("a clean press");
-        assert!((k - 5e4).abs() < 1e-6 * 5e4, "{k}");
-        assert!(press.correlation().unwrap() > 0.999);
-        // No force at all: no slope, nothing relied on.
-        assert_eq!(clean.reliable_estimate(0.9), None);
-        // A bouncing touch: the force comes and goes out of step with the tip's small travel
-        // in and out; whatever the running fit reads, it is not relied on.
-        let mut bounce = StiffnessEstimator::new();
-        for step in 0..200 {
-            let t = step as f64 * dt;
-            let force = (0.7 * (std::f64::consts::TAU * 25.0 * t).sin()).max(0.0);
-            let v = 2e-3 * (std::f64::consts::TAU * 7.0 * t).cos();
-            bounce.add(force, &(-n * v), &n, dt);
-        }
-        let r = bounce.correlation().unwrap();
-        assert!(r < 0.9, "r {r}");
-        assert_eq!(bounce.reliable_estimate(0.9), None);
-        // Once taken, the estimate is relied on whatever the fit since.
-        press.finish();
-        assert_eq!(press.reliable_estimate(0.9), press.estimate());
-    }
 
     #[test]
     fn recovers_the_slope_with_an_unknown_onset_and_a_damping_offset() {

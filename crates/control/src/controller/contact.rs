@@ -122,7 +122,8 @@ const QUIET_BELOW_FORCE_N: f64 = 5.0;
 /// on a PUMA at 1e5 N/m and 3.8 N (the target there is 0.038; low-passed, 0.030 in all).
 /// The low-pass's 5 ms lag is what the raw reading is there to avoid, and it grows with the
 /// force: low-passed on every contact, a Panda pressing 16–19 N kept its path 0.26–0.34 mm
-/// off where raw gave 0.24 (envelope 366 → 363 of 400 passed; 375 with this share). A
+/// off where raw gave 0.24 (envelope 366 → 363 of 400 passed; 375 with this share, 378 with
+/// the fixes after it). A
 /// smoothstep in each, multiplied.
 pub(super) fn quiet_normal_share(k: f64, setpoint: f64) -> f64 {
     let smooth = |x: f64| {

@@ -15,10 +15,6 @@ use super::reference::{references, ReferenceInputs, References};
 use super::terms::Terms;
 use super::wrench_input::ScreenedWrench;
 use super::{Controller, FailureReason, Measurement, Output, TaskState, Telemetry};
-
-/// The correlation of force with travel from which a running stiffness fit steers the
-/// observers' quiet normal ([`super::contact::ContactSensing::observer_force`]).
-const RELIABLE_FIT_CORRELATION: f64 = 0.9;
 use crate::force::{ContactEstimate, ToolMotion};
 use crate::law::{
     feedback_linearisation, guarded_damping, hybrid_force, hybrid_motion, motion_control,
@@ -400,13 +396,18 @@ impl Controller {
         contact: &ContactEstimate,
         dt: f64,
     ) {
-        // Not from a running fit that does not hold together: low-passed from such a fit's
-        // first reading, a UR5's touch at 1e5 N/m, bouncing, read as 200 N/m and the scheduled
-        // gains pressed 8.7 N for 1.7 (`r` ≤ 0.33 all through that fit).
-        let reliable = self.stiffness.reliable_estimate(RELIABLE_FIT_CORRELATION);
+        // Only once a stiffness estimate is taken: making contact is where the raw reading's
+        // lead matters most. Steered by the running fit, a UR5's bouncing first touch at
+        // 1e5 N/m read as 200 N/m and the scheduled gains pressed 8.7 N for 1.7 N; and the
+        // first ramp's fit, its travel from the observer's velocity, read stiff contacts 30 %
+        // soft (k̂ off by more than 20 % in 41 of the envelope's 400 draws against 23).
+        let taken = self
+            .stiffness
+            .estimate()
+            .filter(|_| self.stiffness.is_final());
         let force = self
             .contact
-            .observer_force(contact, reliable, self.params.force);
+            .observer_force(contact, taken, self.params.force);
         let contact_real = self.task.touching() || contact.force.norm() > FREE_SPACE_FORCE_NOISE_N;
         let jacobian = &terms.arm.jacobian;
         let mut contact_torque = jacobian.fixed_rows::<3>(0).transpose() * force;
