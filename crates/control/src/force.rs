@@ -72,6 +72,14 @@ fn friction_sample_weight(w: f64, v: &Vector3<f64>, slide: &Vector3<f64>) -> f64
     w * (1.0 - sinking * sinking).max(0.0)
 }
 
+/// A normal estimate farther than 80° from the side the tool approached from (the initial
+/// guess, `−approach`), `cos 80°`: the surface the tool met faces it, and a reading that says
+/// otherwise is the sensor or the tool's own load, not the surface. Accepted, one such
+/// reading on a soft rough surface (0.49 N, the first above `normal_min_force`) turned the
+/// normal to (−0.70, 0.08, −0.71), and the contact search that followed pressed along its
+/// opposite, away from the surface, until it timed out.
+pub const MIN_FACING_COS: f64 = 0.17;
+
 /// Parameters of the force-sensing pipeline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceSensingParams {
@@ -182,6 +190,9 @@ pub struct ForceSensing {
     slide_along_force: f64,
     slide_across_force: f64,
     last_raw_normal: Vector3<f64>,
+    /// The side the tool approached from (the initial normal guess): no normal is taken that
+    /// turns [`MIN_FACING_COS`] or more away from it.
+    facing: Vector3<f64>,
 }
 
 impl ForceSensing {
@@ -207,6 +218,7 @@ impl ForceSensing {
             slide_along_force: 0.0,
             slide_across_force: 0.0,
             last_raw_normal: initial_normal,
+            facing: initial_normal,
         }
     }
 
@@ -479,11 +491,13 @@ impl ForceSensing {
                 motion.stiffness,
                 dt,
             );
-            if !self.normal_accepted {
-                self.normal_accepted = true;
-                self.normal_filter.reset(raw);
+            if raw.dot(&self.facing) >= MIN_FACING_COS {
+                if !self.normal_accepted {
+                    self.normal_accepted = true;
+                    self.normal_filter.reset(raw);
+                }
+                self.last_raw_normal = raw;
             }
-            self.last_raw_normal = raw;
         }
         self.normal_filter.update(&self.last_raw_normal, dt);
         let filtered = self.normal_filter.value();
@@ -628,7 +642,8 @@ mod tests {
     fn a_forgotten_normal_is_set_afresh_by_the_next_contact() {
         let rot = Matrix3::identity();
         let mut fs = tared_at(&rot);
-        let sideways = Vector3::new(1.0, 0.0, 0.0);
+        // Within 80° of the approach's side (a steeper one is never taken).
+        let sideways = Vector3::new(0.8, 0.0, 0.6);
         let press = |fs: &mut ForceSensing, f: &Vector3<f64>| {
             fs.update(
                 &reading(&rot, f, &Vector6::zeros()),
@@ -679,6 +694,40 @@ mod tests {
             0.001,
         );
         assert!((est.normal - n).norm() < 1e-3, "{}", est.normal);
+    }
+
+    #[test]
+    fn a_normal_facing_away_from_the_approach_is_never_taken() {
+        // Approached from above (the guess +z): a reading pulling the tool down and sideways
+        // is not a surface's push, and the normal stays the last one taken.
+        let rot = Matrix3::identity();
+        let mut fs = tared_at(&rot);
+        let feed = |fs: &mut ForceSensing, f: Vector3<f64>, ticks: usize| {
+            let mut est = None;
+            for _ in 0..ticks {
+                est = Some(fs.update(
+                    &reading(&rot, &f, &Vector6::zeros()),
+                    &rot,
+                    &ToolMotion::at_rest(),
+                    0.001,
+                ));
+            }
+            est.unwrap()
+        };
+        let n = Vector3::new(0.0, 0.5, 0.866);
+        feed(&mut fs, n * 2.0, 500);
+        let away = Vector3::new(-0.70, 0.08, -0.71).normalize();
+        let c = feed(&mut fs, away * 2.0, 300);
+        assert!((c.normal - n).norm() < 1e-3, "{}", c.normal);
+        // Nor one 85° off; a slope of 79° is followed.
+        let tilt = |deg: f64| {
+            let a = deg.to_radians();
+            Vector3::new(a.sin(), 0.0, a.cos())
+        };
+        let c = feed(&mut fs, tilt(85.0) * 2.0, 300);
+        assert!((c.normal - n).norm() < 1e-3, "{}", c.normal);
+        let c = feed(&mut fs, tilt(79.0) * 2.0, 500);
+        assert!((c.normal - tilt(79.0)).norm() < 1e-3, "{}", c.normal);
     }
 
     #[test]
