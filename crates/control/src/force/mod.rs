@@ -6,6 +6,13 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 
 use crate::filter::{LowPass3, SecondOrder3};
 
+mod slide;
+
+pub use slide::SLIDE_SINKING_LIMIT;
+use slide::{
+    friction_of_slide, friction_sample_weight, normal_from_force, sinking_force_rate, slide_of,
+};
+
 /// A tip sliding on the surface feels a force whose angle to its velocity has at least this
 /// cosine: friction against the motion within a cone of `μ ≤ 1` (45°), `cos = −μ/√(1 + μ²)`.
 /// Pressing into a 40° slope along the vertical gives −0.77: not sliding.
@@ -21,56 +28,6 @@ pub const LAMBDA_RATE_TIME_S: f64 = 0.02;
 /// 300 at 0.03; the frictionless draws unchanged). At 0.02 a frictionless foam softening
 /// under the tip read as friction (its sinking misread while k̂ lagged): force max 41 %.
 pub const FRICTION_FLOOR: f64 = 0.03;
-
-/// The sinking, as a fraction of the slide's speed, from which a sample does not enter μ̂
-/// ([`friction_sample_weight`]).
-pub const SLIDE_SINKING_LIMIT: f64 = 0.5;
-
-/// A tip's slide at velocity `v` with normal estimate `n`, `λ̇` N/s and stiffness estimate
-/// `k`: its sinking `λ̇/k̂` taken out, `v + n λ̇/k̂`.
-fn slide_of(v: &Vector3<f64>, n: &Vector3<f64>, lambda_rate: f64, k: Option<f64>) -> Vector3<f64> {
-    match k.filter(|k| *k > 0.0) {
-        Some(k) => v + n * (lambda_rate / k),
-        None => *v,
-    }
-}
-
-/// The rate of the true normal force of a sliding contact, N/s, from the rate of the force's
-/// magnitude: `λ = |f|/√(1 + μ²)` under Coulomb friction, so `λ̇ = |ḟ|/√(1 + μ̂²)`. Taken as the
-/// rate of `n̂·f`, a normal estimate tilted by friction hid the sinking it caused: the force
-/// loop held `n̂·f` at λ_d while the true force swung 15.8–19.2 N (UR5, 1000 N/m, μ = 0.57,
-/// 16.8 N), the unexplained sinking fed μ̂ (0.85), and μ̂ tilted the normal further (±10°).
-fn sinking_force_rate(magnitude_rate: f64, mu: f64) -> f64 {
-    magnitude_rate / (1.0 + mu * mu).sqrt()
-}
-
-/// μ̂ from the slide's parts along and across the force, averaged: `−⟨f̂·v⟩/⟨ĝ·v⟩` (the
-/// friction model's `tan φ`, [`ForceSensing::normal_of`]), within [0, 1]; none before the
-/// tip has moved across the force.
-fn friction_of_slide(along: f64, across: f64) -> Option<f64> {
-    (across > 0.0).then(|| (-along / across).clamp(0.0, 1.0))
-}
-
-/// The normal of a sliding contact: the force's direction `f̂` turned by `atan μ` towards
-/// `ĝ` (the slide's part across the force), `(f̂ + μ ĝ)/√(1 + μ²)`: Coulomb friction
-/// `f = λ (n − μ t̂)` (SPEC §1's contact with friction) turned back.
-fn normal_from_force(along: &Vector3<f64>, g: &Vector3<f64>, mu: f64) -> Vector3<f64> {
-    (along + g * mu) / (1.0 + mu * mu).sqrt()
-}
-
-/// A sample's weight in μ̂'s averages: the slide's weight `w`, less as the sinking taken out
-/// of it (`slide − v`) nears half its speed, none beyond. A tip that mostly sinks shows the
-/// tangent plane only through `λ̇/k̂`, whose lead on a damped contact and whose `k̂` still being
-/// fitted in the ramp bias it: weighted in full, 7 envelope cases of 300 failed in the ramp on
-/// the Panda (245 passed against 249 with this weight).
-fn friction_sample_weight(w: f64, v: &Vector3<f64>, slide: &Vector3<f64>) -> f64 {
-    let speed = v.norm();
-    if speed <= 0.0 {
-        return 0.0;
-    }
-    let sinking = (slide - v).norm() / (SLIDE_SINKING_LIMIT * speed);
-    w * (1.0 - sinking * sinking).max(0.0)
-}
 
 /// A normal estimate farther than 80° from the side the tool approached from (the initial
 /// guess, `−approach`), `cos 80°`: the surface the tool met faces it, and a reading that says
@@ -572,6 +529,26 @@ mod tests {
     }
 
     /// A pipeline tared at rest with the tool at `rot`, no bias.
+    /// The estimate after `ticks` readings of a constant contact force `f`, the tool at rest
+    /// with the flange at `rot`.
+    fn feed(
+        fs: &mut ForceSensing,
+        rot: &Matrix3<f64>,
+        f: Vector3<f64>,
+        ticks: usize,
+    ) -> ContactEstimate {
+        let mut est = None;
+        for _ in 0..ticks {
+            est = Some(fs.update(
+                &reading(rot, &f, &Vector6::zeros()),
+                rot,
+                &ToolMotion::at_rest(),
+                0.001,
+            ));
+        }
+        est.expect("at least one tick")
+    }
+
     fn tared_at(rot: &Matrix3<f64>) -> ForceSensing {
         let mut fs = ForceSensing::new(params(), Vector3::z());
         fs.add_tare_sample(
@@ -702,31 +679,19 @@ mod tests {
         // is not a surface's push, and the normal stays the last one taken.
         let rot = Matrix3::identity();
         let mut fs = tared_at(&rot);
-        let feed = |fs: &mut ForceSensing, f: Vector3<f64>, ticks: usize| {
-            let mut est = None;
-            for _ in 0..ticks {
-                est = Some(fs.update(
-                    &reading(&rot, &f, &Vector6::zeros()),
-                    &rot,
-                    &ToolMotion::at_rest(),
-                    0.001,
-                ));
-            }
-            est.unwrap()
-        };
         let n = Vector3::new(0.0, 0.5, 0.866);
-        feed(&mut fs, n * 2.0, 500);
+        feed(&mut fs, &rot, n * 2.0, 500);
         let away = Vector3::new(-0.70, 0.08, -0.71).normalize();
-        let c = feed(&mut fs, away * 2.0, 300);
+        let c = feed(&mut fs, &rot, away * 2.0, 300);
         assert!((c.normal - n).norm() < 1e-3, "{}", c.normal);
         // Nor one 85° off; a slope of 79° is followed.
         let tilt = |deg: f64| {
             let a = deg.to_radians();
             Vector3::new(a.sin(), 0.0, a.cos())
         };
-        let c = feed(&mut fs, tilt(85.0) * 2.0, 300);
+        let c = feed(&mut fs, &rot, tilt(85.0) * 2.0, 300);
         assert!((c.normal - n).norm() < 1e-3, "{}", c.normal);
-        let c = feed(&mut fs, tilt(79.0) * 2.0, 500);
+        let c = feed(&mut fs, &rot, tilt(79.0) * 2.0, 500);
         assert!((c.normal - tilt(79.0)).norm() < 1e-3, "{}", c.normal);
     }
 
@@ -735,27 +700,15 @@ mod tests {
         let rot = Matrix3::identity();
         let mut fs = tared_at(&rot);
         let n = Vector3::new(0.0, 0.6, 0.8);
-        let feed = |fs: &mut ForceSensing, f: Vector3<f64>, ticks: usize| {
-            let mut est = None;
-            for _ in 0..ticks {
-                est = Some(fs.update(
-                    &reading(&rot, &f, &Vector6::zeros()),
-                    &rot,
-                    &ToolMotion::at_rest(),
-                    0.001,
-                ));
-            }
-            est.unwrap()
-        };
-        feed(&mut fs, n * 2.0, 500);
+        feed(&mut fs, &rot, n * 2.0, 500);
         // Held, not even a large sideways force turns it.
         fs.hold_normal();
-        let sideways = feed(&mut fs, Vector3::x() * 3.0, 300);
+        let sideways = feed(&mut fs, &rot, Vector3::x() * 3.0, 300);
         assert!((sideways.normal - n).norm() < 1e-3, "{}", sideways.normal);
         // Released, a push along a new normal is followed.
         fs.release_normal();
         let m = Vector3::new(0.3, 0.0, 1.0).normalize();
-        let turned = feed(&mut fs, m * 3.0, 500);
+        let turned = feed(&mut fs, &rot, m * 3.0, 500);
         assert!((turned.normal - m).norm() < 1e-3, "{}", turned.normal);
     }
 
@@ -878,47 +831,6 @@ mod tests {
             "{:.3}°",
             normal.angle(&n).to_degrees()
         );
-    }
-
-    #[test]
-    fn the_normal_is_the_force_turned_back_by_the_friction_angle() {
-        let n = Vector3::new(0.0, -0.34, 0.94).normalize();
-        let t = n.cross(&Vector3::x()).normalize();
-        for mu in [0.0, 0.2, 0.6] {
-            let f = (n - t * mu) * 7.0;
-            let along = f.normalize();
-            // The slide's part across the force, whatever the sinking.
-            let v = t * 0.02 - n * 0.004;
-            let g = (v - along * along.dot(&v)).normalize();
-            let got = normal_from_force(&along, &g, mu);
-            assert!((got.norm() - 1.0).abs() < 1e-12);
-            assert!(got.angle(&n) < 1e-12, "μ {mu}: {}", got.angle(&n));
-            // μ from the slide's parts along and across the force, for a tangent slide.
-            let v = t * 0.02;
-            let g = (v - along * along.dot(&v)).normalize();
-            let mu_got = friction_of_slide(along.dot(&v), g.dot(&v)).unwrap();
-            assert!((mu_got - mu).abs() < 1e-12, "{mu_got} against {mu}");
-        }
-        assert_eq!(friction_of_slide(-0.001, 0.0), None);
-        assert_eq!(friction_of_slide(0.001, 0.01), Some(0.0));
-        assert_eq!(friction_of_slide(-0.1, 0.01), Some(1.0));
-    }
-
-    #[test]
-    fn a_sample_that_mostly_sinks_does_not_enter_the_friction_estimate() {
-        let v = Vector3::new(0.01, 0.0, -0.002);
-        let n = Vector3::z();
-        // No sinking read: the slide's weight.
-        assert_eq!(friction_sample_weight(0.7, &v, &v), 0.7);
-        let half = v.norm() * SLIDE_SINKING_LIMIT;
-        let slide = slide_of(&v, &n, half * 2000.0, Some(2000.0));
-        assert!((slide - v - n * half).norm() < 1e-15);
-        assert!(friction_sample_weight(1.0, &v, &slide).abs() < 1e-12);
-        let slide = slide_of(&v, &n, 0.5 * half * 2000.0, Some(2000.0));
-        assert!((friction_sample_weight(1.0, &v, &slide) - 0.75).abs() < 1e-12);
-        assert_eq!(friction_sample_weight(1.0, &Vector3::zeros(), &slide), 0.0);
-        // Without a stiffness estimate nothing is taken out.
-        assert_eq!(slide_of(&v, &n, 10.0, None), v);
     }
 
     /// The normal's largest error over the last second of 4 s sliding at 15 mm/s on a soft
