@@ -152,9 +152,9 @@ impl KnownPath {
         self.total_length
     }
 
-    /// Duration of the timed profile, s.
+    /// Duration of the timed profile with its soft start, s.
     pub fn duration(&self) -> f64 {
-        *self.time.last().unwrap_or(&0.0)
+        *self.time.last().unwrap_or(&0.0) + 0.5 * SOFT_START_S
     }
 
     fn piece_at(&self, s: f64) -> (usize, f64) {
@@ -208,6 +208,16 @@ impl KnownPath {
     /// The reference `elapsed` s after the start of tracking. `cursor` is the caller's grid
     /// index (start at 0; it only moves forward, so a tick costs O(1)).
     pub fn sample(&self, elapsed: f64, cursor: &mut usize) -> PathSample {
+        let (tau, rate, accel) = soft_start(elapsed, SOFT_START_S);
+        let mut p = self.sample_profile(tau, cursor);
+        // Chain rule through the warp: v = s′ τ̇, a = s″ τ̇² + s′ τ̈.
+        p.acceleration = p.acceleration * (rate * rate) + p.velocity * accel;
+        p.velocity *= rate;
+        p
+    }
+
+    /// The profile's sample at profile time `elapsed` (no soft start).
+    fn sample_profile(&self, elapsed: f64, cursor: &mut usize) -> PathSample {
         let last = self.time.len() - 1;
         while *cursor < last && self.time[*cursor + 1] <= elapsed {
             *cursor += 1;
@@ -235,6 +245,27 @@ impl KnownPath {
             finished,
         }
     }
+}
+
+/// How long the path's start takes to reach the profile's acceleration, s.
+pub const SOFT_START_S: f64 = 0.25;
+
+/// The soft start's warp of time: profile time `τ(t)` with its rate and acceleration, where
+/// `τ̇ = x²(3 − 2x)` (`x = t/T`, clamped) rises from 0 to 1 over `T`, so the reference's
+/// acceleration grows from zero instead of stepping to the profile's bound (an addition to
+/// SPEC §4). A tip held by static friction cannot follow a step: the contact takes the
+/// push, and the wrist sensor's 5 ms filter lags the friction stage's cancelling of it by
+/// that much, which moved the force on a 50 kN/m cylinder by 6.9 % of λ_d at μ = 0.2. Past
+/// `T`, `τ = t − T/2`.
+pub fn soft_start(t: f64, duration: f64) -> (f64, f64, f64) {
+    if t >= duration {
+        return (t - 0.5 * duration, 1.0, 0.0);
+    }
+    let x = (t / duration).max(0.0);
+    let rate = x * x * (3.0 - 2.0 * x);
+    let tau = duration * (x * x * x - 0.5 * x * x * x * x);
+    let accel = (6.0 * x - 6.0 * x * x) / duration;
+    (tau, rate, accel)
 }
 
 /// Replaces each interior corner by a tangent circular arc of radius `r` (shrunk where the
@@ -374,6 +405,57 @@ mod tests {
             t += 0.01;
         }
         assert!(worst < 2e-5, "{worst}");
+    }
+
+    #[test]
+    fn the_soft_start_is_smooth_and_its_derivatives_are_consistent() {
+        let d = SOFT_START_S;
+        assert_eq!(soft_start(0.0, d), (0.0, 0.0, 0.0));
+        // Joins `τ = t − T/2` with matching rate and acceleration at `T`.
+        let (tau, rate, accel) = soft_start(d - 1e-12, d);
+        assert!((tau - 0.5 * d).abs() < 1e-9 && (rate - 1.0).abs() < 1e-9 && accel.abs() < 1e-9);
+        assert_eq!(soft_start(d + 1.0, d), (1.0 + 0.5 * d, 1.0, 0.0));
+        let h = 1e-6;
+        let mut last_rate = 0.0;
+        for k in 1..100 {
+            let t = d * f64::from(k) / 100.0;
+            let (tau, rate, accel) = soft_start(t, d);
+            let (before, rate_before, _) = soft_start(t - h, d);
+            let (after, rate_after, _) = soft_start(t + h, d);
+            assert!(((after - before) / (2.0 * h) - rate).abs() < 1e-6, "t={t}");
+            assert!(
+                ((rate_after - rate_before) / (2.0 * h) - accel).abs() < 1e-5,
+                "t={t}"
+            );
+            assert!(rate >= last_rate && (0.0..=1.0).contains(&rate) && tau <= t);
+            last_rate = rate;
+        }
+    }
+
+    #[test]
+    fn the_path_starts_with_no_acceleration_and_grows_it_smoothly() {
+        let path = KnownPath::new(&S_PATH, 1e-3, 0.02, 0.2).unwrap();
+        let mut cursor = 0;
+        let start = path.sample(0.0, &mut cursor);
+        assert_eq!(start.acceleration.norm(), 0.0);
+        assert_eq!(start.velocity.norm(), 0.0);
+        // The profile's acceleration (0.7 a_max on a straight start) is reached at the end of
+        // the soft start, not at once: the jerk is at most 3·0.7 a_max/T, and the acceleration
+        // peaks 16 % over the profile's on the way (`τ̇² + τ τ̈` ≤ 1.164), within a_max.
+        let dt = 1e-3;
+        let mut last = start.acceleration.norm();
+        let mut t = 0.0;
+        while t < SOFT_START_S {
+            t += dt;
+            let a = path.sample(t, &mut cursor).acceleration.norm();
+            assert!(
+                (a - last).abs() < 0.14 * 3.0 / SOFT_START_S * dt * 1.01,
+                "t={t}"
+            );
+            assert!(a <= 0.14 * 1.165, "t={t}: {a}");
+            last = a;
+        }
+        assert!((last - 0.14).abs() < 1e-3, "{last}");
     }
 
     #[test]

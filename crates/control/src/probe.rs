@@ -18,8 +18,9 @@ pub struct ProbeParams {
     /// Settled again: `|λ_d − λ| < settle_fraction·λ_d` for `settle_s`.
     pub settle_fraction: f64,
     pub settle_s: f64,
-    /// While the stiffness is in doubt the force-loop gains are placed for `doubt_factor × k̂`
-    /// (the softest the change may have made it: the loop stays stable on any stiffer one).
+    /// While the stiffness is in doubt (any change of the contact, until the bump has measured
+    /// it) the force-loop gains are placed for `doubt_factor × k̂` (the softest the change may
+    /// have made it: the loop stays stable on any stiffer one).
     pub doubt_factor: f64,
     /// Bump height as a fraction of λ_d, and its duration, s (0 amplitude: never probe).
     pub amplitude: f64,
@@ -47,11 +48,10 @@ impl Default for ProbeParams {
 enum Phase {
     /// Nothing has changed; `since` is when the error left the change band, if it has.
     Watching { since: Option<f64> },
-    /// The contact changed (`softer`: the force fell); `since` is when the error entered the
-    /// settle band, if it has.
-    Settling { since: Option<f64>, softer: bool },
+    /// The contact changed; `since` is when the error entered the settle band, if it has.
+    Settling { since: Option<f64> },
     /// The bump, started at `start`.
-    Probing { start: f64, softer: bool },
+    Probing { start: f64 },
 }
 
 /// What the caller does with the stiffness fit on this tick.
@@ -91,17 +91,12 @@ impl StiffnessProbe {
         self.probes
     }
 
-    /// Whether the surface may have softened: the force fell with a change of the contact and
-    /// the probe has not yet measured it.
-    pub fn softer_in_doubt(&self) -> bool {
-        matches!(
-            self.phase,
-            Phase::Settling { softer: true, .. } | Phase::Probing { softer: true, .. }
-        )
-    }
-
     /// Whether the contact may have changed since the stiffness was last measured (the force
-    /// left its band for a change, and the probe has not measured it yet).
+    /// left its band for a change, and the probe has not measured it yet): the stiffness is
+    /// in doubt. Which way it went the force does not tell: a 50 kN/m cylinder softening 5×
+    /// over 0.5 s held the force within 7 % while it did, and the loop, placed for the stiff
+    /// contact, then overshot by 21 % — a rise that read as a stiffer surface, so the gains
+    /// stayed placed for it and the force took 0.58 s to settle (0.13 s with the doubt).
     pub fn contact_changed(&self) -> bool {
         !matches!(self.phase, Phase::Watching { .. })
     }
@@ -122,24 +117,21 @@ impl StiffnessProbe {
             Phase::Watching { since } => {
                 let since = (e > p.change_fraction).then(|| since.unwrap_or(t));
                 self.phase = match since {
-                    Some(s) if t - s >= p.change_s => Phase::Settling {
-                        since: None,
-                        softer: error_fraction > 0.0,
-                    },
+                    Some(s) if t - s >= p.change_s => Phase::Settling { since: None },
                     _ => Phase::Watching { since },
                 };
                 ProbeEvent::None
             }
-            Phase::Settling { since, softer } => {
+            Phase::Settling { since } => {
                 let since = (e < p.settle_fraction).then(|| since.unwrap_or(t));
                 match since {
                     Some(s) if t - s >= p.settle_s => {
-                        self.phase = Phase::Probing { start: t, softer };
+                        self.phase = Phase::Probing { start: t };
                         self.probes += 1;
                         ProbeEvent::Start
                     }
                     _ => {
-                        self.phase = Phase::Settling { since, softer };
+                        self.phase = Phase::Settling { since };
                         ProbeEvent::None
                     }
                 }
@@ -208,11 +200,11 @@ mod tests {
     fn a_change_then_a_settle_starts_one_bump_that_finishes_after_its_duration() {
         let p = ProbeParams::default();
         let mut probe = StiffnessProbe::new(p);
-        assert!(!probe.softer_in_doubt() && !probe.contact_changed());
+        assert!(!probe.contact_changed());
         let (ev, t) = hold(&mut probe, 0.0, 0.05, 0.4);
         assert!(ev.is_empty(), "no bump while the force is off");
-        // The force fell: the surface may be softer until the bump has measured it.
-        assert!(probe.softer_in_doubt() && probe.contact_changed());
+        // The force fell: the stiffness is in doubt until the bump has measured it.
+        assert!(probe.contact_changed());
         // Still outside the settle band: waiting.
         let (ev, t) = hold(&mut probe, t, 0.5, 0.05);
         assert!(ev.is_empty());
@@ -221,7 +213,7 @@ mod tests {
         assert!(probe.probing());
         let (ev, t) = hold(&mut probe, t, p.duration_s + p.tail_s, 0.0);
         assert_eq!(ev, vec![ProbeEvent::Finish]);
-        assert!(!probe.probing() && !probe.softer_in_doubt() && !probe.contact_changed());
+        assert!(!probe.probing() && !probe.contact_changed());
         // Once per change.
         let (ev, _) = hold(&mut probe, t, 1.0, 0.0);
         assert!(ev.is_empty());
@@ -229,14 +221,14 @@ mod tests {
     }
 
     #[test]
-    fn a_force_that_rose_is_no_doubt_of_a_softer_surface() {
+    fn a_force_that_rose_puts_the_stiffness_in_doubt_as_one_that_fell() {
         let mut probe = StiffnessProbe::new(ProbeParams::default());
         let (_, t) = hold(&mut probe, 0.0, 0.05, -0.4);
+        assert!(probe.contact_changed() && !probe.probing());
         let (ev, _) = hold(&mut probe, t, 0.2, 0.0);
         assert_eq!(ev, vec![ProbeEvent::Start]);
-        assert!(probe.probing() && !probe.softer_in_doubt());
         // Stiffer or softer, the contact changed until the bump has measured it.
-        assert!(probe.contact_changed());
+        assert!(probe.probing() && probe.contact_changed());
     }
 
     #[test]

@@ -164,7 +164,7 @@ impl Controller {
     fn gains(&self, phi: f64) -> ForceGains {
         let ramp = self.task.state == TaskState::Ramp;
         let k = self.stiffness.estimate();
-        force_gains(&self.params, phi, ramp, k, self.probe.softer_in_doubt())
+        force_gains(&self.params, phi, ramp, k, self.probe.contact_changed())
     }
 
     /// A stiffness probe under way stops (a state change, a pause); the estimate stays.
