@@ -66,6 +66,8 @@ fn flat_is_the_horizontal_foam_plane() {
     assert_eq!(flat.surface.tilt_deg, 0.0);
     assert_eq!(flat.surface.stiffness_n_per_m, 5e3);
     assert_eq!(flat.surface.damping_ns_per_m, 30.0);
+    // SPEC §5: a stylus on foam slides with friction.
+    assert_eq!(flat.surface.friction, 0.3);
     assert_eq!(flat.task.force_n, 2.942);
     assert_eq!(flat.task.markers, S_PATH.to_vec());
     assert_eq!(flat.camera.move_deg, 0.0);
@@ -80,6 +82,7 @@ fn sloped_is_tilted_20_deg_about_the_30_deg_axis() {
     assert_eq!(sloped.surface.center_m, [0.60, 0.025, 0.20]);
     assert_eq!(sloped.surface.height_m, sloped.surface.center_m[2]);
     assert_eq!(sloped.surface.stiffness_n_per_m, 5e3);
+    assert_eq!(sloped.surface.friction, 0.3);
     assert_eq!(sloped.task.force_n, 2.942);
     assert_eq!(sloped.task.markers.len(), S_PATH_MARKERS);
     assert_eq!(sloped.camera.move_deg, 0.0);
@@ -95,6 +98,8 @@ fn curved_is_the_metal_cylinder_with_top_at_0_20() {
     assert!((surface.center_m[2] + surface.radius_m - 0.20).abs() < 1e-12);
     assert_eq!(surface.stiffness_n_per_m, 5e4);
     assert_eq!(surface.damping_ns_per_m, 100.0);
+    // SPEC §5: on the metal cylinder, μ = 0.2.
+    assert_eq!(surface.friction, 0.2);
     assert_eq!(curved.task.force_n, 4.903);
     let markers = &curved.task.markers;
     assert_eq!(markers.len(), 9);
