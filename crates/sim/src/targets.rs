@@ -251,6 +251,27 @@ pub fn misses(s: &Summary, force: ForceTarget, path: PathTarget) -> Vec<Miss> {
         .collect()
 }
 
+/// Every reason `s` fails an envelope case (SPEC §7): not completed (with the run's reason),
+/// contact losses, then each bounded metric it misses ([`misses`]); empty when it passes. A
+/// sweep's `misses` column, so that a failing row always says why.
+pub fn shortfalls(s: &Summary, force: ForceTarget, path: PathTarget) -> Vec<String> {
+    let mut why = Vec::new();
+    if !s.completed {
+        why.push(match &s.failure_reason {
+            Some(reason) => format!("not completed: {reason}"),
+            None => "not completed".to_owned(),
+        });
+    }
+    if !contact_losses_met(s) {
+        why.push(format!(
+            "contact losses {} > {CONTACT_LOSSES}",
+            s.contact_losses
+        ));
+    }
+    why.extend(misses(s, force, path).iter().map(Miss::to_string));
+    why
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -354,6 +375,26 @@ mod tests {
         assert!(!realtime_met(&moved));
         assert!(at_least(Some(REALTIME_FACTOR), REALTIME_FACTOR));
         assert!(!at_least(None, REALTIME_FACTOR) && !at_least(Some(f64::NAN), 0.0));
+    }
+
+    #[test]
+    fn a_shortfall_names_every_reason_a_case_fails() {
+        let mut s = summary("flat", Guidance::KnownPath, 0, 0);
+        s.completed = true;
+        s.force_rms_pct = Some(0.5);
+        s.force_max_pct = Some(2.0);
+        s.path_rms_mm = Some(0.05);
+        s.path_max_mm = Some(0.2);
+        assert!(shortfalls(&s, FORCE, KNOWN_PATH).is_empty());
+        s.contact_losses = 3;
+        assert_eq!(shortfalls(&s, FORCE, KNOWN_PATH), ["contact losses 3 > 0"]);
+        s.completed = false;
+        s.failure_reason = Some("time limit".into());
+        s.force_max_pct = Some(9.0);
+        let why = shortfalls(&s, FORCE, KNOWN_PATH);
+        assert_eq!(why.len(), 3, "{why:?}");
+        assert_eq!(why[0], "not completed: time limit");
+        assert!(why[2].starts_with("force max % 9.0000 > "), "{why:?}");
     }
 
     #[test]

@@ -243,20 +243,12 @@ fn run_case(
 
 /// A case's row: the lead columns, the swept values, the summary's scalars by name.
 fn row_of(case: &Case, keys: &[String], s: &Summary) -> Vec<(String, String)> {
-    let misses = targets::misses(s, targets::FORCE, PathTarget::for_guidance(s.guidance));
-    let pass = s.completed && targets::contact_losses_met(s) && misses.is_empty();
+    let why = targets::shortfalls(s, targets::FORCE, PathTarget::for_guidance(s.guidance));
     let mut row = vec![
         ("case".to_string(), case.index.to_string()),
         ("seed".to_string(), case.seed.to_string()),
-        ("pass".to_string(), pass.to_string()),
-        (
-            "misses".to_string(),
-            misses
-                .iter()
-                .map(|m| m.to_string())
-                .collect::<Vec<_>>()
-                .join("; "),
-        ),
+        ("pass".to_string(), why.is_empty().to_string()),
+        ("misses".to_string(), why.join("; ")),
     ];
     for key in keys {
         let value = case
