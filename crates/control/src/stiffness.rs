@@ -43,8 +43,8 @@ pub struct StiffnessEstimator {
     collecting: bool,
     /// A probe's fit is under way (time a regressor), and the time since its start, s.
     probe: Option<f64>,
-    /// Where the tip was when the slide that finds the normal began (while it slides).
-    slide_from: Option<Vector3<f64>>,
+    /// The tip's measured position at the last tick of the first ramp's fit.
+    last_position: Option<Vector3<f64>>,
 }
 
 impl StiffnessEstimator {
@@ -57,7 +57,7 @@ impl StiffnessEstimator {
             taken: None,
             collecting: true,
             probe: None,
-            slide_from: None,
+            last_position: None,
         }
     }
 
@@ -74,26 +74,32 @@ impl StiffnessEstimator {
         self.sums += w * w.transpose();
     }
 
-    /// One tick of the slide that finds the normal, the tip at `position` (measured): no
-    /// sample (the force is then the force loop's, not the surface's), and the travel over the
-    /// whole slide taken from the positions where it began and ended ([`Self::end_slide`]), not
-    /// from the velocity: integrated over the 10 mm out and back, the estimated velocity was
-    /// 20–45 µm off the encoders' displacement, and on the cylinder's 24° flank that read as
-    /// 16 µm of depth of a 100 µm press (k̂ 40 % high).
-    pub fn slide(&mut self, position: &Vector3<f64>, normal: &Vector3<f64>) {
-        if !self.collecting {
-            return;
-        }
-        self.normal = *normal;
-        self.slide_from.get_or_insert(*position);
+    /// One tick of the first ramp's press, the tip at `position` (measured): a sample, its
+    /// travel the displacement since the last tick's position. Integrated, the estimated tip
+    /// velocity drifted: on a 100 kN/m slope pressed to 13 N (132 µm) a Panda's read 2.4× the
+    /// depth (k̂ 41 kN/m), and 23 of the 400 envelope cases ended with k̂ more than 20 % off;
+    /// from the positions, 4 (the encoders' 6 µrad quantise the tip to a few µm, which the fit
+    /// averages over hundreds of samples).
+    pub fn press(&mut self, lambda: f64, position: &Vector3<f64>, normal: &Vector3<f64>) {
+        let step = self.step_to(position);
+        self.add(lambda, &step, normal, 1.0);
     }
 
-    /// Ends a slide under way with the tip at `position`: its travel is the displacement since
-    /// the slide began (a no-op without one).
-    pub fn end_slide(&mut self, position: &Vector3<f64>) {
-        if let Some(from) = self.slide_from.take() {
-            self.travel += position - from;
+    /// One tick of the slide that finds the normal, the tip at `position` (measured): its
+    /// travel as [`Self::press`]'s, and no sample (the force is then the force loop's, not
+    /// the surface's).
+    pub fn slide(&mut self, position: &Vector3<f64>, normal: &Vector3<f64>) {
+        let step = self.step_to(position);
+        self.travel(&step, normal, 1.0);
+    }
+
+    /// The displacement from the last measured position to `position` (zero for the first).
+    fn step_to(&mut self, position: &Vector3<f64>) -> Vector3<f64> {
+        if !self.collecting {
+            return Vector3::zeros();
         }
+        let last = self.last_position.replace(*position);
+        last.map_or(Vector3::zeros(), |p| position - p)
     }
 
     /// One tick of travel without a sample, and the normal of the tick.
@@ -170,6 +176,7 @@ impl StiffnessEstimator {
     /// Takes the fit (end of the first ramp, end of a probe). Without an informative fit the
     /// previous estimate stays; before any estimate exists the fit goes on collecting.
     pub fn finish(&mut self) {
+        self.last_position = None;
         match self.fit() {
             Some(k) => {
                 self.taken = Some(k);
@@ -186,7 +193,7 @@ impl StiffnessEstimator {
     /// Starts a new fit (a probe); the estimate in use stays until [`Self::finish`].
     pub fn restart(&mut self) {
         self.travel = Vector3::zeros();
-        self.slide_from = None;
+        self.last_position = None;
         self.sums = Matrix6::zeros();
         self.probe = Some(0.0);
         self.collecting = true;
@@ -194,6 +201,7 @@ impl StiffnessEstimator {
 
     /// Drops a fit under way (a probe cut short); the estimate in use stays.
     pub fn abandon(&mut self) {
+        self.last_position = None;
         if self.taken.is_some() {
             self.collecting = false;
             self.probe = None;
@@ -313,49 +321,38 @@ mod tests {
     }
 
     #[test]
-    fn a_slide_counts_the_displacement_between_its_ends_not_the_velocity() {
+    fn the_first_ramp_reads_its_travel_from_the_positions_the_slide_without_samples() {
         // 50 kN/m under a normal tilted 24° (a cylinder's flank): pressed to 2 N, a slide of
-        // 5 mm out and back along the tangent, then pressed on to 4 N. While the tip slides
-        // out (at 3 mm/s) the velocity reads 0.4 % of its speed off along the base x axis, as
-        // the observer's did (20 µm by the slide's end).
-        let (k, dt) = (5e4, 1e-3);
+        // 5 mm out and back along the tangent (its force the force loop's: 1 N, no sample
+        // taken), then pressed on to 4 N.
+        let k = 5e4;
         let n = Vector3::new(-24f64.to_radians().sin(), 0.0, 24f64.to_radians().cos());
         let tangent = Vector3::new(n.z, 0.0, -n.x);
-        let press = |est: &mut StiffnessEstimator, from: f64, to: f64, at: &mut Vector3<f64>| {
+        let mut est = StiffnessEstimator::new();
+        let at = Vector3::new(0.48, 0.0, 0.2);
+        let press = |est: &mut StiffnessEstimator, from: f64, to: f64| {
             let steps = 200;
-            let dd = (to - from) / k / steps as f64;
-            for i in 1..=steps {
-                *at -= n * dd;
-                let lambda = from + (to - from) * i as f64 / steps as f64;
-                est.add(lambda, &(-n * dd / dt), &n, dt);
+            for i in 0..=steps {
+                let lambda = from + (to - from) * f64::from(i) / f64::from(steps);
+                est.press(lambda, &(at - n * (lambda / k)), &n);
             }
         };
-        let fit = |by_positions: bool| {
-            let mut est = StiffnessEstimator::new();
-            let mut at = Vector3::new(0.48, 0.0, 0.2);
-            press(&mut est, 0.25, 2.0, &mut at);
-            let (steps, speed) = (1667, 3e-3);
-            for i in 0..2 * steps {
-                let (s, v) = if i < steps {
-                    let off = Vector3::x() * (0.004 * speed);
-                    (speed * dt * i as f64, tangent * speed + off)
-                } else {
-                    (speed * dt * (2 * steps - i) as f64, -tangent * speed)
-                };
-                if by_positions {
-                    est.slide(&(at + tangent * s), &n);
-                } else {
-                    est.travel(&v, &n, dt);
-                }
-            }
-            est.end_slide(&at);
-            press(&mut est, 2.0, 4.0, &mut at);
-            est.estimate().unwrap()
-        };
-        let (now, integrated) = (fit(true), fit(false));
-        assert!((now / k - 1.0).abs() < 0.01, "{now}");
-        // The velocity's 20 µm along x, 8 µm of it along the normal, read as depth.
-        assert!((integrated / k - 1.0).abs() > 0.1, "{integrated}");
+        press(&mut est, 0.25, 2.0);
+        let steps = 1667;
+        for i in 0..2 * steps {
+            let s = 5e-3 * f64::from(i.min(2 * steps - i)) / f64::from(steps);
+            est.slide(&(at - n * (2.0 / k) + tangent * s), &n);
+        }
+        press(&mut est, 2.0, 4.0);
+        let k_hat = est.estimate().unwrap();
+        assert!((k_hat / k - 1.0).abs() < 1e-6, "{k_hat}");
+        // Taken, the fit stops; a probe's restart forgets the last position, so the travel
+        // along the path since is not read as depth.
+        est.finish();
+        assert_eq!(est.estimate(), Some(k_hat));
+        est.restart();
+        let far = at + tangent * 0.1;
+        assert_eq!(est.step_to(&far), Vector3::zeros());
     }
 
     #[test]

@@ -164,17 +164,14 @@ impl Controller {
         contact: &ContactEstimate,
     ) {
         match action {
-            // The travel from the estimated tip velocity (smoother than differenced encoders,
-            // which coarse ones quantise to tens of µm); the slide that finds the normal moves
-            // the tip without a sample (its force is the force loop's, not the surface's), its
-            // travel the displacement between its ends.
+            // The travel from the measured positions; the slide that finds the normal moves
+            // the tip without a sample (its force is the force loop's, not the surface's).
             Action::FitStiffness => {
-                let v = tip.velocity;
                 if self.task.ramp.sliding(self.task.elapsed(t)) {
                     self.stiffness.slide(&tip.position, &contact.normal);
                 } else {
-                    self.stiffness.end_slide(&tip.position);
-                    self.stiffness.add(contact.lambda, &v, &contact.normal, dt);
+                    self.stiffness
+                        .press(contact.lambda, &tip.position, &contact.normal);
                 }
             }
             Action::FinishStiffness => self.stiffness.finish(),
