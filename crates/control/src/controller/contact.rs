@@ -206,13 +206,16 @@ impl ContactSensing {
     }
 
     /// The contact while the F/T is silent: the last estimate, its λ moved by the stiffness
-    /// estimate times the tip's travel into the surface since, `λ ≈ λ₀ + k̂ (−n̂·Δp)`; before any
-    /// estimate, no contact along `free_normal`.
+    /// estimate times the tip's travel into the surface since, `λ ≈ λ₀ + k̂ (−n̂·Δp)`, and its
+    /// tangential force `friction` (what the friction stage holds cancelled: a stuck tip's
+    /// static friction is the reaction to that push, and goes as it is released) or, without
+    /// one, the last reading's; before any estimate, no contact along `free_normal`.
     pub fn ride_through(
         &mut self,
         tip: &Vector3<f64>,
         stiffness: Option<f64>,
         free_normal: Vector3<f64>,
+        friction: Option<Vector3<f64>>,
     ) -> ContactEstimate {
         // The next fresh sample's tip is compared with none: the gap is not one tick.
         self.last_tip = None;
@@ -222,7 +225,16 @@ impl ContactSensing {
         };
         if let (Some(k), true) = (stiffness, c.lambda > 0.0) {
             let lambda = (c.lambda - k * c.normal.dot(&(tip - at))).max(0.0);
-            c.force = c.normal * lambda;
+            // Dropped, the friction's torque was unexplained to the joint observers, which
+            // called a Panda's joint 5 encoder stuck 8 ms into a 50 ms F/T dropout on a μ 0.3
+            // surface.
+            let last = c.force - c.normal * c.normal.dot(&c.force);
+            let tangential = match (lambda > 0.0, friction) {
+                (false, _) => Vector3::zeros(),
+                (true, Some(f)) => f - c.normal * c.normal.dot(&f),
+                (true, None) => last,
+            };
+            c.force = c.normal * lambda + tangential;
             c.lambda = lambda;
         }
         c.normal_rate = Vector3::zeros();
@@ -350,20 +362,47 @@ mod tests {
         let at = Vector3::new(0.6, 0.0, 0.1);
         let mut s = pressing(3.0, at);
         // 0.1 mm further in on a 1e4 N/m surface: 1 N more.
-        let c = s.ride_through(&(at - Vector3::z() * 1e-4), Some(1e4), -Vector3::z());
+        let c = s.ride_through(&(at - Vector3::z() * 1e-4), Some(1e4), -Vector3::z(), None);
         assert!((c.lambda - 4.0).abs() < 1e-9, "{}", c.lambda);
         assert!((c.force - Vector3::z() * c.lambda).norm() < 1e-12);
         assert_eq!(c.normal_rate, Vector3::zeros());
         // Out of the surface λ does not go below zero; without a stiffness it stays.
-        let c = s.ride_through(&(at + Vector3::z() * 1e-2), Some(1e4), -Vector3::z());
+        let c = s.ride_through(&(at + Vector3::z() * 1e-2), Some(1e4), -Vector3::z(), None);
         assert_eq!(c.lambda, 0.0);
-        assert_eq!(s.ride_through(&at, None, -Vector3::z()).lambda, 3.0);
+        assert_eq!(s.ride_through(&at, None, -Vector3::z(), None).lambda, 3.0);
+    }
+
+    #[test]
+    fn riding_through_keeps_the_friction_the_last_reading_showed_while_pressing() {
+        let at = Vector3::new(0.6, 0.0, 0.1);
+        let mut s = pressing(3.0, at);
+        // The last reading: 3 N along the normal and 0.9 N of friction along −x.
+        if let Some((c, _)) = s.last.as_mut() {
+            c.force = Vector3::new(-0.9, 0.0, 3.0);
+        }
+        let c = s.ride_through(&(at - Vector3::z() * 1e-4), Some(1e4), -Vector3::z(), None);
+        assert!(
+            (c.force - Vector3::new(-0.9, 0.0, 4.0)).norm() < 1e-9,
+            "{}",
+            c.force
+        );
+        // The friction stage's cancelled force, where there is one: released to 0.3 N.
+        let held = Some(Vector3::new(-0.3, 0.0, 0.0));
+        let c = s.ride_through(&(at - Vector3::z() * 1e-4), Some(1e4), -Vector3::z(), held);
+        assert!(
+            (c.force - Vector3::new(-0.3, 0.0, 4.0)).norm() < 1e-9,
+            "{}",
+            c.force
+        );
+        // Off the surface, no friction either.
+        let c = s.ride_through(&(at + Vector3::z() * 1e-2), Some(1e4), -Vector3::z(), held);
+        assert_eq!(c.force, Vector3::zeros());
     }
 
     #[test]
     fn riding_through_before_any_estimate_is_no_contact() {
         let mut s = ContactSensing::new(params(), Vector3::z());
-        let c = s.ride_through(&Vector3::zeros(), Some(1e4), Vector3::x());
+        let c = s.ride_through(&Vector3::zeros(), Some(1e4), Vector3::x(), None);
         assert_eq!(c, no_contact(Vector3::x()));
     }
 
@@ -456,7 +495,7 @@ mod tests {
         // Ten time constants: the filter has settled on the tip's velocity.
         assert!((s.slide_velocity.value() - v).norm() < 1e-6);
         // After a silent F/T the next sample's tip is not compared with the last one's.
-        let _ = s.ride_through(&Vector3::zeros(), None, Vector3::z());
+        let _ = s.ride_through(&Vector3::zeros(), None, Vector3::z(), None);
         let before = s.slide_velocity.value();
         let far = Vector3::new(0.7, 0.1, 0.1);
         s.update(&wrench, &r, &ToolMotion::at_rest(), &far, 1e-3);
@@ -554,7 +593,7 @@ mod tests {
         let noise = pushed + Vector6::new(0.0, 0.0, 0.0, 0.5 * TIP_MOMENT_NOISE_NM, 0.0, 0.0);
         s.update(&noise, &r, &ToolMotion::at_rest(), &tip, 1e-3);
         assert_eq!(s.predicted_moment(), Vector3::zeros());
-        let ridden = s.ride_through(&tip, None, Vector3::z());
+        let ridden = s.ride_through(&tip, None, Vector3::z(), None);
         assert_eq!(s.predicted_force(&ridden), ridden.force);
         assert_eq!(s.predicted_moment(), Vector3::zeros());
     }

@@ -155,8 +155,11 @@ impl Controller {
                 .update(&wrench.wrench, r, &m, &terms.tip.position, dt)
         } else {
             let k = self.stiffness.estimate();
+            // The friction the stage holds cancelled, at full scale (it cancels a share c).
+            let c = self.params.friction_compensation;
+            let friction = (c > 0.0).then(|| self.friction_cancelled / c);
             self.contact
-                .ride_through(&terms.tip.position, k, -self.approach_dir)
+                .ride_through(&terms.tip.position, k, -self.approach_dir, friction)
         }
     }
 
