@@ -78,7 +78,6 @@ impl Guidance for CameraGuidance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Matrix3;
 
     #[test]
     fn without_a_plan_the_reference_rests_at_the_restart_point_on_the_tangent_plane() {
@@ -88,15 +87,8 @@ mod tests {
         let normal = Vector3::new(0.0, -0.34, 0.94).normalize();
         let ctx = TrackContext {
             t: 5.0,
-            dt: 1e-3,
-            tip,
             normal,
-            shift: Vector2::zeros(),
-            hold: tip,
-            rotation: Matrix3::identity(),
-            max_position_error: 0.005,
-            max_accel: 0.2,
-            planned_velocity: Vector3::zeros(),
+            ..TrackContext::resting(tip)
         };
         for _ in 0..100 {
             let r = g.track(&ctx);
@@ -118,16 +110,9 @@ mod tests {
         g.restart(&tip);
         let dt = 1e-3;
         let ctx = TrackContext {
-            t: 5.0,
             dt,
-            tip,
-            normal: Vector3::z(),
-            shift: Vector2::zeros(),
-            hold: tip,
-            rotation: Matrix3::identity(),
-            max_position_error: 0.005,
-            max_accel: 0.2,
             planned_velocity: Vector3::new(0.02, 0.0, 0.0),
+            ..TrackContext::resting(tip)
         };
         let mut last = 0.0;
         for k in 1..=100 {

@@ -156,6 +156,26 @@ pub fn lift_vector(v: Vector2<f64>, n: &Vector3<f64>) -> Vector3<f64> {
 }
 
 #[cfg(test)]
+impl TrackContext {
+    /// A tick's context for the guidances' tests: the tip at `tip` on a horizontal surface,
+    /// holding there, no plan (a test overrides what it needs with `..`).
+    pub(crate) fn resting(tip: Vector3<f64>) -> Self {
+        Self {
+            t: 0.0,
+            dt: 1e-3,
+            tip,
+            normal: Vector3::z(),
+            shift: Vector2::zeros(),
+            hold: tip,
+            rotation: Matrix3::identity(),
+            max_position_error: 0.005,
+            max_accel: 0.2,
+            planned_velocity: Vector3::zeros(),
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 

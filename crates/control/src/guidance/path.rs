@@ -71,7 +71,6 @@ impl Guidance for PathGuidance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Matrix3;
 
     fn guidance() -> PathGuidance {
         let markers = [[0.6, 0.0], [0.6, 0.05]];
@@ -79,18 +78,7 @@ mod tests {
     }
 
     fn ctx(tip: Vector3<f64>) -> TrackContext {
-        TrackContext {
-            t: 0.0,
-            dt: 1e-3,
-            tip,
-            normal: Vector3::z(),
-            shift: Vector2::zeros(),
-            hold: tip,
-            rotation: Matrix3::identity(),
-            max_position_error: 0.005,
-            max_accel: 0.2,
-            planned_velocity: Vector3::zeros(),
-        }
+        TrackContext::resting(tip)
     }
 
     #[test]
