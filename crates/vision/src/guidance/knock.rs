@@ -29,6 +29,12 @@ pub const TURN_RESIDUAL_PX: f64 = 0.06;
 /// shift taken for a turn left R̂ 0.58° off). The estimate itself predicts the tool marker to
 /// ≈ 0.05 px.
 pub const TURN_TOOL_RESIDUAL_PX: f64 = 0.15;
+/// How far a marker seen after a turn may lie from where the turn takes its old image and
+/// still be mapped where it is seen, px (twice [`TURN_RESIDUAL_PX`], four times a centroid's
+/// noise). One further off is biased — the stylus passing beside it pulled a marker 0.48 px,
+/// and [`fit_turn`] left it out — and is mapped where the turn takes it: kept where it was
+/// seen, it put the path's image 1.0–1.4 mm off at that marker for the rest of the run.
+pub const TURN_SEEN_PX: f64 = 2.0 * TURN_RESIDUAL_PX;
 /// The fewest matched markers a turn is fitted from.
 pub const TURN_MIN_MARKERS: usize = 4;
 
@@ -121,6 +127,26 @@ pub(super) fn turned_pixel(
     old: &Vector2<f64>,
 ) -> Option<Vector2<f64>> {
     pixel_of(k, &(turn * ray(k, old)))
+}
+
+/// The map after the turn `R_Δ`: each marker where it is seen (`new`) if that is within
+/// [`TURN_SEEN_PX`] of where the turn takes its `old` image, else (hidden, or its centroid
+/// pulled) where the turn takes it. `None` if an image turns behind the camera.
+pub(super) fn turned_map(
+    k: &CameraIntrinsics,
+    turn: &Matrix3<f64>,
+    old: &[Vector2<f64>],
+    new: &[Option<Vector2<f64>>],
+) -> Option<[Vector2<f64>; MarkerMap::CAPACITY]> {
+    let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
+    for ((slot, o), seen) in positions.iter_mut().zip(old).zip(new) {
+        let predicted = turned_pixel(k, turn, o)?;
+        *slot = match seen {
+            Some(p) if (p - predicted).norm() <= TURN_SEEN_PX => *p,
+            _ => predicted,
+        };
+    }
+    Some(positions)
 }
 
 #[cfg(test)]
@@ -225,5 +251,45 @@ mod tests {
         new[2] = new[2].map(|p| p + Vector2::new(1.2, -0.4));
         let (turn, rms) = fit_turn(&k, &old, &new).unwrap();
         assert!(rms < 1e-9 && (turn - knock).norm() < 1e-9, "{rms}");
+    }
+
+    #[test]
+    fn the_turned_map_keeps_markers_seen_where_the_turn_puts_them_and_turns_the_others() {
+        let k = CameraIntrinsics::default();
+        let pose = camera(12.0);
+        let knock = *Rotation3::from_axis_angle(&Vector3::z_axis(), -0.2).matrix();
+        let moved = turned(&pose, &knock);
+        let old: Vec<_> = markers()
+            .iter()
+            .map(|p| pose.project(&k, p).unwrap())
+            .collect();
+        let truth: Vec<_> = markers()
+            .iter()
+            .map(|p| moved.project(&k, p).unwrap())
+            .collect();
+        let mut new: Vec<_> = truth.iter().map(|p| Some(*p)).collect();
+        // Marker 0 seen with noise, marker 1 pulled half a pixel by the stylus, 4 hidden.
+        let noise = Vector2::new(0.03, -0.02);
+        new[0] = Some(truth[0] + noise);
+        new[1] = Some(truth[1] + Vector2::new(0.22, 0.43));
+        new[4] = None;
+        let (turn, _) = fit_turn(&k, &old, &new).unwrap();
+        let map = turned_map(&k, &turn, &old, &new).unwrap();
+        // The noisy one is kept as seen; the pulled and the hidden ones are where they are.
+        assert_eq!(map[0], truth[0] + noise);
+        for i in [1, 4] {
+            let error = (map[i] - truth[i]).norm();
+            assert!(error < 0.01, "marker {i}: {error} px");
+        }
+        // Just inside the bound, seen; just outside, turned.
+        let predicted = turned_pixel(&k, &turn, &old[1]).unwrap();
+        let mut near = new.clone();
+        near[1] = Some(predicted + Vector2::new(0.99 * TURN_SEEN_PX, 0.0));
+        assert_eq!(
+            turned_map(&k, &turn, &old, &near).unwrap()[1],
+            near[1].unwrap()
+        );
+        near[1] = Some(predicted + Vector2::new(1.01 * TURN_SEEN_PX, 0.0));
+        assert_eq!(turned_map(&k, &turn, &old, &near).unwrap()[1], predicted);
     }
 }

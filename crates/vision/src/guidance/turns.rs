@@ -52,14 +52,8 @@ impl VisionGuidance {
             Some(p) if (p - tool_pixel).norm() <= knock::TURN_TOOL_RESIDUAL_PX => {}
             _ => return None,
         }
-        let mut positions = [Vector2::zeros(); MarkerMap::CAPACITY];
-        // Seen markers where they are seen, hidden ones where the turn takes them.
-        for ((slot, o), found) in positions.iter_mut().zip(old).zip(matched) {
-            match found.or_else(|| knock::turned_pixel(&k, &turn, o)) {
-                Some(p) => *slot = p,
-                None => return None,
-            }
-        }
+        // Seen markers where they are seen, hidden or pulled ones where the turn takes them.
+        let positions = knock::turned_map(&k, &turn, old, &matched[..old.len()])?;
         let Ok(turned_map) = MarkerMap::from_positions(&positions[..old.len()]) else {
             return None;
         };
