@@ -28,6 +28,9 @@ pub struct Events {
     /// The loss test (SPEC §3) fired this tick; only evaluated where the task presses
     /// ([`Events::loss_evaluated`]).
     pub contact_lost: bool,
+    /// `Approach`: the surface, touched, pushes the tool back before the force reached
+    /// the entry level ([`super::task::Task::touch_receding`]).
+    pub touch_receding: bool,
     pub guidance: GuidanceKind,
     /// Vision: a camera move was reported and not yet answered.
     pub move_pending: bool,

@@ -80,6 +80,7 @@ pub fn quiet_events(t: f64, guidance: GuidanceKind) -> Events {
         lambda: 0.0,
         ramp_duration: 1.0,
         contact_lost: false,
+        touch_receding: false,
         guidance,
         move_pending: false,
         camera_moved: false,

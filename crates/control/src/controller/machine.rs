@@ -58,7 +58,7 @@ fn approach(state: TaskState, ev: &Events, p: &ControllerParams) -> Transition {
     if state == TaskState::Approach && ev.lambda > p.touch_force {
         tr.push(Action::FitStiffness);
     }
-    if ev.lambda > p.entry_force() {
+    if ev.lambda > p.entry_force() || ev.touch_receding {
         tr.push(Action::BeginRamp);
         tr.go(TaskState::Ramp);
     } else if state == TaskState::Lost && ev.elapsed > p.lost_timeout_s {
@@ -309,6 +309,17 @@ mod tests {
                 Events {
                     lambda: entry + 1e-3,
                     ..ev(KNOWN)
+                }
+            ),
+            (Some(TaskState::Ramp), vec![FitStiffness, BeginRamp])
+        );
+        // Touched and pushed back below the entry level: force control takes over now.
+        assert_eq!(
+            run(
+                TaskState::Approach,
+                Events {
+                    touch_receding: true,
+                    ..touch
                 }
             ),
             (Some(TaskState::Ramp), vec![FitStiffness, BeginRamp])

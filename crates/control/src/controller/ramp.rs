@@ -82,6 +82,11 @@ impl RampPlan {
         }
     }
 
+    /// The force the ramp began at, N.
+    pub fn from(&self) -> f64 {
+        self.from
+    }
+
     /// A ramp that first presses to the slide's force, slides out and back along the tangent
     /// of `normal` nearer the base x or y axis, then ramps to `to` at rest; without a slide
     /// (`params.distance_m` 0) as [`RampPlan::direct`].

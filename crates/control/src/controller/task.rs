@@ -22,6 +22,21 @@ pub(super) struct SensorPause {
     pub force_active: bool,
 }
 
+/// The share of its peak since the touch λ̂ must fall by for the surface to be pushing the
+/// tool back ([`Task::touch_receding`]), and the least fall, N: above the 5 ms low-passed
+/// force's noise (≈ 0.01 N).
+pub(super) const TOUCH_RECEDE_FRACTION: f64 = 0.05;
+pub(super) const TOUCH_RECEDE_MIN_N: f64 = 0.04;
+/// The least rise above the touch force a bouncing touch shows, N: the force's noise about
+/// the touch level rose 0.015 N within a tick and fell back, on a 1 kN/m surface pressed
+/// on at 2 N/s (three soft envelope cases entered force control so, and failed).
+pub(super) const TOUCH_RECEDE_MIN_RISE_N: f64 = 0.1;
+/// The stiffness from which a touch can bounce the tool off before force control takes over,
+/// N/m: the impact's peak `v √(k m)` at the approach's 2 mm/s and a 2.5 kg tool is 0.32 N at
+/// 1e4 N/m, near the touch level. The force rises at `k v` when the tool presses on: the
+/// touch must have risen at least this times the approach speed.
+pub(super) const TOUCH_RECEDE_STIFFNESS: f64 = 1e4;
+
 /// The task's record.
 #[derive(Debug, Clone)]
 pub(super) struct Task {
@@ -36,6 +51,10 @@ pub(super) struct Task {
     pub ramp: RampPlan,
     /// When λ̂ first fell below the loss level (SPEC §3 `Lost`), if it is below.
     pub lost_since: Option<f64>,
+    /// `Approach`: when λ̂ first rose above the touch force, s, and its peak since, N, with
+    /// the time it took to rise there, s.
+    pub touch_since: Option<f64>,
+    pub touch_peak: (f64, f64),
     /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
     pub pattern: Option<PassMove>,
@@ -70,6 +89,8 @@ impl Task {
             start_rotation: Matrix3::identity(),
             ramp: RampPlan::direct(0.0, 0.0, 0.0),
             lost_since: None,
+            touch_since: None,
+            touch_peak: (0.0, 0.0),
             pattern: None,
             pattern_on_surface: false,
             pattern_clock: 0.0,
@@ -123,11 +144,45 @@ impl Task {
         )
     }
 
+    /// `Approach`: whether the surface, touched, pushes the tool back before force control
+    /// took over — λ̂ fallen from its peak since the touch by [`TOUCH_RECEDE_FRACTION`] of
+    /// it, at least [`TOUCH_RECEDE_MIN_N`] — after rising to that peak at `min_rate` N/s or
+    /// faster, by [`TOUCH_RECEDE_MIN_RISE_N`] at least (the touch and the peak kept here; λ̂
+    /// at `t`). Met at the approach speed, a
+    /// 1e5 N/m surface stops the tool within 8 ms at 0.74 N, under the entry level of a large
+    /// λ_d (1.3–1.8 N), and throws it off the surface 8 ms later (4 of the 400 envelope cases
+    /// bounced so at the first touch). A soft one is pressed on with the force rising slowly:
+    /// its dips (the tip sticking and slipping down a rough slope) are no bounce, and force
+    /// control begun at one left the approach's stiffness fit with too few samples (k̂ 2.3 %
+    /// low on a 1 kN/m slope at 12.6 N, the tip's sinking misjudged by 0.3 mm).
+    pub fn touch_receding(&mut self, t: f64, lambda: f64, touch_force: f64, min_rate: f64) -> bool {
+        if self.state != TaskState::Approach {
+            return false;
+        }
+        if lambda > touch_force {
+            let since = *self.touch_since.get_or_insert(t);
+            if lambda > self.touch_peak.0 {
+                self.touch_peak = (lambda, t - since);
+            }
+        }
+        let (peak, rise_s) = self.touch_peak;
+        let margin = (TOUCH_RECEDE_FRACTION * peak).max(TOUCH_RECEDE_MIN_N);
+        let rise = peak - touch_force;
+        let fast = rise >= TOUCH_RECEDE_MIN_RISE_N && rise >= min_rate * rise_s;
+        fast && peak > touch_force && lambda < peak - margin
+    }
+
     /// The loss test of SPEC §3 on a state that presses on the surface: λ below the loss level
-    /// for `lost_delay_s`. The level is below half the one that started force control, so that
-    /// the first instants of a ramp begun there cannot read as a loss.
+    /// for `lost_delay_s`. The level is below half the one that started force control, so
+    /// that the first instants of a ramp begun there cannot read as a loss: the entry level,
+    /// or the touch level through a ramp a bouncing touch started below it
+    /// ([`Task::touch_receding`]; begun at 0.68 N with the true force falling to 0.15 N, a
+    /// level of half the start read the bounce's trough as a loss and pulled the tool off).
     pub fn loss_test(&mut self, params: &ControllerParams, t: f64, lambda: f64) -> bool {
-        let entry = params.entry_force();
+        let mut entry = params.entry_force();
+        if self.state == TaskState::Ramp && self.ramp.from() < entry {
+            entry = params.touch_force;
+        }
         let lost_level = (params.lost_fraction * params.force).min(0.5 * entry);
         if lambda >= lost_level {
             self.lost_since = None;
@@ -163,6 +218,30 @@ mod tests {
     }
 
     #[test]
+    fn a_ramp_begun_below_the_entry_level_is_no_loss_above_half_its_start() {
+        let mut p = params();
+        p.force = 18.0;
+        let mut task = Task::new(&puma560());
+        task.state = TaskState::Ramp;
+        task.ramp = RampPlan::direct(0.55, p.force, 1.0);
+        let entry = p.entry_force();
+        assert!(entry > 1.0);
+        // 0.8 N, under half the entry level, and 0.15 N: not lost while the ramp began at
+        // 0.55 N; under half the touch level, lost.
+        assert!(!task.loss_test(&p, 0.0, 0.8));
+        assert!(!task.loss_test(&p, 1.0, 0.8));
+        assert!(!task.loss_test(&p, 1.0, 0.15));
+        assert!(!task.loss_test(&p, 1.1, 0.15));
+        assert!(!task.loss_test(&p, 1.2, 0.4 * p.touch_force));
+        assert!(task.loss_test(&p, 1.3, 0.4 * p.touch_force));
+        // Tracking, the entry level's.
+        task.state = TaskState::Track;
+        task.lost_since = None;
+        assert!(!task.loss_test(&p, 2.0, 0.8));
+        assert!(task.loss_test(&p, 2.1, 0.8));
+    }
+
+    #[test]
     fn the_loss_level_stays_below_half_the_entry_level() {
         let mut p = params();
         p.lost_fraction = 0.9;
@@ -172,6 +251,47 @@ mod tests {
         assert!(!task.loss_test(&p, 1.0, 0.5 * entry));
         task.loss_test(&p, 2.0, 0.49 * entry);
         assert!(task.loss_test(&p, 3.0, 0.49 * entry));
+    }
+
+    #[test]
+    fn a_touch_recedes_once_a_fast_rise_falls_from_its_peak_and_only_before_force_control() {
+        let p = params();
+        let touch = p.touch_force;
+        let fast = TOUCH_RECEDE_STIFFNESS * p.approach_speed;
+        let mut task = Task::new(&puma560());
+        task.state = TaskState::Approach;
+        // Below the touch: no peak, never receding.
+        assert!(!task.touch_receding(0.0, 0.2 * touch, touch, fast));
+        // A stiff surface's touch: up 0.35 N in 5 ms (70 N/s), then falling.
+        let mut t = 1.0;
+        for lambda in [0.3, 0.45, 0.6, 0.65, 0.64, 0.625] {
+            t += 1e-3;
+            assert!(!task.touch_receding(t, lambda, touch, fast), "{lambda}");
+        }
+        assert_eq!(task.touch_peak.0, 0.65);
+        assert!(task.touch_receding(t + 1e-3, 0.6, touch, fast));
+        // The same fall after a slow rise (a soft surface sticking and slipping): no bounce.
+        let mut soft = Task::new(&puma560());
+        soft.state = TaskState::Approach;
+        for k in 0..200 {
+            let noise = if k % 2 == 0 { 0.015 } else { -0.015 };
+            let lambda = 0.3 + 2e-3 * f64::from(k) + noise;
+            let t = 1.0 + 1e-3 * f64::from(k);
+            assert!(!soft.touch_receding(t, lambda, touch, fast), "tick {k}");
+        }
+        assert!(!soft.touch_receding(1.2, 0.3, touch, fast));
+        // Noise about the touch level: up 0.015 N within a tick, then back: no bounce.
+        let mut noisy = Task::new(&puma560());
+        noisy.state = TaskState::Approach;
+        for (k, lambda) in [0.249, 0.265, 0.26, 0.252, 0.2255].iter().enumerate() {
+            let t = 1.0 + 1e-3 * k as f64;
+            assert!(!noisy.touch_receding(t, *lambda, touch, fast), "{lambda}");
+        }
+        // Force control under way, or a search for a lost contact: the test is off.
+        for state in [TaskState::Ramp, TaskState::Lost] {
+            task.state = state;
+            assert!(!task.touch_receding(t + 2e-3, 0.0, touch, fast));
+        }
     }
 
     #[test]

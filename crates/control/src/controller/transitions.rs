@@ -6,6 +6,7 @@ use super::events::{Action, EstimateEvent, Events, GuidanceKind};
 use super::machine;
 use super::patterns::{calibration_pattern, pattern_traced, surface_pattern};
 use super::ramp::RampPlan;
+use super::task::TOUCH_RECEDE_STIFFNESS;
 use super::{Controller, FailureReason, TaskState};
 use crate::force::ContactEstimate;
 use crate::guidance::DoneCriteria;
@@ -35,6 +36,8 @@ impl Controller {
         self.task.state = state;
         self.task.since = t;
         self.task.lost_since = None;
+        self.task.touch_since = None;
+        self.task.touch_peak = (0.0, 0.0);
     }
 
     /// State transitions of SPEC §3: the tick's [`Events`], the pure [`machine::next`], and
@@ -64,6 +67,12 @@ impl Controller {
         let elapsed = self.task.elapsed(t);
         let contact_lost = Events::loss_evaluated(self.task.state, self.task.pattern_on_surface)
             && self.task.loss_test(&self.params, t, contact.lambda);
+        let touch_receding = self.task.touch_receding(
+            t,
+            contact.lambda,
+            self.params.touch_force,
+            TOUCH_RECEDE_STIFFNESS * self.params.approach_speed,
+        );
         let vision = self.camera.as_ref().map(|camera| camera.events(t));
         let criteria = DoneCriteria {
             tolerance: self.params.done_tolerance,
@@ -81,6 +90,7 @@ impl Controller {
             lambda: contact.lambda,
             ramp_duration: self.task.ramp.duration(),
             contact_lost,
+            touch_receding,
             guidance: match vision {
                 Some(_) => GuidanceKind::Vision,
                 None => GuidanceKind::Path,
