@@ -49,11 +49,15 @@ pub struct Gains {
 }
 
 impl Default for Gains {
-    /// SPEC §3 starting gains.
+    /// SPEC §3 starting gains, but the tangential `K_p = 225 s⁻²`, `K_v = 30 s⁻¹` (SPEC: 100,
+    /// 20; critically damped at 15 rad/s): under a large force the normal estimate's lean of a
+    /// degree or two pushes the tip sideways by `λ sin δ` (0.3 N at 19 N and 1°), which the
+    /// SPEC's loop (250 N/m on a Panda) turned into 1.3 mm of path error; the envelope sweep
+    /// passes 390 of 400 with these against 386.
     fn default() -> Self {
         Self {
-            kp: 100.0,
-            kv: 20.0,
+            kp: 225.0,
+            kv: 30.0,
             kpo: 100.0,
             kvo: 20.0,
             kf: 10.0,

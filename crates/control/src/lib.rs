@@ -6,6 +6,7 @@
 //! camera frame starts a thread, and the crate owns none: the camera loop is `visforce-vision`'s,
 //! whose camera estimate (made off the tick) may share its starts among scoped threads.
 
+pub mod chatter;
 mod controller;
 mod error;
 pub mod filter;

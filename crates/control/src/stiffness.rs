@@ -45,6 +45,9 @@ pub struct StiffnessEstimator {
     probe: Option<f64>,
     /// The tip's measured position at the last tick of the first ramp's fit.
     last_position: Option<Vector3<f64>>,
+    /// The least stiffness the surface has shown, N/m: raised by [`Self::stiffer`] (the
+    /// force beat on the estimate below it); no fit taken after goes under it.
+    floor: f64,
 }
 
 impl StiffnessEstimator {
@@ -58,6 +61,7 @@ impl StiffnessEstimator {
             collecting: true,
             probe: None,
             last_position: None,
+            floor: RANGE.0,
         }
     }
 
@@ -179,7 +183,7 @@ impl StiffnessEstimator {
         self.last_position = None;
         match self.fit() {
             Some(k) => {
-                self.taken = Some(k);
+                self.taken = Some(k.max(self.floor));
                 self.collecting = false;
             }
             None if self.taken.is_none() => {}
@@ -211,6 +215,20 @@ impl StiffnessEstimator {
     /// The estimate: the running fit until the first one is taken, then the one taken last.
     pub fn estimate(&self) -> Option<f64> {
         self.taken.or_else(|| self.fit())
+    }
+
+    /// The estimate taken, raised `factor` times (within the plausible range), and the floor
+    /// of every estimate taken after: the force loop beats on a surface stiffer than the
+    /// estimate ([`crate::chatter`]), and a probe's fit made while it beat (2.7 and 1.0 kN/m
+    /// on a 1e5 N/m surface, each after one raised it to 43 kN/m) must not take it back.
+    /// Nothing before an estimate is taken.
+    pub fn stiffer(&mut self, factor: f64) {
+        if let Some(k) = self.taken.as_mut() {
+            if factor.is_finite() && factor > 0.0 {
+                *k = (*k * factor).clamp(RANGE.0, RANGE.1);
+                self.floor = self.floor.max(*k);
+            }
+        }
     }
 
     /// Whether an estimate has been taken.
@@ -353,6 +371,44 @@ mod tests {
         est.restart();
         let far = at + tangent * 0.1;
         assert_eq!(est.step_to(&far), Vector3::zeros());
+    }
+
+    #[test]
+    fn a_taken_estimate_is_raised_within_the_range_and_none_is_made_up() {
+        let mut est = StiffnessEstimator::new();
+        est.stiffer(4.0);
+        assert_eq!(est.estimate(), None);
+        let n = Vector3::z();
+        for step in 0..400 {
+            let depth = 2e-3 * 1e-3 * f64::from(step);
+            est.add(3e3 * depth, &(-n * 2e-3), &n, 1e-3);
+        }
+        est.finish();
+        let k = est.estimate().unwrap();
+        est.stiffer(4.0);
+        assert!((est.estimate().unwrap() / k - 4.0).abs() < 1e-12);
+        for _ in 0..20 {
+            est.stiffer(4.0);
+        }
+        assert_eq!(est.estimate(), Some(RANGE.1));
+        est.stiffer(f64::NAN);
+        assert_eq!(est.estimate(), Some(RANGE.1));
+        // The raised estimate is the floor of a probe's fit taken after.
+        let mut probed = StiffnessEstimator::new();
+        for step in 0..400 {
+            let depth = 2e-3 * 1e-3 * f64::from(step);
+            probed.add(3e3 * depth, &(-n * 2e-3), &n, 1e-3);
+        }
+        probed.finish();
+        probed.stiffer(4.0);
+        let floor = probed.estimate().unwrap();
+        probed.restart();
+        for step in 0..400 {
+            let depth = 2e-3 * 1e-3 * f64::from(step);
+            probed.add(1e3 * depth, &(-n * 2e-3), &n, 1e-3);
+        }
+        probed.finish();
+        assert_eq!(probed.estimate(), Some(floor));
     }
 
     #[test]

@@ -5,6 +5,7 @@
 use nalgebra::Vector3;
 use visforce_model::{JointVector, Model};
 
+use crate::chatter::ChatterWatch;
 use crate::guidance::{CameraGuidance, Guidance};
 use crate::probe::StiffnessProbe;
 use crate::stiffness::StiffnessEstimator;
@@ -76,6 +77,8 @@ pub struct Controller {
     /// The surface stiffness fit, and the probe after a change of the contact.
     stiffness: StiffnessEstimator,
     probe: StiffnessProbe,
+    /// The force beating on a surface stiffer than the estimate.
+    chatter: ChatterWatch,
     /// The state and what it remembers.
     task: Task,
     /// The integral of (3.19).
@@ -141,6 +144,7 @@ impl Controller {
             contact: ContactSensing::new(params.sensing, -approach_dir),
             stiffness: StiffnessEstimator::new(),
             probe: StiffnessProbe::new(params.probe),
+            chatter: ChatterWatch::new(),
             task: Task::new(&model),
             force_loop: ForceLoop::default(),
             surface_motion: SurfaceMotion::default(),

@@ -8,6 +8,7 @@ use super::patterns::{calibration_pattern, pattern_traced, surface_pattern};
 use super::ramp::RampPlan;
 use super::task::TOUCH_RECEDE_STIFFNESS;
 use super::{Controller, FailureReason, TaskState};
+use crate::chatter::CHATTER_STIFFER;
 use crate::force::ContactEstimate;
 use crate::guidance::DoneCriteria;
 use crate::law::TipState;
@@ -20,6 +21,7 @@ impl Controller {
         let from = self.task.state;
         if state != from {
             self.end_probe();
+            self.chatter.reset();
         }
         if state == TaskState::Approach && from != TaskState::Approach {
             // Whatever pushed on the tool before (a calibration move's jerk) was not the
@@ -187,6 +189,13 @@ impl Controller {
             Action::FinishStiffness => self.stiffness.finish(),
             Action::ProbeStiffness => {
                 let lambda_d = self.params.force;
+                // A beating force: the surface is stiffer than the estimate (crate::chatter).
+                let final_estimate = self.stiffness.is_final();
+                if final_estimate && self.chatter.update(t, contact.lambda, lambda_d) {
+                    self.end_probe();
+                    self.stiffness.stiffer(CHATTER_STIFFER);
+                    return;
+                }
                 match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
                     ProbeEvent::Start => self.stiffness.restart(),
                     ProbeEvent::Finish => self.stiffness.finish(),

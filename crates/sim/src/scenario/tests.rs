@@ -189,21 +189,21 @@ fn the_gains_are_the_controller_sections_own_keys() {
     assert_eq!(scenario.controller.gains, expected);
     let text = scenario.to_toml_string();
     assert!(
-        text.contains("[controller]\nkp = 150.0\nkv = 20.0\n"),
+        text.contains("[controller]\nkp = 150.0\nkv = 30.0\n"),
         "{text}"
     );
     assert_eq!(Scenario::from_toml(&text, "test"), Ok(scenario));
     // Without the key checker, serde alone: absent gains take their defaults, an unknown key
     // beside the flattened gains is still refused.
-    let read: ControllerConfig = toml::from_str("kv = 30.0").unwrap();
+    let read: ControllerConfig = toml::from_str("kv = 25.0").unwrap();
     assert_eq!(
         read.gains,
         Gains {
-            kv: 30.0,
+            kv: 25.0,
             ..Gains::default()
         }
     );
-    assert!(toml::from_str::<ControllerConfig>("kv = 30.0\nkpp = 1.0").is_err());
+    assert!(toml::from_str::<ControllerConfig>("kv = 25.0\nkpp = 1.0").is_err());
 }
 
 #[test]
