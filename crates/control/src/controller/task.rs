@@ -37,6 +37,15 @@ pub(super) const TOUCH_RECEDE_MIN_RISE_N: f64 = 0.1;
 /// touch must have risen at least this times the approach speed.
 pub(super) const TOUCH_RECEDE_STIFFNESS: f64 = 1e4;
 
+/// `Approach`: the touch so far — when λ̂ first rose above the touch force, s, its peak
+/// since, N, and the time it took to rise there, s.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(super) struct Touch {
+    since: Option<f64>,
+    peak: f64,
+    rise_s: f64,
+}
+
 /// The task's record.
 #[derive(Debug, Clone)]
 pub(super) struct Task {
@@ -51,10 +60,8 @@ pub(super) struct Task {
     pub ramp: RampPlan,
     /// When λ̂ first fell below the loss level (SPEC §3 `Lost`), if it is below.
     pub lost_since: Option<f64>,
-    /// `Approach`: when λ̂ first rose above the touch force, s, and its peak since, N, with
-    /// the time it took to rise there, s.
-    pub touch_since: Option<f64>,
-    pub touch_peak: (f64, f64),
+    /// `Approach`: the touch so far ([`Task::touch_receding`]).
+    pub touch: Touch,
     /// The calibration pattern of the current `Calibrate` (vision guidance), and whether it is
     /// the on-surface pass (SPEC §4 (2)) rather than the free-space one.
     pub pattern: Option<PassMove>,
@@ -89,8 +96,7 @@ impl Task {
             start_rotation: Matrix3::identity(),
             ramp: RampPlan::direct(0.0, 0.0, 0.0),
             lost_since: None,
-            touch_since: None,
-            touch_peak: (0.0, 0.0),
+            touch: Touch::default(),
             pattern: None,
             pattern_on_surface: false,
             pattern_clock: 0.0,
@@ -159,17 +165,18 @@ impl Task {
         if self.state != TaskState::Approach {
             return false;
         }
+        let touch = &mut self.touch;
         if lambda > touch_force {
-            let since = *self.touch_since.get_or_insert(t);
-            if lambda > self.touch_peak.0 {
-                self.touch_peak = (lambda, t - since);
+            let since = *touch.since.get_or_insert(t);
+            if lambda > touch.peak {
+                touch.peak = lambda;
+                touch.rise_s = t - since;
             }
         }
-        let (peak, rise_s) = self.touch_peak;
-        let margin = (TOUCH_RECEDE_FRACTION * peak).max(TOUCH_RECEDE_MIN_N);
-        let rise = peak - touch_force;
-        let fast = rise >= TOUCH_RECEDE_MIN_RISE_N && rise >= min_rate * rise_s;
-        fast && peak > touch_force && lambda < peak - margin
+        let margin = (TOUCH_RECEDE_FRACTION * touch.peak).max(TOUCH_RECEDE_MIN_N);
+        let rise = touch.peak - touch_force;
+        let fast = rise >= TOUCH_RECEDE_MIN_RISE_N && rise >= min_rate * touch.rise_s;
+        fast && lambda < touch.peak - margin
     }
 
     /// The loss test of SPEC §3 on a state that presses on the surface: λ below the loss level
@@ -268,7 +275,7 @@ mod tests {
             t += 1e-3;
             assert!(!task.touch_receding(t, lambda, touch, fast), "{lambda}");
         }
-        assert_eq!(task.touch_peak.0, 0.65);
+        assert_eq!(task.touch.peak, 0.65);
         assert!(task.touch_receding(t + 1e-3, 0.6, touch, fast));
         // The same fall after a slow rise (a soft surface sticking and slipping): no bounce.
         let mut soft = Task::new(&puma560());

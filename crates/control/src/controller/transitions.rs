@@ -38,8 +38,7 @@ impl Controller {
         self.task.state = state;
         self.task.since = t;
         self.task.lost_since = None;
-        self.task.touch_since = None;
-        self.task.touch_peak = (0.0, 0.0);
+        self.task.touch = Default::default();
     }
 
     /// State transitions of SPEC §3: the tick's [`Events`], the pure [`machine::next`], and
