@@ -48,6 +48,12 @@ pub struct StiffnessEstimator {
     /// The least stiffness the surface has shown, N/m: raised by [`Self::stiffer`] (the
     /// force beat on the estimate below it); no fit taken after goes under it.
     floor: f64,
+    /// The first ramp's first and latest force samples, N.
+    first_lambda: Option<f64>,
+    last_lambda: f64,
+    /// The first ramp's secant stiffness, N/m, while no probe or beat has replaced the fit
+    /// ([`Self::depth_stiffness`]).
+    secant: Option<f64>,
 }
 
 impl StiffnessEstimator {
@@ -62,6 +68,9 @@ impl StiffnessEstimator {
             probe: None,
             last_position: None,
             floor: RANGE.0,
+            first_lambda: None,
+            last_lambda: 0.0,
+            secant: None,
         }
     }
 
@@ -72,6 +81,10 @@ impl StiffnessEstimator {
             return;
         }
         self.travel(velocity, normal, dt);
+        if self.probe.is_none() {
+            self.first_lambda.get_or_insert(lambda);
+            self.last_lambda = lambda;
+        }
         let tau = self.probe.unwrap_or(0.0);
         let x = self.travel;
         let w = Vector6::new(x.x, x.y, x.z, tau, 1.0, lambda);
@@ -183,6 +196,10 @@ impl StiffnessEstimator {
         self.last_position = None;
         match self.fit() {
             Some(k) => {
+                self.secant = match self.probe {
+                    None => self.secant_of(k),
+                    Some(_) => None,
+                };
                 self.taken = Some(k.max(self.floor));
                 self.collecting = false;
             }
@@ -192,6 +209,28 @@ impl StiffnessEstimator {
         if !self.collecting {
             self.probe = None;
         }
+    }
+
+    /// The first ramp's secant stiffness for the fit's slope `k`: the last force over the
+    /// depth, `λ_end / (d_end + λ_first/k)` (SPEC §3, δ̂ = λ̂/k̂ held at the pressed force):
+    /// the travel since the first sample along the normal, and the depth at that sample
+    /// from the slope. `None` unless within a factor 2 of `k`.
+    fn secant_of(&self, k: f64) -> Option<f64> {
+        let first = self.first_lambda?;
+        let depth = -self.normal.dot(&self.travel) + first / k;
+        let secant = self.last_lambda / depth;
+        (depth > 0.0 && secant.is_finite() && (0.5 * k..=2.0 * k).contains(&secant))
+            .then_some(secant)
+    }
+
+    /// The stiffness that gives the tip's depth below the undeformed surface at the force
+    /// held, `δ̂ = λ̂ / k` (SPEC §3): the first ramp's secant while it stands, else the
+    /// estimate. A surface whose force is not linear in the depth (foam stiffening, a soft
+    /// contact's regularisation) is held at the secant's depth: on MuJoCo's 1 kN/m the slope
+    /// over the ramp read 1022 N/m where 19.0 N held the tip 19.16 mm deep (992 N/m), and a
+    /// Panda's tip on a 36° slope passed 0.3 mm beside the path for it.
+    pub fn depth_stiffness(&self) -> Option<f64> {
+        self.secant.or_else(|| self.estimate())
     }
 
     /// Starts a new fit (a probe); the estimate in use stays until [`Self::finish`].
@@ -227,6 +266,7 @@ impl StiffnessEstimator {
             if factor.is_finite() && factor > 0.0 {
                 *k = (*k * factor).clamp(RANGE.0, RANGE.1);
                 self.floor = self.floor.max(*k);
+                self.secant = None;
             }
         }
     }
@@ -409,6 +449,48 @@ mod tests {
         }
         probed.finish();
         assert_eq!(probed.estimate(), Some(floor));
+    }
+
+    #[test]
+    fn the_depth_at_the_pressed_force_is_the_secants_and_a_probe_or_a_beat_drops_it() {
+        // A foam that stiffens with depth, λ = c δ^1.3 (19 N at 19 mm), met at δ = 0.1 mm and
+        // pressed to 19 mm along −n on a smoothstep in 4 s.
+        let n = Vector3::new(0.0, -0.5, 0.75).normalize();
+        let (touch, end) = (0.1e-3, 19e-3);
+        let force = |d: f64| 19.0 * (d / end).powf(1.3);
+        let press = |est: &mut StiffnessEstimator| {
+            let start = Vector3::new(0.5, 0.0, 0.2);
+            for step in 0..=4000 {
+                let s = f64::from(step) / 4000.0;
+                let depth = touch + (end - touch) * s * s * (3.0 - 2.0 * s);
+                est.press(force(depth), &(start - n * (depth - touch)), &n);
+            }
+        };
+        let mut est = StiffnessEstimator::new();
+        press(&mut est);
+        // Before the fit is taken, the depth is the running slope's.
+        assert_eq!(est.depth_stiffness(), est.estimate());
+        est.finish();
+        let (slope, secant) = (est.estimate().unwrap(), est.depth_stiffness().unwrap());
+        // The slope (1022 N/m) misses the depth at 19 N by 0.4 mm; the secant (1004 N/m) by
+        // what the slope misjudges of the depth at the touch (0.08 mm).
+        let lambda = force(end);
+        assert!((lambda / slope - end).abs() > 0.3e-3, "{slope}");
+        assert!((lambda / secant - end).abs() < 0.1e-3, "{secant}");
+        // A beat on the estimate and a probe's fit each replace it: the depth follows them.
+        let mut beaten = est;
+        beaten.stiffer(2.0);
+        assert_eq!(beaten.depth_stiffness(), beaten.estimate());
+        est.restart();
+        for step in 0..400 {
+            let phase = f64::from(step) * std::f64::consts::PI / 400.0;
+            let bump = 60e-6 * phase.sin();
+            let rate = 60e-6 * std::f64::consts::PI / 0.4 * phase.cos();
+            est.add(lambda + 1500.0 * bump, &(-n * rate), &n, 1e-3);
+        }
+        est.finish();
+        assert!((est.estimate().unwrap() / 1500.0 - 1.0).abs() < 0.05);
+        assert_eq!(est.depth_stiffness(), est.estimate());
     }
 
     #[test]

@@ -46,8 +46,9 @@ impl References {
 pub(super) struct ReferenceInputs<'a> {
     pub params: &'a ControllerParams,
     pub approach_dir: &'a Vector3<f64>,
-    /// The stiffness estimate k̂, N/m, once there is one.
-    pub stiffness: Option<f64>,
+    /// The stiffness that gives the tip's depth, N/m, once there is one
+    /// ([`crate::stiffness::StiffnessEstimator::depth_stiffness`]).
+    pub depth_stiffness: Option<f64>,
     pub t: f64,
     pub dt: f64,
     pub tip: &'a TipState,
@@ -112,8 +113,9 @@ pub(super) fn references(
     let n = x.contact.normal;
     // The tip sits δ inside a compliant surface; aim it so that its projection along the
     // normal onto the undeformed surface — where the path is drawn — lies on the path: shift
-    // the target by −n_xy·δ̂ with δ̂ = λ̂/k̂ from the approach's stiffness estimate.
-    let depth = x.stiffness.map_or(0.0, |k| {
+    // the target by −n_xy·δ̂ with δ̂ = λ̂/k̂, k̂ the first ramp's secant (the depth it held
+    // at the force it reached) or the latest estimate.
+    let depth = x.depth_stiffness.map_or(0.0, |k| {
         (x.contact.lambda / k).clamp(0.0, p.max_penetration_m)
     });
     task.surface_offset = n * depth;
@@ -312,7 +314,7 @@ mod tests {
             &ReferenceInputs {
                 params: &p,
                 approach_dir: &approach,
-                stiffness,
+                depth_stiffness: stiffness,
                 t,
                 dt: 1e-3,
                 tip: &tip,

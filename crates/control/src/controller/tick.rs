@@ -189,7 +189,7 @@ impl Controller {
         let inputs = ReferenceInputs {
             params: &self.params,
             approach_dir: &self.approach_dir,
-            stiffness: self.stiffness.estimate(),
+            depth_stiffness: self.stiffness.depth_stiffness(),
             t,
             dt,
             tip,
