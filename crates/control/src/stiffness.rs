@@ -233,6 +233,18 @@ impl StiffnessEstimator {
         self.secant.or_else(|| self.estimate())
     }
 
+    /// The contact was lost before the first estimate was taken: the fit starts afresh at
+    /// the next touch (the travel so far, a slide's read through a normal friction still
+    /// tilted, would pass for depth). An estimate already taken stays.
+    pub fn forget(&mut self) {
+        if self.taken.is_none() {
+            *self = Self {
+                floor: self.floor,
+                ..Self::new()
+            };
+        }
+    }
+
     /// Starts a new fit (a probe); the estimate in use stays until [`Self::finish`].
     pub fn restart(&mut self) {
         self.travel = Vector3::zeros();
@@ -491,6 +503,44 @@ mod tests {
         est.finish();
         assert!((est.estimate().unwrap() / 1500.0 - 1.0).abs() < 0.05);
         assert_eq!(est.depth_stiffness(), est.estimate());
+    }
+
+    #[test]
+    fn a_contact_lost_before_the_estimate_starts_the_fit_afresh_and_one_after_keeps_it() {
+        let n = Vector3::z();
+        let at = Vector3::new(0.5, 0.0, 0.1);
+        let mut est = StiffnessEstimator::new();
+        // 20 kN/m pressed 50 µm, 3 mm of slide, and 20 µm more, read through a normal 5°
+        // off: the running fit reads the slide as depth.
+        let tilted = Vector3::new(5f64.to_radians().sin(), 0.0, 5f64.to_radians().cos());
+        for i in 0..=100 {
+            let d = 0.5e-6 * f64::from(i);
+            est.press(2e4 * d, &(at - n * d), &tilted);
+        }
+        let slid = at + Vector3::x() * 3e-3;
+        est.slide(&(slid - n * 50e-6), &tilted);
+        for i in 0..=40 {
+            let d = 50e-6 + 0.5e-6 * f64::from(i);
+            est.press(2e4 * d, &(slid - n * d), &tilted);
+        }
+        let before = est.estimate();
+        assert!(
+            before.is_none_or(|k| (k / 2e4 - 1.0).abs() > 0.2),
+            "{before:?}"
+        );
+        est.forget();
+        assert_eq!(est.estimate(), None);
+        // The next touch, 1 mm away, pressed 50 µm along the same normal: its own slope.
+        let again = at + Vector3::x() * 1e-3;
+        for i in 0..=100 {
+            let d = 0.5e-6 * f64::from(i);
+            est.press(0.3 + 2e4 * d, &(again - n * d), &tilted);
+        }
+        let k = est.estimate().unwrap();
+        assert!((k / 2e4 - 1.0).abs() < 0.01, "{k}");
+        est.finish();
+        est.forget();
+        assert_eq!(est.estimate(), Some(k));
     }
 
     #[test]

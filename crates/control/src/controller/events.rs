@@ -118,6 +118,9 @@ pub enum Action {
     FinishStiffness,
     /// The stiffness probe's watch (and its fit while it bumps).
     ProbeStiffness,
+    /// The watch on a beating force alone ([`crate::chatter`]): the on-surface pass presses
+    /// with the first ramp's gains, and no probe runs in it.
+    WatchChatter,
     /// The on-surface pass begins: planned at the tip, collecting resumed (with `to:
     /// Calibrate`).
     StartSurfacePass,

@@ -133,6 +133,9 @@ fn calibrate(tr: &mut Transition, ev: &Events, p: &ControllerParams) {
         tr.push(Action::StopCollecting);
         return;
     }
+    if ev.on_surface_pass {
+        tr.push(Action::WatchChatter);
+    }
     if ev.move_pending {
         tr.push(Action::TakeMove);
         if !ev.on_surface_pass {
@@ -291,6 +294,44 @@ mod tests {
                 vec![TakeMove, StartFreeSpacePass]
             )
         );
+    }
+
+    #[test]
+    fn the_on_surface_pass_watches_for_a_beating_force_and_the_free_space_one_does_not() {
+        let on_surface = Events {
+            on_surface_pass: true,
+            ..ev(VISION)
+        };
+        assert_eq!(
+            run(TaskState::Calibrate, on_surface),
+            (None, vec![WatchChatter])
+        );
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    pattern_done: true,
+                    estimate: EstimateEvent::Ready,
+                    ..on_surface
+                }
+            ),
+            (
+                Some(TaskState::Track),
+                vec![WatchChatter, ConsumeEstimate, RestartTracking]
+            )
+        );
+        // A loss ends the pass before any watch.
+        assert_eq!(
+            run(
+                TaskState::Calibrate,
+                Events {
+                    contact_lost: true,
+                    ..on_surface
+                }
+            ),
+            (Some(TaskState::Lost), vec![HoldAtTip, StopCollecting])
+        );
+        assert_eq!(run(TaskState::Calibrate, ev(VISION)), (None, vec![]));
     }
 
     #[test]

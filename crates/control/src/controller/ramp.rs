@@ -42,6 +42,26 @@ impl Default for RampSlideParams {
     }
 }
 
+/// The share of the slide's force below which its rate falls (full above it).
+const SLIDE_PRESS_FULL: f64 = 0.8;
+/// The share of the slide's force at and below which the slide is held.
+const SLIDE_PRESS_HELD: f64 = 0.5;
+
+/// How fast the slide runs with λ̂ against its force `slide_force`: 1 at
+/// [`SLIDE_PRESS_FULL`] of it and above, down to 0 at [`SLIDE_PRESS_HELD`], linear between.
+/// It slides in the tangent plane of a normal that friction may still tilt by up to atan μ,
+/// so it lifts the tip at up to μ times its speed: 7.6 µm of a 0.76 N press on 100 kN/m go
+/// in 10 ms at 10 mm/s and μ 0.08. Held while the press lacks, the slide leaves the force
+/// loop the time to press back (and the normal estimate stays meanwhile: slowed, not held,
+/// a tip creeping in stiction turned it 10° the wrong way).
+pub(super) fn slide_rate(lambda: f64, slide_force: f64) -> f64 {
+    if !(slide_force > 0.0 && lambda.is_finite()) {
+        return 1.0;
+    }
+    ((lambda / slide_force - SLIDE_PRESS_HELD) / (SLIDE_PRESS_FULL - SLIDE_PRESS_HELD))
+        .clamp(0.0, 1.0)
+}
+
 /// Where the slide has the tip relative to the ramp's anchor: offset, velocity and
 /// acceleration, base frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -200,6 +220,19 @@ mod tests {
 
     fn plan() -> RampPlan {
         RampPlan::with_slide(1.0, 10.0, 1.0, &RampSlideParams::default(), &normal())
+    }
+
+    #[test]
+    fn the_slide_runs_while_the_tip_presses_and_is_held_when_it_lifts() {
+        assert_eq!(slide_rate(1.0, 1.0), 1.0);
+        assert_eq!(slide_rate(0.8, 1.0), 1.0);
+        assert!((slide_rate(0.65, 1.0) - 0.5).abs() < 1e-12);
+        assert_eq!(slide_rate(0.5, 1.0), 0.0);
+        assert_eq!(slide_rate(0.0, 1.0), 0.0);
+        assert_eq!(slide_rate(-1.0, 1.0), 0.0);
+        // No force to compare with, or no reading: the plan's own pace.
+        assert_eq!(slide_rate(0.3, 0.0), 1.0);
+        assert_eq!(slide_rate(f64::NAN, 1.0), 1.0);
     }
 
     #[test]

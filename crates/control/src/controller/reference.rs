@@ -4,6 +4,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 
 use super::patterns::{pass_rate, turn_speed_limit, PASS_TURN_SCALE_TIME_S};
+use super::ramp::slide_rate;
 use super::task::{SensorPause, Task};
 use super::{ControllerParams, OrientationMode, TaskState};
 use crate::force::ContactEstimate;
@@ -147,11 +148,21 @@ pub(super) fn references(
         }
         TaskState::Ramp => {
             let anchor = surface.anchor(guidance, Anchor::Ramp, &task.hold_position);
-            let slide = task.ramp.slide(elapsed, &n);
+            // The slide runs only while the tip presses: one that lifts it off (its
+            // tangent plane a normal still tilted by friction) is held back.
+            let mut at = task.ramp_time(x.t);
+            let mut rate = 1.0;
+            if task.ramp.sliding(at) {
+                rate = slide_rate(x.contact.lambda, task.ramp.force(at).0);
+                task.ramp_held_s += (1.0 - rate) * x.dt;
+                at = task.ramp_time(x.t);
+            }
+            task.slide_rate = rate;
+            let slide = task.ramp.slide(at, &n);
             let mut r = surface.hold(anchor + slide.offset);
-            r.velocity = slide.velocity;
-            r.acceleration = slide.acceleration;
-            References::pressing(r, task.ramp.force(elapsed).0)
+            r.velocity = slide.velocity * rate;
+            r.acceleration = slide.acceleration * (rate * rate);
+            References::pressing(r, task.ramp.force(at).0)
         }
         TaskState::Track => References::pressing(track(task, guidance, &surface, x), lambda_d),
         TaskState::Done => {
@@ -397,17 +408,47 @@ mod tests {
         t.ramp = RampPlan::with_slide(0.5, p.force, p.ramp_s, &p.ramp_slide, &n);
         let s = p.ramp_slide;
         let turn = 1.0 + s.press_s + s.duration_s / 2.0;
-        let r = refs(&mut t, turn, None, 1.0);
+        // The tip presses with the slide's force.
+        let pressed = 0.5 * p.force;
+        let r = refs(&mut t, turn, None, pressed);
         assert_eq!(r.lambda_ref, 0.5 * p.force);
         let out = r.motion.position - Vector3::new(0.6, 0.0, 0.1);
         assert!(
             (out.norm() - s.distance_m).abs() < 1e-12 && out.z == 0.0,
             "{out:?}"
         );
-        let mid = refs(&mut t, turn - s.duration_s / 4.0, None, 1.0);
+        let mid = refs(&mut t, turn - s.duration_s / 4.0, None, pressed);
         assert!(mid.motion.velocity.norm() > 0.01 && mid.motion.velocity.z == 0.0);
-        let back = refs(&mut t, 1.0 + s.press_s + s.duration_s, None, 1.0);
+        let back = refs(&mut t, 1.0 + s.press_s + s.duration_s, None, pressed);
         assert!((back.motion.position - Vector3::new(0.6, 0.0, 0.1)).norm() < 1e-12);
+        assert_eq!(t.ramp_held_s, 0.0);
+    }
+
+    #[test]
+    fn a_slide_that_lifts_the_tip_is_held_and_the_ramp_waits_for_it() {
+        let mut t = task(TaskState::Ramp);
+        let p = params();
+        let n = Vector3::z();
+        t.ramp = RampPlan::with_slide(0.5, p.force, p.ramp_s, &p.ramp_slide, &n);
+        let s = p.ramp_slide;
+        let pressed = 0.5 * p.force;
+        let mut tick = 1.0 + s.press_s + s.duration_s / 4.0;
+        let moving = refs(&mut t, tick, None, pressed);
+        assert!(moving.motion.velocity.norm() > 0.01);
+        // The force falls to 40 % of the slide's for 0.3 s: the slide stands where it was,
+        // and the ramp's plan runs 0.3 s late.
+        for _ in 0..300 {
+            tick += 1e-3;
+            let held = refs(&mut t, tick, None, 0.4 * pressed);
+            assert_eq!(held.motion.velocity, Vector3::zeros());
+            assert!((held.motion.position - moving.motion.position).norm() < 1e-12);
+        }
+        assert!((t.ramp_held_s - 0.3).abs() < 1e-9, "{}", t.ramp_held_s);
+        assert!((t.ramp_time(tick) - (tick - 1.0 - 0.3)).abs() < 1e-9);
+        // At 65 % it slides at half its pace.
+        let half = refs(&mut t, tick + 1e-3, None, 0.65 * pressed);
+        let ratio = half.motion.velocity.norm() / moving.motion.velocity.norm();
+        assert!((ratio - 0.5).abs() < 0.01, "{ratio}");
     }
 
     #[test]

@@ -58,6 +58,11 @@ pub(super) struct Task {
     pub start_rotation: Matrix3<f64>,
     /// The ramp's plan, made when it began from the λ̂ of then.
     pub ramp: RampPlan,
+    /// How long the ramp's slide has been held back so far, s ([`super::ramp::slide_rate`]): the ramp's
+    /// plan runs on [`Task::ramp_time`].
+    pub ramp_held_s: f64,
+    /// The rate the ramp's slide ran at this tick (1 outside the slide).
+    pub slide_rate: f64,
     /// When λ̂ first fell below the loss level (SPEC §3 `Lost`), if it is below.
     pub lost_since: Option<f64>,
     /// `Approach`: the touch so far ([`Task::touch_receding`]).
@@ -95,6 +100,8 @@ impl Task {
             hold_position: Vector3::zeros(),
             start_rotation: Matrix3::identity(),
             ramp: RampPlan::direct(0.0, 0.0, 0.0),
+            ramp_held_s: 0.0,
+            slide_rate: 1.0,
             lost_since: None,
             touch: Touch::default(),
             pattern: None,
@@ -122,6 +129,12 @@ impl Task {
     /// Time in the current state, s.
     pub fn elapsed(&self, t: f64) -> f64 {
         t - self.since
+    }
+
+    /// How far into its plan the ramp is at `t`, s: the time in the state less the time its
+    /// slide was held back.
+    pub fn ramp_time(&self, t: f64) -> f64 {
+        self.elapsed(t) - self.ramp_held_s
     }
 
     /// Whether the tool is on (or being pressed towards) the surface; before contact and

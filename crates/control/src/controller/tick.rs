@@ -65,6 +65,12 @@ impl Controller {
             self.end_probe();
         }
         let refs = self.references(t, dt, &terms.tip, &contact);
+        if self.task.state == TaskState::Ramp {
+            // A slide held back decelerates a tip that may stick: its force then leans
+            // anywhere in the friction cone, and read as sliding it turned the normal 10° the
+            // wrong way (100 kN/m, μ 0.3). The normal stays until the slide runs again.
+            self.contact.hold_normal(self.task.slide_rate < 1.0);
+        }
         let command = self.hybrid_law(t, dt, &refs, &terms, &contact, &normal, &gains);
         let inner = self.inner_loop(&terms, &command.u, &q, &qd);
         let tau = self.cancel_disturbance(t, dt, inner.tau, &normal);
@@ -302,7 +308,7 @@ impl Controller {
         if self.task.state != TaskState::Ramp {
             return NormalFeedforward::default();
         }
-        let (_, rate, accel) = self.task.ramp.force(self.task.elapsed(t));
+        let (_, rate, accel) = self.task.ramp.force(self.task.ramp_time(t));
         normal_feedforward(rate, accel, k)
     }
 

@@ -32,11 +32,14 @@ impl Controller {
         // readings give it again.
         if state == TaskState::Lost {
             self.contact.hold_normal(true);
+            self.stiffness.forget();
         } else if from == TaskState::Lost {
             self.contact.hold_normal(false);
         }
         self.task.state = state;
         self.task.since = t;
+        self.task.ramp_held_s = 0.0;
+        self.task.slide_rate = 1.0;
         self.task.lost_since = None;
         self.task.touch = Default::default();
     }
@@ -89,7 +92,7 @@ impl Controller {
             t,
             elapsed,
             lambda: contact.lambda,
-            ramp_duration: self.task.ramp.duration(),
+            ramp_duration: self.task.ramp.duration() + self.task.ramp_held_s,
             contact_lost,
             touch_receding,
             guidance: match vision {
@@ -153,7 +156,10 @@ impl Controller {
                     tip.position
                 };
             }
-            Action::FitStiffness | Action::FinishStiffness | Action::ProbeStiffness => {
+            Action::FitStiffness
+            | Action::FinishStiffness
+            | Action::ProbeStiffness
+            | Action::WatchChatter => {
                 self.act_on_stiffness(action, t, dt, tip, contact);
             }
             Action::SkipSurfacePass => self.task.pattern_on_surface = true,
@@ -163,6 +169,16 @@ impl Controller {
             _ => return self.act_on_vision(action, t, tip, contact),
         }
         Ok(())
+    }
+
+    /// A beating force takes the surface for stiffer than the estimate ([`crate::chatter`]):
+    /// whether it beat this tick (the estimate then raised).
+    fn watch_chatter(&mut self, t: f64, lambda: f64) -> bool {
+        let beats = self.stiffness.is_final() && self.chatter.update(t, lambda, self.params.force);
+        if beats {
+            self.stiffness.stiffer(CHATTER_STIFFER);
+        }
+        beats
     }
 
     /// The stiffness fit's and probe's actions.
@@ -178,7 +194,7 @@ impl Controller {
             // The travel from the measured positions; the slide that finds the normal moves
             // the tip without a sample (its force is the force loop's, not the surface's).
             Action::FitStiffness => {
-                if self.task.ramp.sliding(self.task.elapsed(t)) {
+                if self.task.ramp.sliding(self.task.ramp_time(t)) {
                     self.stiffness.slide(&tip.position, &contact.normal);
                 } else {
                     self.stiffness
@@ -186,13 +202,13 @@ impl Controller {
                 }
             }
             Action::FinishStiffness => self.stiffness.finish(),
+            Action::WatchChatter => {
+                self.watch_chatter(t, contact.lambda);
+            }
             Action::ProbeStiffness => {
                 let lambda_d = self.params.force;
-                // A beating force: the surface is stiffer than the estimate (crate::chatter).
-                let final_estimate = self.stiffness.is_final();
-                if final_estimate && self.chatter.update(t, contact.lambda, lambda_d) {
+                if self.watch_chatter(t, contact.lambda) {
                     self.end_probe();
-                    self.stiffness.stiffer(CHATTER_STIFFER);
                     return;
                 }
                 match self.probe.update(t, (lambda_d - contact.lambda) / lambda_d) {
