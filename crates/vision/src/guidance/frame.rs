@@ -112,7 +112,7 @@ impl VisionGuidance {
         let mut tool = tool_marker(blobs);
         let kinematics = self.kinematics_at(capture_t);
         let mark = kinematics.map(|(_, mark)| mark);
-        let watch = self.watch_markers(blobs, &mut outcome, &mut tool, mark);
+        let watch = self.watch_markers(blobs, &mut outcome, &mut tool, mark, tracking);
         outcome.marker_pixel = tool.map(|(pixel, _)| pixel);
         // The frame is delivered now: the latest kinematics are this tick's (or the last).
         let latest = self.latest_kinematics();
@@ -160,14 +160,15 @@ impl VisionGuidance {
     /// them gone from their places while as many marker blobs appear elsewhere), the view is
     /// blocked (none seen and nothing like them anywhere: no evidence either way), or they
     /// confirm the camera is where the map says. A move confirmed over `move_frames` frames is
-    /// reported, and the map re-measured. The tracker's view of the tool marker replaces
-    /// `tool`'s.
+    /// reported, and the map re-measured (but for a turn of the camera, followed at once:
+    /// `follow_turn`). The tracker's view of the tool marker replaces `tool`'s.
     fn watch_markers(
         &mut self,
         blobs: &[Blob],
         outcome: &mut FrameOutcome,
         tool: &mut Option<(Vector2<f64>, bool)>,
         mark: Option<Vector3<f64>>,
+        tracking: bool,
     ) -> MarkerWatch {
         let mut watch = MarkerWatch::default();
         let Some(tracker) = &mut self.tracker else {
@@ -219,6 +220,15 @@ impl VisionGuidance {
             self.follow_creep(tool_seen.zip(mark));
         }
         if self.over_threshold >= self.params.move_frames {
+            // Only the tool's clean image tells a turn from a shift (`follow_turn`): a move
+            // confirmed while it is hidden or beside a marker waits for it a while — not
+            // while tracking, whose frames steer the tool (a second unsteered put the path
+            // 0.5 mm off after a knock the recovery then answered anyway).
+            let wait = self.params.move_frames + knock::TURN_TOOL_WAIT_FRAMES;
+            let followable = self.estimate.is_some() && !self.recovering && !tracking;
+            if followable && tool_seen.is_none() && self.over_threshold < wait {
+                return watch;
+            }
             self.over_threshold = 0;
             let matched = self
                 .tracker

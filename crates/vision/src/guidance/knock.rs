@@ -29,6 +29,11 @@ pub const TURN_RESIDUAL_PX: f64 = 0.06;
 /// shift taken for a turn left R̂ 0.58° off). The estimate itself predicts the tool marker to
 /// ≈ 0.05 px.
 pub const TURN_TOOL_RESIDUAL_PX: f64 = 0.15;
+/// The frames a move confirmed while the tool's image is not clean (hidden, or touching a
+/// marker) waits for a clean one to tell a turn from a shift: one second at 30 Hz. Taken at
+/// once for a shift, a knock of 6.9° during the on-surface pass voided its points, and the
+/// recovery's estimate from one nearly flat plane left R̂ 0.225° off.
+pub const TURN_TOOL_WAIT_FRAMES: usize = 30;
 /// How far a marker seen after a turn may lie from where the turn takes its old image and
 /// still be mapped where it is seen, px (twice [`TURN_RESIDUAL_PX`], four times a centroid's
 /// noise). One further off is biased — the stylus passing beside it pulled a marker 0.48 px,

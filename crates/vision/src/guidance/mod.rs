@@ -595,6 +595,111 @@ mod tests {
         assert!(guidance.camera_moved());
     }
 
+    /// As [`scene`] at unit gain, each disk's edge antialiased (its coverage of 8 × 8
+    /// subsamples): centroids true to a few hundredths of a pixel.
+    fn smooth_scene(markers: &[Vector2<f64>], tool: Option<Vector2<f64>>) -> GreyImage {
+        let k = CameraIntrinsics::default();
+        let mut image = GreyImage::new(k.width, k.height);
+        let cover = |p: Vector2<f64>, c: &Vector2<f64>, r: f64| {
+            let mut inside = 0.0;
+            for i in 0..8 {
+                for j in 0..8 {
+                    let q = p + Vector2::new(f64::from(i) + 0.5, f64::from(j) + 0.5) / 8.0
+                        - Vector2::new(0.5, 0.5);
+                    inside += f64::from(u8::from((q - c).norm() <= r));
+                }
+            }
+            inside / 64.0
+        };
+        for y in 0..k.height {
+            for x in 0..k.width {
+                let p = Vector2::new(x as f64, y as f64);
+                let dark: f64 = markers.iter().map(|m| cover(p, m, 1.55)).sum();
+                let bright = tool.map_or(0.0, |t| cover(p, &t, 2.35));
+                let level = 150.0 - 110.0 * dark.min(1.0) + 100.0 * bright;
+                image.set(x, y, level.round().clamp(0.0, 255.0) as u8);
+            }
+        }
+        image
+    }
+
+    /// A turn of the camera by `deg` about its optical axis.
+    fn optical_turn(deg: f64) -> nalgebra::Matrix3<f64> {
+        *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), deg.to_radians()).matrix()
+    }
+
+    /// A loop watching `s_markers(0)` with the overhead estimate, after 20 frames of the tool
+    /// marker (at `mark`, 0.1 m above the table) seen where the estimate puts it.
+    fn watching_with_estimate(mark: &Vector3<f64>) -> VisionGuidance {
+        let mut guidance = VisionGuidance::new(VisionParams::default()).unwrap();
+        assert_eq!(
+            guidance.set_reference_image(&smooth_scene(&s_markers(0.0), None)),
+            Ok(6)
+        );
+        guidance.estimate = Some(fixtures::overhead());
+        let k = CameraIntrinsics::default();
+        let tool = fixtures::overhead().pose.project(&k, mark);
+        for i in 0..20 {
+            guidance.record_kinematics(i as f64 / 30.0, &(mark - Vector3::z() * 0.1), mark);
+            feed(&mut guidance, &smooth_scene(&s_markers(0.0), tool), i).unwrap();
+        }
+        assert!(!guidance.camera_moved());
+        guidance
+    }
+
+    #[test]
+    fn a_turn_confirmed_while_the_tool_is_hidden_waits_for_its_image_and_is_followed() {
+        let k = CameraIntrinsics::default();
+        let mark = Vector3::new(0.6, -0.06, 0.3);
+        let turn = optical_turn(2.0);
+        let markers: Vec<_> = s_markers(0.0)
+            .iter()
+            .map(|p| knock::turned_pixel(&k, &turn, p).unwrap())
+            .collect();
+        let turned_pose = knock::turned(&fixtures::overhead().pose, &turn);
+        let tool = turned_pose.project(&k, &mark);
+        let mut guidance = watching_with_estimate(&mark);
+        // Knocked: the markers turned, the tool hidden for the move's frames and 20 more.
+        for i in 20..45 {
+            guidance.record_kinematics(i as f64 / 30.0, &(mark - Vector3::z() * 0.1), &mark);
+            feed(&mut guidance, &smooth_scene(&markers, None), i).unwrap();
+            assert!(!guidance.camera_moved(), "frame {i}");
+        }
+        // Seen again where the turned estimate puts it: the turn is followed, no recovery.
+        guidance.record_kinematics(45.0 / 30.0, &(mark - Vector3::z() * 0.1), &mark);
+        feed(&mut guidance, &smooth_scene(&markers, tool), 45).unwrap();
+        assert!(!guidance.camera_moved() && !guidance.take_move());
+        assert_eq!(guidance.recalibrations(), 1);
+        let r = guidance.estimate.unwrap().pose.rotation;
+        let off = nalgebra::Rotation3::from_matrix(&(r * turned_pose.rotation.transpose()));
+        assert!(
+            off.angle().to_degrees() < 0.05,
+            "{}",
+            off.angle().to_degrees()
+        );
+    }
+
+    #[test]
+    fn a_move_whose_tool_stays_hidden_is_a_move_after_the_wait() {
+        let k = CameraIntrinsics::default();
+        let mark = Vector3::new(0.6, -0.06, 0.3);
+        let turn = optical_turn(2.0);
+        let markers: Vec<_> = s_markers(0.0)
+            .iter()
+            .map(|p| knock::turned_pixel(&k, &turn, p).unwrap())
+            .collect();
+        let mut guidance = watching_with_estimate(&mark);
+        let wait = guidance.params.move_frames + knock::TURN_TOOL_WAIT_FRAMES;
+        for i in 20..20 + wait - 1 {
+            guidance.record_kinematics(i as f64 / 30.0, &(mark - Vector3::z() * 0.1), &mark);
+            feed(&mut guidance, &smooth_scene(&markers, None), i).unwrap();
+            assert!(!guidance.camera_moved(), "frame {i}");
+        }
+        feed(&mut guidance, &smooth_scene(&markers, None), 20 + wait).unwrap();
+        assert!(guidance.camera_moved());
+        assert_eq!(guidance.recalibrations(), 0);
+    }
+
     #[test]
     fn a_move_that_is_no_turn_is_a_move_and_the_map_is_measured_again() {
         let mut guidance = watching();
