@@ -20,6 +20,14 @@ use nalgebra::{Matrix3, Matrix4, Matrix4x6, Matrix6, Vector3, Vector6};
 const MIN_SAMPLES: f64 = 5.0;
 /// Travel needed before the running estimate is used, m.
 const MIN_SPAN: f64 = 2e-6;
+/// The largest relative standard error of the running slope (before the first estimate is
+/// taken) that the force loop's gains are placed from ([`StiffnessEstimator::estimate`]).
+pub const RUNNING_SPREAD: f64 = 0.1;
+/// The stiffness an imprecise running fit is taken for at the least, N/m: SPEC §7's
+/// stiffest surface. Travel too small to fit against the encoders' steps is what a stiff
+/// surface shows, and gains placed for a surface stiffer than the real one are slow on it,
+/// never unstable.
+pub const IMPRECISE_STIFFNESS: f64 = 1e5;
 /// Bounds of a plausible estimate, N/m.
 const RANGE: (f64, f64) = (1e2, 1e7);
 
@@ -170,6 +178,27 @@ impl StiffnessEstimator {
         (slope.is_finite() && slope > 0.0).then(|| slope.clamp(RANGE.0, RANGE.1))
     }
 
+    /// The first ramp's fit's relative standard error `se(k̂)/k̂`, from its residual
+    /// (`se² = RSS/((n − 2) S_dd)`, the samples taken as independent); none without a fit.
+    fn spread(&self) -> Option<f64> {
+        let z = self.projected();
+        let n = z[(2, 2)];
+        if self.probe.is_some() || n < MIN_SAMPLES {
+            return None;
+        }
+        let (sx, sy) = (z[(0, 2)], z[(3, 2)]);
+        let cxx = z[(0, 0)] - sx * sx / n;
+        let cxy = z[(0, 3)] - sx * sy / n;
+        let cyy = z[(3, 3)] - sy * sy / n;
+        if cxx <= 0.0 {
+            return None;
+        }
+        let slope = cxy / cxx;
+        let rss = (cyy - slope * cxy).max(0.0);
+        let spread = (rss / ((n - 2.0) * cxx)).sqrt() / slope.abs();
+        spread.is_finite().then_some(spread)
+    }
+
     /// `k` of the least-squares `λ ≈ k·d + m·τ + c` from `Σ z zᵀ`, `z = (d, τ, 1, λ)`.
     fn probe_fit(sums: &Matrix4<f64>) -> Option<f64> {
         let n = sums[(2, 2)];
@@ -263,9 +292,19 @@ impl StiffnessEstimator {
         }
     }
 
-    /// The estimate: the running fit until the first one is taken, then the one taken last.
+    /// The estimate: the running fit until the first one is taken (while its relative
+    /// standard error is within [`RUNNING_SPREAD`]), then the one taken last. On a stiff
+    /// surface pressed lightly the first ramp's travel is a few encoder steps (6.5 µm at
+    /// 0.65 N on 100 kN/m), and its running slope read 300–4000 N/m on 50 kN/m: gains placed
+    /// for that surface beat on the real one at 20 Hz through the slide.
     pub fn estimate(&self) -> Option<f64> {
-        self.taken.or_else(|| self.fit())
+        self.taken.or_else(|| {
+            let k = self.fit()?;
+            match self.spread() {
+                Some(s) if s <= RUNNING_SPREAD => Some(k),
+                _ => Some(k.max(IMPRECISE_STIFFNESS)),
+            }
+        })
     }
 
     /// The estimate taken, raised `factor` times (within the plausible range), and the floor
@@ -541,6 +580,37 @@ mod tests {
         est.finish();
         est.forget();
         assert_eq!(est.estimate(), Some(k));
+    }
+
+    #[test]
+    fn a_running_fit_within_the_encoders_steps_is_taken_for_a_stiff_surface() {
+        let n = Vector3::z();
+        let at = Vector3::new(0.5, 0.0, 0.1);
+        // 50 kN/m pressed from 0.2 to 0.65 N: 9 µm of travel, the tip shaking by 10 µm and
+        // read in 3 µm steps. Its slope reads 6 kN/m.
+        let press = |k: f64| {
+            let mut est = StiffnessEstimator::new();
+            for i in 0..=500 {
+                let lambda = 0.2 + 0.45 * f64::from(i) / 500.0;
+                let shaking = 10e-6 * (0.9 * f64::from(i)).sin();
+                let d = (((lambda - 0.2) / k + shaking) / 3e-6).round() * 3e-6;
+                est.press(lambda, &(at - n * d), &n);
+            }
+            est
+        };
+        let mut stiff = press(5e4);
+        let spread = stiff.spread().unwrap();
+        assert!(spread > RUNNING_SPREAD, "{spread}");
+        assert!(stiff.fit().unwrap() < 1e4);
+        assert_eq!(stiff.estimate(), Some(IMPRECISE_STIFFNESS));
+        // 1 kN/m pressed the same: 450 µm, the shaking a few per cent of it — its own slope.
+        let soft = press(1e3);
+        assert!(soft.spread().unwrap() <= RUNNING_SPREAD);
+        let k = soft.estimate().unwrap();
+        assert!((k / 1e3 - 1.0).abs() < 0.02, "{k}");
+        // Taken, an estimate is the fit's whatever its spread.
+        stiff.finish();
+        assert!(stiff.estimate().unwrap() < IMPRECISE_STIFFNESS);
     }
 
     #[test]
