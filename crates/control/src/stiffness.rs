@@ -178,6 +178,11 @@ impl StiffnessEstimator {
         (slope.is_finite() && slope > 0.0).then(|| slope.clamp(RANGE.0, RANGE.1))
     }
 
+    /// The samples in the fit under way.
+    fn samples(&self) -> f64 {
+        self.sums[(4, 4)]
+    }
+
     /// The first ramp's fit's relative standard error `se(k̂)/k̂`, from its residual
     /// (`se² = RSS/((n − 2) S_dd)`, the samples taken as independent); none without a fit.
     fn spread(&self) -> Option<f64> {
@@ -298,12 +303,14 @@ impl StiffnessEstimator {
     /// 0.65 N on 100 kN/m), and its running slope read 300–4000 N/m on 50 kN/m: gains placed
     /// for that surface beat on the real one at 20 Hz through the slide.
     pub fn estimate(&self) -> Option<f64> {
-        self.taken.or_else(|| {
-            let k = self.fit()?;
-            match self.spread() {
+        self.taken.or_else(|| match self.fit() {
+            Some(k) => match self.spread() {
                 Some(s) if s <= RUNNING_SPREAD => Some(k),
                 _ => Some(k.max(IMPRECISE_STIFFNESS)),
-            }
+            },
+            // Pressed, but no slope to read (travel within the steps, or read backwards
+            // through a normal the slide still turns): as imprecise.
+            None => (self.samples() >= MIN_SAMPLES).then_some(IMPRECISE_STIFFNESS),
         })
     }
 
@@ -608,22 +615,35 @@ mod tests {
         assert!(soft.spread().unwrap() <= RUNNING_SPREAD);
         let k = soft.estimate().unwrap();
         assert!((k / 1e3 - 1.0).abs() < 0.02, "{k}");
+        // Pressed with no travel at all: no slope to read, taken for the stiffest as well;
+        // before any press, nothing.
+        let mut still = StiffnessEstimator::new();
+        assert_eq!(still.estimate(), None);
+        for i in 0..10 {
+            still.press(0.2 + 0.01 * f64::from(i), &at, &n);
+        }
+        assert_eq!(still.fit(), None);
+        assert_eq!(still.estimate(), Some(IMPRECISE_STIFFNESS));
         // Taken, an estimate is the fit's whatever its spread.
         stiff.finish();
         assert!(stiff.estimate().unwrap() < IMPRECISE_STIFFNESS);
     }
 
     #[test]
-    fn no_estimate_from_too_few_samples_or_no_travel() {
+    fn no_fit_from_too_few_samples_or_no_travel() {
         let mut est = StiffnessEstimator::new();
         for _ in 0..3 {
             est.add(1.0, &Vector3::new(0.0, 0.0, -1e-3), &Vector3::z(), 1e-3);
         }
         assert_eq!(est.estimate(), None);
+        // No travel: no fit, and none is taken; the gains meanwhile are the stiffest's.
         let mut still = StiffnessEstimator::new();
         for _ in 0..100 {
             still.add(1.0, &Vector3::zeros(), &Vector3::z(), 1e-3);
         }
-        assert_eq!(still.estimate(), None);
+        assert_eq!(still.fit(), None);
+        still.finish();
+        assert!(!still.is_final());
+        assert_eq!(still.estimate(), Some(IMPRECISE_STIFFNESS));
     }
 }
