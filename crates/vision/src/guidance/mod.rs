@@ -628,6 +628,15 @@ mod tests {
         *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), deg.to_radians()).matrix()
     }
 
+    /// `s_markers(0)` where the camera's `turn` takes them.
+    fn turned_markers(turn: &nalgebra::Matrix3<f64>) -> Vec<Vector2<f64>> {
+        let k = CameraIntrinsics::default();
+        s_markers(0.0)
+            .iter()
+            .map(|p| knock::turned_pixel(&k, turn, p).unwrap())
+            .collect()
+    }
+
     /// A loop watching `s_markers(0)` with the overhead estimate, after 20 frames of the tool
     /// marker (at `mark`, 0.1 m above the table) seen where the estimate puts it.
     fn watching_with_estimate(mark: &Vector3<f64>) -> VisionGuidance {
@@ -652,10 +661,7 @@ mod tests {
         let k = CameraIntrinsics::default();
         let mark = Vector3::new(0.6, -0.06, 0.3);
         let turn = optical_turn(2.0);
-        let markers: Vec<_> = s_markers(0.0)
-            .iter()
-            .map(|p| knock::turned_pixel(&k, &turn, p).unwrap())
-            .collect();
+        let markers = turned_markers(&turn);
         let turned_pose = knock::turned(&fixtures::overhead().pose, &turn);
         let tool = turned_pose.project(&k, &mark);
         let mut guidance = watching_with_estimate(&mark);
@@ -681,13 +687,9 @@ mod tests {
 
     #[test]
     fn a_move_whose_tool_stays_hidden_is_a_move_after_the_wait() {
-        let k = CameraIntrinsics::default();
         let mark = Vector3::new(0.6, -0.06, 0.3);
         let turn = optical_turn(2.0);
-        let markers: Vec<_> = s_markers(0.0)
-            .iter()
-            .map(|p| knock::turned_pixel(&k, &turn, p).unwrap())
-            .collect();
+        let markers = turned_markers(&turn);
         let mut guidance = watching_with_estimate(&mark);
         let wait = guidance.params.move_frames + knock::TURN_TOOL_WAIT_FRAMES;
         for i in 20..20 + wait - 1 {
